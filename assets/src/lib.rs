@@ -1,0 +1,8 @@
+//! Assets for inhand: the Shadow Hand built from published figures, scene builders for the
+//! tasks (object, table), URDF import and MJCF/URDF export.
+
+pub mod scenes;
+pub mod shadow_hand;
+mod shadow_hand_figures;
+
+pub use shadow_hand::{shadow_hand_scene, HandMount, HandOptions};

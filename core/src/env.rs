@@ -1,0 +1,101 @@
+//! The batched-environment interface learners consume (Gymnasium step semantics, vectorized).
+//!
+//! An environment holds `num_envs` instances and exposes contiguous row-major `f32` buffers
+//! (`[num_envs × dim]`). Finished instances reset automatically inside `step`; the observation
+//! an episode ended on is kept in `final_observations` so a learner can bootstrap the value of
+//! truncated episodes. Nothing here knows about physics engines.
+
+use thiserror::Error;
+
+/// One named observation space of an environment (e.g. the 134-d teacher state and the 31-d
+/// student state are two spaces of the same environment).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObservationSpace {
+    pub name: String,
+    pub dim: usize,
+}
+
+/// Sizes and bounds of a batched environment.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvSpec {
+    pub num_envs: usize,
+    pub action_dim: usize,
+    /// Per-dimension bounds that actions are clipped to by the environment.
+    pub action_low: Vec<f32>,
+    pub action_high: Vec<f32>,
+    pub observation_spaces: Vec<ObservationSpace>,
+    /// Control steps after which an episode is truncated.
+    pub max_episode_steps: usize,
+}
+
+impl EnvSpec {
+    /// Index of an observation space by name.
+    pub fn space(&self, name: &str) -> Result<usize, EnvError> {
+        self.observation_spaces
+            .iter()
+            .position(|s| s.name == name)
+            .ok_or_else(|| EnvError::UnknownSpace {
+                name: name.to_string(),
+                known: self
+                    .observation_spaces
+                    .iter()
+                    .map(|s| s.name.clone())
+                    .collect(),
+            })
+    }
+}
+
+/// A finished episode, reported once.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeRecord {
+    pub env_index: usize,
+    pub episode_return: f64,
+    pub length: usize,
+    pub success: bool,
+}
+
+#[derive(Debug, Error)]
+pub enum EnvError {
+    #[error(
+        "action buffer has {got} values, expected {expected} ({num_envs} envs × {action_dim})"
+    )]
+    ActionSize {
+        got: usize,
+        expected: usize,
+        num_envs: usize,
+        action_dim: usize,
+    },
+    #[error("unknown observation space `{name}` (known: {known:?})")]
+    UnknownSpace { name: String, known: Vec<String> },
+    #[error("environment setup failed: {0}")]
+    Setup(String),
+    #[error(transparent)]
+    Sim(#[from] crate::error::SimError),
+}
+
+/// A vectorized environment with automatic resets.
+pub trait VecEnv: Send {
+    fn spec(&self) -> &EnvSpec;
+
+    /// Resets every instance with a base seed (instance `i` derives its own stream from it).
+    fn reset(&mut self, seed: u64) -> Result<(), EnvError>;
+
+    /// Applies `actions` (`[num_envs × action_dim]`; non-finite values are replaced by zero and
+    /// counted) and advances one control step. Finished instances are reset automatically.
+    fn step(&mut self, actions: &[f32]) -> Result<(), EnvError>;
+
+    /// Current observations of a space (after auto-reset: the first observation of the new
+    /// episode).
+    fn observations(&self, space: usize) -> &[f32];
+
+    /// For instances with `terminated || truncated` after the last step: the observation the
+    /// episode ended on. Other rows are unspecified.
+    fn final_observations(&self, space: usize) -> &[f32];
+
+    fn rewards(&self) -> &[f32];
+    fn terminated(&self) -> &[bool];
+    fn truncated(&self) -> &[bool];
+
+    /// Episodes that finished since the last call.
+    fn take_finished_episodes(&mut self) -> Vec<EpisodeRecord>;
+}
