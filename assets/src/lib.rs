@@ -1,8 +1,11 @@
 //! Assets for inhand: the Shadow Hand built from published figures, scene builders for the
 //! tasks (object, table), URDF import and MJCF/URDF export.
 
+pub mod mjcf;
+pub mod objects;
 pub mod scenes;
 pub mod shadow_hand;
 mod shadow_hand_figures;
+pub mod urdf;
 
 pub use shadow_hand::{shadow_hand_scene, HandMount, HandOptions};

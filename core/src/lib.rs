@@ -7,6 +7,7 @@
 
 pub mod env;
 pub mod error;
+pub mod geometry;
 pub mod inertia;
 pub mod layout;
 pub mod math;

@@ -1,0 +1,1 @@
+//! Object sets: EGAD-like procedural shapes, daily objects, user mesh folders.

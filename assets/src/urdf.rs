@@ -1,0 +1,1 @@
+//! URDF import into a scene and URDF export of a scene.

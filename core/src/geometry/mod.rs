@@ -1,0 +1,1 @@
+//! Geometry: triangle meshes, surface sampling, Chamfer distance.

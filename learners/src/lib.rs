@@ -1,0 +1,1 @@
+//! Learners: PPO (MLP and GRU actor-critics), online DAgger, checkpoints.
