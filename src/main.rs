@@ -1,1 +1,26 @@
-fn main() {}
+//! The `inhand` command line. Each subcommand lives in `cli/<topic>.rs`.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+/// Engine-independent in-hand object reorientation: simulate, compare engines, train, evaluate.
+#[derive(Parser)]
+#[command(name = "inhand", version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Export a scene as MJCF or URDF text.
+    Export(cli::sim::ExportArgs),
+}
+
+fn main() -> anyhow::Result<()> {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    match Cli::parse().command {
+        Command::Export(args) => cli::sim::export(args),
+    }
+}

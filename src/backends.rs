@@ -1,0 +1,55 @@
+//! The compiled-in physics backends, selected at run time by name.
+//!
+//! This is the only place in the facade that names an engine: everything downstream receives a
+//! [`SimulatorFactory`].
+
+use std::sync::Arc;
+
+use inhand_core::{Scene, SimError, Simulator};
+
+/// Builds a simulator for a scene. Shared by all environment instances (hence `Send + Sync`).
+pub type SimulatorFactory =
+    Arc<dyn Fn(&Scene) -> Result<Box<dyn Simulator>, SimError> + Send + Sync>;
+
+/// Names of the backends compiled into this binary, default first.
+pub fn compiled_backends() -> Vec<&'static str> {
+    let mut names = Vec::new();
+    #[cfg(feature = "rapier")]
+    names.push("rapier");
+    #[cfg(feature = "mujoco")]
+    names.push("mujoco");
+    names
+}
+
+/// Every backend name inhand knows, compiled in or not.
+pub const KNOWN_BACKENDS: [&str; 2] = ["rapier", "mujoco"];
+
+/// Errors choosing a backend.
+#[derive(Debug, thiserror::Error)]
+pub enum BackendError {
+    #[error("backend `{name}` was not compiled into this binary (rebuild with `--features {name}`); compiled: {compiled:?}")]
+    NotCompiled {
+        name: String,
+        compiled: Vec<&'static str>,
+    },
+    #[error("unknown backend `{name}`; known backends: {known:?}")]
+    Unknown {
+        name: String,
+        known: [&'static str; 2],
+    },
+}
+
+/// The factory of a backend by name.
+pub fn factory(name: &str) -> Result<SimulatorFactory, BackendError> {
+    match name {
+        // Each backend adds its arm here: `"name" => Ok(Arc::new(|scene| Ok(Box::new(Sim::new(scene)?) as Box<dyn Simulator>)))`.
+        other if KNOWN_BACKENDS.contains(&other) => Err(BackendError::NotCompiled {
+            name: other.to_string(),
+            compiled: compiled_backends(),
+        }),
+        other => Err(BackendError::Unknown {
+            name: other.to_string(),
+            known: KNOWN_BACKENDS,
+        }),
+    }
+}

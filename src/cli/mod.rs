@@ -1,0 +1,3 @@
+//! Subcommands of the `inhand` binary.
+
+pub mod sim;
