@@ -16,11 +16,17 @@ struct Cli {
 enum Command {
     /// Export a scene as MJCF or URDF text.
     Export(cli::sim::ExportArgs),
+    /// Run one scene with the same scripted actions on both engines and report deviations.
+    Compare(cli::sim::CompareArgs),
+    /// Physics throughput per backend (1 and N threads; MuJoCo also vs raw mj_step).
+    Bench(cli::sim::BenchArgs),
 }
 
 fn main() -> anyhow::Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     match Cli::parse().command {
         Command::Export(args) => cli::sim::export(args),
+        Command::Compare(args) => cli::sim::compare(args),
+        Command::Bench(args) => cli::sim::bench(args),
     }
 }

@@ -14,6 +14,7 @@ pub mod math;
 pub mod scene;
 pub mod simulator;
 pub mod state;
+pub mod trajectory;
 
 pub use error::{SceneError, SimError};
 pub use layout::ModelLayout;
