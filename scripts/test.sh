@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# The full test suite, on both backends, from a fresh clone: fetches libmujoco 3.17.0 from the
+# PyPI wheel (sha256-pinned), then runs every test of the workspace in release mode with the
+# MuJoCo backend compiled in next to the default Rapier one.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+./scripts/fetch_mujoco.sh
+cargo fmt --all -- --check
+cargo test --release --workspace --features "inhand/mujoco" "$@"
