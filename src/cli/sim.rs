@@ -50,10 +50,14 @@ impl SceneArgs {
     }
 }
 
-/// Mesh geometry referenced by a URDF, as convex pieces (see `inhand_assets::objects`).
+/// Mesh geometry referenced by a URDF (OBJ or STL), decomposed into convex pieces by V-HACD.
 fn load_mesh_hulls(path: &Path, scale: DVec3) -> Result<Vec<inhand::core::scene::ConvexMesh>, String> {
-    let _ = scale;
-    Err(format!("mesh geometry ({}) is not supported yet", path.display()))
+    use inhand::assets::objects::{decompose, mesh_io};
+    let mut mesh = mesh_io::read_mesh(path).map_err(|e| e.to_string())?;
+    for v in &mut mesh.vertices_m {
+        *v *= scale;
+    }
+    decompose::decompose(&mesh, &decompose::DecompositionParams::default())
 }
 
 /// The hand-scene configuration of a built-in scene.
@@ -92,7 +96,7 @@ pub struct ExportArgs {
 pub fn export(args: ExportArgs) -> anyhow::Result<()> {
     let scene = args.scene.build()?;
     let (text, side_files) = match args.format {
-        ExportFormat::Mjcf => bail!("MJCF export is not available yet"),
+        ExportFormat::Mjcf => (inhand::assets::mjcf::scene_to_mjcf(&scene)?, Vec::new()),
         ExportFormat::Urdf => {
             let export = scene_to_urdf(&scene)?;
             (export.urdf, export.meshes)
