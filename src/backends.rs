@@ -7,9 +7,8 @@ use std::sync::Arc;
 
 use inhand_core::{Scene, SimError, Simulator};
 
-/// Builds a simulator for a scene. Shared by all environment instances (hence `Send + Sync`).
-pub type SimulatorFactory =
-    Arc<dyn Fn(&Scene) -> Result<Box<dyn Simulator>, SimError> + Send + Sync>;
+/// Builds a simulator for a scene (defined once in core, used by tasks and the CLI).
+pub use inhand_core::simulator::SimulatorFactory;
 
 /// Names of the backends compiled into this binary, default first.
 pub fn compiled_backends() -> Vec<&'static str> {

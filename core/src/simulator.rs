@@ -249,6 +249,12 @@ pub trait Simulator: Send {
     fn contacts(&self, out: &mut Vec<Contact>);
 }
 
+/// Builds a simulator for a scene; how tasks and CLIs receive a backend without naming it.
+/// Shared by all environment instances (hence `Send + Sync`).
+pub type SimulatorFactory = std::sync::Arc<
+    dyn Fn(&Scene) -> Result<Box<dyn Simulator>, SimError> + Send + Sync,
+>;
+
 /// Twist of a point rigidly attached to a body, given the body frame's twist.
 pub fn point_twist(body_pose: &Pose, body_twist: &Twist, point_world_m: DVec3) -> Twist {
     Twist {

@@ -2,4 +2,22 @@
 //! Nothing here names a physics engine: a `SimulatorFactory` passed in by the caller builds
 //! the simulators.
 
+pub mod config;
+pub mod control;
+pub mod curriculum;
+pub mod error;
+pub mod instance;
+pub mod object_points;
+pub mod observation;
 pub mod pendulum;
+pub mod randomization;
+pub mod reward;
+pub mod scene_setup;
+pub mod spawn;
+pub mod state_bank;
+pub mod vec_env;
+
+pub use config::{TaskConfig, TaskKind};
+pub use error::TaskError;
+pub use inhand_core::simulator::SimulatorFactory;
+pub use vec_env::{EnvStats, HandVecEnv, FULL_SPACE, REDUCED_SPACE};

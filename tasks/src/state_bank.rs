@@ -1,0 +1,348 @@
+//! The bank of stable initial states for the palm-down in-air task (paper §4.2.2: "about 250
+//! ending states for each object … from the successful lifting episodes"; velocities are zero).
+//!
+//! # File format (JSON, version 1)
+//!
+//! ```json
+//! {
+//!   "format": "inhand-state-bank",
+//!   "version": 1,
+//!   "joint_names": ["WRJ1", "WRJ0", "..."],
+//!   "objects": {
+//!     "<object name>": [
+//!       { "joint_positions_rad": [24 numbers, in joint_names order],
+//!         "object_position_m": [x, y, z],
+//!         "object_orientation_wxyz": [w, x, y, z] }
+//!     ]
+//!   }
+//! }
+//! ```
+//!
+//! The object position is the object body frame's origin in the world frame (hand base at the
+//! origin, palm down). Files are written atomically (temporary file in the same folder, then
+//! rename), so a crash never leaves a half-written bank.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use glam::{DQuat, DVec3};
+use inhand_core::math::{quat_from_wxyz, quat_to_wxyz, Pose};
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TaskError;
+
+/// Identifies bank files.
+pub const BANK_FORMAT: &str = "inhand-state-bank";
+/// Current file-format version.
+pub const BANK_VERSION: u32 = 1;
+/// States kept per object by default (paper: about 250).
+pub const DEFAULT_STATES_PER_OBJECT: usize = 250;
+
+/// One stable configuration: hand joints and object pose, velocities zero.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BankState {
+    pub joint_positions_rad: Vec<f64>,
+    pub object_position_m: [f64; 3],
+    pub object_orientation_wxyz: [f64; 4],
+}
+
+impl BankState {
+    pub fn new(joint_positions_rad: Vec<f64>, object_pose: Pose) -> Self {
+        Self {
+            joint_positions_rad,
+            object_position_m: object_pose.position_m.to_array(),
+            object_orientation_wxyz: quat_to_wxyz(object_pose.rotation),
+        }
+    }
+
+    /// The object body pose (orientation normalized).
+    pub fn object_pose(&self) -> Pose {
+        Pose::new(
+            DVec3::from_array(self.object_position_m),
+            quat_from_wxyz(self.object_orientation_wxyz),
+        )
+    }
+
+    fn is_finite(&self) -> bool {
+        self.joint_positions_rad.iter().all(|v| v.is_finite())
+            && self.object_position_m.iter().all(|v| v.is_finite())
+            && self.object_orientation_wxyz.iter().all(|v| v.is_finite())
+            && DQuat::from_array([
+                self.object_orientation_wxyz[1],
+                self.object_orientation_wxyz[2],
+                self.object_orientation_wxyz[3],
+                self.object_orientation_wxyz[0],
+            ])
+            .length()
+                > 1e-6
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct BankFile {
+    format: String,
+    version: u32,
+    joint_names: Vec<String>,
+    objects: BTreeMap<String, Vec<BankState>>,
+}
+
+/// Initial states per object name.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StateBank {
+    joint_names: Vec<String>,
+    objects: BTreeMap<String, Vec<BankState>>,
+}
+
+impl StateBank {
+    /// An empty bank for a hand with these joints (canonical order).
+    pub fn new(joint_names: Vec<String>) -> Self {
+        Self {
+            joint_names,
+            objects: BTreeMap::new(),
+        }
+    }
+
+    pub fn joint_names(&self) -> &[String] {
+        &self.joint_names
+    }
+
+    /// Adds a state; returns an error if it does not fit the joint list or is not finite.
+    pub fn push(&mut self, object: &str, state: BankState) -> Result<(), TaskError> {
+        if state.joint_positions_rad.len() != self.joint_names.len() {
+            return Err(TaskError::BankMismatch {
+                object: object.to_string(),
+                reason: format!(
+                    "{} joint positions, the bank's hand has {} joints",
+                    state.joint_positions_rad.len(),
+                    self.joint_names.len()
+                ),
+            });
+        }
+        if !state.is_finite() {
+            return Err(TaskError::BankMismatch {
+                object: object.to_string(),
+                reason: "non-finite or degenerate state".into(),
+            });
+        }
+        self.objects
+            .entry(object.to_string())
+            .or_default()
+            .push(state);
+        Ok(())
+    }
+
+    /// Like [`push`](Self::push) but keeps at most `capacity` states per object (returns
+    /// whether the state was stored).
+    pub fn push_capped(
+        &mut self,
+        object: &str,
+        state: BankState,
+        capacity: usize,
+    ) -> Result<bool, TaskError> {
+        if self.states(object).len() >= capacity {
+            return Ok(false);
+        }
+        self.push(object, state).map(|()| true)
+    }
+
+    /// The states stored for an object (empty if none).
+    pub fn states(&self, object: &str) -> &[BankState] {
+        self.objects.get(object).map_or(&[], Vec::as_slice)
+    }
+
+    /// A uniformly drawn state of an object.
+    pub fn sample<R: Rng + ?Sized>(&self, object: &str, rng: &mut R) -> Option<&BankState> {
+        let states = self.states(object);
+        if states.is_empty() {
+            None
+        } else {
+            Some(&states[rng.gen_range(0..states.len())])
+        }
+    }
+
+    /// Object names with at least one state.
+    pub fn objects(&self) -> impl Iterator<Item = (&str, usize)> {
+        self.objects.iter().map(|(k, v)| (k.as_str(), v.len()))
+    }
+
+    pub fn total_states(&self) -> usize {
+        self.objects.values().map(Vec::len).sum()
+    }
+
+    /// Writes the bank atomically.
+    pub fn save(&self, path: &Path) -> Result<(), TaskError> {
+        let file = BankFile {
+            format: BANK_FORMAT.to_string(),
+            version: BANK_VERSION,
+            joint_names: self.joint_names.clone(),
+            objects: self.objects.clone(),
+        };
+        let text = serde_json::to_vec(&file).map_err(|e| TaskError::BankFile {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        write_atomically(path, &text)
+    }
+
+    /// Reads a bank written by [`save`](Self::save).
+    pub fn load(path: &Path) -> Result<Self, TaskError> {
+        let bytes = std::fs::read(path).map_err(|source| TaskError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let bad = |reason: String| TaskError::BankFile {
+            path: path.to_path_buf(),
+            reason,
+        };
+        let file: BankFile = serde_json::from_slice(&bytes).map_err(|e| bad(e.to_string()))?;
+        if file.format != BANK_FORMAT {
+            return Err(bad(format!(
+                "format `{}`, expected `{BANK_FORMAT}`",
+                file.format
+            )));
+        }
+        if file.version != BANK_VERSION {
+            return Err(bad(format!(
+                "version {}, this build reads version {BANK_VERSION}",
+                file.version
+            )));
+        }
+        let mut bank = StateBank::new(file.joint_names);
+        for (object, states) in file.objects {
+            for s in states {
+                bank.push(&object, s).map_err(|e| bad(e.to_string()))?;
+            }
+        }
+        Ok(bank)
+    }
+
+    /// Checks that the bank's joints are the scene's joints, in the same order.
+    pub fn check_joints(&self, joint_names: &[String]) -> Result<(), TaskError> {
+        if self.joint_names == joint_names {
+            Ok(())
+        } else {
+            Err(TaskError::BankMismatch {
+                object: String::from("*"),
+                reason: format!(
+                    "bank joints {:?} differ from the scene's {:?}",
+                    self.joint_names, joint_names
+                ),
+            })
+        }
+    }
+}
+
+/// Writes `bytes` to `path` via a temporary file in the same folder and a rename.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TaskError> {
+    let io = |p: &Path| {
+        let p: PathBuf = p.to_path_buf();
+        move |source| TaskError::Io { path: p, source }
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "bank".into());
+    let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+        f.write_all(bytes).map_err(io(&tmp))?;
+        f.sync_all().map_err(io(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(io(path))
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn names() -> Vec<String> {
+        (0..3).map(|i| format!("J{i}")).collect()
+    }
+
+    fn state(x: f64) -> BankState {
+        BankState::new(
+            vec![x, -x, 0.5],
+            Pose::new(DVec3::new(x, 0.0, -0.05), DQuat::from_rotation_z(x)),
+        )
+    }
+
+    #[test]
+    fn save_load_round_trip_and_no_temp_left() {
+        let dir = std::env::temp_dir().join(format!("inhand_bank_test_{}", std::process::id()));
+        let path = dir.join("bank.json");
+        let mut bank = StateBank::new(names());
+        for i in 0..5 {
+            bank.push("cube", state(i as f64 * 0.1)).unwrap();
+        }
+        bank.push("sphere", state(0.7)).unwrap();
+        bank.save(&path).unwrap();
+        let back = StateBank::load(&path).unwrap();
+        assert_eq!(back, bank);
+        assert_eq!(back.states("cube").len(), 5);
+        assert_eq!(back.total_states(), 6);
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp."))
+            .collect();
+        assert!(leftovers.is_empty());
+        let pose = back.states("cube")[3].object_pose();
+        assert!((pose.position_m.x - 0.3).abs() < 1e-12);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn bad_files_and_states_are_typed_errors() {
+        let dir = std::env::temp_dir().join(format!("inhand_bank_bad_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("bad.json");
+        std::fs::write(&path, b"{\"format\": \"something-else\", \"version\": 1, \"joint_names\": [], \"objects\": {}}").unwrap();
+        assert!(matches!(
+            StateBank::load(&path),
+            Err(TaskError::BankFile { .. })
+        ));
+        std::fs::write(&path, b"not json").unwrap();
+        assert!(matches!(
+            StateBank::load(&path),
+            Err(TaskError::BankFile { .. })
+        ));
+        assert!(matches!(
+            StateBank::load(&dir.join("missing.json")),
+            Err(TaskError::Io { .. })
+        ));
+        let mut bank = StateBank::new(names());
+        let mut s = state(0.1);
+        s.joint_positions_rad.push(1.0);
+        assert!(bank.push("cube", s).is_err());
+        let mut s = state(0.1);
+        s.object_position_m[0] = f64::NAN;
+        assert!(bank.push("cube", s).is_err());
+        assert!(bank.check_joints(&names()).is_ok());
+        assert!(bank.check_joints(&names()[..2]).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn capped_push_and_sampling() {
+        let mut bank = StateBank::new(names());
+        for i in 0..10 {
+            bank.push_capped("cube", state(i as f64), 4).unwrap();
+        }
+        assert_eq!(bank.states("cube").len(), 4);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        assert!(bank.sample("cube", &mut rng).is_some());
+        assert!(bank.sample("mug", &mut rng).is_none());
+    }
+}

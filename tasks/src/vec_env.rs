@@ -1,0 +1,504 @@
+//! The batched hand environment: `N` instances (objects assigned round-robin), stepped in
+//! parallel on a private rayon pool, exposing contiguous `f32` buffers with Gymnasium
+//! semantics (see `inhand_core::env::VecEnv`).
+//!
+//! Bad input and failures: a wrong-sized action buffer is an error; non-finite actions are
+//! replaced by zero and counted; a physics blow-up (engine error or non-finite state) in one
+//! instance ends that episode as *truncated* (its final observation is the last finite one),
+//! resets that instance and is counted, while the others go on.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use inhand_assets::scenes::ObjectSpec;
+use inhand_core::env::{EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv};
+use inhand_core::simulator::SimulatorFactory;
+
+use crate::config::{TaskConfig, TaskKind};
+use crate::control::sanitize_actions;
+use crate::error::TaskError;
+use crate::instance::{
+    Instance, ObjectInfo, SharedTask, StepOutcome, FULL_OBS_DIM, REDUCED_OBS_DIM,
+};
+use crate::object_points::sample_shapes_surface;
+use crate::observation::NUM_ACTIONS;
+use crate::scene_setup::task_scene;
+use crate::state_bank::{BankState, StateBank};
+
+/// Name of the full (teacher) observation space.
+pub const FULL_SPACE: &str = "full";
+/// Name of the reduced (student) observation space.
+pub const REDUCED_SPACE: &str = "reduced";
+
+/// Counters over the life of an environment.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct EnvStats {
+    pub steps: u64,
+    pub episodes: u64,
+    pub successes: u64,
+    pub falls: u64,
+    pub timeouts: u64,
+    /// Episodes cut by a physics blow-up (instance reset, others unaffected).
+    pub instabilities: u64,
+    /// Non-finite action values replaced by zero.
+    pub nan_actions: u64,
+}
+
+/// What the parallel part of a step returns per instance.
+struct InstanceResult {
+    outcome: StepOutcome,
+    episode_return: f64,
+    length: usize,
+    final_state: Option<BankState>,
+    torques: Option<[f32; NUM_ACTIONS]>,
+    reset_error: Option<TaskError>,
+}
+
+/// The batched environment of the four hand tasks.
+pub struct HandVecEnv {
+    spec: EnvSpec,
+    shared: SharedTask,
+    objects: Vec<ObjectInfo>,
+    instances: Vec<Instance>,
+    pool: rayon::ThreadPool,
+    obs: [Vec<f32>; 2],
+    final_obs: [Vec<f32>; 2],
+    rewards: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    outcomes: Vec<StepOutcome>,
+    finished: Vec<EpisodeRecord>,
+    stats: EnvStats,
+    action_buf: Vec<f32>,
+    record_torques: bool,
+    torques: Vec<f32>,
+    record_final_states: bool,
+    final_states: Vec<(usize, BankState)>,
+}
+
+impl HandVecEnv {
+    /// Builds `num_envs` instances of a task; instance `i` holds object `i % objects.len()`.
+    /// The `DownAir` task reads its state bank from `config.state_bank.path`.
+    pub fn new(
+        config: TaskConfig,
+        factory: SimulatorFactory,
+        objects: Vec<ObjectSpec>,
+        num_envs: usize,
+        threads: usize,
+    ) -> Result<Self, TaskError> {
+        let bank = match (config.kind, &config.state_bank.path) {
+            (TaskKind::DownAir, Some(path)) => Some(StateBank::load(path)?),
+            (TaskKind::DownAir, None) => {
+                return Err(TaskError::InvalidConfig {
+                    field: "state_bank.path",
+                    reason: "the down-air task needs a state bank file".into(),
+                })
+            }
+            _ => None,
+        };
+        Self::with_bank(config, factory, objects, num_envs, threads, bank)
+    }
+
+    /// Like [`new`](Self::new) with an explicit state bank (required for `DownAir`).
+    pub fn with_bank(
+        config: TaskConfig,
+        factory: SimulatorFactory,
+        objects: Vec<ObjectSpec>,
+        num_envs: usize,
+        threads: usize,
+        bank: Option<StateBank>,
+    ) -> Result<Self, TaskError> {
+        config.validate()?;
+        if objects.is_empty() {
+            return Err(TaskError::Empty { what: "object" });
+        }
+        if num_envs == 0 {
+            return Err(TaskError::Empty {
+                what: "environment instance",
+            });
+        }
+        if threads == 0 {
+            return Err(TaskError::Empty {
+                what: "worker thread",
+            });
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("inhand-env-{i}"))
+            .build()
+            .map_err(|e| TaskError::ThreadPool(e.to_string()))?;
+
+        let labels = unique_labels(&objects);
+        let scenes: Vec<_> = objects.iter().map(|o| task_scene(config.kind, o)).collect();
+        for scene in &scenes {
+            scene.validate()?;
+        }
+        let infos: Vec<ObjectInfo> = objects
+            .iter()
+            .zip(labels)
+            .enumerate()
+            .map(|(i, (o, label))| {
+                let chamfer_points = match &config.termination.chamfer {
+                    Some(ch) => {
+                        // A fixed stream per object: the cloud is part of the task definition.
+                        let mut rng = ChaCha8Rng::seed_from_u64(0xC4A3_F000 + i as u64);
+                        sample_shapes_surface(&o.shapes, ch.num_points, &mut rng)
+                    }
+                    None => Vec::new(),
+                };
+                ObjectInfo {
+                    label,
+                    chamfer_points,
+                }
+            })
+            .collect();
+
+        let gravity = config.gravity_z_m_s2;
+        let sims = pool.install(|| {
+            (0..num_envs)
+                .into_par_iter()
+                .map(|i| factory(&scenes[i % scenes.len()]))
+                .collect::<Result<Vec<_>, _>>()
+        })?;
+        let instances = sims
+            .into_iter()
+            .enumerate()
+            .map(|(i, sim)| Instance::new(sim, i, i % infos.len(), instance_rng(0, i), gravity))
+            .collect::<Result<Vec<_>, _>>()?;
+
+        if config.kind == TaskKind::DownAir {
+            let bank = bank.as_ref().ok_or(TaskError::InvalidConfig {
+                field: "state_bank",
+                reason: "the down-air task needs a state bank".into(),
+            })?;
+            bank.check_joints(&instances[0].simulator().layout().joint_names)?;
+            for info in &infos {
+                if bank.states(&info.label).is_empty() {
+                    return Err(TaskError::EmptyBank {
+                        object: info.label.clone(),
+                    });
+                }
+            }
+        }
+
+        let spec = EnvSpec {
+            num_envs,
+            action_dim: NUM_ACTIONS,
+            action_low: vec![-1.0; NUM_ACTIONS],
+            action_high: vec![1.0; NUM_ACTIONS],
+            observation_spaces: vec![
+                ObservationSpace {
+                    name: FULL_SPACE.into(),
+                    dim: FULL_OBS_DIM,
+                },
+                ObservationSpace {
+                    name: REDUCED_SPACE.into(),
+                    dim: REDUCED_OBS_DIM,
+                },
+            ],
+            max_episode_steps: config.termination.max_episode_steps,
+        };
+        let mut env = Self {
+            spec,
+            shared: SharedTask {
+                config,
+                bank: bank.map(std::sync::Arc::new),
+            },
+            objects: infos,
+            instances,
+            pool,
+            obs: [
+                vec![0.0; num_envs * FULL_OBS_DIM],
+                vec![0.0; num_envs * REDUCED_OBS_DIM],
+            ],
+            final_obs: [
+                vec![0.0; num_envs * FULL_OBS_DIM],
+                vec![0.0; num_envs * REDUCED_OBS_DIM],
+            ],
+            rewards: vec![0.0; num_envs],
+            terminated: vec![false; num_envs],
+            truncated: vec![false; num_envs],
+            outcomes: vec![StepOutcome::default(); num_envs],
+            finished: Vec::new(),
+            stats: EnvStats::default(),
+            action_buf: vec![0.0; num_envs * NUM_ACTIONS],
+            record_torques: false,
+            torques: vec![0.0; num_envs * NUM_ACTIONS],
+            record_final_states: false,
+            final_states: Vec::new(),
+        };
+        env.reset_all(0)?;
+        Ok(env)
+    }
+
+    pub fn config(&self) -> &TaskConfig {
+        &self.shared.config
+    }
+
+    pub fn stats(&self) -> EnvStats {
+        self.stats
+    }
+
+    /// Number of distinct objects (instance `i` holds object `i % num_objects`).
+    pub fn num_objects(&self) -> usize {
+        self.objects.len()
+    }
+
+    /// Label of an object (its spec name, made unique with `#index` when names repeat).
+    pub fn object_label(&self, object: usize) -> &str {
+        &self.objects[object].label
+    }
+
+    /// The object an instance holds.
+    pub fn object_of(&self, env_index: usize) -> usize {
+        self.instances[env_index].object_index
+    }
+
+    /// Per-instance outcome flags of the last step (success, fell, unstable, error).
+    pub fn outcomes(&self) -> &[StepOutcome] {
+        &self.outcomes
+    }
+
+    pub fn instances(&self) -> &[Instance] {
+        &self.instances
+    }
+
+    /// Sets the vertical gravity of every instance (the gravity curriculum's output).
+    pub fn set_gravity_z(&mut self, gravity_z_m_s2: f64) -> Result<(), TaskError> {
+        if !gravity_z_m_s2.is_finite() {
+            return Err(TaskError::InvalidConfig {
+                field: "gravity_z_m_s2",
+                reason: format!("must be finite, got {gravity_z_m_s2}"),
+            });
+        }
+        self.shared.config.gravity_z_m_s2 = gravity_z_m_s2;
+        for inst in &mut self.instances {
+            inst.set_gravity_z(gravity_z_m_s2)?;
+        }
+        Ok(())
+    }
+
+    /// Record actuator torques (N·m, `[num_envs × 20]`) after every step.
+    pub fn set_record_torques(&mut self, on: bool) {
+        self.record_torques = on;
+    }
+
+    /// Actuator torques of the last physics step of the last control step (when recording).
+    pub fn torques(&self) -> &[f32] {
+        &self.torques
+    }
+
+    /// Keep the final configuration of every successful episode (for the state bank).
+    pub fn set_record_final_states(&mut self, on: bool) {
+        self.record_final_states = on;
+    }
+
+    /// `(object index, state)` of successful episodes since the last call.
+    pub fn take_final_states(&mut self) -> Vec<(usize, BankState)> {
+        std::mem::take(&mut self.final_states)
+    }
+
+    fn reset_all(&mut self, seed: u64) -> Result<(), TaskError> {
+        let shared = &self.shared;
+        let objects = &self.objects;
+        let [full, reduced] = &mut self.obs;
+        self.pool.install(|| {
+            self.instances
+                .par_iter_mut()
+                .zip(full.par_chunks_mut(FULL_OBS_DIM))
+                .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
+                .try_for_each(|((inst, f), r)| {
+                    inst.rng = instance_rng(seed, inst.index);
+                    inst.reset(shared, objects)?;
+                    inst.write_observations(shared, f, r);
+                    Ok::<(), TaskError>(())
+                })
+        })?;
+        self.rewards.fill(0.0);
+        self.terminated.fill(false);
+        self.truncated.fill(false);
+        self.outcomes.fill(StepOutcome::default());
+        self.finished.clear();
+        self.final_states.clear();
+        Ok(())
+    }
+
+    /// One control step of every instance (see the module docs for the failure rules).
+    pub fn step_actions(&mut self, actions: &[f32]) -> Result<(), TaskError> {
+        let n = self.instances.len();
+        if actions.len() != n * NUM_ACTIONS {
+            return Err(TaskError::WrongLength {
+                what: "action buffer",
+                expected: n * NUM_ACTIONS,
+                got: actions.len(),
+            });
+        }
+        self.action_buf.copy_from_slice(actions);
+        self.stats.nan_actions += sanitize_actions(&mut self.action_buf) as u64;
+
+        let shared = &self.shared;
+        let objects = &self.objects;
+        let (record_torques, record_states) = (self.record_torques, self.record_final_states);
+        let [full, reduced] = &mut self.obs;
+        let [final_full, final_reduced] = &mut self.final_obs;
+        let results: Vec<InstanceResult> = self.pool.install(|| {
+            self.instances
+                .par_iter_mut()
+                .zip(self.action_buf.par_chunks(NUM_ACTIONS))
+                .zip(full.par_chunks_mut(FULL_OBS_DIM))
+                .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
+                .zip(final_full.par_chunks_mut(FULL_OBS_DIM))
+                .zip(final_reduced.par_chunks_mut(REDUCED_OBS_DIM))
+                .map(|(((((inst, a), f), r), ff), fr)| {
+                    let outcome = inst.step(a, shared, objects);
+                    let torques = record_torques.then(|| {
+                        let mut t = [0.0f64; NUM_ACTIONS];
+                        inst.actuator_torques(&mut t);
+                        t.map(|v| v as f32)
+                    });
+                    let done = outcome.terminated || outcome.truncated;
+                    let mut result = InstanceResult {
+                        outcome,
+                        episode_return: inst.episode_return,
+                        length: inst.steps,
+                        final_state: None,
+                        torques,
+                        reset_error: None,
+                    };
+                    if !done {
+                        inst.write_observations(shared, f, r);
+                        return result;
+                    }
+                    if outcome.unstable {
+                        // The state after the step is not usable: the last finite observation
+                        // (still in the current rows) is the final one.
+                        ff.copy_from_slice(f);
+                        fr.copy_from_slice(r);
+                    } else {
+                        inst.write_observations(shared, ff, fr);
+                        if record_states && outcome.success {
+                            result.final_state = Some(inst.bank_state());
+                        }
+                    }
+                    match inst.reset(shared, objects) {
+                        Ok(()) => inst.write_observations(shared, f, r),
+                        Err(e) => result.reset_error = Some(e),
+                    }
+                    result
+                })
+                .collect()
+        });
+
+        self.stats.steps += n as u64;
+        let mut first_error = None;
+        for (i, res) in results.into_iter().enumerate() {
+            let o = res.outcome;
+            self.rewards[i] = o.reward as f32;
+            self.terminated[i] = o.terminated;
+            self.truncated[i] = o.truncated;
+            self.outcomes[i] = o;
+            if let Some(t) = res.torques {
+                self.torques[i * NUM_ACTIONS..(i + 1) * NUM_ACTIONS].copy_from_slice(&t);
+            }
+            if o.terminated || o.truncated {
+                self.stats.episodes += 1;
+                if o.success {
+                    self.stats.successes += 1;
+                } else if o.unstable {
+                    self.stats.instabilities += 1;
+                } else if o.fell {
+                    self.stats.falls += 1;
+                } else {
+                    self.stats.timeouts += 1;
+                }
+                self.finished.push(EpisodeRecord {
+                    env_index: i,
+                    episode_return: res.episode_return,
+                    length: res.length,
+                    success: o.success,
+                });
+            }
+            if let Some(s) = res.final_state {
+                self.final_states.push((self.instances[i].object_index, s));
+            }
+            if first_error.is_none() {
+                first_error = res.reset_error;
+            }
+        }
+        match first_error {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Instance `i`'s random stream for a base seed (independent ChaCha streams).
+fn instance_rng(seed: u64, index: usize) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(index as u64);
+    rng
+}
+
+/// Object labels: spec names, with `#index` appended where a name repeats.
+fn unique_labels(objects: &[ObjectSpec]) -> Vec<String> {
+    objects
+        .iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let repeated = objects.iter().filter(|p| p.name == o.name).count() > 1;
+            if repeated {
+                format!("{}#{i}", o.name)
+            } else {
+                o.name.clone()
+            }
+        })
+        .collect()
+}
+
+impl VecEnv for HandVecEnv {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
+        self.reset_all(seed).map_err(EnvError::from)
+    }
+
+    fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
+        let n = self.instances.len();
+        if actions.len() != n * NUM_ACTIONS {
+            return Err(EnvError::ActionSize {
+                got: actions.len(),
+                expected: n * NUM_ACTIONS,
+                num_envs: n,
+                action_dim: NUM_ACTIONS,
+            });
+        }
+        self.step_actions(actions).map_err(EnvError::from)
+    }
+
+    fn observations(&self, space: usize) -> &[f32] {
+        self.obs.get(space).map_or(&[], Vec::as_slice)
+    }
+
+    fn final_observations(&self, space: usize) -> &[f32] {
+        self.final_obs.get(space).map_or(&[], Vec::as_slice)
+    }
+
+    fn rewards(&self) -> &[f32] {
+        &self.rewards
+    }
+
+    fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+
+    fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+
+    fn take_finished_episodes(&mut self) -> Vec<EpisodeRecord> {
+        std::mem::take(&mut self.finished)
+    }
+}
