@@ -1,1 +1,27 @@
+//! Rapier backend for inhand.
+//!
+//! [`RapierSimulator`] compiles a [`inhand_core::Scene`] into a rapier3d 0.36 world: the
+//! jointed tree becomes reduced-coordinate multibodies (impulse joints cannot hold a hand of
+//! 10 g links together), loose objects become ordinary dynamic bodies, and every mass property
+//! comes from the scene (colliders have zero density). Rapier works in f32; the boundary
+//! converts to the core's f64.
+//!
+//! Semantics shared with the other backends (see the core's scene docs):
+//! - position actuators: `τ = clamp(kp·(target − q) − kd·q̇, ±force_limit)`, evaluated at the
+//!   start of each physics step and applied as a generalized joint force;
+//! - couplings: the spring-damper tendon of `JointCoupling`, same evaluation;
+//! - joint damping (implicit), armature and friction loss: Rapier's native per-DoF multibody
+//!   terms, which mean what MuJoCo's `damping`, `armature` and `frictionloss` mean;
+//! - contacts: friction combined by the maximum, no restitution, bodies never collide with
+//!   their parent (MuJoCo's default), collision groups by the AND rule;
+//! - `state()` carries a whole-world snapshot so `set_state` reproduces runs bit for bit
+//!   (see [`snapshot`]).
 
+mod convert;
+mod dynamics;
+mod model;
+mod readout;
+mod sim;
+pub mod snapshot;
+
+pub use sim::RapierSimulator;

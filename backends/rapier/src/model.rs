@@ -1,0 +1,310 @@
+//! Compiles a [`Scene`] into a Rapier world: rigid bodies with explicit mass properties,
+//! colliders, and reduced-coordinate multibodies for the jointed tree.
+//!
+//! Mapping (see the crate docs for the semantics):
+//! - a body welded (through `Joint::Fixed` links only) to the world → a fixed rigid body;
+//! - a `Joint::Revolute` body → a multibody link with a revolute joint about the scene axis
+//!   through the body origin; its parent is the parent body (or a fixed world anchor);
+//! - a `Joint::Fixed` body under a moving body → a multibody link with a fixed joint;
+//! - a `Joint::Free` body → an ordinary dynamic rigid body.
+
+use inhand_core::glam::DVec3;
+use inhand_core::math::Pose;
+use inhand_core::scene::{Body, Geom, Inertial, Joint, Scene, Shape};
+use inhand_core::SceneError;
+use rapier3d::prelude::*;
+
+use crate::convert::{pose_to_rapier, quat_to_rapier, rotation_x_to, vec_to_rapier};
+
+/// Name used in errors.
+pub const BACKEND: &str = "rapier";
+
+/// How a scene body is represented in Rapier.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BodyKind {
+    /// A fixed rigid body (welded to the world).
+    Fixed,
+    /// A link of a multibody.
+    Link,
+    /// A free-floating dynamic rigid body.
+    Free,
+}
+
+/// One scene body in the Rapier world.
+#[derive(Clone, Copy, Debug)]
+pub struct BodyMap {
+    pub kind: BodyKind,
+    pub handle: RigidBodyHandle,
+}
+
+/// One revolute joint (canonical order) in the Rapier world.
+#[derive(Clone, Copy, Debug)]
+pub struct JointMap {
+    /// The body the joint moves.
+    pub child: RigidBodyHandle,
+    /// Its parent (a fixed body, the world anchor, or another link).
+    pub parent: RigidBodyHandle,
+    pub multibody: MultibodyIndex,
+    /// Link id inside the multibody.
+    pub link_id: usize,
+    /// Index of the joint's coordinate in the multibody's generalized vectors.
+    pub dof: usize,
+    /// Joint axis in the child body frame.
+    pub axis_in_child: Vector,
+}
+
+/// Index tables from scene items to Rapier handles.
+#[derive(Clone, Debug)]
+pub struct ModelMap {
+    pub bodies: Vec<BodyMap>,
+    pub joints: Vec<JointMap>,
+    /// Per global geom (`ModelLayout::geom_names` order).
+    pub colliders: Vec<ColliderHandle>,
+}
+
+/// Everything Rapier needs, freshly built.
+pub struct BuiltWorld {
+    pub world: PhysicsWorld,
+    pub map: ModelMap,
+}
+
+/// Rapier mass properties of a scene inertial, with the mass (and inertia) scaled by `scale`.
+pub fn mass_properties(inertial: &Inertial, scale: f64) -> MassProperties {
+    MassProperties::with_principal_inertia_frame(
+        vec_to_rapier(inertial.com_m),
+        (inertial.mass_kg * scale) as f32,
+        vec_to_rapier(inertial.principal_inertia_kg_m2 * scale),
+        quat_to_rapier(inertial.principal_axes),
+    )
+}
+
+/// Collision groups with the scene's AND rule.
+pub fn interaction_groups(geom: &Geom) -> InteractionGroups {
+    InteractionGroups::new(
+        Group::from_bits_retain(geom.collision_group),
+        Group::from_bits_retain(geom.collision_mask),
+        InteractionTestMode::And,
+    )
+}
+
+/// A collider for a scene geom. Its density is 0: mass comes only from the body's `Inertial`.
+fn collider(geom: &Geom, geom_index: usize) -> Result<Collider, SceneError> {
+    let builder = match &geom.shape {
+        Shape::Sphere { radius_m } => ColliderBuilder::ball(*radius_m as f32),
+        Shape::Capsule {
+            radius_m,
+            half_length_m,
+        } => ColliderBuilder::capsule_z(*half_length_m as f32, *radius_m as f32),
+        Shape::Box { half_extents_m } => ColliderBuilder::cuboid(
+            half_extents_m.x as f32,
+            half_extents_m.y as f32,
+            half_extents_m.z as f32,
+        ),
+        Shape::ConvexHull(mesh) => {
+            let points: Vec<Vector> = mesh.vertices_m.iter().map(|v| vec_to_rapier(*v)).collect();
+            ColliderBuilder::convex_hull(&points).ok_or_else(|| SceneError::Unsupported {
+                backend: BACKEND,
+                reason: format!("convex hull of geom `{}` is degenerate", geom.name),
+            })?
+        }
+        Shape::Plane => ColliderBuilder::new(SharedShape::halfspace(Vector::Z)),
+    };
+    Ok(builder
+        .position(pose_to_rapier(&geom.pose))
+        .density(0.0)
+        .friction(geom.friction as f32)
+        .friction_combine_rule(CoefficientCombineRule::Max)
+        .restitution(0.0)
+        .collision_groups(interaction_groups(geom))
+        .user_data(geom_index as u128)
+        .build())
+}
+
+fn body_builder(kind: BodyKind, world_pose: &Pose, body: &Body) -> RigidBodyBuilder {
+    let builder = match kind {
+        BodyKind::Fixed => RigidBodyBuilder::fixed(),
+        BodyKind::Link | BodyKind::Free => RigidBodyBuilder::dynamic()
+            .additional_mass_properties(mass_properties(&body.inertial, 1.0))
+            .can_sleep(false),
+    };
+    let builder = builder.pose(pose_to_rapier(world_pose));
+    match (&body.joint, kind) {
+        // Rapier's damping is per unit mass (and inertia); the scene's is absolute.
+        (Joint::Free(free), BodyKind::Free) => {
+            let inertia = body.inertial.principal_inertia_kg_m2;
+            let mean_inertia = (inertia.x + inertia.y + inertia.z) / 3.0;
+            builder
+                .linear_damping((free.damping / body.inertial.mass_kg) as f32)
+                .angular_damping((free.damping / mean_inertia) as f32)
+        }
+        _ => builder,
+    }
+}
+
+/// The joint frame of a body in its own frame: origin at the body origin, x along the axis.
+fn child_joint_frame(axis: DVec3) -> Pose {
+    Pose::new(DVec3::ZERO, rotation_x_to(axis))
+}
+
+/// Builds the Rapier world of a validated scene.
+pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
+    scene.validate()?;
+    let opts = &scene.options;
+    let mut world = PhysicsWorld::new();
+    world.gravity = vec_to_rapier(opts.gravity_m_s2);
+    world.integration_parameters.dt = opts.timestep_s as f32;
+    world.integration_parameters.num_solver_iterations = opts.solver_iterations as usize;
+
+    let rest = scene.rest_poses();
+    let mut bodies: Vec<BodyMap> = Vec::with_capacity(scene.bodies.len());
+    let mut world_anchor: Option<RigidBodyHandle> = None;
+    // (child handle, parent handle, joint) in body order; inserted after all bodies exist.
+    let mut pending: Vec<(RigidBodyHandle, RigidBodyHandle, GenericJoint, Option<DVec3>)> =
+        Vec::new();
+    // Global geom order: body geoms in body order, then static geoms.
+    let mut colliders: Vec<ColliderHandle> = Vec::new();
+
+    for (i, body) in scene.bodies.iter().enumerate() {
+        let parent_kind = body.parent.map(|p| bodies[p].kind);
+        let kind = match (&body.joint, parent_kind) {
+            (Joint::Free(_), _) => BodyKind::Free,
+            (_, Some(BodyKind::Free)) => {
+                return Err(SceneError::Unsupported {
+                    backend: BACKEND,
+                    reason: format!(
+                        "body `{}` is jointed to the free body; articulated free bodies are not supported",
+                        body.name
+                    ),
+                })
+            }
+            (Joint::Fixed, None | Some(BodyKind::Fixed)) => BodyKind::Fixed,
+            (Joint::Fixed, Some(BodyKind::Link)) | (Joint::Revolute(_), _) => BodyKind::Link,
+        };
+        let handle = world
+            .bodies
+            .insert(body_builder(kind, &rest[i], body).build());
+        for geom in &body.geoms {
+            let c = collider(geom, colliders.len())?;
+            colliders.push(
+                world
+                    .colliders
+                    .insert_with_parent(c, handle, &mut world.bodies),
+            );
+        }
+        if kind == BodyKind::Link {
+            let parent = match body.parent {
+                Some(p) => bodies[p].handle,
+                None => *world_anchor.get_or_insert_with(|| {
+                    world.bodies.insert(RigidBodyBuilder::fixed().build())
+                }),
+            };
+            let (joint, axis) = match &body.joint {
+                Joint::Revolute(j) => {
+                    let frame2 = child_joint_frame(j.axis);
+                    let frame1 = body.pose_in_parent.compose(&frame2);
+                    let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                        .local_frame1(pose_to_rapier(&frame1))
+                        .local_frame2(pose_to_rapier(&frame2))
+                        // MuJoCo's default: a body never collides with its parent.
+                        .contacts_enabled(false);
+                    if let Some([lo, hi]) = j.range_rad {
+                        builder = builder.limits(JointAxis::AngX, [lo as f32, hi as f32]);
+                    }
+                    (builder.build(), Some(j.axis))
+                }
+                _ => (
+                    GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
+                        .local_frame1(pose_to_rapier(&body.pose_in_parent))
+                        .contacts_enabled(false)
+                        .build(),
+                    None,
+                ),
+            };
+            pending.push((handle, parent, joint, axis));
+        }
+        bodies.push(BodyMap { kind, handle });
+    }
+    for geom in &scene.static_geoms {
+        let c = collider(geom, colliders.len())?;
+        colliders.push(world.colliders.insert(c));
+    }
+
+    for (child, parent, joint, _) in &pending {
+        world
+            .multibody_joints
+            .insert(*parent, *child, *joint, true)
+            .ok_or_else(|| SceneError::Unsupported {
+                backend: BACKEND,
+                reason: "Rapier refused a multibody joint (the tree has a cycle?)".into(),
+            })?;
+    }
+    settle_multibodies(&mut world);
+
+    // Joint tables (canonical order = body order of revolute joints).
+    let mut joints = Vec::new();
+    for (body_id, joint) in scene.revolute_joints() {
+        let child = bodies[body_id].handle;
+        let Some((_, parent, _, _)) = pending.iter().find(|(c, ..)| *c == child) else {
+            return Err(SceneError::Unsupported {
+                backend: BACKEND,
+                reason: format!("joint `{}` was not built", joint.name),
+            });
+        };
+        let link = world
+            .multibody_joints
+            .rigid_body_link(child)
+            .copied()
+            .ok_or_else(|| SceneError::Unsupported {
+                backend: BACKEND,
+                reason: format!("joint `{}` has no multibody link", joint.name),
+            })?;
+        let mb = world
+            .multibody_joints
+            .get_multibody_mut(link.multibody)
+            .ok_or_else(|| SceneError::Unsupported {
+                backend: BACKEND,
+                reason: "multibody vanished".into(),
+            })?;
+        let dof = mb.link(link.id).map(|l| l.assembly_id()).unwrap_or(0);
+        mb.damping_mut()[dof] = joint.damping_nm_s_per_rad as f32;
+        mb.armature_mut()[dof] = joint.armature_kg_m2 as f32;
+        mb.frictions_mut()[dof] = joint.friction_loss_nm as f32;
+        joints.push(JointMap {
+            child,
+            parent: *parent,
+            multibody: link.multibody,
+            link_id: link.id,
+            dof,
+            axis_in_child: vec_to_rapier(joint.axis),
+        });
+    }
+    Ok(BuiltWorld {
+        world,
+        map: ModelMap {
+            bodies,
+            joints,
+            colliders,
+        },
+    })
+}
+
+/// Resolves every multibody's root type (fixed roots drop their six free DoFs) so that DoF
+/// indices are final, and places the links at their rest poses.
+fn settle_multibodies(world: &mut PhysicsWorld) {
+    let roots: Vec<MultibodyIndex> = world
+        .multibody_joints
+        .multibodies()
+        .filter_map(|mb| {
+            world
+                .multibody_joints
+                .rigid_body_link(mb.root().rigid_body_handle())
+                .map(|l| l.multibody)
+        })
+        .collect();
+    for index in roots {
+        if let Some(mb) = world.multibody_joints.get_multibody_mut(index) {
+            mb.forward_kinematics(&world.bodies, true);
+            mb.update_rigid_bodies(&mut world.bodies, true);
+        }
+    }
+}

@@ -1,0 +1,234 @@
+//! Reading and writing the scene-level state of a Rapier world: joint coordinates, free-body
+//! poses and origin twists, link poses and twists, contacts.
+//!
+//! Rapier's linear velocities are those of the centre of mass; the scene's are those of the
+//! body origin. Both directions convert with the same f64 lever arm `R·com_local`, so a state
+//! read and written back is bit-identical in f32.
+
+use inhand_core::glam::DVec3;
+use inhand_core::math::{Pose, Twist};
+use inhand_core::scene::{BodyId, Scene};
+use inhand_core::{Contact, FreeBodyState, ModelLayout};
+use rapier3d::geometry::NEW_CONTACT_BIT;
+use rapier3d::na::{DVector, Vector6};
+use rapier3d::prelude::*;
+
+use crate::convert::{pose_from_rapier, quat_to_rapier_exact, vec_from_rapier, vec_to_rapier};
+use crate::model::{BodyKind, ModelMap};
+
+/// Index of a revolute joint's angle in `MultibodyJoint::coords` (the AngX axis).
+const ANG_X: usize = 3;
+
+/// Joint positions and velocities in canonical order.
+pub fn joint_state(world: &PhysicsWorld, map: &ModelMap, q: &mut [f64], qd: &mut [f64]) {
+    for (j, joint) in map.joints.iter().enumerate() {
+        let Some(mb) = world.multibody_joints.get_multibody(joint.multibody) else {
+            continue;
+        };
+        if let Some(link) = mb.link(joint.link_id) {
+            if let Some(out) = q.get_mut(j) {
+                *out = link.joint().coords()[ANG_X] as f64;
+            }
+        }
+        if let Some(out) = qd.get_mut(j) {
+            *out = mb.generalized_velocity()[joint.dof] as f64;
+        }
+    }
+}
+
+/// Writes joint positions and velocities exactly (f64 → f32) and updates the link poses.
+pub fn write_joint_state(world: &mut PhysicsWorld, map: &ModelMap, q: &[f64], qd: &[f64]) {
+    let mut touched: Vec<MultibodyIndex> = Vec::new();
+    for joint in &map.joints {
+        if !touched.contains(&joint.multibody) {
+            touched.push(joint.multibody);
+        }
+    }
+    for index in touched {
+        let Some(mb) = world.multibody_joints.get_multibody_mut(index) else {
+            continue;
+        };
+        let ndofs = mb.ndofs();
+        // Coordinates can only be displaced: `c + (−c)` is exactly 0 and `0 + t·1` exactly t.
+        let mut back = vec![0.0f32; ndofs];
+        let mut to = vec![0.0f32; ndofs];
+        for (j, joint) in map.joints.iter().enumerate() {
+            if joint.multibody != index {
+                continue;
+            }
+            if let Some(link) = mb.link(joint.link_id) {
+                back[joint.dof] = -link.joint().coords()[ANG_X];
+            }
+            to[joint.dof] = q[j] as f32;
+        }
+        mb.apply_displacements(&back);
+        mb.apply_displacements(&to);
+        let mut v = mb.generalized_velocity_mut();
+        for (j, joint) in map.joints.iter().enumerate() {
+            if joint.multibody == index {
+                v[joint.dof] = qd[j] as f32;
+            }
+        }
+        mb.forward_kinematics(&world.bodies, false);
+        mb.update_rigid_bodies(&mut world.bodies, true);
+    }
+    // Give the link bodies their velocities too (Rapier recomputes them each step; this keeps
+    // read-outs and collision prediction consistent right after a restore).
+    for body in &map.bodies {
+        if body.kind != BodyKind::Link {
+            continue;
+        }
+        if let Some((v, w)) = link_com_velocity(world, body.handle) {
+            if let Some(rb) = world.bodies.get_mut(body.handle) {
+                rb.set_linvel(v, false);
+                rb.set_angvel(w, false);
+            }
+        }
+    }
+}
+
+/// COM velocity and angular velocity of a multibody link from `J·q̇`.
+fn link_com_velocity(world: &PhysicsWorld, handle: RigidBodyHandle) -> Option<(Vector, Vector)> {
+    let link = world.multibody_joints.rigid_body_link(handle)?;
+    let mb = world.multibody_joints.get_multibody(link.multibody)?;
+    let jac = mb.body_jacobian(link.id);
+    let qd: DVector<Real> = mb.generalized_velocity().into_owned();
+    if jac.ncols() != qd.len() {
+        return None;
+    }
+    let v: Vector6<Real> = jac * qd;
+    Some((
+        Vector::new(v[0], v[1], v[2]),
+        Vector::new(v[3], v[4], v[5]),
+    ))
+}
+
+/// Lever arm from the body origin to its centre of mass, world frame, f64.
+fn com_offset(rb: &RigidBody) -> DVec3 {
+    let pose = pose_from_rapier(rb.position());
+    pose.rotation * vec_from_rapier(rb.local_center_of_mass())
+}
+
+/// Pose and origin twist of a free body.
+pub fn free_body_state(
+    world: &PhysicsWorld,
+    map: &ModelMap,
+    scene: &Scene,
+    body: BodyId,
+) -> FreeBodyState {
+    FreeBodyState {
+        pose: body_pose(world, map, body),
+        twist: body_twist(world, map, scene, body),
+    }
+}
+
+/// Writes a free body's pose and origin twist.
+pub fn write_free_body(
+    world: &mut PhysicsWorld,
+    map: &ModelMap,
+    _scene: &Scene,
+    body: BodyId,
+    state: &FreeBodyState,
+) {
+    let Some(b) = map.bodies.get(body) else {
+        return;
+    };
+    let Some(rb) = world.bodies.get_mut(b.handle) else {
+        return;
+    };
+    let p = &state.pose;
+    let pose = rapier3d::math::Pose::from_parts(
+        vec_to_rapier(p.position_m),
+        quat_to_rapier_exact(p.rotation),
+    );
+    rb.set_position(pose, true);
+    let omega = state.twist.angular_rad_s;
+    let v_com = state.twist.linear_m_s + omega.cross(com_offset(rb));
+    rb.set_linvel(vec_to_rapier(v_com), true);
+    rb.set_angvel(vec_to_rapier(omega), true);
+}
+
+/// World pose of a body frame.
+pub fn body_pose(world: &PhysicsWorld, map: &ModelMap, body: BodyId) -> Pose {
+    let Some(b) = map.bodies.get(body) else {
+        return Pose::IDENTITY;
+    };
+    if b.kind == BodyKind::Link {
+        if let Some(link) = world.multibody_joints.rigid_body_link(b.handle) {
+            if let Some(l) = world
+                .multibody_joints
+                .get_multibody(link.multibody)
+                .and_then(|mb| mb.link(link.id))
+            {
+                return pose_from_rapier(l.local_to_world());
+            }
+        }
+    }
+    world
+        .bodies
+        .get(b.handle)
+        .map_or(Pose::IDENTITY, |rb| pose_from_rapier(rb.position()))
+}
+
+/// Velocity of a body's origin and its angular velocity, world frame.
+pub fn body_twist(world: &PhysicsWorld, map: &ModelMap, _scene: &Scene, body: BodyId) -> Twist {
+    let Some(b) = map.bodies.get(body) else {
+        return Twist::default();
+    };
+    let Some(rb) = world.bodies.get(b.handle) else {
+        return Twist::default();
+    };
+    let (v_com, omega) = match b.kind {
+        BodyKind::Fixed => return Twist::default(),
+        BodyKind::Free => (rb.linvel(), rb.angvel()),
+        BodyKind::Link => match link_com_velocity(world, b.handle) {
+            Some(v) => v,
+            None => return Twist::default(),
+        },
+    };
+    let omega = vec_from_rapier(omega);
+    let r = match b.kind {
+        BodyKind::Link => {
+            let pose = body_pose(world, map, body);
+            pose.rotation * vec_from_rapier(rb.local_center_of_mass())
+        }
+        _ => com_offset(rb),
+    };
+    Twist {
+        linear_m_s: vec_from_rapier(v_com) - omega.cross(r),
+        angular_rad_s: omega,
+    }
+}
+
+/// Active contacts with their normal forces over the last physics step.
+pub fn contacts(world: &PhysicsWorld, layout: &ModelLayout, out: &mut Vec<Contact>) {
+    out.clear();
+    let dt = world.integration_parameters.dt as f64;
+    let geom_of = |h: ColliderHandle| world.colliders.get(h).map(|c| c.user_data as usize);
+    for pair in world.narrow_phase.contact_pairs() {
+        let Some(rigid) = pair.rigid() else {
+            continue;
+        };
+        let (Some(ga), Some(gb)) = (geom_of(pair.collider1), geom_of(pair.collider2)) else {
+            continue;
+        };
+        for m in rigid.solver_manifolds() {
+            let normal = vec_from_rapier(m.data.normal);
+            for sc in m.data.solver_contacts.iter() {
+                let id = (sc.contact_id[0] & !NEW_CONTACT_BIT) as usize;
+                let impulse = m.points.get(id).map_or(0.0, |p| p.data.impulse as f64);
+                let (p1, p2) = m.data.solver_contact_world_points(sc, &world.bodies);
+                out.push(Contact {
+                    geom_a: ga,
+                    geom_b: gb,
+                    body_a: layout.geom_bodies.get(ga).copied().flatten(),
+                    body_b: layout.geom_bodies.get(gb).copied().flatten(),
+                    position_m: (vec_from_rapier(p1) + vec_from_rapier(p2)) * 0.5,
+                    normal,
+                    depth_m: -(sc.dist as f64),
+                    normal_force_n: if dt > 0.0 { impulse / dt } else { 0.0 },
+                });
+            }
+        }
+    }
+}

@@ -1,0 +1,547 @@
+//! [`RapierSimulator`]: the [`Simulator`] trait on a Rapier world.
+
+use inhand_core::glam::DVec3;
+use inhand_core::math::{is_finite_vec, Pose, Twist};
+use inhand_core::scene::{BodyId, Scene};
+use inhand_core::simulator::point_twist;
+use inhand_core::{
+    Contact, DynamicsParams, FreeBodyState, ModelLayout, SimError, SimState, Simulator, StepReport,
+};
+use rapier3d::prelude::*;
+
+use crate::convert::vec_to_rapier;
+use crate::dynamics::apply_dynamics;
+use crate::model::{build, BodyKind, ModelMap, BACKEND};
+use crate::readout;
+use crate::snapshot::{self, WorldParts};
+
+/// Position servo gains in force (see [`inhand_core::scene::Actuator`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ActuatorGains {
+    pub joint: usize,
+    pub kp: f64,
+    pub kd: f64,
+    pub force_limit: f64,
+}
+
+/// A coupling in joint indices (see [`inhand_core::scene::JointCoupling`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct CouplingTerms {
+    pub follower: usize,
+    pub leader: usize,
+    pub ratio: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+/// A scene running on Rapier (reduced-coordinate multibodies, f32).
+///
+/// Semantics, per physics step of `timestep_s`:
+/// - actuators apply `τ = clamp(kp·(target − q) − kd·q̇, ±force_limit)` from the state at the
+///   start of the step (explicit, like MuJoCo's position actuators);
+/// - couplings apply `τ_f = −(k·e + c·ė)`, `τ_l = +ratio·(k·e + c·ė)` (explicit);
+/// - joint damping, armature and friction loss are Rapier's native multibody terms: damping
+///   is implicit (`dt·d` on the mass-matrix diagonal, like MuJoCo's Euler integrator),
+///   armature adds to the joint's own diagonal, friction loss is a bounded velocity
+///   constraint.
+///
+/// Generalized forces enter as equal and opposite torques about the joint axis on the child
+/// and parent links, which project onto exactly that one joint coordinate.
+pub struct RapierSimulator {
+    scene: Scene,
+    layout: ModelLayout,
+    world: PhysicsWorld,
+    /// The freshly built world, never stepped: the base of every cold restore.
+    template: WorldParts,
+    map: ModelMap,
+    dynamics: DynamicsParams,
+    actuators: Vec<ActuatorGains>,
+    couplings: Vec<CouplingTerms>,
+    gravity: DVec3,
+    targets_rad: Vec<f64>,
+    torques_nm: Vec<f64>,
+    time_s: f64,
+    /// Per-joint scratch: q, q̇ and generalized force.
+    q: Vec<f64>,
+    qd: Vec<f64>,
+    tau: Vec<f64>,
+}
+
+impl RapierSimulator {
+    /// Compiles a scene; fails with a typed error if it is invalid or unsupported.
+    pub fn new(scene: &Scene) -> Result<Self, SimError> {
+        let built = build(scene)?;
+        let layout = ModelLayout::new(scene);
+        let dynamics = DynamicsParams::nominal(scene);
+        let actuators = scene
+            .actuators
+            .iter()
+            .zip(&layout.actuator_joints)
+            .map(|(a, &joint)| ActuatorGains {
+                joint,
+                kp: a.kp_nm_per_rad,
+                kd: a.kd_nm_s_per_rad,
+                force_limit: a.force_limit_nm,
+            })
+            .collect();
+        let joint_index = |name: &str| layout.joint(name);
+        let couplings = scene
+            .couplings
+            .iter()
+            .map(|c| {
+                Ok(CouplingTerms {
+                    follower: joint_index(&c.follower)?,
+                    leader: joint_index(&c.leader)?,
+                    ratio: c.ratio,
+                    stiffness: c.stiffness_nm_per_rad,
+                    damping: c.damping_nm_s_per_rad,
+                })
+            })
+            .collect::<Result<Vec<_>, SimError>>()?;
+        // Targets start at zero, clamped into range (MuJoCo clamps a zero control the same way).
+        let targets_rad: Vec<f64> = layout
+            .actuator_target_ranges_rad
+            .iter()
+            .map(|&[lo, hi]| 0.0f64.clamp(lo, hi))
+            .collect();
+        let n = layout.num_joints();
+        let mut sim = Self {
+            scene: scene.clone(),
+            template: WorldParts::of(&built.world),
+            world: built.world,
+            map: built.map,
+            dynamics,
+            actuators,
+            couplings,
+            gravity: scene.options.gravity_m_s2,
+            torques_nm: vec![0.0; layout.num_actuators()],
+            targets_rad,
+            time_s: 0.0,
+            q: vec![0.0; n],
+            qd: vec![0.0; n],
+            tau: vec![0.0; n],
+            layout,
+        };
+        let initial = sim.rest_state();
+        sim.restore_cold(&initial)?;
+        Ok(sim)
+    }
+
+    /// The state at zero joint positions, free bodies at their scene poses, at rest.
+    fn rest_state(&self) -> SimState {
+        let rest = self.scene.rest_poses();
+        SimState {
+            time_s: 0.0,
+            joint_positions_rad: vec![0.0; self.layout.num_joints()],
+            joint_velocities_rad_s: vec![0.0; self.layout.num_joints()],
+            free_bodies: self
+                .layout
+                .free_bodies
+                .iter()
+                .map(|&b| FreeBodyState {
+                    pose: rest[b],
+                    twist: Twist::default(),
+                })
+                .collect(),
+            actuator_targets_rad: self.targets_rad.clone(),
+            engine_cache: Vec::new(),
+        }
+    }
+
+    /// Restores from the pristine world: deterministic in `state` alone.
+    fn restore_cold(&mut self, state: &SimState) -> Result<(), SimError> {
+        self.world = self.template.to_world();
+        self.world.gravity = vec_to_rapier(self.gravity);
+        apply_dynamics(
+            &mut self.world,
+            &self.map,
+            &self.scene,
+            &self.template,
+            &self.dynamics,
+        );
+        readout::write_joint_state(
+            &mut self.world,
+            &self.map,
+            &state.joint_positions_rad,
+            &state.joint_velocities_rad_s,
+        );
+        for (&body, fb) in self.layout.free_bodies.iter().zip(&state.free_bodies) {
+            readout::write_free_body(&mut self.world, &self.map, &self.scene, body, fb);
+        }
+        // Contacts of the restored configuration (also settles collider poses).
+        self.world.detect_collisions(&(), &());
+        Ok(())
+    }
+
+    fn check_state_lengths(&self, state: &SimState) -> Result<(), SimError> {
+        let len = |what: &'static str, expected: usize, got: usize| {
+            if expected == got {
+                Ok(())
+            } else {
+                Err(SimError::WrongLength {
+                    what,
+                    expected,
+                    got,
+                })
+            }
+        };
+        let nj = self.layout.num_joints();
+        len("joint positions", nj, state.joint_positions_rad.len())?;
+        len("joint velocities", nj, state.joint_velocities_rad_s.len())?;
+        len(
+            "free bodies",
+            self.layout.free_bodies.len(),
+            state.free_bodies.len(),
+        )?;
+        let finite = |what: &'static str, values: &[f64]| {
+            for (i, &value) in values.iter().enumerate() {
+                if !value.is_finite() {
+                    return Err(SimError::NotFinite {
+                        what,
+                        index: i,
+                        name: self.layout.joint_names[i].clone(),
+                        value,
+                    });
+                }
+            }
+            Ok(())
+        };
+        finite("joint positions", &state.joint_positions_rad)?;
+        finite("joint velocities", &state.joint_velocities_rad_s)?;
+        for (i, fb) in state.free_bodies.iter().enumerate() {
+            let q = fb.pose.rotation;
+            let ok = is_finite_vec(fb.pose.position_m)
+                && is_finite_vec(fb.twist.linear_m_s)
+                && is_finite_vec(fb.twist.angular_rad_s)
+                && [q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
+                && (q.length() - 1.0).abs() < 1e-3;
+            if !ok {
+                return Err(SimError::NotFinite {
+                    what: "free body state",
+                    index: i,
+                    name: self.layout.body_names[self.layout.free_bodies[i]].clone(),
+                    value: f64::NAN,
+                });
+            }
+        }
+        if !state.time_s.is_finite() {
+            return Err(SimError::NotFinite {
+                what: "time",
+                index: 0,
+                name: "time_s".into(),
+                value: state.time_s,
+            });
+        }
+        Ok(())
+    }
+
+    /// The visible (non-cache) part of the state of a world.
+    fn visible_state(&self, world: &PhysicsWorld) -> (Vec<f64>, Vec<f64>, Vec<FreeBodyState>) {
+        let mut q = vec![0.0; self.layout.num_joints()];
+        let mut qd = vec![0.0; self.layout.num_joints()];
+        readout::joint_state(world, &self.map, &mut q, &mut qd);
+        let free = self
+            .layout
+            .free_bodies
+            .iter()
+            .map(|&b| readout::free_body_state(world, &self.map, &self.scene, b))
+            .collect();
+        (q, qd, free)
+    }
+
+    /// Generalized joint forces of actuators and couplings at the current state.
+    fn compute_joint_forces(&mut self) {
+        readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
+        self.tau.iter_mut().for_each(|t| *t = 0.0);
+        for (a, (gains, &target)) in self.actuators.iter().zip(&self.targets_rad).enumerate() {
+            let j = gains.joint;
+            let torque = (gains.kp * (target - self.q[j]) - gains.kd * self.qd[j])
+                .clamp(-gains.force_limit, gains.force_limit);
+            self.torques_nm[a] = torque;
+            self.tau[j] += torque;
+        }
+        for c in &self.couplings {
+            let e = self.q[c.follower] - c.ratio * self.q[c.leader];
+            let e_dot = self.qd[c.follower] - c.ratio * self.qd[c.leader];
+            let s = c.stiffness * e + c.damping * e_dot;
+            self.tau[c.follower] -= s;
+            self.tau[c.leader] += c.ratio * s;
+        }
+    }
+
+    /// Writes `self.tau` as torque pairs on the link bodies (replacing last step's).
+    fn apply_joint_forces(&mut self) {
+        for b in &self.map.bodies {
+            if b.kind == BodyKind::Link {
+                if let Some(rb) = self.world.bodies.get_mut(b.handle) {
+                    rb.reset_torques(false);
+                }
+            }
+        }
+        for (joint, &tau) in self.map.joints.iter().zip(&self.tau) {
+            if tau == 0.0 {
+                continue;
+            }
+            let Some(child) = self.world.bodies.get_mut(joint.child) else {
+                continue;
+            };
+            let torque = *child.rotation() * joint.axis_in_child * tau as f32;
+            child.add_torque(torque, false);
+            if let Some(parent) = self.world.bodies.get_mut(joint.parent) {
+                parent.add_torque(-torque, false);
+            }
+        }
+    }
+
+    fn check_finite(&self) -> Result<(), String> {
+        if !self.world.quarantine().is_empty() {
+            return Err(format!(
+                "Rapier quarantined {} non-finite bodies",
+                self.world.quarantine().bodies().len()
+            ));
+        }
+        for (j, (&q, &qd)) in self.q.iter().zip(&self.qd).enumerate() {
+            if !(q.is_finite() && qd.is_finite()) {
+                return Err(format!(
+                    "joint `{}` is not finite (q = {q}, q̇ = {qd})",
+                    self.layout.joint_names[j]
+                ));
+            }
+        }
+        for (i, b) in self.map.bodies.iter().enumerate() {
+            if b.kind == BodyKind::Fixed {
+                continue;
+            }
+            let Some(rb) = self.world.bodies.get(b.handle) else {
+                continue;
+            };
+            let p = rb.position();
+            let ok = p.translation.is_finite()
+                && p.rotation.is_finite()
+                && rb.linvel().is_finite()
+                && rb.angvel().is_finite();
+            if !ok {
+                return Err(format!("body `{}` is not finite", self.layout.body_names[i]));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Simulator for RapierSimulator {
+    fn backend_name(&self) -> &'static str {
+        BACKEND
+    }
+
+    fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    fn layout(&self) -> &ModelLayout {
+        &self.layout
+    }
+
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    fn state(&self) -> SimState {
+        let (q, qd, free) = self.visible_state(&self.world);
+        let engine_cache = match snapshot::encode(&self.world) {
+            Ok(cache) => cache,
+            Err(e) => {
+                log::warn!("rapier: snapshot failed ({e}); this state restores cold");
+                Vec::new()
+            }
+        };
+        SimState {
+            time_s: self.time_s,
+            joint_positions_rad: q,
+            joint_velocities_rad_s: qd,
+            free_bodies: free,
+            actuator_targets_rad: self.targets_rad.clone(),
+            engine_cache,
+        }
+    }
+
+    fn set_state(&mut self, state: &SimState) -> Result<(), SimError> {
+        self.check_state_lengths(state)?;
+        self.layout
+            .check_actuator_targets(&state.actuator_targets_rad)?;
+        let warm = match snapshot::decode(&state.engine_cache) {
+            Ok(world) => {
+                let visible = self.visible_state(&world);
+                // Only a snapshot of exactly this state may stand in for it.
+                (visible
+                    == (
+                        state.joint_positions_rad.clone(),
+                        state.joint_velocities_rad_s.clone(),
+                        state.free_bodies.clone(),
+                    )
+                    && world.bodies.len() == self.template.bodies.len())
+                .then_some(world)
+            }
+            Err(snapshot::SnapshotError::NotASnapshot) => None,
+            Err(e) => {
+                log::warn!("rapier: ignoring engine cache ({e}); restoring cold");
+                None
+            }
+        };
+        match warm {
+            Some(world) => {
+                self.world = world;
+                self.world.gravity = vec_to_rapier(self.gravity);
+                apply_dynamics(
+                    &mut self.world,
+                    &self.map,
+                    &self.scene,
+                    &self.template,
+                    &self.dynamics,
+                );
+            }
+            None => self.restore_cold(state)?,
+        }
+        self.targets_rad.copy_from_slice(&state.actuator_targets_rad);
+        self.time_s = state.time_s;
+        self.torques_nm.iter_mut().for_each(|t| *t = 0.0);
+        Ok(())
+    }
+
+    fn set_actuator_targets(&mut self, targets_rad: &[f64]) -> Result<(), SimError> {
+        self.layout.check_actuator_targets(targets_rad)?;
+        for (t, (&v, &[lo, hi])) in self
+            .targets_rad
+            .iter_mut()
+            .zip(targets_rad.iter().zip(&self.layout.actuator_target_ranges_rad))
+        {
+            *t = v.clamp(lo, hi);
+        }
+        Ok(())
+    }
+
+    fn step(&mut self) -> Result<StepReport, SimError> {
+        let substeps = self.scene.options.substeps;
+        let dt = self.scene.options.timestep_s;
+        for _ in 0..substeps {
+            self.compute_joint_forces();
+            self.apply_joint_forces();
+            self.world.step();
+            self.time_s += dt;
+            readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
+            if let Err(reason) = self.check_finite() {
+                return Err(SimError::Unstable {
+                    time_s: self.time_s,
+                    reason,
+                });
+            }
+        }
+        Ok(StepReport {
+            physics_steps: substeps,
+            warnings: 0,
+        })
+    }
+
+    fn joint_positions(&self, out_rad: &mut [f64]) {
+        let mut qd = vec![0.0; self.layout.num_joints()];
+        readout::joint_state(&self.world, &self.map, out_rad, &mut qd);
+    }
+
+    fn joint_velocities(&self, out_rad_s: &mut [f64]) {
+        let mut q = vec![0.0; self.layout.num_joints()];
+        readout::joint_state(&self.world, &self.map, &mut q, out_rad_s);
+    }
+
+    fn actuator_torques(&self, out_nm: &mut [f64]) {
+        for (o, &t) in out_nm.iter_mut().zip(&self.torques_nm) {
+            *o = t;
+        }
+    }
+
+    fn body_pose(&self, body: BodyId) -> Pose {
+        readout::body_pose(&self.world, &self.map, body)
+    }
+
+    fn body_twist(&self, body: BodyId) -> Twist {
+        readout::body_twist(&self.world, &self.map, &self.scene, body)
+    }
+
+    fn site_pose(&self, site: usize) -> Pose {
+        let Some(&body) = self.layout.site_bodies.get(site) else {
+            return Pose::IDENTITY;
+        };
+        let local = site_local_pose(&self.scene, &self.layout, site);
+        self.body_pose(body).compose(&local)
+    }
+
+    fn site_twist(&self, site: usize) -> Twist {
+        let Some(&body) = self.layout.site_bodies.get(site) else {
+            return Twist::default();
+        };
+        let pose = self.body_pose(body);
+        let site_world = self.site_pose(site).position_m;
+        point_twist(&pose, &self.body_twist(body), site_world)
+    }
+
+    fn set_gravity(&mut self, gravity_m_s2: DVec3) -> Result<(), SimError> {
+        if !is_finite_vec(gravity_m_s2) {
+            return Err(SimError::NotFinite {
+                what: "gravity",
+                index: 0,
+                name: "gravity".into(),
+                value: f64::NAN,
+            });
+        }
+        self.gravity = gravity_m_s2;
+        self.world.gravity = vec_to_rapier(gravity_m_s2);
+        Ok(())
+    }
+
+    fn gravity(&self) -> DVec3 {
+        self.gravity
+    }
+
+    fn set_dynamics(&mut self, params: &DynamicsParams) -> Result<(), SimError> {
+        params.check(&self.layout)?;
+        self.dynamics = params.clone();
+        for (gains, (&kp, &kd)) in self
+            .actuators
+            .iter_mut()
+            .zip(params.actuator_kp.iter().zip(&params.actuator_kd))
+        {
+            gains.kp = kp;
+            gains.kd = kd;
+        }
+        apply_dynamics(
+            &mut self.world,
+            &self.map,
+            &self.scene,
+            &self.template,
+            &self.dynamics,
+        );
+        Ok(())
+    }
+
+    fn dynamics(&self) -> DynamicsParams {
+        self.dynamics.clone()
+    }
+
+    fn contacts(&self, out: &mut Vec<Contact>) {
+        readout::contacts(&self.world, &self.layout, out);
+    }
+}
+
+fn site_local_pose(scene: &Scene, layout: &ModelLayout, site: usize) -> Pose {
+    let body = layout.site_bodies[site];
+    let first = layout.site_bodies.iter().position(|&b| b == body).unwrap_or(site);
+    scene.bodies[body]
+        .sites
+        .get(site - first)
+        .map_or(Pose::IDENTITY, |s| s.pose)
+}
+
+/// Keeps the compiler honest about the trait's `Send` bound.
+#[allow(dead_code)]
+fn assert_send() {
+    fn is_send<T: Send>() {}
+    is_send::<RapierSimulator>();
+}
