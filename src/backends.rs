@@ -3,15 +3,18 @@
 //! This is the only place in the facade that names an engine: everything downstream receives a
 //! [`SimulatorFactory`].
 
+#[cfg(any(feature = "rapier", feature = "mujoco"))]
 use std::sync::Arc;
 
-use inhand_core::{Scene, SimError, Simulator};
+#[cfg(any(feature = "rapier", feature = "mujoco"))]
+use inhand_core::{Scene, Simulator};
 
 /// Builds a simulator for a scene (defined once in core, used by tasks and the CLI).
 pub use inhand_core::simulator::SimulatorFactory;
 
 /// Names of the backends compiled into this binary, default first.
 pub fn compiled_backends() -> Vec<&'static str> {
+    #[allow(unused_mut)] // empty when built without any backend feature
     let mut names = Vec::new();
     #[cfg(feature = "rapier")]
     names.push("rapier");
@@ -41,7 +44,10 @@ pub enum BackendError {
 /// The factory of a backend by name.
 pub fn factory(name: &str) -> Result<SimulatorFactory, BackendError> {
     match name {
-        // Each backend adds its arm here: `"name" => Ok(Arc::new(|scene| Ok(Box::new(Sim::new(scene)?) as Box<dyn Simulator>)))`.
+        #[cfg(feature = "mujoco")]
+        "mujoco" => Ok(Arc::new(|scene: &Scene| {
+            Ok(Box::new(inhand_mujoco::MujocoSimulator::new(scene)?) as Box<dyn Simulator>)
+        })),
         other if KNOWN_BACKENDS.contains(&other) => Err(BackendError::NotCompiled {
             name: other.to_string(),
             compiled: compiled_backends(),
