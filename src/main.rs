@@ -20,6 +20,8 @@ enum Command {
     Compare(cli::sim::CompareArgs),
     /// Physics throughput per backend (1 and N threads; MuJoCo also vs raw mj_step).
     Bench(cli::sim::BenchArgs),
+    /// Generate, inspect and render object sets.
+    Objects(cli::objects::ObjectsArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -28,5 +30,6 @@ fn main() -> anyhow::Result<()> {
         Command::Export(args) => cli::sim::export(args),
         Command::Compare(args) => cli::sim::compare(args),
         Command::Bench(args) => cli::sim::bench(args),
+        Command::Objects(args) => cli::objects::run(args),
     }
 }

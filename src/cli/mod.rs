@@ -1,3 +1,4 @@
 //! Subcommands of the `inhand` binary.
 
+pub mod objects;
 pub mod sim;

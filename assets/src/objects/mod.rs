@@ -25,6 +25,8 @@ pub mod mesh_io;
 pub mod render;
 pub mod set;
 pub mod surface;
+#[cfg(test)]
+mod tests;
 pub mod voxel;
 
 use std::sync::Arc;
