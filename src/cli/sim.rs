@@ -321,14 +321,21 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         #[cfg(feature = "mujoco")]
         if backend == "mujoco" {
+            // The same compiled model, stepped by bare mj_step calls with constant controls.
+            // Rounds alternate and the best of each is kept, so background load hits both alike.
+            let mut raw_sim = inhand::mujoco::MujocoSimulator::new(&scene)?;
             let physics_steps = args.steps * substeps as usize;
-            let start = Instant::now();
-            let raw = physics_steps as f64 / start.elapsed().as_secs_f64();
-            let ours = measure(backend, &scene, args.steps, 1)?;
+            let (mut best_raw, mut best_ours) = (0.0f64, 0.0f64);
+            for _ in 0..3 {
+                let start = Instant::now();
+                raw_sim.step_raw(physics_steps);
+                best_raw = best_raw.max(physics_steps as f64 / start.elapsed().as_secs_f64());
+                best_ours = best_ours.max(measure(backend, &scene, args.steps, 1)?);
+            }
+            let raw_control = best_raw / substeps as f64;
             println!(
-                "mujoco raw mj_step: {raw:.0} steps/s = {:.1} control steps/s; backend/raw ratio {:.3}",
-                raw / substeps as f64,
-                ours / (raw / substeps as f64)
+                "mujoco raw mj_step: {best_raw:.0} steps/s = {raw_control:.1} control steps/s; backend {best_ours:.1} control steps/s = {:.3}x raw",
+                best_ours / raw_control
             );
         }
     }
