@@ -1,10 +1,11 @@
 //! Control-step throughput of `MujocoSimulator::step` against bare `mj_step` on the same model.
 //!
-//! `cargo run --release -p inhand-mujoco --example mujoco_throughput [control_steps]`
+//! `cargo run --release -p inhand-mujoco --example mujoco_throughput [control_steps_per_round]`
 //!
 //! Both runs start from the same saved state (cube resting in the palm, hand at its zero
 //! targets), so they integrate the same physics; rounds alternate and the best of each is
-//! reported, which filters out noise from other processes.
+//! reported (15 rounds), which filters out noise from other processes. Each round also checks
+//! that the two runs end in the identical state, so they did the same work.
 
 use std::time::Instant;
 
@@ -15,7 +16,7 @@ use inhand_mujoco::MujocoSimulator;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let control_steps: usize = match std::env::args().nth(1) {
         Some(s) => s.parse()?,
-        None => 2000,
+        None => 500,
     };
     let scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
     let substeps = scene.options.substeps as usize;
@@ -30,7 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 
     let mut best_raw = f64::INFINITY;
     let mut best_wrapped = f64::INFINITY;
-    for _round in 0..5 {
+    for _round in 0..15 {
         sim.set_state(&start)?;
         let t = Instant::now();
         sim.step_raw(control_steps * substeps);

@@ -209,3 +209,43 @@ fn bad_states_are_rejected_and_blow_ups_are_unstable() {
     sim.set_state(&good).unwrap();
     sim.step().unwrap();
 }
+
+#[test]
+fn randomized_gains_and_damping_take_effect() {
+    let sag = |kp_scale: f64| {
+        let mut sim = hand_with_cube();
+        let mut params = sim.dynamics();
+        for kp in &mut params.actuator_kp {
+            *kp *= kp_scale;
+        }
+        sim.set_dynamics(&params).unwrap();
+        assert_eq!(sim.dynamics(), params);
+        for _ in 0..90 {
+            sim.step().unwrap();
+        }
+        let wrist = sim.layout().joint("WRJ0").unwrap();
+        let mut q = vec![0.0; sim.layout().num_joints()];
+        sim.joint_positions(&mut q);
+        q[wrist].abs()
+    };
+    let (nominal, stiff) = (sag(1.0), sag(2.0));
+    eprintln!("wrist sag: kp x1 -> {nominal:.4} rad, kp x2 -> {stiff:.4} rad");
+    // A static sag τ/kp: doubling kp roughly halves it.
+    assert!(stiff > 0.35 * nominal && stiff < 0.65 * nominal);
+
+    // Damping and friction land in the model.
+    let mut sim = hand_with_cube();
+    let mut params = sim.dynamics();
+    params.joint_damping[0] = 0.77;
+    params.geom_friction[3] = 0.42;
+    params.joint_range_rad[1] = [-0.5, 0.25];
+    sim.set_dynamics(&params).unwrap();
+    let model = sim.mj_model();
+    let name = &sim.layout().geom_names[3];
+    let g = model
+        .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_GEOM, name)
+        .unwrap();
+    assert_eq!(model.geom_friction()[g][0], 0.42);
+    assert!(model.dof_damping().contains(&0.77));
+    assert!(model.jnt_range().contains(&[-0.5, 0.25]));
+}
