@@ -1,23 +1,40 @@
 //! Control-step throughput of `MujocoSimulator::step` against bare `mj_step` on the same model.
 //!
-//! `cargo run --release -p inhand-mujoco --example mujoco_throughput [control_steps_per_round]`
+//! `cargo run --release -p inhand-mujoco --example mujoco_throughput [pairs] [control_steps]`
 //!
 //! Both runs start from the same saved state (cube resting in the palm, hand at its zero
-//! targets), so they integrate the same physics; rounds alternate and the best of each is
-//! reported (15 rounds), which filters out noise from other processes. Each round also checks
-//! that the two runs end in the identical state, so they did the same work.
-
-use std::time::Instant;
+//! targets), so they integrate the same physics; the first pair checks that they end in the
+//! identical state. Raw and wrapped chunks alternate (`pairs` times, `control_steps` each), so
+//! load from other processes hits both alike. Times are this thread's CPU time
+//! (`CLOCK_THREAD_CPUTIME_ID`), which does not count time spent descheduled by other
+//! processes; the median of the per-pair ratios is reported along with the ratio of totals.
 
 use inhand_assets::scenes::{hand_scene, HandSceneConfig};
 use inhand_core::Simulator;
 use inhand_mujoco::MujocoSimulator;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let control_steps: usize = match std::env::args().nth(1) {
+fn arg(i: usize, default: usize) -> Result<usize, Box<dyn std::error::Error>> {
+    Ok(match std::env::args().nth(i) {
         Some(s) => s.parse()?,
-        None => 500,
+        None => default,
+    })
+}
+
+/// CPU time consumed by the calling thread, s.
+fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
     };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux supports.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let pairs = arg(1, 200)?;
+    let control_steps = arg(2, 25)?;
     let scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
     let substeps = scene.options.substeps as usize;
     let mut sim = MujocoSimulator::new(&scene)?;
@@ -29,41 +46,48 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let start = sim.state();
 
-    let mut best_raw = f64::INFINITY;
-    let mut best_wrapped = f64::INFINITY;
-    for _round in 0..15 {
+    let (mut raw_total, mut wrapped_total) = (0.0, 0.0);
+    let mut ratios = Vec::with_capacity(pairs);
+    for pair in 0..pairs {
         sim.set_state(&start)?;
-        let t = Instant::now();
+        let t = thread_cpu_s();
         sim.step_raw(control_steps * substeps);
-        best_raw = best_raw.min(t.elapsed().as_secs_f64());
+        let raw = thread_cpu_s() - t;
+        let after_raw = (pair == 0).then(|| sim.state());
 
         sim.set_state(&start)?;
-        let t = Instant::now();
+        let t = thread_cpu_s();
         for _ in 0..control_steps {
             sim.set_actuator_targets(&targets)?;
             sim.step()?;
         }
-        best_wrapped = best_wrapped.min(t.elapsed().as_secs_f64());
-        let after_wrapped = sim.state();
-        sim.set_state(&start)?;
-        sim.step_raw(control_steps * substeps);
-        if sim.state() != after_wrapped {
-            return Err("raw and wrapped runs diverged: the comparison would be unfair".into());
+        let wrapped = thread_cpu_s() - t;
+        if let Some(after_raw) = after_raw {
+            if sim.state() != after_raw {
+                return Err("raw and wrapped runs diverged: the comparison would be unfair".into());
+            }
         }
+        raw_total += raw;
+        wrapped_total += wrapped;
+        ratios.push(raw / wrapped);
     }
-    let raw_mj_steps_per_s = (control_steps * substeps) as f64 / best_raw;
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ratios.len() / 2];
+    let n = (pairs * control_steps) as f64;
+    let raw_mj_steps_per_s = n * substeps as f64 / raw_total;
     let raw_control_rate = raw_mj_steps_per_s / substeps as f64;
-    let control_steps_per_s = control_steps as f64 / best_wrapped;
+    let control_steps_per_s = n / wrapped_total;
     println!(
-        "scene: {} ({} substeps of {} s)",
+        "scene: {} ({} substeps of {:.6} s), {pairs} pairs x {control_steps} control steps",
         scene.name, substeps, scene.options.timestep_s
     );
-    println!("raw mj_step:            {raw_mj_steps_per_s:10.0} steps/s");
-    println!("raw rate / substeps:    {raw_control_rate:10.0} control steps/s");
-    println!("Simulator::step:        {control_steps_per_s:10.0} control steps/s");
+    println!("raw mj_step:              {raw_mj_steps_per_s:10.0} steps/s (per CPU-second)");
+    println!("raw rate / substeps:      {raw_control_rate:10.0} control steps/s");
+    println!("Simulator::step:          {control_steps_per_s:10.0} control steps/s");
     println!(
-        "ratio (>= 0.9 wanted):  {:10.3}",
+        "ratio of totals:          {:10.3}",
         control_steps_per_s / raw_control_rate
     );
+    println!("median per-pair ratio:    {median:10.3}   (>= 0.9 wanted)");
     Ok(())
 }
