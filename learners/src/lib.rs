@@ -1,1 +1,27 @@
-//! Learners: PPO (MLP and GRU actor-critics), online DAgger, checkpoints.
+//! Learners: PPO (MLP and GRU actor-critics), online DAgger, checkpoints, metrics.
+//!
+//! Everything consumes an `inhand_core::env::VecEnv` and never names a physics engine. Networks
+//! are candle (`candle-core` + `candle-nn`); the CPU hot spots run on fused multithreaded
+//! kernels ([`kernels`]).
+
+pub mod agent;
+pub mod checkpoint;
+pub mod config;
+pub mod dagger;
+pub mod device;
+pub mod distributions;
+pub mod error;
+pub mod eval;
+pub mod kernels;
+pub mod metrics;
+pub mod nets;
+pub mod optim;
+pub mod ppo;
+pub mod progress;
+pub mod rollout;
+pub mod runner;
+
+pub use config::{Config, NetworkKind};
+pub use error::{LearnError, Result};
+pub use dagger::Dagger;
+pub use ppo::Ppo;

@@ -1,0 +1,148 @@
+//! A policy acting in a batched environment: composes inputs (observation + previous action),
+//! carries the recurrent state across steps and resets it at episode starts.
+
+use candle_core::{Device, Tensor};
+use candle_nn::VarMap;
+use inhand_core::env::{EnvSpec, VecEnv};
+
+use crate::error::{LearnError, Result};
+use crate::nets::{ActorCritic, Hidden, NetSpec};
+use crate::rollout::compose_inputs;
+
+/// Network, its variables, and how it reads an environment.
+pub struct Agent {
+    pub net: ActorCritic,
+    pub varmap: VarMap,
+    pub device: Device,
+    /// Observation-space index in the environment.
+    pub space: usize,
+    pub space_name: String,
+    pub obs_dim: usize,
+    pub prev_action_input: bool,
+}
+
+/// Per-environment acting state.
+pub struct ActState {
+    pub hidden: Hidden,
+    /// Previous normalized action (zero at episode starts), `[envs × action_dim]`.
+    pub prev_action: Vec<f32>,
+    /// 0.0 where the current observation starts an episode.
+    pub keep: Vec<f32>,
+}
+
+/// Host copies of a forward pass over `rows` inputs.
+pub struct HostOut {
+    pub mean: Vec<f32>,
+    /// Expanded to `[rows × action_dim]`.
+    pub log_std: Vec<f32>,
+    pub value: Option<Vec<f32>>,
+}
+
+impl Agent {
+    /// Builds a fresh network for `space_name` of an environment.
+    pub fn new(
+        spec: &EnvSpec,
+        space_name: Option<&str>,
+        mut net_spec: NetSpec,
+        prev_action_input: bool,
+        seed: u64,
+        init_log_std: f32,
+        device: &Device,
+    ) -> Result<Self> {
+        let space = match space_name {
+            Some(name) => spec.space(name)?,
+            None => 0,
+        };
+        let space_spec = spec
+            .observation_spaces
+            .get(space)
+            .ok_or_else(|| LearnError::Mismatch("environment has no observation space".into()))?;
+        net_spec.action_dim = spec.action_dim;
+        net_spec.input_dim = space_spec.dim + if prev_action_input { spec.action_dim } else { 0 };
+        let varmap = VarMap::new();
+        let net = ActorCritic::new(net_spec, &varmap, device, seed, init_log_std)?;
+        Ok(Self {
+            net,
+            varmap,
+            device: device.clone(),
+            space,
+            space_name: space_spec.name.clone(),
+            obs_dim: space_spec.dim,
+            prev_action_input,
+        })
+    }
+
+    pub fn action_dim(&self) -> usize {
+        self.net.spec.action_dim
+    }
+
+    pub fn input_dim(&self) -> usize {
+        self.net.spec.input_dim
+    }
+
+    /// Fresh acting state: every environment at an episode start.
+    pub fn start(&self, envs: usize) -> Result<ActState> {
+        Ok(ActState {
+            hidden: self.net.zero_hidden(envs, &self.device)?,
+            prev_action: vec![0.0; envs * self.action_dim()],
+            keep: vec![0.0; envs],
+        })
+    }
+
+    /// Network inputs for the current observations of `env`.
+    pub fn inputs(&self, obs: &[f32], state: &ActState, out: &mut Vec<f32>) {
+        let prev = self.prev_action_input.then_some((state.prev_action.as_slice(), self.action_dim()));
+        compose_inputs(obs, self.obs_dim, prev, out);
+    }
+
+    /// Inputs from the environment's current observations of this agent's space.
+    pub fn env_inputs(&self, env: &dyn VecEnv, state: &ActState, out: &mut Vec<f32>) {
+        self.inputs(env.observations(self.space), state, out);
+    }
+
+    /// One acting step: resets hidden rows at episode starts, runs the network, advances the
+    /// hidden state.
+    pub fn act(&self, inputs: &[f32], state: &mut ActState) -> Result<HostOut> {
+        let envs = state.keep.len();
+        let x = Tensor::from_slice(inputs, (envs, self.input_dim()), &self.device)?;
+        let keep = if self.net.is_recurrent() {
+            Some(Tensor::from_slice(&state.keep, (1, envs, 1), &self.device)?)
+        } else {
+            None
+        };
+        let (out, hidden) = self.net.forward(&x, 1, envs, keep.as_ref(), &state.hidden)?;
+        state.hidden = hidden;
+        let a = self.action_dim();
+        let mean = out.mean.flatten_all()?.to_vec1::<f32>()?;
+        let log_std = out.log_std.broadcast_as((envs, a))?.flatten_all()?.to_vec1::<f32>()?;
+        let value = out.value.map(|v| v.to_vec1::<f32>()).transpose()?;
+        if mean.iter().any(|v| !v.is_finite()) {
+            return Err(LearnError::NonFinite("policy mean".into()));
+        }
+        Ok(HostOut { mean, log_std, value })
+    }
+
+    /// Critic values of `inputs` from the given recurrent critic state (no state update).
+    pub fn values(&self, inputs: &[f32], state: &ActState) -> Result<Vec<f32>> {
+        let envs = state.keep.len();
+        let x = Tensor::from_slice(inputs, (envs, self.input_dim()), &self.device)?;
+        match self.net.value(&x, envs, state.hidden.critic.as_ref())? {
+            Some(v) => Ok(v.to_vec1::<f32>()?),
+            None => Err(LearnError::Mismatch("this network has no critic".into())),
+        }
+    }
+}
+
+impl ActState {
+    /// After an environment step: remember the applied normalized action, mark episode starts.
+    pub fn advance(&mut self, applied: &[f32], dones: &[bool]) {
+        let dim = applied.len() / dones.len().max(1);
+        self.prev_action.copy_from_slice(applied);
+        for (i, &done) in dones.iter().enumerate() {
+            self.keep[i] = if done { 0.0 } else { 1.0 };
+            if done {
+                self.prev_action[i * dim..(i + 1) * dim].fill(0.0);
+            }
+        }
+    }
+}

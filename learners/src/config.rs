@@ -1,0 +1,231 @@
+//! One hyperparameter struct for PPO and DAgger, read from JSON/TOML and overridden from the
+//! command line (`key=value`, the value parsed as JSON, else taken as a string).
+//!
+//! The defaults are the paper's hyperparameter table (teacher on the hand); tests and small
+//! problems override what they need.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{LearnError, Result};
+
+/// Which actor-critic architecture to build.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NetworkKind {
+    /// Feed-forward MLP.
+    Mlp,
+    /// MLP, then a GRU and a post-GRU MLP.
+    Gru,
+}
+
+/// Every hyperparameter of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Seeds the environment, the initial weights and the sampling streams.
+    pub seed: u64,
+    pub num_envs: usize,
+    /// Stop after this many environment steps (summed over instances).
+    pub total_env_steps: u64,
+    pub network: NetworkKind,
+    /// Hidden widths of the MLP (ELU).
+    pub hidden: Vec<usize>,
+    /// Width of the GRU (recurrent networks only).
+    pub gru_hidden: usize,
+    /// Widths of the layers after the GRU (ELU).
+    pub post_gru: Vec<usize>,
+    /// Append the previous (normalized) action to the observation.
+    pub prev_action_input: bool,
+    /// Initial value of the state-independent log-std.
+    pub init_log_std: f32,
+    /// Observation space the policy sees (`None` = the environment's first space).
+    pub observation_space: Option<String>,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub adam_beta1: f64,
+    pub adam_beta2: f64,
+    pub adam_eps: f64,
+    pub epochs: usize,
+    pub minibatches: usize,
+    pub clip: f32,
+    pub gae_lambda: f32,
+    pub gamma: f32,
+    pub value_coef: f32,
+    pub entropy_coef: f32,
+    /// Rollout length per update; `None` = 8 for MLP, 50 for GRU (the paper).
+    pub rollout_steps: Option<usize>,
+    /// Global-norm gradient clipping (over actor and critic together); 0 disables.
+    pub max_grad_norm: f32,
+    pub normalize_advantages: bool,
+    /// Rewards are multiplied by this before learning (logging uses raw rewards).
+    pub reward_scale: f32,
+    /// DAgger: the student's observation space (`None` = same as the teacher's).
+    pub student_space: Option<String>,
+    pub student_network: NetworkKind,
+    pub student_lr: f64,
+    /// DAgger: the student's log-std is a head of the network (else a free parameter).
+    pub student_state_dependent_std: bool,
+    /// DAgger: act with the student's mean instead of sampling.
+    pub student_deterministic: bool,
+    /// Save a checkpoint every this many updates (0 = only at the end).
+    pub checkpoint_every: u64,
+    /// Worker threads for kernels and matrix products (0 = all cores).
+    pub threads: usize,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            num_envs: 64,
+            total_env_steps: 10_000_000,
+            network: NetworkKind::Mlp,
+            hidden: vec![512, 256, 256],
+            gru_hidden: 256,
+            post_gru: vec![256],
+            prev_action_input: true,
+            init_log_std: 0.0,
+            observation_space: None,
+            actor_lr: 3e-4,
+            critic_lr: 1e-3,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-8,
+            epochs: 8,
+            minibatches: 5,
+            clip: 0.1,
+            gae_lambda: 0.95,
+            gamma: 0.99,
+            value_coef: 0.0005,
+            entropy_coef: 0.0,
+            rollout_steps: None,
+            max_grad_norm: 1.0,
+            normalize_advantages: true,
+            reward_scale: 1.0,
+            student_space: None,
+            student_network: NetworkKind::Mlp,
+            student_lr: 3e-4,
+            student_state_dependent_std: true,
+            student_deterministic: false,
+            checkpoint_every: 50,
+            threads: 0,
+        }
+    }
+}
+
+impl Config {
+    /// Rollout steps per update for a network kind.
+    pub fn rollout_steps_for(&self, kind: NetworkKind) -> usize {
+        self.rollout_steps.unwrap_or(match kind {
+            NetworkKind::Mlp => 8,
+            NetworkKind::Gru => 50,
+        })
+    }
+
+    /// Reads a `.json` or `.toml` file (unknown keys are errors).
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+        let is_toml = path.extension().is_some_and(|e| e == "toml");
+        let cfg: Self = if is_toml {
+            toml::from_str(&text).map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+        } else {
+            serde_json::from_str(&text)
+                .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+        };
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Applies `key=value` overrides; values are parsed as JSON (`3e-4`, `[64,64]`, `"gru"`),
+    /// falling back to a plain string (`network=gru`).
+    pub fn with_overrides<S: AsRef<str>>(&self, overrides: &[S]) -> Result<Self> {
+        let mut value = serde_json::to_value(self)
+            .map_err(|e| LearnError::Config(e.to_string()))?;
+        let map = value
+            .as_object_mut()
+            .ok_or_else(|| LearnError::Config("config is not an object".into()))?;
+        for item in overrides {
+            let item = item.as_ref();
+            let (key, raw) = item
+                .split_once('=')
+                .ok_or_else(|| LearnError::Config(format!("override `{item}` is not key=value")))?;
+            let key = key.trim();
+            if !map.contains_key(key) {
+                return Err(LearnError::Config(format!("unknown key `{key}`")));
+            }
+            let parsed = serde_json::from_str(raw.trim())
+                .unwrap_or_else(|_| serde_json::Value::String(raw.trim().to_string()));
+            map.insert(key.to_string(), parsed);
+        }
+        let cfg: Self = serde_json::from_value(value)
+            .map_err(|e| LearnError::Config(format!("overrides {:?}: {e}", overrides.iter().map(|s| s.as_ref()).collect::<Vec<_>>())))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Rejects settings that cannot run.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: &str| Err(LearnError::Config(m.to_string()));
+        if self.num_envs == 0 {
+            return bad("num_envs must be ≥ 1");
+        }
+        if self.epochs == 0 || self.minibatches == 0 {
+            return bad("epochs and minibatches must be ≥ 1");
+        }
+        if self.rollout_steps == Some(0) {
+            return bad("rollout_steps must be ≥ 1");
+        }
+        if self.hidden.iter().chain(&self.post_gru).any(|&h| h == 0) || self.gru_hidden == 0 {
+            return bad("layer widths must be ≥ 1");
+        }
+        if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.gae_lambda) {
+            return bad("gamma and gae_lambda must lie in [0, 1]");
+        }
+        if [self.actor_lr, self.critic_lr, self.student_lr].iter().any(|lr| !(*lr > 0.0)) {
+            return bad("learning rates must be > 0");
+        }
+        if !(self.clip > 0.0) {
+            return bad("clip must be > 0");
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_paper_table() {
+        let c = Config::default();
+        assert_eq!((c.actor_lr, c.critic_lr, c.epochs, c.minibatches), (3e-4, 1e-3, 8, 5));
+        assert_eq!((c.clip, c.gae_lambda, c.gamma, c.value_coef), (0.1, 0.95, 0.99, 0.0005));
+        assert_eq!(c.rollout_steps_for(NetworkKind::Mlp), 8);
+        assert_eq!(c.rollout_steps_for(NetworkKind::Gru), 50);
+    }
+
+    #[test]
+    fn overrides_and_files() {
+        let c = Config::default()
+            .with_overrides(&["network=gru", "hidden=[64, 64]", "actor_lr=1e-3"])
+            .unwrap();
+        assert_eq!(c.network, NetworkKind::Gru);
+        assert_eq!(c.hidden, vec![64, 64]);
+        assert_eq!(c.actor_lr, 1e-3);
+        assert!(Config::default().with_overrides(&["nope=1"]).is_err());
+        assert!(Config::default().with_overrides(&["epochs=0"]).is_err());
+        assert!(Config::default().with_overrides(&["epochs"]).is_err());
+        let dir = std::env::temp_dir().join(format!("inhand-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let toml_path = dir.join("c.toml");
+        std::fs::write(&toml_path, "num_envs = 8\nnetwork = \"gru\"\n").unwrap();
+        let t = Config::from_file(&toml_path).unwrap();
+        assert_eq!((t.num_envs, t.network), (8, NetworkKind::Gru));
+        let json_path = dir.join("c.json");
+        std::fs::write(&json_path, "{\"num_envs\": 4, \"typo\": 1}").unwrap();
+        assert!(matches!(Config::from_file(&json_path), Err(LearnError::Config(_))));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

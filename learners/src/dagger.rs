@@ -1,0 +1,204 @@
+//! Online DAgger: the student acts, the frozen teacher labels every visited state from its own
+//! (privileged) observation space, and the student minimizes KL(teacher ‖ student) on the latest
+//! rollout only. The student's space can be any space of the environment.
+
+use candle_core::{Device, Tensor};
+use inhand_core::env::{EnvSpec, EpisodeRecord, VecEnv};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::agent::{ActState, Agent};
+use crate::config::Config;
+use crate::distributions;
+use crate::error::{LearnError, Result};
+use crate::nets::{Hidden, NetSpec, StdKind};
+use crate::optim::{vars_with_prefix, Adam, ParamGroup};
+use crate::ppo::Counters;
+use crate::rollout::{gather, minibatches, to_env_actions, RolloutBuffer};
+
+/// The student's network spec from a config.
+pub fn student_spec(cfg: &Config) -> NetSpec {
+    NetSpec {
+        input_dim: 0,
+        action_dim: 0,
+        kind: cfg.student_network,
+        hidden: cfg.hidden.clone(),
+        gru_hidden: cfg.gru_hidden,
+        post_gru: cfg.post_gru.clone(),
+        std: if cfg.student_state_dependent_std {
+            StdKind::StateDependent
+        } else {
+            StdKind::StateIndependent
+        },
+        with_critic: false,
+    }
+}
+
+/// Student, frozen teacher, optimizer and rollout storage.
+pub struct Dagger {
+    pub cfg: Config,
+    pub student: Agent,
+    pub teacher: Agent,
+    pub optim: Adam,
+    pub counters: Counters,
+    rng: ChaCha8Rng,
+    states: Option<(ActState, ActState)>,
+    buffer: RolloutBuffer,
+    h0: Option<Hidden>,
+    low: Vec<f32>,
+    high: Vec<f32>,
+    /// The teacher's checkpoint (recorded in the student's checkpoints).
+    pub teacher_path: Option<std::path::PathBuf>,
+}
+
+impl Dagger {
+    /// `teacher` must read a space of `spec` (it was trained on this task).
+    pub fn new(cfg: Config, spec: &EnvSpec, teacher: Agent, device: &Device) -> Result<Self> {
+        cfg.validate()?;
+        if teacher.action_dim() != spec.action_dim {
+            return Err(LearnError::Mismatch(format!(
+                "teacher has {} actions, environment {}",
+                teacher.action_dim(),
+                spec.action_dim
+            )));
+        }
+        let student_space = cfg.student_space.as_deref().unwrap_or(&teacher.space_name).to_string();
+        let student = Agent::new(
+            spec,
+            Some(&student_space),
+            student_spec(&cfg),
+            cfg.prev_action_input,
+            cfg.seed.wrapping_add(1),
+            cfg.init_log_std,
+            device,
+        )?;
+        let optim = Adam::new(
+            vec![ParamGroup::new(cfg.student_lr, vars_with_prefix(&student.varmap, "actor.")?)?],
+            cfg.adam_beta1,
+            cfg.adam_beta2,
+            cfg.adam_eps,
+            cfg.max_grad_norm,
+        );
+        let steps = cfg.rollout_steps_for(cfg.student_network);
+        let a = spec.action_dim;
+        let buffer = RolloutBuffer::new(steps, spec.num_envs, student.input_dim(), a, 2 * a);
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng.set_stream(2);
+        Ok(Self {
+            cfg,
+            student,
+            teacher,
+            optim,
+            counters: Counters::default(),
+            rng,
+            states: None,
+            buffer,
+            h0: None,
+            low: spec.action_low.clone(),
+            high: spec.action_high.clone(),
+            teacher_path: None,
+        })
+    }
+
+    /// The sampling stream (saved in checkpoints).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
+    /// Forgets the acting states (call after resetting the environment).
+    pub fn restart_episodes(&mut self) {
+        self.states = None;
+    }
+
+    /// The student acts for one rollout; the teacher labels every visited state.
+    pub fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
+        let n = env.spec().num_envs;
+        let a_dim = self.student.action_dim();
+        let d = self.student.input_dim();
+        let (mut s_state, mut t_state) = match self.states.take() {
+            Some(s) => s,
+            None => (self.student.start(n)?, self.teacher.start(n)?),
+        };
+        self.h0 = Some(s_state.hidden.clone());
+        let mut finished = Vec::new();
+        let (mut s_in, mut t_in) = (Vec::new(), Vec::new());
+        let mut applied = vec![0.0f32; n * a_dim];
+        let mut env_actions = Vec::new();
+        for t in 0..self.buffer.steps {
+            let base = t * n;
+            self.student.env_inputs(env, &s_state, &mut s_in);
+            self.teacher.env_inputs(env, &t_state, &mut t_in);
+            self.buffer.keep[base..base + n].copy_from_slice(&s_state.keep);
+            let s_out = self.student.act(&s_in, &mut s_state)?;
+            let t_out = self.teacher.act(&t_in, &mut t_state)?;
+            for i in 0..n {
+                let dst = (base + i) * 2 * a_dim;
+                for k in 0..a_dim {
+                    let j = i * a_dim + k;
+                    self.buffer.targets[dst + k] = t_out.mean[j];
+                    self.buffer.targets[dst + a_dim + k] = t_out.log_std[j];
+                    let noise: f32 = if self.cfg.student_deterministic {
+                        0.0
+                    } else {
+                        StandardNormal.sample(&mut self.rng)
+                    };
+                    applied[j] = (s_out.mean[j] + s_out.log_std[j].exp() * noise).clamp(-1.0, 1.0);
+                }
+            }
+            self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&s_in);
+            to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
+            env.step(&env_actions)?;
+            let dones: Vec<bool> = env.terminated().iter().zip(env.truncated()).map(|(a, b)| *a || *b).collect();
+            s_state.advance(&applied, &dones);
+            t_state.advance(&applied, &dones);
+            finished.extend(env.take_finished_episodes());
+        }
+        self.states = Some((s_state, t_state));
+        self.counters.env_steps += (self.buffer.steps * n) as u64;
+        Ok(finished)
+    }
+
+    /// Epochs of KL(teacher ‖ student) over the latest rollout; returns the mean KL.
+    pub fn update(&mut self) -> Result<f32> {
+        let dev = self.student.device.clone();
+        let recurrent = self.student.net.is_recurrent();
+        let a = self.student.action_dim();
+        let (mut total, mut count) = (0.0f32, 0usize);
+        for _ in 0..self.cfg.epochs {
+            for mb in minibatches(self.buffer.steps, self.buffer.envs, self.cfg.minibatches, recurrent, &mut self.rng) {
+                let b = &self.buffer;
+                let rows = mb.rows.len();
+                let x = Tensor::from_vec(gather(&b.inputs, b.input_dim, &mb.rows), (rows, b.input_dim), &dev)?;
+                let targets = Tensor::from_vec(gather(&b.targets, 2 * a, &mb.rows), (rows, 2 * a), &dev)?;
+                let (t_mean, t_log_std) = (targets.narrow(1, 0, a)?, targets.narrow(1, a, a)?);
+                let (steps, batch, keep, h0) = match &mb.sequence {
+                    Some((steps, batch, envs)) => {
+                        let keep = Tensor::from_vec(gather(&b.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
+                        let idx = Tensor::from_vec(envs.iter().map(|&e| e as u32).collect::<Vec<_>>(), envs.len(), &dev)?;
+                        let h0 = self.h0.as_ref().ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
+                        let actor = h0.actor.as_ref().map(|h| h.index_select(&idx, 0)).transpose()?;
+                        (*steps, *batch, Some(keep), Hidden { actor, critic: None })
+                    }
+                    None => (1, rows, None, Hidden { actor: None, critic: None }),
+                };
+                let (out, _) = self.student.net.forward(&x, steps, batch, keep.as_ref(), &h0)?;
+                let kl = distributions::kl(&t_mean, &t_log_std, &out.mean, &out.log_std)?.mean_all()?;
+                let grads = kl.backward()?;
+                self.optim.step(&grads)?;
+                let v = kl.to_scalar::<f32>()?;
+                if !v.is_finite() {
+                    return Err(LearnError::NonFinite(format!("KL {v}")));
+                }
+                total += v;
+                count += 1;
+            }
+        }
+        self.counters.updates += 1;
+        Ok(total / count.max(1) as f32)
+    }
+}

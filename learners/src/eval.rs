@@ -1,0 +1,74 @@
+//! Evaluation harness: deterministic (mean) actions until enough episodes finished.
+
+use inhand_core::env::{EpisodeRecord, VecEnv};
+
+use crate::agent::Agent;
+use crate::error::Result;
+use crate::rollout::to_env_actions;
+
+/// Episode statistics of an evaluation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalReport {
+    pub episodes: Vec<EpisodeRecord>,
+    pub return_mean: f64,
+    pub return_std: f64,
+    pub success_mean: f64,
+    pub success_std: f64,
+}
+
+fn mean_std(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    let n = values.clone().count().max(1) as f64;
+    let mean = values.clone().sum::<f64>() / n;
+    let var = values.map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+impl EvalReport {
+    pub fn from_episodes(episodes: Vec<EpisodeRecord>) -> Self {
+        let (return_mean, return_std) = mean_std(episodes.iter().map(|e| e.episode_return));
+        let (success_mean, success_std) =
+            mean_std(episodes.iter().map(|e| if e.success { 1.0 } else { 0.0 }));
+        Self {
+            episodes,
+            return_mean,
+            return_std,
+            success_mean,
+            success_std,
+        }
+    }
+}
+
+/// Resets `env` with `seed` and runs the agent's mean action until every instance finished its
+/// first `ceil(episodes / num_envs)` episodes (keeping a per-instance quota avoids favouring
+/// short episodes).
+pub fn evaluate(agent: &Agent, env: &mut dyn VecEnv, seed: u64, episodes: usize) -> Result<EvalReport> {
+    env.reset(seed)?;
+    let n = env.spec().num_envs;
+    let (low, high) = (env.spec().action_low.clone(), env.spec().action_high.clone());
+    let mut state = agent.start(n)?;
+    let mut inputs = Vec::new();
+    let mut env_actions = Vec::new();
+    let mut done_episodes = Vec::new();
+    let per_env = episodes.div_ceil(n).max(1);
+    let mut counts = vec![0usize; n];
+    let max_steps = (per_env + 1) * env.spec().max_episode_steps.max(1);
+    for _ in 0..max_steps {
+        agent.env_inputs(env, &state, &mut inputs);
+        let out = agent.act(&inputs, &mut state)?;
+        let applied: Vec<f32> = out.mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
+        to_env_actions(&applied, &low, &high, &mut env_actions);
+        env.step(&env_actions)?;
+        let dones: Vec<bool> = env.terminated().iter().zip(env.truncated()).map(|(a, b)| *a || *b).collect();
+        state.advance(&applied, &dones);
+        for e in env.take_finished_episodes() {
+            if counts[e.env_index] < per_env {
+                counts[e.env_index] += 1;
+                done_episodes.push(e);
+            }
+        }
+        if counts.iter().all(|&c| c >= per_env) {
+            break;
+        }
+    }
+    Ok(EvalReport::from_episodes(done_episodes))
+}

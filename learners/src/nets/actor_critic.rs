@@ -1,0 +1,163 @@
+//! Gaussian actor-critic: separate actor and critic trunks (separate learning rates), a mean
+//! head, a state-independent log-std (teacher) or a log-std head (student), and a value head.
+
+use candle_core::{DType, Device, Result, Tensor};
+use candle_nn::{VarBuilder, VarMap};
+use serde::{Deserialize, Serialize};
+
+use super::gru::Trunk;
+use super::mlp::Linear;
+use crate::config::NetworkKind;
+
+/// How the policy's standard deviation is parameterized.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StdKind {
+    /// One free log-std per action dimension.
+    StateIndependent,
+    /// A linear head on the actor features (clamped to [−5, 2]).
+    StateDependent,
+}
+
+/// Everything needed to rebuild a network (stored in checkpoints).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NetSpec {
+    pub input_dim: usize,
+    pub action_dim: usize,
+    pub kind: NetworkKind,
+    pub hidden: Vec<usize>,
+    pub gru_hidden: usize,
+    pub post_gru: Vec<usize>,
+    pub std: StdKind,
+    pub with_critic: bool,
+}
+
+/// Recurrent state of a batch (`None` for feed-forward parts), rows = environments.
+#[derive(Clone, Debug)]
+pub struct Hidden {
+    pub actor: Option<Tensor>,
+    pub critic: Option<Tensor>,
+}
+
+/// Network outputs for `rows` inputs.
+#[derive(Clone, Debug)]
+pub struct PolicyOut {
+    /// `[rows × action_dim]`.
+    pub mean: Tensor,
+    /// `[1 × action_dim]` (state-independent, broadcast) or `[rows × action_dim]`.
+    pub log_std: Tensor,
+    /// `[rows]` (absent without critic).
+    pub value: Option<Tensor>,
+}
+
+const LOG_STD_MIN: f64 = -5.0;
+const LOG_STD_MAX: f64 = 2.0;
+
+/// The actor-critic network; its parameters live in the `VarMap` it was built with, named
+/// `actor.*` and `critic.*`.
+pub struct ActorCritic {
+    pub spec: NetSpec,
+    actor: Trunk,
+    mu: Linear,
+    log_std: Option<Tensor>,
+    log_std_head: Option<Linear>,
+    critic: Option<(Trunk, Linear)>,
+}
+
+impl ActorCritic {
+    /// Builds the network into `varmap` and initializes it from `seed`.
+    pub fn new(spec: NetSpec, varmap: &VarMap, device: &Device, seed: u64, init_log_std: f32) -> Result<Self> {
+        let vb = VarBuilder::from_varmap(varmap, DType::F32, device);
+        let net = Self::build(spec, vb)?;
+        super::init::initialize(varmap, seed, init_log_std)?;
+        Ok(net)
+    }
+
+    fn build(spec: NetSpec, vb: VarBuilder) -> Result<Self> {
+        let gru = match spec.kind {
+            NetworkKind::Mlp => None,
+            NetworkKind::Gru => Some((spec.gru_hidden, spec.post_gru.as_slice())),
+        };
+        let avb = vb.pp("actor");
+        let actor = Trunk::new(spec.input_dim, &spec.hidden, gru, avb.clone())?;
+        let features = actor.out_dim();
+        let mu = Linear::new(features, spec.action_dim, avb.pp("mu"))?;
+        let (log_std, log_std_head) = match spec.std {
+            StdKind::StateIndependent => (
+                Some(avb.get_with_hints((1, spec.action_dim), "log_std", candle_nn::Init::Const(0.0))?),
+                None,
+            ),
+            StdKind::StateDependent => (None, Some(Linear::new(features, spec.action_dim, avb.pp("log_std_head"))?)),
+        };
+        let critic = if spec.with_critic {
+            let cvb = vb.pp("critic");
+            let trunk = Trunk::new(spec.input_dim, &spec.hidden, gru, cvb.clone())?;
+            let head = Linear::new(trunk.out_dim(), 1, cvb.pp("value"))?;
+            Some((trunk, head))
+        } else {
+            None
+        };
+        Ok(Self {
+            spec,
+            actor,
+            mu,
+            log_std,
+            log_std_head,
+            critic,
+        })
+    }
+
+    pub fn is_recurrent(&self) -> bool {
+        self.spec.kind == NetworkKind::Gru
+    }
+
+    /// Zero recurrent state for `batch` environments.
+    pub fn zero_hidden(&self, batch: usize, device: &Device) -> Result<Hidden> {
+        let zeros = |w: Option<usize>| -> Result<Option<Tensor>> {
+            w.map(|w| Tensor::zeros((batch, w), DType::F32, device)).transpose()
+        };
+        Ok(Hidden {
+            actor: zeros(self.actor.hidden_width())?,
+            critic: zeros(self.critic.as_ref().and_then(|(t, _)| t.hidden_width()))?,
+        })
+    }
+
+    /// Runs `steps × batch` inputs (step-major rows of `x: [steps·batch × input_dim]`).
+    /// `keep: [steps × batch × 1]` zeroes the hidden state before steps that start an episode.
+    /// Returns the outputs and the hidden state after the last step.
+    pub fn forward(
+        &self,
+        x: &Tensor,
+        steps: usize,
+        batch: usize,
+        keep: Option<&Tensor>,
+        h0: &Hidden,
+    ) -> Result<(PolicyOut, Hidden)> {
+        let (features, actor_h) = self.actor.forward(x, steps, batch, keep, h0.actor.as_ref())?;
+        let mean = self.mu.forward(&features, false)?;
+        let log_std = match (&self.log_std, &self.log_std_head) {
+            (Some(p), _) => p.clone(),
+            (None, Some(head)) => head.forward(&features, false)?.clamp(LOG_STD_MIN, LOG_STD_MAX)?,
+            (None, None) => unreachable!("one std parameterization is always built"),
+        };
+        let (value, critic_h) = match &self.critic {
+            Some((trunk, head)) => {
+                let (f, h) = trunk.forward(x, steps, batch, keep, h0.critic.as_ref())?;
+                (Some(head.forward(&f, false)?.squeeze(1)?), h)
+            }
+            None => (None, None),
+        };
+        Ok((PolicyOut { mean, log_std, value }, Hidden { actor: actor_h, critic: critic_h }))
+    }
+
+    /// The critic alone (for value bootstrap on truncation).
+    pub fn value(&self, x: &Tensor, batch: usize, h: Option<&Tensor>) -> Result<Option<Tensor>> {
+        match &self.critic {
+            Some((trunk, head)) => {
+                let (f, _) = trunk.forward(x, 1, batch, None, h)?;
+                Ok(Some(head.forward(&f, false)?.squeeze(1)?))
+            }
+            None => Ok(None),
+        }
+    }
+}

@@ -1,0 +1,8 @@
+//! Actor-critic networks: plain structs with `forward`, parameters from a `VarBuilder`.
+
+pub mod actor_critic;
+pub mod gru;
+pub mod init;
+pub mod mlp;
+
+pub use actor_critic::{ActorCritic, Hidden, NetSpec, PolicyOut, StdKind};

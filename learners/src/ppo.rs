@@ -1,0 +1,301 @@
+//! PPO (clipped surrogate, GAE, advantage normalization, global-norm clipping, value bootstrap
+//! on truncation) for feed-forward and recurrent actor-critics. Recurrent networks train through
+//! time over the stored sequences, starting from the hidden state the rollout began with and
+//! resetting it at episode starts.
+
+use candle_core::{Device, Tensor};
+use inhand_core::env::{EnvSpec, EpisodeRecord, VecEnv};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use crate::agent::{ActState, Agent};
+use crate::config::Config;
+use crate::distributions;
+use crate::error::{LearnError, Result};
+use crate::nets::{Hidden, NetSpec, StdKind};
+use crate::optim::{vars_with_prefix, Adam, ParamGroup};
+use crate::rollout::{gather, minibatches, to_env_actions, MinibatchIndex, RolloutBuffer};
+
+/// Run counters, saved in checkpoints.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    pub updates: u64,
+    pub env_steps: u64,
+}
+
+/// Averages over the minibatches of one update.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct UpdateStats {
+    pub policy_loss: f32,
+    pub value_loss: f32,
+    pub entropy: f32,
+    pub approx_kl: f32,
+    pub clip_fraction: f32,
+    pub grad_norm: f32,
+}
+
+/// The PPO learner: agent, optimizer, rollout storage and sampling stream.
+pub struct Ppo {
+    pub cfg: Config,
+    pub agent: Agent,
+    pub optim: Adam,
+    pub counters: Counters,
+    rng: ChaCha8Rng,
+    state: Option<ActState>,
+    buffer: RolloutBuffer,
+    h0: Option<Hidden>,
+    low: Vec<f32>,
+    high: Vec<f32>,
+}
+
+/// The network spec of a PPO teacher from a config.
+pub fn teacher_spec(cfg: &Config) -> NetSpec {
+    NetSpec {
+        input_dim: 0,
+        action_dim: 0,
+        kind: cfg.network,
+        hidden: cfg.hidden.clone(),
+        gru_hidden: cfg.gru_hidden,
+        post_gru: cfg.post_gru.clone(),
+        std: StdKind::StateIndependent,
+        with_critic: true,
+    }
+}
+
+impl Ppo {
+    pub fn new(cfg: Config, spec: &EnvSpec, device: &Device) -> Result<Self> {
+        cfg.validate()?;
+        if spec.num_envs != cfg.num_envs {
+            return Err(LearnError::Mismatch(format!(
+                "environment has {} instances, config says {}",
+                spec.num_envs, cfg.num_envs
+            )));
+        }
+        let agent = Agent::new(
+            spec,
+            cfg.observation_space.as_deref(),
+            teacher_spec(&cfg),
+            cfg.prev_action_input,
+            cfg.seed,
+            cfg.init_log_std,
+            device,
+        )?;
+        let optim = Adam::new(
+            vec![
+                ParamGroup::new(cfg.actor_lr, vars_with_prefix(&agent.varmap, "actor.")?)?,
+                ParamGroup::new(cfg.critic_lr, vars_with_prefix(&agent.varmap, "critic.")?)?,
+            ],
+            cfg.adam_beta1,
+            cfg.adam_beta2,
+            cfg.adam_eps,
+            cfg.max_grad_norm,
+        );
+        let steps = cfg.rollout_steps_for(cfg.network);
+        let buffer = RolloutBuffer::new(steps, spec.num_envs, agent.input_dim(), spec.action_dim, 0);
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng.set_stream(1);
+        Ok(Self {
+            cfg,
+            agent,
+            optim,
+            counters: Counters::default(),
+            rng,
+            state: None,
+            buffer,
+            h0: None,
+            low: spec.action_low.clone(),
+            high: spec.action_high.clone(),
+        })
+    }
+
+    /// The sampling stream (saved in checkpoints so a resumed run continues it).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
+    /// Forgets the acting state (call after resetting the environment).
+    pub fn restart_episodes(&mut self) {
+        self.state = None;
+    }
+
+    /// Collects one rollout; returns the episodes that finished during it.
+    pub fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
+        let n = env.spec().num_envs;
+        let a_dim = self.agent.action_dim();
+        let d = self.agent.input_dim();
+        if self.state.is_none() {
+            self.state = Some(self.agent.start(n)?);
+        }
+        let mut state = self.state.take().expect("set above");
+        self.h0 = Some(state.hidden.clone());
+        let (gamma, scale) = (self.cfg.gamma, self.cfg.reward_scale);
+        let mut finished = Vec::new();
+        let mut inputs = Vec::with_capacity(n * d);
+        let mut env_actions = Vec::with_capacity(n * a_dim);
+        let mut applied = vec![0.0f32; n * a_dim];
+        for t in 0..self.buffer.steps {
+            self.agent.env_inputs(env, &state, &mut inputs);
+            let keep_now = state.keep.clone();
+            let out = self.agent.act(&inputs, &mut state)?;
+            let values = out.value.ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
+            let base = t * n;
+            for i in 0..n {
+                let row = i * a_dim..(i + 1) * a_dim;
+                let dst = (base + i) * a_dim;
+                for k in row.clone() {
+                    let eps: f32 = StandardNormal.sample(&mut self.rng);
+                    let a = out.mean[k] + out.log_std[k].exp() * eps;
+                    self.buffer.actions[dst + k - row.start] = a;
+                    applied[k] = a.clamp(-1.0, 1.0);
+                }
+                self.buffer.log_probs[base + i] = distributions::log_prob_row(
+                    &self.buffer.actions[dst..dst + a_dim],
+                    &out.mean[row.clone()],
+                    &out.log_std[row],
+                );
+                self.buffer.values[base + i] = values[i];
+                self.buffer.keep[base + i] = keep_now[i];
+            }
+            self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&inputs);
+            to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
+            env.step(&env_actions)?;
+            let dones: Vec<bool> = env
+                .terminated()
+                .iter()
+                .zip(env.truncated())
+                .map(|(a, b)| *a || *b)
+                .collect();
+            for i in 0..n {
+                self.buffer.rewards[base + i] = env.rewards()[i] * scale;
+                self.buffer.dones[base + i] = dones[i];
+            }
+            // Truncation is not termination: bootstrap with V(final observation), evaluated
+            // with the action just applied as "previous action" and the hidden state after it.
+            let truncated: Vec<usize> = (0..n)
+                .filter(|&i| env.truncated()[i] && !env.terminated()[i])
+                .collect();
+            if !truncated.is_empty() {
+                state.prev_action.copy_from_slice(&applied);
+                self.agent.inputs(env.final_observations(self.agent.space), &state, &mut inputs);
+                let final_values = self.agent.values(&inputs, &state)?;
+                for &i in &truncated {
+                    self.buffer.rewards[base + i] += gamma * final_values[i];
+                }
+            }
+            state.advance(&applied, &dones);
+            finished.extend(env.take_finished_episodes());
+        }
+        self.agent.env_inputs(env, &state, &mut inputs);
+        let mut masked = ActState {
+            hidden: state.hidden.clone(),
+            prev_action: state.prev_action.clone(),
+            keep: state.keep.clone(),
+        };
+        if let Some(h) = masked.hidden.critic.take() {
+            let keep = Tensor::from_slice(&state.keep, (n, 1), &self.agent.device)?;
+            masked.hidden.critic = Some(h.broadcast_mul(&keep)?);
+        }
+        let last_values = self.agent.values(&inputs, &masked)?;
+        self.buffer.compute_gae(&last_values, gamma, self.cfg.gae_lambda);
+        self.state = Some(state);
+        self.counters.env_steps += (self.buffer.steps * n) as u64;
+        Ok(finished)
+    }
+
+    /// PPO epochs over the last rollout.
+    pub fn update(&mut self) -> Result<UpdateStats> {
+        let mut sum = UpdateStats::default();
+        let mut count = 0usize;
+        let recurrent = self.agent.net.is_recurrent();
+        for _ in 0..self.cfg.epochs {
+            let mbs = minibatches(self.buffer.steps, self.buffer.envs, self.cfg.minibatches, recurrent, &mut self.rng);
+            for mb in &mbs {
+                let s = self.minibatch_step(mb)?;
+                sum.policy_loss += s.policy_loss;
+                sum.value_loss += s.value_loss;
+                sum.entropy += s.entropy;
+                sum.approx_kl += s.approx_kl;
+                sum.clip_fraction += s.clip_fraction;
+                sum.grad_norm += s.grad_norm;
+                count += 1;
+            }
+        }
+        self.counters.updates += 1;
+        let c = count.max(1) as f32;
+        Ok(UpdateStats {
+            policy_loss: sum.policy_loss / c,
+            value_loss: sum.value_loss / c,
+            entropy: sum.entropy / c,
+            approx_kl: sum.approx_kl / c,
+            clip_fraction: sum.clip_fraction / c,
+            grad_norm: sum.grad_norm / c,
+        })
+    }
+
+    fn minibatch_step(&mut self, mb: &MinibatchIndex) -> Result<UpdateStats> {
+        let dev = self.agent.device.clone();
+        let b = &self.buffer;
+        let rows = mb.rows.len();
+        let x = Tensor::from_vec(gather(&b.inputs, b.input_dim, &mb.rows), (rows, b.input_dim), &dev)?;
+        let actions = Tensor::from_vec(gather(&b.actions, b.action_dim, &mb.rows), (rows, b.action_dim), &dev)?;
+        let old_logp = Tensor::from_vec(gather(&b.log_probs, 1, &mb.rows), rows, &dev)?;
+        let returns = Tensor::from_vec(gather(&b.returns, 1, &mb.rows), rows, &dev)?;
+        let mut adv = gather(&b.advantages, 1, &mb.rows);
+        if self.cfg.normalize_advantages && rows > 1 {
+            let mean = adv.iter().map(|&v| v as f64).sum::<f64>() / rows as f64;
+            let var = adv.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (rows - 1) as f64;
+            let inv = 1.0 / (var.sqrt() + 1e-8);
+            adv.iter_mut().for_each(|v| *v = ((*v as f64 - mean) * inv) as f32);
+        }
+        let adv = Tensor::from_vec(adv, rows, &dev)?;
+        let (steps, batch, keep, h0) = match &mb.sequence {
+            Some((steps, batch, envs)) => {
+                let keep = Tensor::from_vec(gather(&b.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
+                let idx = Tensor::from_vec(envs.iter().map(|&e| e as u32).collect::<Vec<_>>(), envs.len(), &dev)?;
+                let h0 = self.h0.as_ref().ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
+                let pick = |h: &Option<Tensor>| h.as_ref().map(|h| h.index_select(&idx, 0)).transpose();
+                let h0 = Hidden {
+                    actor: pick(&h0.actor)?,
+                    critic: pick(&h0.critic)?,
+                };
+                (*steps, *batch, Some(keep), h0)
+            }
+            None => (1, rows, None, Hidden { actor: None, critic: None }),
+        };
+        let (out, _) = self.agent.net.forward(&x, steps, batch, keep.as_ref(), &h0)?;
+        let value = out.value.ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
+        let logp = distributions::log_prob(&actions, &out.mean, &out.log_std)?;
+        let log_ratio = (&logp - &old_logp)?;
+        let ratio = log_ratio.exp()?;
+        let clip = self.cfg.clip as f64;
+        let surr1 = (&ratio * &adv)?;
+        let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * &adv)?;
+        let policy_loss = surr1.minimum(&surr2)?.mean_all()?.neg()?;
+        let value_loss = ((&value - &returns)?.sqr()?.mean_all()? * 0.5)?;
+        let entropy = distributions::entropy(&out.log_std)?.mean_all()?;
+        let loss = ((&policy_loss + (&value_loss * self.cfg.value_coef as f64)?)?
+            - (&entropy * self.cfg.entropy_coef as f64)?)?;
+        let grads = loss.backward()?;
+        let grad_norm = self.optim.step(&grads)?;
+        let approx_kl = ((&ratio - 1.0)? - &log_ratio)?.mean_all()?.to_scalar::<f32>()?;
+        let clipped = (&ratio - 1.0)?.abs()?.gt(clip)?.to_dtype(candle_core::DType::F32)?.mean_all()?;
+        let stats = UpdateStats {
+            policy_loss: policy_loss.to_scalar::<f32>()?,
+            value_loss: value_loss.to_scalar::<f32>()?,
+            entropy: entropy.to_scalar::<f32>()?,
+            approx_kl,
+            clip_fraction: clipped.to_scalar::<f32>()?,
+            grad_norm,
+        };
+        if !stats.policy_loss.is_finite() || !stats.value_loss.is_finite() {
+            return Err(LearnError::NonFinite(format!("losses {stats:?}")));
+        }
+        Ok(stats)
+    }
+}

@@ -1,0 +1,193 @@
+//! Rollout storage (`[steps × envs]`, host memory), GAE with the value bootstrap on truncation,
+//! and minibatch index sets (random rows for MLPs, whole env sequences for recurrent nets).
+
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+
+/// One rollout of `steps × envs` transitions; per-step arrays are step-major.
+#[derive(Clone, Debug, Default)]
+pub struct RolloutBuffer {
+    pub steps: usize,
+    pub envs: usize,
+    pub input_dim: usize,
+    pub action_dim: usize,
+    /// Network inputs (observation, then the previous action when enabled).
+    pub inputs: Vec<f32>,
+    /// Sampled (unclipped, normalized) actions.
+    pub actions: Vec<f32>,
+    pub log_probs: Vec<f32>,
+    pub values: Vec<f32>,
+    /// Learning rewards (scaled, plus `γ·V(final)` on truncation).
+    pub rewards: Vec<f32>,
+    /// Episode ended after this step (terminated or truncated).
+    pub dones: Vec<bool>,
+    /// 0.0 where this step starts an episode (hidden state reset before it), else 1.0.
+    pub keep: Vec<f32>,
+    pub advantages: Vec<f32>,
+    pub returns: Vec<f32>,
+    /// Extra per-step targets (DAgger: teacher mean and log-std), `target_dim` wide.
+    pub targets: Vec<f32>,
+    pub target_dim: usize,
+}
+
+impl RolloutBuffer {
+    pub fn new(steps: usize, envs: usize, input_dim: usize, action_dim: usize, target_dim: usize) -> Self {
+        let n = steps * envs;
+        Self {
+            steps,
+            envs,
+            input_dim,
+            action_dim,
+            inputs: vec![0.0; n * input_dim],
+            actions: vec![0.0; n * action_dim],
+            log_probs: vec![0.0; n],
+            values: vec![0.0; n],
+            rewards: vec![0.0; n],
+            dones: vec![false; n],
+            keep: vec![1.0; n],
+            advantages: vec![0.0; n],
+            returns: vec![0.0; n],
+            targets: vec![0.0; n * target_dim],
+            target_dim,
+        }
+    }
+
+    /// Generalized advantage estimation. `last_values[i]` is `V` of the observation after the
+    /// last step. Truncated episodes were already bootstrapped through their reward, so every
+    /// `done` cuts the recursion.
+    pub fn compute_gae(&mut self, last_values: &[f32], gamma: f32, lambda: f32) {
+        let (steps, envs) = (self.steps, self.envs);
+        for i in 0..envs {
+            let mut next_value = last_values[i];
+            let mut next_adv = 0.0f32;
+            for t in (0..steps).rev() {
+                let k = t * envs + i;
+                let not_done = if self.dones[k] { 0.0 } else { 1.0 };
+                let delta = self.rewards[k] + gamma * next_value * not_done - self.values[k];
+                next_adv = delta + gamma * lambda * not_done * next_adv;
+                self.advantages[k] = next_adv;
+                self.returns[k] = next_adv + self.values[k];
+                next_value = self.values[k];
+            }
+        }
+    }
+}
+
+/// Row indices (`t · envs + i`) of one minibatch; for sequences, step-major over `batch` envs.
+#[derive(Clone, Debug)]
+pub struct MinibatchIndex {
+    pub rows: Vec<usize>,
+    /// `(steps, batch, envs)` when the rows are whole sequences.
+    pub sequence: Option<(usize, usize, Vec<usize>)>,
+}
+
+/// Shuffled minibatches for one epoch.
+pub fn minibatches(
+    steps: usize,
+    envs: usize,
+    count: usize,
+    sequences: bool,
+    rng: &mut ChaCha8Rng,
+) -> Vec<MinibatchIndex> {
+    if sequences {
+        let mut order: Vec<usize> = (0..envs).collect();
+        order.shuffle(rng);
+        split(&order, count.min(envs))
+            .into_iter()
+            .map(|group| {
+                let rows = (0..steps)
+                    .flat_map(|t| group.iter().map(move |&i| t * envs + i))
+                    .collect();
+                MinibatchIndex {
+                    rows,
+                    sequence: Some((steps, group.len(), group)),
+                }
+            })
+            .collect()
+    } else {
+        let mut order: Vec<usize> = (0..steps * envs).collect();
+        order.shuffle(rng);
+        split(&order, count.min(steps * envs))
+            .into_iter()
+            .map(|rows| MinibatchIndex { rows, sequence: None })
+            .collect()
+    }
+}
+
+/// Splits into `count` nearly equal contiguous parts.
+fn split(items: &[usize], count: usize) -> Vec<Vec<usize>> {
+    let count = count.max(1);
+    (0..count)
+        .map(|c| items[c * items.len() / count..(c + 1) * items.len() / count].to_vec())
+        .filter(|p| !p.is_empty())
+        .collect()
+}
+
+/// Copies rows of a `width`-wide array.
+pub fn gather(src: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
+    let mut out = Vec::with_capacity(rows.len() * width);
+    for &r in rows {
+        out.extend_from_slice(&src[r * width..(r + 1) * width]);
+    }
+    out
+}
+
+/// Network input rows: each observation row, then the previous action when `prev_action` is
+/// given.
+pub fn compose_inputs(obs: &[f32], obs_dim: usize, prev_action: Option<(&[f32], usize)>, out: &mut Vec<f32>) {
+    out.clear();
+    let rows = obs.len() / obs_dim.max(1);
+    for r in 0..rows {
+        out.extend_from_slice(&obs[r * obs_dim..(r + 1) * obs_dim]);
+        if let Some((a, dim)) = prev_action {
+            out.extend_from_slice(&a[r * dim..(r + 1) * dim]);
+        }
+    }
+}
+
+/// Maps normalized actions (clipped to [−1, 1]) to the environment's bounds.
+pub fn to_env_actions(normalized: &[f32], low: &[f32], high: &[f32], out: &mut Vec<f32>) {
+    out.clear();
+    let dim = low.len();
+    for (k, &a) in normalized.iter().enumerate() {
+        let (lo, hi) = (low[k % dim], high[k % dim]);
+        out.push(lo + (a.clamp(-1.0, 1.0) + 1.0) * 0.5 * (hi - lo));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn gae_matches_hand_computation() {
+        let mut b = RolloutBuffer::new(3, 1, 1, 1, 0);
+        b.rewards = vec![1.0, 2.0, 3.0];
+        b.values = vec![0.5, 0.5, 0.5];
+        b.dones = vec![false, true, false];
+        b.compute_gae(&[10.0], 0.9, 0.8);
+        // t=2: δ = 3 + 0.9·10 − 0.5 = 11.5; t=1 (done): δ = 2 − 0.5 = 1.5; t=0: δ = 1 + 0.45 − 0.5.
+        let a2 = 11.5f32;
+        let a1 = 1.5f32;
+        let a0 = 0.95 + 0.9 * 0.8 * a1;
+        for (got, want) in b.advantages.iter().zip([a0, a1, a2]) {
+            assert!((got - want).abs() < 1e-5);
+        }
+        assert!((b.returns[2] - 12.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn minibatches_cover_every_row_once() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for seq in [false, true] {
+            let mbs = minibatches(4, 10, 3, seq, &mut rng);
+            let mut all: Vec<usize> = mbs.iter().flat_map(|m| m.rows.clone()).collect();
+            all.sort();
+            assert_eq!(all, (0..40).collect::<Vec<_>>());
+        }
+        let mut out = Vec::new();
+        to_env_actions(&[-2.0, 0.0, 1.0], &[-2.0], &[2.0], &mut out);
+        assert_eq!(out, vec![-2.0, 0.0, 2.0]);
+    }
+}
