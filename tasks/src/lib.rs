@@ -6,6 +6,8 @@ pub mod config;
 pub mod control;
 pub mod curriculum;
 pub mod error;
+pub mod evaluation;
+pub mod grasp;
 pub mod instance;
 pub mod object_points;
 pub mod observation;
@@ -15,6 +17,7 @@ pub mod reward;
 pub mod scene_setup;
 pub mod spawn;
 pub mod state_bank;
+pub mod throughput;
 pub mod vec_env;
 
 pub use config::{TaskConfig, TaskKind};

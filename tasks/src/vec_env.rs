@@ -228,7 +228,7 @@ impl HandVecEnv {
             record_final_states: false,
             final_states: Vec::new(),
         };
-        env.reset_all(0)?;
+        env.reset_with_seed(0)?;
         Ok(env)
     }
 
@@ -299,7 +299,8 @@ impl HandVecEnv {
         std::mem::take(&mut self.final_states)
     }
 
-    fn reset_all(&mut self, seed: u64) -> Result<(), TaskError> {
+    /// Resets every instance; instance `i` draws from stream `i` of the base seed.
+    pub fn reset_with_seed(&mut self, seed: u64) -> Result<(), TaskError> {
         let shared = &self.shared;
         let objects = &self.objects;
         let [full, reduced] = &mut self.obs;
@@ -441,7 +442,7 @@ fn instance_rng(seed: u64, index: usize) -> ChaCha8Rng {
 }
 
 /// Object labels: spec names, with `#index` appended where a name repeats.
-fn unique_labels(objects: &[ObjectSpec]) -> Vec<String> {
+pub(crate) fn unique_labels(objects: &[ObjectSpec]) -> Vec<String> {
     objects
         .iter()
         .enumerate()
@@ -462,7 +463,7 @@ impl VecEnv for HandVecEnv {
     }
 
     fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
-        self.reset_all(seed).map_err(EnvError::from)
+        self.reset_with_seed(seed).map_err(EnvError::from)
     }
 
     fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
