@@ -44,6 +44,10 @@ pub enum BackendError {
 /// The factory of a backend by name.
 pub fn factory(name: &str) -> Result<SimulatorFactory, BackendError> {
     match name {
+        #[cfg(feature = "rapier")]
+        "rapier" => Ok(Arc::new(|scene: &Scene| {
+            Ok(Box::new(inhand_rapier::RapierSimulator::new(scene)?) as Box<dyn Simulator>)
+        })),
         #[cfg(feature = "mujoco")]
         "mujoco" => Ok(Arc::new(|scene: &Scene| {
             Ok(Box::new(inhand_mujoco::MujocoSimulator::new(scene)?) as Box<dyn Simulator>)
