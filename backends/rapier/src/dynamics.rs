@@ -19,7 +19,12 @@ pub fn apply_dynamics(
     _template: &WorldParts,
     params: &DynamicsParams,
 ) {
-    for ((body, b), &mass) in scene.bodies.iter().zip(&map.bodies).zip(&params.body_mass_kg) {
+    for ((body, b), &mass) in scene
+        .bodies
+        .iter()
+        .zip(&map.bodies)
+        .zip(&params.body_mass_kg)
+    {
         if b.kind == BodyKind::Fixed {
             continue;
         }

@@ -12,8 +12,9 @@
 //! - couplings: the spring-damper tendon of `JointCoupling`, same evaluation;
 //! - joint damping (implicit), armature and friction loss: Rapier's native per-DoF multibody
 //!   terms, which mean what MuJoCo's `damping`, `armature` and `frictionloss` mean;
-//! - contacts: friction combined by the maximum, no restitution, bodies never collide with
-//!   their parent (MuJoCo's default), collision groups by the AND rule;
+//! - contacts: friction combined by the maximum, no restitution, collision groups by the AND
+//!   rule and nothing else (no parent–child exclusion, like the MJCF export's
+//!   `filterparent="disable"`), except that bodies welded by a fixed joint never collide;
 //! - `state()` carries a whole-world snapshot so `set_state` reproduces runs bit for bit
 //!   (see [`snapshot`]).
 

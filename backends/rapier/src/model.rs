@@ -159,8 +159,12 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     let mut bodies: Vec<BodyMap> = Vec::with_capacity(scene.bodies.len());
     let mut world_anchor: Option<RigidBodyHandle> = None;
     // (child handle, parent handle, joint) in body order; inserted after all bodies exist.
-    let mut pending: Vec<(RigidBodyHandle, RigidBodyHandle, GenericJoint, Option<DVec3>)> =
-        Vec::new();
+    let mut pending: Vec<(
+        RigidBodyHandle,
+        RigidBodyHandle,
+        GenericJoint,
+        Option<DVec3>,
+    )> = Vec::new();
     // Global geom order: body geoms in body order, then static geoms.
     let mut colliders: Vec<ColliderHandle> = Vec::new();
 
@@ -194,9 +198,8 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
         if kind == BodyKind::Link {
             let parent = match body.parent {
                 Some(p) => bodies[p].handle,
-                None => *world_anchor.get_or_insert_with(|| {
-                    world.bodies.insert(RigidBodyBuilder::fixed().build())
-                }),
+                None => *world_anchor
+                    .get_or_insert_with(|| world.bodies.insert(RigidBodyBuilder::fixed().build())),
             };
             let (joint, axis) = match &body.joint {
                 Joint::Revolute(j) => {
@@ -204,9 +207,7 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                     let frame1 = body.pose_in_parent.compose(&frame2);
                     let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
                         .local_frame1(pose_to_rapier(&frame1))
-                        .local_frame2(pose_to_rapier(&frame2))
-                        // MuJoCo's default: a body never collides with its parent.
-                        .contacts_enabled(false);
+                        .local_frame2(pose_to_rapier(&frame2));
                     if let Some([lo, hi]) = j.range_rad {
                         builder = builder.limits(JointAxis::AngX, [lo as f32, hi as f32]);
                     }
@@ -215,6 +216,7 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                 _ => (
                     GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
                         .local_frame1(pose_to_rapier(&body.pose_in_parent))
+                        // Welded geoms never collide (as in the MJCF export).
                         .contacts_enabled(false)
                         .build(),
                     None,
@@ -227,6 +229,13 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     for geom in &scene.static_geoms {
         let c = collider(geom, colliders.len())?;
         colliders.push(world.colliders.insert(c));
+    }
+    // Rapier folds additional mass properties in at the next step; do it now so that forward
+    // kinematics (COM lever arms, link Jacobians) is right before the first step.
+    for b in &bodies {
+        if let Some(rb) = world.bodies.get_mut(b.handle) {
+            rb.recompute_mass_properties_from_colliders(&world.colliders);
+        }
     }
 
     for (child, parent, joint, _) in &pending {

@@ -97,16 +97,18 @@ fn link_com_velocity(world: &PhysicsWorld, handle: RigidBodyHandle) -> Option<(V
         return None;
     }
     let v: Vector6<Real> = jac * qd;
-    Some((
-        Vector::new(v[0], v[1], v[2]),
-        Vector::new(v[3], v[4], v[5]),
-    ))
+    Some((Vector::new(v[0], v[1], v[2]), Vector::new(v[3], v[4], v[5])))
 }
 
-/// Lever arm from the body origin to its centre of mass, world frame, f64.
-fn com_offset(rb: &RigidBody) -> DVec3 {
-    let pose = pose_from_rapier(rb.position());
-    pose.rotation * vec_from_rapier(rb.local_center_of_mass())
+/// Lever arm from the body origin to its centre of mass, world frame, f64. The COM comes from
+/// the scene (as Rapier holds it, in f32), not from the body, whose mass properties are only
+/// refreshed by the next step.
+fn com_offset(scene: &Scene, body: BodyId, pose: &Pose) -> DVec3 {
+    let com = scene
+        .bodies
+        .get(body)
+        .map_or(DVec3::ZERO, |b| b.inertial.com_m);
+    pose.rotation * vec_from_rapier(vec_to_rapier(com))
 }
 
 /// Pose and origin twist of a free body.
@@ -126,7 +128,7 @@ pub fn free_body_state(
 pub fn write_free_body(
     world: &mut PhysicsWorld,
     map: &ModelMap,
-    _scene: &Scene,
+    scene: &Scene,
     body: BodyId,
     state: &FreeBodyState,
 ) {
@@ -143,7 +145,8 @@ pub fn write_free_body(
     );
     rb.set_position(pose, true);
     let omega = state.twist.angular_rad_s;
-    let v_com = state.twist.linear_m_s + omega.cross(com_offset(rb));
+    let r = com_offset(scene, body, &pose_from_rapier(&pose));
+    let v_com = state.twist.linear_m_s + omega.cross(r);
     rb.set_linvel(vec_to_rapier(v_com), true);
     rb.set_angvel(vec_to_rapier(omega), true);
 }
@@ -171,7 +174,7 @@ pub fn body_pose(world: &PhysicsWorld, map: &ModelMap, body: BodyId) -> Pose {
 }
 
 /// Velocity of a body's origin and its angular velocity, world frame.
-pub fn body_twist(world: &PhysicsWorld, map: &ModelMap, _scene: &Scene, body: BodyId) -> Twist {
+pub fn body_twist(world: &PhysicsWorld, map: &ModelMap, scene: &Scene, body: BodyId) -> Twist {
     let Some(b) = map.bodies.get(body) else {
         return Twist::default();
     };
@@ -187,13 +190,7 @@ pub fn body_twist(world: &PhysicsWorld, map: &ModelMap, _scene: &Scene, body: Bo
         },
     };
     let omega = vec_from_rapier(omega);
-    let r = match b.kind {
-        BodyKind::Link => {
-            let pose = body_pose(world, map, body);
-            pose.rotation * vec_from_rapier(rb.local_center_of_mass())
-        }
-        _ => com_offset(rb),
-    };
+    let r = com_offset(scene, body, &body_pose(world, map, body));
     Twist {
         linear_m_s: vec_from_rapier(v_com) - omega.cross(r),
         angular_rad_s: omega,

@@ -168,8 +168,13 @@ impl RapierSimulator {
         for (&body, fb) in self.layout.free_bodies.iter().zip(&state.free_bodies) {
             readout::write_free_body(&mut self.world, &self.map, &self.scene, body, fb);
         }
-        // Contacts of the restored configuration (also settles collider poses).
-        self.world.detect_collisions(&(), &());
+        // A zero-length step applies the user changes (island membership of new and moved
+        // bodies, collider poses) and computes the contacts of the restored configuration;
+        // `detect_collisions` alone would leave free bodies outside the active islands.
+        let dt = self.world.integration_parameters.dt;
+        self.world.integration_parameters.dt = 0.0;
+        self.world.step();
+        self.world.integration_parameters.dt = dt;
         Ok(())
     }
 
@@ -321,7 +326,10 @@ impl RapierSimulator {
                 && rb.linvel().is_finite()
                 && rb.angvel().is_finite();
             if !ok {
-                return Err(format!("body `{}` is not finite", self.layout.body_names[i]));
+                return Err(format!(
+                    "body `{}` is not finite",
+                    self.layout.body_names[i]
+                ));
             }
         }
         Ok(())
@@ -401,7 +409,8 @@ impl Simulator for RapierSimulator {
             }
             None => self.restore_cold(state)?,
         }
-        self.targets_rad.copy_from_slice(&state.actuator_targets_rad);
+        self.targets_rad
+            .copy_from_slice(&state.actuator_targets_rad);
         self.time_s = state.time_s;
         self.torques_nm.iter_mut().for_each(|t| *t = 0.0);
         Ok(())
@@ -409,11 +418,11 @@ impl Simulator for RapierSimulator {
 
     fn set_actuator_targets(&mut self, targets_rad: &[f64]) -> Result<(), SimError> {
         self.layout.check_actuator_targets(targets_rad)?;
-        for (t, (&v, &[lo, hi])) in self
-            .targets_rad
-            .iter_mut()
-            .zip(targets_rad.iter().zip(&self.layout.actuator_target_ranges_rad))
-        {
+        for (t, (&v, &[lo, hi])) in self.targets_rad.iter_mut().zip(
+            targets_rad
+                .iter()
+                .zip(&self.layout.actuator_target_ranges_rad),
+        ) {
             *t = v.clamp(lo, hi);
         }
         Ok(())
@@ -532,7 +541,11 @@ impl Simulator for RapierSimulator {
 
 fn site_local_pose(scene: &Scene, layout: &ModelLayout, site: usize) -> Pose {
     let body = layout.site_bodies[site];
-    let first = layout.site_bodies.iter().position(|&b| b == body).unwrap_or(site);
+    let first = layout
+        .site_bodies
+        .iter()
+        .position(|&b| b == body)
+        .unwrap_or(site);
     scene.bodies[body]
         .sites
         .get(site - first)

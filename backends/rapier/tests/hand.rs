@@ -34,7 +34,10 @@ fn hand_holds_zero_pose_under_gravity() {
         sim.layout().joint_names[worst]
     );
     // The wrist servo (kp 5) carries the whole hand: a few degrees of sag is physics, not error.
-    assert!(max_err < 0.15, "hand drifted {max_err} rad at joint {worst}");
+    assert!(
+        max_err < 0.15,
+        "hand drifted {max_err} rad at joint {worst}"
+    );
     // Nothing is flying away.
     let mut qd = vec![0.0; n];
     sim.joint_velocities(&mut qd);
@@ -80,4 +83,58 @@ fn nan_and_out_of_range_targets_are_typed_errors() {
         sim.set_actuator_targets(&targets[..2]),
         Err(SimError::WrongLength { .. })
     ));
+}
+
+#[test]
+fn kinematics_follow_the_scene_conventions() {
+    use inhand_core::glam::DQuat;
+    use inhand_core::math::{rotation_distance_rad, Pose};
+    let mut sim = hand();
+    let scene = sim.scene().clone();
+    let rest = scene.rest_poses();
+    for (i, pose) in rest.iter().enumerate() {
+        let got = sim.body_pose(i);
+        assert!(
+            (got.position_m - pose.position_m).length() < 1e-5
+                && rotation_distance_rad(got.rotation, pose.rotation) < 1e-5,
+            "body {} not at its rest pose",
+            scene.bodies[i].name
+        );
+    }
+    // A positive joint angle turns the child about +axis (right-hand rule), through its origin.
+    let layout = sim.layout().clone();
+    let j = layout.joint("FFJ2").expect("joint");
+    let mut state = sim.state();
+    state.engine_cache.clear();
+    state.joint_positions_rad[j] = 0.7;
+    state.joint_velocities_rad_s[j] = 1.5;
+    sim.set_state(&state).expect("restore");
+    let body = layout.joint_bodies[j];
+    let b = &scene.bodies[body];
+    let inhand_core::scene::Joint::Revolute(rj) = &b.joint else {
+        panic!("FFJ2 is revolute");
+    };
+    let parent = sim.body_pose(b.parent.expect("has a parent"));
+    let expected = parent.compose(&b.pose_in_parent).compose(&Pose::new(
+        Default::default(),
+        DQuat::from_axis_angle(rj.axis, 0.7),
+    ));
+    let got = sim.body_pose(body);
+    assert!((got.position_m - expected.position_m).length() < 1e-5);
+    assert!(rotation_distance_rad(got.rotation, expected.rotation) < 1e-5);
+    // Its angular velocity is q̇ about the world axis (the parent is at rest).
+    let twist = sim.body_twist(body);
+    let axis_world = got.rotation * rj.axis;
+    assert!(
+        (twist.angular_rad_s - axis_world * 1.5).length() < 1e-4,
+        "{twist:?}"
+    );
+    // The fingertip turns about the joint (at the body origin), the parent is at rest; the
+    // distal joints are at rest too, so the tip moves at ω × (tip − joint).
+    let site = layout.site("fftip").expect("site");
+    let tip = sim.site_pose(site).position_m;
+    let v = sim.site_twist(site).linear_m_s;
+    let expected_v = twist.angular_rad_s.cross(tip - got.position_m);
+    println!("fftip velocity {v:?}, expected {expected_v:?}");
+    assert!((v - expected_v).length() < 1e-4);
 }
