@@ -12,7 +12,7 @@
 //! 3. gravity switches to `−9.81` and the posture is held for `hold_steps`;
 //! 4. the attempt is kept if the object stayed within `max_palm_distance_m` of the palm centre
 //!    and ends slower than `max_object_speed_m_s`; the bank stores the joint positions and the
-//!    object pose (velocities are dropped, as in the paper).
+//!    object pose (velocities are dropped, as in the paper) and the targets that held it.
 
 use glam::DVec3;
 use inhand_assets::scenes::ObjectSpec;
@@ -65,14 +65,14 @@ impl Default for ScriptedGraspConfig {
             close_steps: 40,
             hold_steps: 60,
             posture_rad: vec![
-                p("FFJ2", 0.9),
-                p("FFJ1", 0.9),
-                p("MFJ2", 0.9),
-                p("MFJ1", 0.9),
-                p("RFJ2", 0.9),
-                p("RFJ1", 0.9),
-                p("LFJ2", 0.9),
-                p("LFJ1", 0.9),
+                p("FFJ2", 1.4),
+                p("FFJ1", 1.2),
+                p("MFJ2", 1.4),
+                p("MFJ1", 1.2),
+                p("RFJ2", 1.4),
+                p("RFJ1", 1.2),
+                p("LFJ2", 1.4),
+                p("LFJ1", 1.2),
                 p("THJ4", 0.6),
                 p("THJ3", 1.1),
                 p("THJ1", 0.3),
@@ -251,5 +251,5 @@ pub fn attempt(
     }
     let mut q = vec![0.0; layout.num_joints()];
     sim.joint_positions(&mut q);
-    Ok(Some(BankState::new(q, pose)))
+    Ok(Some(BankState::new(q, pose).with_targets(targets)))
 }

@@ -182,7 +182,7 @@ impl Instance {
             }
         }
         self.resets += 1;
-        let (joints, object_pose) = match config.kind {
+        let (joints, object_pose, bank_targets) = match config.kind {
             TaskKind::DownAir => {
                 let label = &objects[self.object_index].label;
                 let bank = shared.bank.as_ref().ok_or_else(|| TaskError::EmptyBank {
@@ -193,23 +193,37 @@ impl Instance {
                         .ok_or_else(|| TaskError::EmptyBank {
                             object: label.clone(),
                         })?;
-                (s.joint_positions_rad.clone(), s.object_pose())
+                (
+                    s.joint_positions_rad.clone(),
+                    s.object_pose(),
+                    s.actuator_targets_rad.clone(),
+                )
             }
             _ => {
                 let start = sample_object_start(config, &self.handles, &mut self.rng);
                 let joints = default_joint_positions(&self.sim.layout().joint_ranges_rad);
-                (joints, start.body_pose(self.handles.object_com_local_m))
+                (
+                    joints,
+                    start.body_pose(self.handles.object_com_local_m),
+                    None,
+                )
             }
         };
         self.goal = sample_goal(config.kind, &mut self.rng);
 
         let layout = self.sim.layout();
-        for (t, (&j, &[lo, hi])) in self
+        let bank_targets = bank_targets.filter(|t| t.len() == self.targets_rad.len());
+        for (a, (t, (&j, &[lo, hi]))) in self
             .targets_rad
             .iter_mut()
             .zip(layout.actuator_joints.iter().zip(&self.bounds_rad))
+            .enumerate()
         {
-            *t = joints.get(j).copied().unwrap_or(0.0).clamp(lo, hi);
+            let want = match &bank_targets {
+                Some(b) => b[a],
+                None => joints.get(j).copied().unwrap_or(0.0),
+            };
+            *t = want.clamp(lo, hi);
         }
         let mut state = self.template.clone();
         state.time_s = 0.0;
@@ -359,6 +373,7 @@ impl Instance {
         let mut q = vec![0.0; self.sim.layout().num_joints()];
         self.sim.joint_positions(&mut q);
         BankState::new(q, self.sim.body_pose(self.handles.object_body))
+            .with_targets(self.targets_rad.clone())
     }
 
     /// Actuator torques of the last physics step, N·m.

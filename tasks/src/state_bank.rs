@@ -12,7 +12,8 @@
 //!     "<object name>": [
 //!       { "joint_positions_rad": [24 numbers, in joint_names order],
 //!         "object_position_m": [x, y, z],
-//!         "object_orientation_wxyz": [w, x, y, z] }
+//!         "object_orientation_wxyz": [w, x, y, z],
+//!         "actuator_targets_rad": [20 numbers, optional] }
 //!     ]
 //!   }
 //! }
@@ -46,6 +47,11 @@ pub struct BankState {
     pub joint_positions_rad: Vec<f64>,
     pub object_position_m: [f64; 3],
     pub object_orientation_wxyz: [f64; 4],
+    /// Optional actuator targets that held the grasp (our addition to the paper's state).
+    /// When present, a reset starts from them, so the hand keeps squeezing; without them the
+    /// targets start at the joint positions and the grip is slack until the policy acts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub actuator_targets_rad: Option<Vec<f64>>,
 }
 
 impl BankState {
@@ -54,7 +60,14 @@ impl BankState {
             joint_positions_rad,
             object_position_m: object_pose.position_m.to_array(),
             object_orientation_wxyz: quat_to_wxyz(object_pose.rotation),
+            actuator_targets_rad: None,
         }
+    }
+
+    /// Adds the actuator targets that held this state.
+    pub fn with_targets(mut self, actuator_targets_rad: Vec<f64>) -> Self {
+        self.actuator_targets_rad = Some(actuator_targets_rad);
+        self
     }
 
     /// The object body pose (orientation normalized).
@@ -67,6 +80,11 @@ impl BankState {
 
     fn is_finite(&self) -> bool {
         self.joint_positions_rad.iter().all(|v| v.is_finite())
+            && self
+                .actuator_targets_rad
+                .iter()
+                .flatten()
+                .all(|v| v.is_finite())
             && self.object_position_m.iter().all(|v| v.is_finite())
             && self.object_orientation_wxyz.iter().all(|v| v.is_finite())
             && DQuat::from_array([
@@ -286,7 +304,8 @@ mod tests {
         for i in 0..5 {
             bank.push("cube", state(i as f64 * 0.1)).unwrap();
         }
-        bank.push("sphere", state(0.7)).unwrap();
+        bank.push("sphere", state(0.7).with_targets(vec![0.1; 20]))
+            .unwrap();
         bank.save(&path).unwrap();
         let back = StateBank::load(&path).unwrap();
         assert_eq!(back, bank);
