@@ -89,5 +89,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         control_steps_per_s / raw_control_rate
     );
     println!("median per-pair ratio:    {median:10.3}   (>= 0.9 wanted)");
+
+    // Domain randomization cost: a mass change recomputes MuJoCo's constants (mj_setConst).
+    let nominal = sim.dynamics();
+    let mut heavier = nominal.clone();
+    for m in &mut heavier.body_mass_kg {
+        *m *= 1.1;
+    }
+    let calls = 50;
+    let t = thread_cpu_s();
+    for k in 0..calls {
+        sim.set_dynamics(if k % 2 == 0 { &heavier } else { &nominal })?;
+    }
+    let per_call_us = (thread_cpu_s() - t) / calls as f64 * 1e6;
+    println!("set_dynamics (masses):    {per_call_us:10.1} us per call");
     Ok(())
 }

@@ -273,10 +273,11 @@ impl Simulator for MujocoSimulator {
     /// # Panics
     /// If `body` is not a body id of the scene.
     fn body_twist(&self, body: BodyId) -> Twist {
-        // [angular, linear] at the body frame origin, world orientation.
+        // [angular, linear] at the body frame origin, world orientation (XBODY: the body's
+        // regular frame; BODY would be its inertial frame, at the centre of mass).
         let v = self
             .data
-            .object_velocity(MjtObjBase::mjOBJ_BODY, self.map.body_id[body], false);
+            .object_velocity(MjtObjBase::mjOBJ_XBODY, self.map.body_id[body], false);
         Twist {
             linear_m_s: DVec3::new(v[3], v[4], v[5]),
             angular_rad_s: DVec3::new(v[0], v[1], v[2]),

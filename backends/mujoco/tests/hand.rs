@@ -249,3 +249,36 @@ fn randomized_gains_and_damping_take_effect() {
     assert!(model.dof_damping().contains(&0.77));
     assert!(model.jnt_range().contains(&[-0.5, 0.25]));
 }
+
+#[test]
+fn site_readouts_agree_with_mujoco() {
+    let mut sim = hand_with_cube();
+    run(&mut sim, 0, 15);
+    let layout = sim.layout().clone();
+    for (s, name) in layout.site_names.iter().enumerate() {
+        let id = sim
+            .mj_model()
+            .name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_SITE, name)
+            .unwrap();
+        let pose = sim.site_pose(s);
+        let mj_pos = sim.mj_data().site_xpos()[id];
+        assert!((pose.position_m - glam::DVec3::from_array(mj_pos)).length() < 1e-12);
+        // The site frame is the body frame composed with the site's local pose.
+        let body = layout.site_bodies[s];
+        let local = sim.scene().bodies[body]
+            .sites
+            .iter()
+            .find(|x| &x.name == name)
+            .unwrap()
+            .pose;
+        let expected = sim.body_pose(body).compose(&local);
+        assert!((expected.position_m - pose.position_m).length() < 1e-9);
+        // Twist: MuJoCo's own site velocity, [angular, linear], world orientation.
+        let v =
+            sim.mj_data()
+                .object_velocity(mujoco_rs::prelude::MjtObjBase::mjOBJ_SITE, id, false);
+        let twist = sim.site_twist(s);
+        assert!((twist.linear_m_s - glam::DVec3::new(v[3], v[4], v[5])).length() < 1e-9);
+        assert!((twist.angular_rad_s - glam::DVec3::new(v[0], v[1], v[2])).length() < 1e-9);
+    }
+}

@@ -112,12 +112,21 @@ fn bad_dynamics_and_gravity_are_typed_errors() {
     ));
     sim.set_gravity(DVec3::new(0.0, 0.0, -3.0)).unwrap();
     assert_eq!(sim.gravity(), DVec3::new(0.0, 0.0, -3.0));
+    // Zero gravity: the box floats where it is.
+    sim.set_gravity(DVec3::ZERO).unwrap();
+    let z0 = sim.body_pose(0).position_m.z;
+    for _ in 0..10 {
+        sim.step().unwrap();
+    }
+    assert_eq!(sim.body_pose(0).position_m.z, z0);
 }
 
 #[test]
 fn free_body_twist_is_world_frame() {
     let mut scene = box_scene(0.2, 1.0, false);
     scene.options.gravity_m_s2 = DVec3::ZERO;
+    // Off-centre mass: the twist is of the body origin, not of the centre of mass.
+    scene.bodies[0].inertial.com_m = DVec3::new(0.01, -0.005, 0.0);
     let mut sim = MujocoSimulator::new(&scene).unwrap();
     let mut state = sim.state();
     let rotation = DQuat::from_axis_angle(DVec3::new(1.0, 1.0, 0.0).normalize(), 1.1);
@@ -136,11 +145,28 @@ fn free_body_twist_is_world_frame() {
     assert!((twist.linear_m_s - DVec3::new(0.1, 0.0, 0.0)).length() < 1e-12);
     let back = sim.state().free_bodies[0].twist.angular_rad_s;
     assert!((back - omega_world).length() < 1e-12);
-    // After a step, the readouts are refreshed: the pose moved by v·dt.
+    // After a step the readouts are refreshed: the centre of mass moved by its velocity·dt.
+    let com = |sim: &MujocoSimulator| {
+        sim.body_pose(0)
+            .transform_point(DVec3::new(0.01, -0.005, 0.0))
+    };
+    let com_before = com(&sim);
+    let com_velocity = twist.linear_m_s
+        + twist
+            .angular_rad_s
+            .cross(com_before - sim.body_pose(0).position_m);
     sim.step().unwrap();
     let dt = scene.options.control_period_s();
-    let x = sim.body_pose(0).position_m.x;
-    assert!((x - 0.1 * dt).abs() < 1e-12, "{x}");
+    let moved = com(&sim) - com_before;
+    // Momentum conservation up to the integrator's O(|ω|²·|r|·dt²) error; stale readouts would
+    // show no motion at all (1.2 mm off).
+    assert!(
+        (moved - com_velocity * dt).length() < 5e-6,
+        "moved {moved:?}, expected {:?}, origin now {:?}, twist now {:?}",
+        com_velocity * dt,
+        sim.body_pose(0).position_m,
+        sim.body_twist(0)
+    );
 }
 
 #[test]
