@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
 use inhand_assets::objects::manifest::{write_atomic, Manifest};
 use inhand_assets::objects::mesh_io::write_obj_groups;
-use inhand_assets::objects::render::{contact_sheet, palette, save_png, SheetItem};
+use inhand_assets::objects::render::{save_png, set_contact_sheet};
 use inhand_assets::objects::{ObjectSet, SetConfig, SetKind};
 use inhand_core::geometry::TriMesh;
 
@@ -219,39 +219,10 @@ fn show(
         bail!("--cell must be at least 32 pixels");
     }
     let set = options.build()?;
-    let items: Vec<SheetItem> = set
-        .base_shapes()
-        .iter()
-        .take(max_shapes)
-        .map(|b| {
-            let pieces = if hulls {
-                b.hulls
-                    .iter()
-                    .enumerate()
-                    .map(|(i, h)| {
-                        (
-                            TriMesh::new(h.vertices_m.clone(), h.triangles.clone()),
-                            palette(i),
-                        )
-                    })
-                    .collect()
-            } else {
-                vec![(
-                    b.mesh.clone(),
-                    palette(b.complexity_bin * 7 + b.class.len()),
-                )]
-            };
-            let label = if b.class == "egad" {
-                format!("c{:.1} h{}", b.complexity, b.hulls.len())
-            } else {
-                b.name.clone()
-            };
-            SheetItem { pieces, label }
-        })
-        .collect();
-    let img = contact_sheet(&items, columns, cell);
+    let shown = set.base_shapes().len().min(max_shapes);
+    let img = set_contact_sheet(&set, hulls, max_shapes, columns, cell);
     save_png(&img, out).with_context(|| format!("writing {}", out.display()))?;
-    println!("wrote {} ({} shapes)", out.display(), items.len());
+    println!("wrote {} ({shown} shapes)", out.display());
     Ok(())
 }
 

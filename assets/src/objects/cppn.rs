@@ -76,7 +76,7 @@ impl Cppn {
         }
         // The output reads every hidden node (so none is dead) and maybe a few inputs.
         let mut links: Vec<(usize, f64)> = (0..n_hidden)
-            .map(|h| (INPUTS + h, gaussian(rng) * 1.5))
+            .map(|h| (INPUTS + h, gaussian(rng) * 2.0))
             .collect();
         for _ in 0..rng.gen_range(0..=2) {
             links.push((rng.gen_range(0..INPUTS), gaussian(rng)));
@@ -87,8 +87,8 @@ impl Cppn {
                 activation: Activation::Sigmoid,
                 links,
             },
-            frequency: rng.gen_range(0.6..2.2),
-            envelope: rng.gen_range(2.0..6.0),
+            frequency: rng.gen_range(0.8..3.0),
+            envelope: rng.gen_range(1.5..4.0),
         }
     }
 

@@ -33,10 +33,11 @@ pub struct DecompositionParams {
 }
 
 impl Default for DecompositionParams {
-    /// Settings for simulation: 64³ voxels, concavity 0.01, at most 16 hulls.
+    /// Settings for simulation: 40 voxels along the longest side, concavity 0.01, at most 16
+    /// hulls (64 costs about 3× the time for a 1% tighter fit on EGAD-like shapes).
     fn default() -> Self {
         Self {
-            resolution: 64,
+            resolution: 40,
             concavity: 0.01,
             max_hulls: 16,
             exact_hulls: true,

@@ -36,6 +36,8 @@ pub struct EgadConfig {
     pub candidates_per_shape: usize,
     /// Shapes must fill at least this fraction of the grid after opening.
     pub min_fill_fraction: f64,
+    /// Shapes filling more of the grid's border cells are cut flat by the grid (box-like).
+    pub max_border_fraction: f64,
 }
 
 impl Default for EgadConfig {
@@ -44,9 +46,10 @@ impl Default for EgadConfig {
             grid: 25,
             smoothing_iterations: 6,
             complexity_bins: 25,
-            complexity_range: [3.0, 8.0],
+            complexity_range: [2.5, 5.0],
             candidates_per_shape: 3,
             min_fill_fraction: 0.03,
+            max_border_fraction: 0.04,
         }
     }
 }
@@ -65,7 +68,10 @@ impl EgadConfig {
             return Err(format!("grid must be in 8..=128, got {}", self.grid));
         }
         let [lo, hi] = self.complexity_range;
-        if self.complexity_bins == 0 || !(lo < hi) || self.candidates_per_shape == 0 {
+        if self.complexity_bins == 0
+            || lo.partial_cmp(&hi) != Some(std::cmp::Ordering::Less)
+            || self.candidates_per_shape == 0
+        {
             return Err("need complexity bins > 0, range lo < hi, candidates > 0".into());
         }
         Ok(())
@@ -95,6 +101,13 @@ pub fn generate_candidate(config: &EgadConfig, seed: u64, index: u64) -> Result<
         return Err(format!(
             "too small after opening ({:.1}% of grid)",
             fill * 100.0
+        ));
+    }
+    let border = voxels.border_fill_fraction();
+    if border > config.max_border_fraction {
+        return Err(format!(
+            "clipped by the grid ({:.0}% of border cells filled)",
+            border * 100.0
         ));
     }
     let padded = voxels.padded(2);
@@ -306,7 +319,7 @@ mod tests {
     fn candidates_are_deterministic_closed_and_unit_sized() {
         let config = EgadConfig::fast();
         let mut ok = 0;
-        for i in 0..12 {
+        for i in 0..20 {
             let a = generate_candidate(&config, 5, i);
             let b = generate_candidate(&config, 5, i);
             match (a, b) {
@@ -321,6 +334,6 @@ mod tests {
                 _ => panic!("candidate {i} not deterministic"),
             }
         }
-        assert!(ok >= 6, "only {ok} of 12 candidates usable");
+        assert!(ok >= 5, "only {ok} of 20 candidates usable");
     }
 }

@@ -7,6 +7,8 @@ use glam::{DQuat, DVec3};
 use image::{Rgb, RgbImage};
 use inhand_core::geometry::TriMesh;
 
+use super::ObjectSet;
+
 /// One picture in a sheet: the mesh pieces (each with a colour) and a label.
 pub struct SheetItem {
     pub pieces: Vec<(TriMesh, [u8; 3])>,
@@ -193,4 +195,41 @@ pub fn palette(i: usize) -> [u8; 3] {
 /// Writes a PNG.
 pub fn save_png(img: &RgbImage, path: &Path) -> Result<(), image::ImageError> {
     img.save_with_format(path, image::ImageFormat::Png)
+}
+
+/// A contact sheet of a set's base shapes (the first `max_shapes`): the visual meshes
+/// coloured by complexity bin, or with `hulls` each convex piece in its own colour.
+pub fn set_contact_sheet(
+    set: &ObjectSet,
+    hulls: bool,
+    max_shapes: usize,
+    columns: u32,
+    cell_px: u32,
+) -> RgbImage {
+    let items: Vec<SheetItem> = set
+        .base_shapes()
+        .iter()
+        .take(max_shapes)
+        .map(|b| {
+            let pieces = if hulls {
+                b.hulls
+                    .iter()
+                    .enumerate()
+                    .map(|(i, h)| {
+                        let mesh = TriMesh::new(h.vertices_m.clone(), h.triangles.clone());
+                        (mesh, palette(i))
+                    })
+                    .collect()
+            } else {
+                vec![(b.mesh.clone(), palette(b.complexity_bin))]
+            };
+            let label = if b.class == "egad" {
+                format!("c{:.1} h{}", b.complexity, b.hulls.len())
+            } else {
+                b.name.clone()
+            };
+            SheetItem { pieces, label }
+        })
+        .collect();
+    contact_sheet(&items, columns, cell_px)
 }

@@ -190,3 +190,21 @@ fn folder_loads_obj_and_stl_and_skips_bad_files_with_reasons() {
     std::fs::remove_dir_all(&dir).unwrap();
     std::fs::remove_dir_all(&bad).unwrap();
 }
+
+/// Visual check: writes contact sheets of both sets (meshes and hulls) to
+/// `$INHAND_SHEET_DIR` (default: the temp dir). Run with `--ignored` and look at them.
+#[test]
+#[ignore]
+fn write_contact_sheets() {
+    let out = std::env::var_os("INHAND_SHEET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(std::env::temp_dir);
+    for kind in [SetKind::Egad, SetKind::Daily] {
+        let set = ObjectSet::generate_with(&SetConfig::new(kind, 220, 0), None).unwrap();
+        for hulls in [false, true] {
+            let img = super::render::set_contact_sheet(&set, hulls, 44, 11, 112);
+            let name = format!("{}{}.png", kind.name(), if hulls { "_hulls" } else { "" });
+            super::render::save_png(&img, &out.join(name)).unwrap();
+        }
+    }
+}

@@ -55,6 +55,18 @@ impl VoxelGrid {
         (0..3).any(|a| c[a] == 0 || c[a] + 1 == self.dims[a])
     }
 
+    /// Fraction of the grid's border cells that are filled.
+    pub fn border_fill_fraction(&self) -> f64 {
+        let (mut border, mut filled) = (0usize, 0usize);
+        for i in 0..self.filled.len() {
+            if self.on_border(i) {
+                border += 1;
+                filled += self.filled[i] as usize;
+            }
+        }
+        filled as f64 / border.max(1) as f64
+    }
+
     pub fn count(&self) -> usize {
         self.filled.iter().filter(|&&f| f).count()
     }

@@ -191,7 +191,7 @@ impl TriMesh {
         }
         let volume = self.signed_volume_m3();
         let scale = self.longest_side_m().powi(3);
-        if !(volume > 1e-9 * scale) {
+        if volume.is_nan() || volume <= 1e-9 * scale {
             return Err(MeshError::Degenerate(format!(
                 "enclosed volume {volume:e} m³ is not positive (inside-out or flat)"
             )));

@@ -16,7 +16,7 @@ pub fn sample_surface_points<R: Rng + ?Sized>(mesh: &TriMesh, n: usize, rng: &mu
         total += a;
         cumulative.push(total);
     }
-    if !(total > 0.0) || mesh.triangles.is_empty() {
+    if total.is_nan() || total <= 0.0 || mesh.triangles.is_empty() {
         return Vec::new();
     }
     (0..n)
