@@ -25,4 +25,4 @@ mod readout;
 mod sim;
 pub mod snapshot;
 
-pub use sim::RapierSimulator;
+pub use sim::{IterationMapping, RapierSimulator, RapierTuning};

@@ -15,6 +15,13 @@ use crate::model::{build, BodyKind, ModelMap, BACKEND};
 use crate::readout;
 use crate::snapshot::{self, WorldParts};
 
+/// Joint speeds above this (about 95 000 rpm) are a numerical blow-up.
+const MAX_JOINT_SPEED_RAD_S: f64 = 1e4;
+/// A joint this far outside its range has torn through its limit.
+const MAX_LIMIT_VIOLATION_RAD: f64 = std::f64::consts::TAU;
+/// A body this far from the origin has been flung away by a blow-up.
+const MAX_DISTANCE_M: f64 = 1e4;
+
 /// Position servo gains in force (see [`inhand_core::scene::Actuator`]).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct ActuatorGains {
@@ -67,10 +74,67 @@ pub struct RapierSimulator {
     tau: Vec<f64>,
 }
 
+/// Rapier settings that the scene does not fix (solver iterations, dt and gravity come from
+/// the scene's `PhysicsOptions`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RapierTuning {
+    /// Maximum CCD substeps; 0 turns continuous collision detection off entirely.
+    pub max_ccd_substeps: usize,
+    /// Reuse a contact pair's points while the pair moved less than
+    /// `contact_recycle_distance_m` since its last full update (Rapier's default is on, 5 cm).
+    pub contact_recycling: bool,
+    pub contact_recycle_distance_m: f64,
+    /// Merge manifolds sharing a normal into at most 4 solver points per plane.
+    pub contact_clustering: bool,
+    /// How the scene's `solver_iterations` map onto Rapier's solver.
+    pub iterations: IterationMapping,
+}
+
+/// What the scene's `solver_iterations` means to Rapier.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IterationMapping {
+    /// Rapier's own meaning: N solver substeps of `dt/N`, each integrating positions and
+    /// re-assembling the multibody mass matrices (one PGS sweep each).
+    Substeps,
+    /// MuJoCo's meaning: one integration step of `dt` with N PGS iterations; the mass
+    /// matrices are assembled once per physics step.
+    PgsIterations,
+}
+
+impl Default for RapierTuning {
+    /// CCD on (one substep), recycling off (5 cm of stale contact points is most of a 5 cm
+    /// object), clustering on.
+    fn default() -> Self {
+        Self {
+            max_ccd_substeps: 1,
+            contact_recycling: false,
+            contact_recycle_distance_m: 0.05,
+            contact_clustering: true,
+            iterations: IterationMapping::PgsIterations,
+        }
+    }
+}
+
 impl RapierSimulator {
-    /// Compiles a scene; fails with a typed error if it is invalid or unsupported.
+    /// Compiles a scene with the default [`RapierTuning`]; fails with a typed error if the
+    /// scene is invalid or unsupported.
     pub fn new(scene: &Scene) -> Result<Self, SimError> {
-        let built = build(scene)?;
+        Self::with_tuning(scene, &RapierTuning::default())
+    }
+
+    /// Compiles a scene with explicit Rapier settings.
+    pub fn with_tuning(scene: &Scene, tuning: &RapierTuning) -> Result<Self, SimError> {
+        let mut built = build(scene)?;
+        let params = &mut built.world.integration_parameters;
+        params.max_ccd_substeps = tuning.max_ccd_substeps;
+        params.contact_recycling = tuning.contact_recycling;
+        params.normalized_contact_recycle_distance =
+            (tuning.contact_recycle_distance_m / params.length_unit as f64) as f32;
+        params.contact_clustering = tuning.contact_clustering;
+        if tuning.iterations == IterationMapping::PgsIterations {
+            params.num_internal_pgs_iterations = params.num_solver_iterations;
+            params.num_solver_iterations = 1;
+        }
         let layout = ModelLayout::new(scene);
         let dynamics = DynamicsParams::nominal(scene);
         let actuators = scene
@@ -305,10 +369,17 @@ impl RapierSimulator {
                 self.world.quarantine().bodies().len()
             ));
         }
+        // Rapier zeroes non-finite multibody accelerations instead of propagating NaN, so a
+        // blow-up can stay finite: physically impossible joint states count as divergence.
         for (j, (&q, &qd)) in self.q.iter().zip(&self.qd).enumerate() {
-            if !(q.is_finite() && qd.is_finite()) {
+            let [lo, hi] = self.dynamics.joint_range_rad[j];
+            let outside = (lo - q).max(q - hi);
+            if !(q.is_finite() && qd.is_finite())
+                || qd.abs() > MAX_JOINT_SPEED_RAD_S
+                || outside > MAX_LIMIT_VIOLATION_RAD
+            {
                 return Err(format!(
-                    "joint `{}` is not finite (q = {q}, q̇ = {qd})",
+                    "joint `{}` diverged (q = {q}, q̇ = {qd})",
                     self.layout.joint_names[j]
                 ));
             }
@@ -322,6 +393,7 @@ impl RapierSimulator {
             };
             let p = rb.position();
             let ok = p.translation.is_finite()
+                && (p.translation.length() as f64) < MAX_DISTANCE_M
                 && p.rotation.is_finite()
                 && rb.linvel().is_finite()
                 && rb.angvel().is_finite();

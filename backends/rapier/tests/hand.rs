@@ -138,3 +138,39 @@ fn kinematics_follow_the_scene_conventions() {
     println!("fftip velocity {v:?}, expected {expected_v:?}");
     assert!((v - expected_v).length() < 1e-4);
 }
+
+#[test]
+fn set_dynamics_takes_effect_and_is_checked() {
+    use inhand_core::DynamicsParams;
+    let mut sim = hand();
+    let layout = sim.layout().clone();
+    let nominal = DynamicsParams::nominal(sim.scene());
+    assert_eq!(sim.dynamics(), nominal);
+    let mut params = nominal.clone();
+    let j = layout.joint("FFJ2").expect("joint");
+    params.joint_range_rad[j] = [0.0, 0.3];
+    params.joint_damping[j] *= 2.0;
+    params.actuator_kp.iter_mut().for_each(|kp| *kp *= 1.5);
+    params.body_mass_kg.iter_mut().for_each(|m| *m *= 1.2);
+    params.geom_friction.iter_mut().for_each(|f| *f = 0.7);
+    sim.set_dynamics(&params).expect("valid params");
+    assert_eq!(sim.dynamics(), params);
+    let mut targets = vec![0.0; layout.num_actuators()];
+    targets[layout.actuator("A_FFJ2").expect("actuator")] = 0.8;
+    sim.set_actuator_targets(&targets).expect("targets");
+    for _ in 0..60 {
+        sim.step().expect("stable");
+    }
+    let mut q = vec![0.0; layout.num_joints()];
+    sim.joint_positions(&mut q);
+    println!("FFJ2 with range [0, 0.3] and target 0.8: {:.4}", q[j]);
+    assert!(q[j] < 0.32 && q[j] > 0.25, "limit not applied: {}", q[j]);
+    // Bad parameters are typed errors and change nothing.
+    let mut bad = params.clone();
+    bad.body_mass_kg[3] = -1.0;
+    assert!(sim.set_dynamics(&bad).is_err());
+    bad = params.clone();
+    bad.joint_damping.pop();
+    assert!(sim.set_dynamics(&bad).is_err());
+    assert_eq!(sim.dynamics(), params);
+}
