@@ -1,6 +1,6 @@
 //! Control steps per second of the Shadow Hand + cube scene on Rapier, for several settings.
 //!
-//! `cargo run --release -p inhand-rapier --example rapier_throughput [-- STEPS]`
+//! `cargo run --release -p inhand-rapier --example rapier_throughput [-- STEPS [LABEL_FILTER]]`
 //!
 //! Targets follow a deterministic sweep inside each actuator's range so that fingers move and
 //! the cube stays in contact. Each row reports control steps/s (one control step = 4 physics
@@ -32,6 +32,12 @@ fn thread_cpu_s() -> Option<f64> {
 }
 
 fn measure(label: &str, iterations: u32, tuning: &RapierTuning, steps: usize) {
+    // Optional second argument: only run rows whose label contains it (for profiling).
+    if let Some(filter) = std::env::args().nth(2) {
+        if !label.contains(&filter) {
+            return;
+        }
+    }
     let mut scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
     scene.options.solver_iterations = iterations;
     let substeps = scene.options.substeps as f64;
@@ -73,13 +79,37 @@ fn measure(label: &str, iterations: u32, tuning: &RapierTuning, steps: usize) {
         (Some(a), Some(b)) => b - a,
         _ => wall,
     };
-    sim.contacts(&mut contacts);
+    // Contact quality, untimed: deepest penetration and mean contact count over 120 steps.
+    let (mut deepest_m, mut count) = (0.0f64, 0usize);
+    for k in 30 + steps..150 + steps {
+        let t = targets(&sim, k);
+        if sim
+            .set_actuator_targets(&t)
+            .and_then(|_| sim.step())
+            .is_err()
+        {
+            break;
+        }
+        sim.contacts(&mut contacts);
+        count += contacts.len();
+        deepest_m = contacts.iter().fold(deepest_m, |d, c| d.max(c.depth_m));
+    }
+    let snap_start = Instant::now();
+    let mut cache_len = 0;
+    for _ in 0..20 {
+        cache_len = sim.state().engine_cache.len();
+    }
+    let state_ms = snap_start.elapsed().as_secs_f64() / 20.0 * 1e3;
+    if label.starts_with("default:") {
+        println!("state() with snapshot: {state_ms:.2} ms, engine_cache {cache_len} f64");
+    }
     println!(
-        "{label:<44} {:>7.0} steps/s (CPU) {:>7.0} steps/s (wall) {:>7.1} µs/physics step (CPU)  {} contacts",
+        "{label:<40} {:>6.0} steps/s (CPU) {:>6.0} (wall) {:>6.1} µs/physics step (CPU)  {:>5.1} contacts, max depth {:.2} mm",
         steps as f64 / cpu,
         steps as f64 / wall,
         cpu / (steps as f64 * substeps) * 1e6,
-        contacts.len()
+        count as f64 / 120.0,
+        deepest_m * 1e3
     );
 }
 
@@ -92,17 +122,17 @@ fn main() {
     println!(
         "Shadow Hand + cube, 240 Hz physics, 4 substeps per control step, {steps} control steps"
     );
-    measure("default (4 iterations)", 4, &default, steps);
-    measure("1 iteration", 1, &default, steps);
-    measure("2 iterations", 2, &default, steps);
-    let pgs = RapierTuning {
-        iterations: IterationMapping::PgsIterations,
+    measure("default: 4 PGS iterations, 1 substep", 4, &default, steps);
+    measure("1 PGS iteration, 1 substep", 1, &default, steps);
+    measure("8 PGS iterations, 1 substep", 8, &default, steps);
+    let substeps = RapierTuning {
+        iterations: IterationMapping::Substeps,
         ..default.clone()
     };
-    measure("4 PGS iterations, 1 substep", 4, &pgs, steps);
-    measure("1 PGS iteration, 1 substep", 1, &pgs, steps);
+    measure("4 Rapier substeps", 4, &substeps, steps);
+    measure("2 Rapier substeps", 2, &substeps, steps);
     measure(
-        "4 iterations, CCD off",
+        "default, CCD off",
         4,
         &RapierTuning {
             max_ccd_substeps: 0,
@@ -111,7 +141,7 @@ fn main() {
         steps,
     );
     measure(
-        "4 iterations, contact recycling on (5 cm)",
+        "default, contact recycling on (5 cm)",
         4,
         &RapierTuning {
             contact_recycling: true,
@@ -120,7 +150,7 @@ fn main() {
         steps,
     );
     measure(
-        "4 iterations, contact clustering off",
+        "default, contact clustering off",
         4,
         &RapierTuning {
             contact_clustering: false,

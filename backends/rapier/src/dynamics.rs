@@ -56,11 +56,11 @@ pub fn apply_dynamics(
         };
         let data = &mut link.joint.data;
         if lo.is_finite() || hi.is_finite() {
-            let limits = [lo as f32, hi as f32];
-            let current = data.limits(JointAxis::AngX).map(|l| [l.min, l.max]);
-            if current != Some(limits) {
-                data.set_limits(JointAxis::AngX, limits);
-            }
+            // Only the values: whether the limit row is in the solver is decided before each
+            // step from the joint position (see `RapierSimulator::update_active_limits`).
+            let limits = &mut data.limits[JointAxis::AngX as usize];
+            limits.min = lo as f32;
+            limits.max = hi as f32;
         } else {
             data.limit_axes.remove(JointAxesMask::ANG_X);
         }

@@ -362,6 +362,37 @@ impl RapierSimulator {
         }
     }
 
+    /// Keeps a joint's limit row in Rapier's solver only while the joint is outside its range.
+    ///
+    /// Rapier's limit row can only push once the limit is already violated (its impulse bounds
+    /// are zero otherwise), yet it costs a solve with the 24×24 mass matrix every step. Adding
+    /// it only when it can act gives the same impulses and saves that work.
+    fn update_active_limits(&mut self) {
+        for (j, joint) in self.map.joints.iter().enumerate() {
+            let [lo, hi] = self.dynamics.joint_range_rad[j];
+            if !(lo.is_finite() || hi.is_finite()) {
+                continue;
+            }
+            // The comparison Rapier makes, in its own precision.
+            let q = self.q[j] as f32;
+            let violated = q < lo as f32 || q > hi as f32;
+            let Some(mb) = self
+                .world
+                .multibody_joints
+                .get_multibody_mut(joint.multibody)
+            else {
+                continue;
+            };
+            let Some(link) = mb.link_mut(joint.link_id) else {
+                continue;
+            };
+            let axes = &mut link.joint.data.limit_axes;
+            if axes.contains(JointAxesMask::ANG_X) != violated {
+                axes.set(JointAxesMask::ANG_X, violated);
+            }
+        }
+    }
+
     fn check_finite(&self) -> Result<(), String> {
         if !self.world.quarantine().is_empty() {
             return Err(format!(
@@ -506,6 +537,7 @@ impl Simulator for RapierSimulator {
         for _ in 0..substeps {
             self.compute_joint_forces();
             self.apply_joint_forces();
+            self.update_active_limits();
             self.world.step();
             self.time_s += dt;
             readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
