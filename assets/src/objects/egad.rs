@@ -215,7 +215,8 @@ pub struct Selection {
 
 /// Picks `target` shapes spread across complexity bins: candidates are examined in index
 /// order and accepted while their bin holds fewer than twice its even share; if the candidate
-/// budget runs out, the best-represented overflow fills the rest in index order.
+/// budget runs out first, the capped-out shapes fill up in index order, then any further
+/// usable candidate (up to 20× the budget, after which the set is smaller than asked).
 pub fn select_shapes(
     config: &EgadConfig,
     seed: u64,
@@ -233,8 +234,22 @@ pub fn select_shapes(
     let mut in_memory: std::collections::HashMap<u64, Candidate> = Default::default();
     let (mut next, mut generated) = (0u64, 0u64);
     let batch = (rayon::current_num_threads() * 8) as u64;
-    while accepted.len() < target && next < budget {
-        let end = (next + batch).min(budget);
+    // Past the budget the caps are dropped: first the overflow, then any usable candidate.
+    let hard_limit = budget * 20;
+    let mut drained = false;
+    while accepted.len() < target && next < hard_limit {
+        if next >= budget && !drained {
+            drained = true;
+            let need = target - accepted.len();
+            accepted.extend(overflow.iter().take(need).map(|(i, _)| *i));
+            continue;
+        }
+        let capped = next < budget;
+        let end = if capped {
+            (next + batch).min(budget)
+        } else {
+            next + batch
+        };
         // (index, outcome, the shape when it was generated now rather than read)
         type Examined = (u64, Summary, Option<Candidate>, bool);
         let results: Vec<Examined> = (next..end)
@@ -257,7 +272,7 @@ pub fn select_shapes(
         for (i, summary, candidate, fresh) in results {
             generated += u64::from(fresh);
             match summary {
-                Ok((_, bin)) if per_bin[bin] < cap && accepted.len() < target => {
+                Ok((_, bin)) if accepted.len() < target && (!capped || per_bin[bin] < cap) => {
                     per_bin[bin] += 1;
                     accepted.push(i);
                     if let Some(c) = candidate {
@@ -272,12 +287,6 @@ pub fn select_shapes(
             }
         }
         next = end;
-    }
-    for (i, _) in overflow
-        .into_iter()
-        .take(target.saturating_sub(accepted.len()))
-    {
-        accepted.push(i);
     }
     let shapes: Vec<Candidate> = accepted
         .par_iter()
@@ -335,5 +344,21 @@ mod tests {
             }
         }
         assert!(ok >= 5, "only {ok} of 20 candidates usable");
+    }
+
+    #[test]
+    fn selection_reaches_the_count_and_spreads_over_bins() {
+        let config = EgadConfig::fast();
+        let sel = select_shapes(&config, 2, 30, None).unwrap();
+        assert_eq!(sel.shapes.len(), 30);
+        assert!(sel.candidates as usize >= 30 + sel.skipped.len());
+        let mut bins: Vec<usize> = sel.shapes.iter().map(|c| c.bin).collect();
+        bins.sort_unstable();
+        bins.dedup();
+        assert!(bins.len() >= 4, "only bins {bins:?}");
+        let mut idx: Vec<u64> = sel.shapes.iter().map(|c| c.index).collect();
+        idx.sort_unstable();
+        idx.dedup();
+        assert_eq!(idx.len(), 30, "a candidate was selected twice");
     }
 }

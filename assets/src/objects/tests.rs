@@ -208,3 +208,39 @@ fn write_contact_sheets() {
         }
     }
 }
+
+/// Throughput figures (the same as `inhand objects bench`): cold vs warm start-up for 200
+/// objects of each set with the paper settings. Run with `--ignored --nocapture`.
+#[test]
+#[ignore]
+fn bench_cold_vs_warm_startup() {
+    for kind in [SetKind::Egad, SetKind::Daily] {
+        let dir = temp_dir(&format!("bench-{}", kind.name()));
+        let config = SetConfig::new(kind, 200, 0);
+        let t = std::time::Instant::now();
+        let cold = ObjectSet::generate_with(&config, Some(&dir)).unwrap();
+        let cold_s = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        let warm = ObjectSet::generate_with(&config, Some(&dir)).unwrap();
+        let warm_s = t.elapsed().as_secs_f64();
+        let s = &cold.stats;
+        eprintln!(
+            "{}: {} objects / {} shapes, {} threads | cold {cold_s:.2} s: meshes {:.2} s ({} built, {:.1} shapes/s), \
+             V-HACD {:.2} s ({:.2} shapes/s) | warm {warm_s:.3} s (meshes {:.3} s, hulls {:.3} s, {} recomputed) | {:.0}x",
+            kind.name(),
+            cold.objects.len(),
+            s.shapes,
+            rayon::current_num_threads(),
+            s.mesh_s,
+            s.meshes_built,
+            s.meshes_built as f64 / s.mesh_s,
+            s.decomposition_s,
+            s.shapes as f64 / s.decomposition_s,
+            warm.stats.mesh_s,
+            warm.stats.decomposition_s,
+            warm.stats.decompositions_computed,
+            cold_s / warm_s
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
