@@ -18,11 +18,14 @@
 //! - `state()` carries a whole-world snapshot so `set_state` reproduces runs bit for bit
 //!   (see [`snapshot`]).
 
+mod checks;
 mod convert;
 mod dynamics;
 mod model;
 mod readout;
 mod sim;
 pub mod snapshot;
+mod tuning;
 
-pub use sim::{IterationMapping, RapierSimulator, RapierTuning};
+pub use sim::RapierSimulator;
+pub use tuning::{IterationMapping, RapierTuning};

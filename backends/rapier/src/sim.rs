@@ -9,11 +9,13 @@ use inhand_core::{
 };
 use rapier3d::prelude::*;
 
+use crate::checks::check_state;
 use crate::convert::vec_to_rapier;
 use crate::dynamics::apply_dynamics;
 use crate::model::{build, BodyKind, ModelMap, BACKEND};
 use crate::readout;
 use crate::snapshot::{self, WorldParts};
+use crate::tuning::{IterationMapping, RapierTuning};
 
 /// Joint speeds above this (about 95 000 rpm) are a numerical blow-up.
 const MAX_JOINT_SPEED_RAD_S: f64 = 1e4;
@@ -72,47 +74,6 @@ pub struct RapierSimulator {
     q: Vec<f64>,
     qd: Vec<f64>,
     tau: Vec<f64>,
-}
-
-/// Rapier settings that the scene does not fix (solver iterations, dt and gravity come from
-/// the scene's `PhysicsOptions`).
-#[derive(Clone, Debug, PartialEq)]
-pub struct RapierTuning {
-    /// Maximum CCD substeps; 0 turns continuous collision detection off entirely.
-    pub max_ccd_substeps: usize,
-    /// Reuse a contact pair's points while the pair moved less than
-    /// `contact_recycle_distance_m` since its last full update (Rapier's default is on, 5 cm).
-    pub contact_recycling: bool,
-    pub contact_recycle_distance_m: f64,
-    /// Merge manifolds sharing a normal into at most 4 solver points per plane.
-    pub contact_clustering: bool,
-    /// How the scene's `solver_iterations` map onto Rapier's solver.
-    pub iterations: IterationMapping,
-}
-
-/// What the scene's `solver_iterations` means to Rapier.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum IterationMapping {
-    /// Rapier's own meaning: N solver substeps of `dt/N`, each integrating positions and
-    /// re-assembling the multibody mass matrices (one PGS sweep each).
-    Substeps,
-    /// MuJoCo's meaning: one integration step of `dt` with N PGS iterations; the mass
-    /// matrices are assembled once per physics step.
-    PgsIterations,
-}
-
-impl Default for RapierTuning {
-    /// CCD on (one substep), recycling off (5 cm of stale contact points is most of a 5 cm
-    /// object), clustering on.
-    fn default() -> Self {
-        Self {
-            max_ccd_substeps: 1,
-            contact_recycling: false,
-            contact_recycle_distance_m: 0.05,
-            contact_clustering: true,
-            iterations: IterationMapping::PgsIterations,
-        }
-    }
 }
 
 impl RapierSimulator {
@@ -239,68 +200,6 @@ impl RapierSimulator {
         self.world.integration_parameters.dt = 0.0;
         self.world.step();
         self.world.integration_parameters.dt = dt;
-        Ok(())
-    }
-
-    fn check_state_lengths(&self, state: &SimState) -> Result<(), SimError> {
-        let len = |what: &'static str, expected: usize, got: usize| {
-            if expected == got {
-                Ok(())
-            } else {
-                Err(SimError::WrongLength {
-                    what,
-                    expected,
-                    got,
-                })
-            }
-        };
-        let nj = self.layout.num_joints();
-        len("joint positions", nj, state.joint_positions_rad.len())?;
-        len("joint velocities", nj, state.joint_velocities_rad_s.len())?;
-        len(
-            "free bodies",
-            self.layout.free_bodies.len(),
-            state.free_bodies.len(),
-        )?;
-        let finite = |what: &'static str, values: &[f64]| {
-            for (i, &value) in values.iter().enumerate() {
-                if !value.is_finite() {
-                    return Err(SimError::NotFinite {
-                        what,
-                        index: i,
-                        name: self.layout.joint_names[i].clone(),
-                        value,
-                    });
-                }
-            }
-            Ok(())
-        };
-        finite("joint positions", &state.joint_positions_rad)?;
-        finite("joint velocities", &state.joint_velocities_rad_s)?;
-        for (i, fb) in state.free_bodies.iter().enumerate() {
-            let q = fb.pose.rotation;
-            let ok = is_finite_vec(fb.pose.position_m)
-                && is_finite_vec(fb.twist.linear_m_s)
-                && is_finite_vec(fb.twist.angular_rad_s)
-                && [q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
-                && (q.length() - 1.0).abs() < 1e-3;
-            if !ok {
-                return Err(SimError::NotFinite {
-                    what: "free body state",
-                    index: i,
-                    name: self.layout.body_names[self.layout.free_bodies[i]].clone(),
-                    value: f64::NAN,
-                });
-            }
-        }
-        if !state.time_s.is_finite() {
-            return Err(SimError::NotFinite {
-                what: "time",
-                index: 0,
-                name: "time_s".into(),
-                value: state.time_s,
-            });
-        }
         Ok(())
     }
 
@@ -476,7 +375,7 @@ impl Simulator for RapierSimulator {
     }
 
     fn set_state(&mut self, state: &SimState) -> Result<(), SimError> {
-        self.check_state_lengths(state)?;
+        check_state(&self.layout, state)?;
         self.layout
             .check_actuator_targets(&state.actuator_targets_rad)?;
         let warm = match snapshot::decode(&state.engine_cache) {

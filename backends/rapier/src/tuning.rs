@@ -1,0 +1,42 @@
+//! Rapier-specific settings that a [`inhand_core::Scene`] does not fix.
+
+/// Rapier settings that the scene does not fix (solver iterations, dt and gravity come from
+/// the scene's `PhysicsOptions`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RapierTuning {
+    /// Maximum CCD substeps; 0 turns continuous collision detection off entirely.
+    pub max_ccd_substeps: usize,
+    /// Reuse a contact pair's points while the pair moved less than
+    /// `contact_recycle_distance_m` since its last full update (Rapier's default is on, 5 cm).
+    pub contact_recycling: bool,
+    pub contact_recycle_distance_m: f64,
+    /// Merge manifolds sharing a normal into at most 4 solver points per plane.
+    pub contact_clustering: bool,
+    /// How the scene's `solver_iterations` map onto Rapier's solver.
+    pub iterations: IterationMapping,
+}
+
+/// What the scene's `solver_iterations` means to Rapier.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IterationMapping {
+    /// Rapier's own meaning: N solver substeps of `dt/N`, each integrating positions and
+    /// re-assembling the multibody mass matrices (one PGS sweep each).
+    Substeps,
+    /// MuJoCo's meaning: one integration step of `dt` with N PGS iterations; the mass
+    /// matrices are assembled once per physics step.
+    PgsIterations,
+}
+
+impl Default for RapierTuning {
+    /// CCD on (one substep), recycling off (5 cm of stale contact points is most of a 5 cm
+    /// object), clustering on.
+    fn default() -> Self {
+        Self {
+            max_ccd_substeps: 1,
+            contact_recycling: false,
+            contact_recycle_distance_m: 0.05,
+            contact_clustering: true,
+            iterations: IterationMapping::PgsIterations,
+        }
+    }
+}
