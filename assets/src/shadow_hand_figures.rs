@@ -1,3 +1,6 @@
+// The figures are published numbers (e.g. 1.571 rad), not approximations of π/2 to fix.
+#![allow(clippy::approx_constant)]
+
 // Numbers transcribed from the published Shadow Dexterous Hand figures
 // (shared/reference/shadow_hand_figures.json): names, offsets, axes, ranges, masses,
 // collision-primitive sizes and actuator gains. Quaternions are [w, x, y, z].
