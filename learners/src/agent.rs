@@ -111,7 +111,12 @@ impl Agent {
             None
         };
         let (out, hidden) = self.net.forward(&x, 1, envs, keep.as_ref(), &state.hidden)?;
-        state.hidden = hidden;
+        // Acting never backpropagates: cut the graph, or every hidden state would keep the whole
+        // history of the run alive (and training from it would walk all of it).
+        state.hidden = Hidden {
+            actor: hidden.actor.map(|h| h.detach()),
+            critic: hidden.critic.map(|h| h.detach()),
+        };
         let a = self.action_dim();
         let mean = out.mean.flatten_all()?.to_vec1::<f32>()?;
         let log_std = out.log_std.broadcast_as((envs, a))?.flatten_all()?.to_vec1::<f32>()?;

@@ -56,6 +56,8 @@ pub struct Config {
     pub entropy_coef: f32,
     /// Rollout length per update; `None` = 8 for MLP, 50 for GRU (the paper).
     pub rollout_steps: Option<usize>,
+    /// Anneal learning rates linearly to zero over `total_env_steps`.
+    pub anneal_lr: bool,
     /// Global-norm gradient clipping (over actor and critic together); 0 disables.
     pub max_grad_norm: f32,
     pub normalize_advantages: bool,
@@ -101,6 +103,7 @@ impl Default for Config {
             value_coef: 0.0005,
             entropy_coef: 0.0,
             rollout_steps: None,
+            anneal_lr: false,
             max_grad_norm: 1.0,
             normalize_advantages: true,
             reward_scale: 1.0,

@@ -56,6 +56,7 @@ impl Dagger {
     /// `teacher` must read a space of `spec` (it was trained on this task).
     pub fn new(cfg: Config, spec: &EnvSpec, teacher: Agent, device: &Device) -> Result<Self> {
         cfg.validate()?;
+        crate::threads::configure(cfg.threads);
         if teacher.action_dim() != spec.action_dim {
             return Err(LearnError::Mismatch(format!(
                 "teacher has {} actions, environment {}",
@@ -169,6 +170,7 @@ impl Dagger {
         let recurrent = self.student.net.is_recurrent();
         let a = self.student.action_dim();
         let (mut total, mut count) = (0.0f32, 0usize);
+        self.optim.groups[0].lr = self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
         for _ in 0..self.cfg.epochs {
             for mb in minibatches(self.buffer.steps, self.buffer.envs, self.cfg.minibatches, recurrent, &mut self.rng) {
                 let b = &self.buffer;

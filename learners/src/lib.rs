@@ -5,6 +5,7 @@
 //! kernels ([`kernels`]).
 
 pub mod agent;
+pub mod bench_support;
 pub mod checkpoint;
 pub mod config;
 pub mod dagger;
@@ -20,6 +21,7 @@ pub mod ppo;
 pub mod progress;
 pub mod rollout;
 pub mod runner;
+pub mod threads;
 
 pub use config::{Config, NetworkKind};
 pub use error::{LearnError, Result};

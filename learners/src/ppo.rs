@@ -64,9 +64,19 @@ pub fn teacher_spec(cfg: &Config) -> NetSpec {
     }
 }
 
+/// Learning-rate multiplier after `env_steps` (linear annealing when enabled; never below 1 %).
+pub fn lr_fraction(cfg: &Config, env_steps: u64) -> f64 {
+    if cfg.anneal_lr && cfg.total_env_steps > 0 {
+        (1.0 - env_steps as f64 / cfg.total_env_steps as f64).max(0.01)
+    } else {
+        1.0
+    }
+}
+
 impl Ppo {
     pub fn new(cfg: Config, spec: &EnvSpec, device: &Device) -> Result<Self> {
         cfg.validate()?;
+        crate::threads::configure(cfg.threads);
         if spec.num_envs != cfg.num_envs {
             return Err(LearnError::Mismatch(format!(
                 "environment has {} instances, config says {}",
@@ -213,6 +223,9 @@ impl Ppo {
         let mut sum = UpdateStats::default();
         let mut count = 0usize;
         let recurrent = self.agent.net.is_recurrent();
+        let frac = lr_fraction(&self.cfg, self.counters.env_steps);
+        self.optim.groups[0].lr = self.cfg.actor_lr * frac;
+        self.optim.groups[1].lr = self.cfg.critic_lr * frac;
         for _ in 0..self.cfg.epochs {
             let mbs = minibatches(self.buffer.steps, self.buffer.envs, self.cfg.minibatches, recurrent, &mut self.rng);
             for mb in &mbs {
@@ -268,34 +281,67 @@ impl Ppo {
             }
             None => (1, rows, None, Hidden { actor: None, critic: None }),
         };
-        let (out, _) = self.agent.net.forward(&x, steps, batch, keep.as_ref(), &h0)?;
-        let value = out.value.ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
-        let logp = distributions::log_prob(&actions, &out.mean, &out.log_std)?;
-        let log_ratio = (&logp - &old_logp)?;
-        let ratio = log_ratio.exp()?;
-        let clip = self.cfg.clip as f64;
-        let surr1 = (&ratio * &adv)?;
-        let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * &adv)?;
-        let policy_loss = surr1.minimum(&surr2)?.mean_all()?.neg()?;
-        let value_loss = ((&value - &returns)?.sqr()?.mean_all()? * 0.5)?;
-        let entropy = distributions::entropy(&out.log_std)?.mean_all()?;
-        let loss = ((&policy_loss + (&value_loss * self.cfg.value_coef as f64)?)?
-            - (&entropy * self.cfg.entropy_coef as f64)?)?;
-        let grads = loss.backward()?;
-        let grad_norm = self.optim.step(&grads)?;
-        let approx_kl = ((&ratio - 1.0)? - &log_ratio)?.mean_all()?.to_scalar::<f32>()?;
-        let clipped = (&ratio - 1.0)?.abs()?.gt(clip)?.to_dtype(candle_core::DType::F32)?.mean_all()?;
-        let stats = UpdateStats {
-            policy_loss: policy_loss.to_scalar::<f32>()?,
-            value_loss: value_loss.to_scalar::<f32>()?,
-            entropy: entropy.to_scalar::<f32>()?,
-            approx_kl,
-            clip_fraction: clipped.to_scalar::<f32>()?,
-            grad_norm,
+        let batch = Batch {
+            x,
+            actions,
+            old_logp,
+            advantages: adv,
+            returns,
+            steps,
+            batch,
+            keep,
+            h0,
         };
-        if !stats.policy_loss.is_finite() || !stats.value_loss.is_finite() {
-            return Err(LearnError::NonFinite(format!("losses {stats:?}")));
-        }
-        Ok(stats)
+        ppo_step(&self.agent.net, &mut self.optim, &self.cfg, &batch)
     }
 }
+
+/// One PPO minibatch as tensors (rows step-major when `steps > 1`).
+pub struct Batch {
+    /// `[rows × input_dim]`.
+    pub x: Tensor,
+    /// `[rows × action_dim]`.
+    pub actions: Tensor,
+    pub old_logp: Tensor,
+    /// Already normalized if wanted.
+    pub advantages: Tensor,
+    pub returns: Tensor,
+    pub steps: usize,
+    pub batch: usize,
+    pub keep: Option<Tensor>,
+    pub h0: Hidden,
+}
+
+/// Forward, clipped-surrogate + value + entropy loss, backward and one Adam step.
+pub fn ppo_step(net: &crate::nets::ActorCritic, optim: &mut Adam, cfg: &Config, b: &Batch) -> Result<UpdateStats> {
+    let (out, _) = net.forward(&b.x, b.steps, b.batch, b.keep.as_ref(), &b.h0)?;
+        let value = out.value.ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
+    let logp = distributions::log_prob(&b.actions, &out.mean, &out.log_std)?;
+    let log_ratio = (&logp - &b.old_logp)?;
+    let ratio = log_ratio.exp()?;
+    let clip = cfg.clip as f64;
+    let surr1 = (&ratio * &b.advantages)?;
+    let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * &b.advantages)?;
+    let policy_loss = surr1.minimum(&surr2)?.mean_all()?.neg()?;
+    let value_loss = ((&value - &b.returns)?.sqr()?.mean_all()? * 0.5)?;
+    let entropy = distributions::entropy(&out.log_std)?.mean_all()?;
+    let loss = ((&policy_loss + (&value_loss * cfg.value_coef as f64)?)?
+        - (&entropy * cfg.entropy_coef as f64)?)?;
+    let grads = loss.backward()?;
+    let grad_norm = optim.step(&grads)?;
+    let approx_kl = ((&ratio - 1.0)? - &log_ratio)?.mean_all()?.to_scalar::<f32>()?;
+    let clipped = (&ratio - 1.0)?.abs()?.gt(clip)?.to_dtype(candle_core::DType::F32)?.mean_all()?;
+    let stats = UpdateStats {
+        policy_loss: policy_loss.to_scalar::<f32>()?,
+        value_loss: value_loss.to_scalar::<f32>()?,
+        entropy: entropy.to_scalar::<f32>()?,
+        approx_kl,
+        clip_fraction: clipped.to_scalar::<f32>()?,
+        grad_norm,
+    };
+    if !stats.policy_loss.is_finite() || !stats.value_loss.is_finite() {
+        return Err(LearnError::NonFinite(format!("losses {stats:?}")));
+    }
+    Ok(stats)
+}
+

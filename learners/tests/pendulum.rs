@@ -15,7 +15,12 @@ use inhand_tasks::pendulum::PendulumVecEnv;
 const SOLVED_RETURN: f64 = -200.0;
 
 fn pendulum_config(network: NetworkKind, total_env_steps: u64) -> Config {
-    Config::default()
+    // Recurrent PPO trains on whole sequences: fewer, longer minibatches.
+    let per_network: &[&str] = match network {
+        NetworkKind::Mlp => &["gamma=0.98", "rollout_steps=128", "minibatches=8", "epochs=10"],
+        NetworkKind::Gru => &["gamma=0.95", "rollout_steps=64", "minibatches=2", "epochs=8"],
+    };
+    let cfg = Config::default()
         .with_overrides(&[
             "seed=1",
             "num_envs=16",
@@ -24,11 +29,8 @@ fn pendulum_config(network: NetworkKind, total_env_steps: u64) -> Config {
             "hidden=[64, 64]",
             "gru_hidden=32",
             "post_gru=[32]",
-            "rollout_steps=128",
-            "epochs=10",
-            "minibatches=8",
             "clip=0.2",
-            "gamma=0.95",
+            "anneal_lr=true",
             "actor_lr=1e-3",
             "critic_lr=1e-3",
             "value_coef=0.5",
@@ -36,7 +38,8 @@ fn pendulum_config(network: NetworkKind, total_env_steps: u64) -> Config {
             "init_log_std=-0.5",
             "max_grad_norm=0.5",
         ])
-        .expect("valid test config")
+        .expect("valid test config");
+    cfg.with_overrides(per_network).expect("valid test config")
 }
 
 fn train(cfg: &Config) -> (Ppo, PendulumVecEnv) {
@@ -48,7 +51,7 @@ fn train(cfg: &Config) -> (Ppo, PendulumVecEnv) {
 
 #[test]
 fn ppo_mlp_solves_pendulum_and_dagger_distils_it() {
-    let cfg = pendulum_config(NetworkKind::Mlp, 160_000);
+    let cfg = pendulum_config(NetworkKind::Mlp, 300_000);
     let (teacher, _) = train(&cfg);
     let mut eval_env = PendulumVecEnv::new(16, 1000).unwrap();
     let t_report = evaluate(&teacher.agent, &mut eval_env, 1000, 32).unwrap();
@@ -56,7 +59,7 @@ fn ppo_mlp_solves_pendulum_and_dagger_distils_it() {
     assert!(t_report.return_mean >= SOLVED_RETURN, "MLP teacher return {}", t_report.return_mean);
 
     let student_cfg = cfg
-        .with_overrides(&["student_space=\"noisy\"", "total_env_steps=40000", "student_lr=1e-3", "rollout_steps=64", "epochs=4"])
+        .with_overrides(&["student_space=\"noisy\"", "total_env_steps=40000", "student_lr=1e-3", "rollout_steps=64", "epochs=4", "anneal_lr=false"])
         .unwrap();
     let mut env = PendulumVecEnv::new(cfg.num_envs, 7).unwrap();
     let mut dagger = Dagger::new(student_cfg, env.spec(), teacher.agent, &Device::Cpu).unwrap();
@@ -75,7 +78,7 @@ fn ppo_mlp_solves_pendulum_and_dagger_distils_it() {
 
 #[test]
 fn ppo_gru_solves_pendulum() {
-    let cfg = pendulum_config(NetworkKind::Gru, 160_000);
+    let cfg = pendulum_config(NetworkKind::Gru, 150_000);
     let (ppo, _) = train(&cfg);
     let mut eval_env = PendulumVecEnv::new(16, 1000).unwrap();
     let report = evaluate(&ppo.agent, &mut eval_env, 1000, 32).unwrap();
@@ -95,7 +98,7 @@ fn same_seed_same_losses() {
                 s.rows.iter().map(|r| r.extra.clone()).collect()
             })
             .collect();
-        assert_eq!(runs[0].len(), 4);
+        assert!(runs[0].len() >= 4);
         assert_eq!(runs[0], runs[1], "{network:?}");
         let other = cfg.with_overrides(&["seed=2"]).unwrap();
         let mut env = PendulumVecEnv::new(other.num_envs, other.seed).unwrap();

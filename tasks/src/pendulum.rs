@@ -37,8 +37,7 @@ pub const NOISY_SPACE: usize = 1;
 
 /// Wraps an angle to [−π, π), as Gymnasium's `angle_normalize`.
 fn angle_normalize(angle_rad: f64) -> f64 {
-    (angle_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI)
-        - std::f64::consts::PI
+    (angle_rad + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
 }
 
 struct Instance {

@@ -6,6 +6,7 @@
 //! fixed-size row chunks: partial sums are combined in chunk order, so results do not depend on
 //! how many threads ran them (same seed + same code → same numbers).
 
+pub mod gru_cell;
 pub mod ops;
 pub mod simd;
 

@@ -2,16 +2,40 @@
 //! (training, backpropagation through time) with the hidden state reset at episode starts.
 
 use candle_core::{Result, Tensor};
-use candle_nn::rnn::{GRUConfig, GRUState, RNN};
-use candle_nn::VarBuilder;
+use candle_nn::{Init, VarBuilder};
 
 use super::mlp::Mlp;
+use crate::kernels::gru_cell::gru_cell;
+use crate::kernels::ops::bias_act;
+
+/// GRU weights in PyTorch's layout and names (`weight_ih_l0: [3H × in]`, …, gates r, z, n).
+#[derive(Clone, Debug)]
+pub struct Gru {
+    w_ih_t: Tensor,
+    w_hh_t: Tensor,
+    b_ih: Tensor,
+    b_hh: Tensor,
+    width: usize,
+}
+
+impl Gru {
+    pub fn new(in_dim: usize, width: usize, vb: VarBuilder) -> Result<Self> {
+        let zero = Init::Const(0.0);
+        Ok(Self {
+            w_ih_t: vb.get_with_hints((3 * width, in_dim), "weight_ih_l0", zero)?.t()?,
+            w_hh_t: vb.get_with_hints((3 * width, width), "weight_hh_l0", zero)?.t()?,
+            b_ih: vb.get_with_hints(3 * width, "bias_ih_l0", zero)?,
+            b_hh: vb.get_with_hints(3 * width, "bias_hh_l0", zero)?,
+            width,
+        })
+    }
+}
 
 /// Feed-forward or recurrent feature extractor.
 #[derive(Clone, Debug)]
 pub struct Trunk {
     pre: Mlp,
-    recurrent: Option<(candle_nn::GRU, Mlp)>,
+    recurrent: Option<(Gru, Mlp)>,
     gru_width: usize,
 }
 
@@ -26,7 +50,7 @@ impl Trunk {
         let gru_width = gru.map_or(0, |(w, _)| w);
         let recurrent = match gru {
             Some((width, post)) => {
-                let cell = candle_nn::rnn::gru(pre.out_dim(), width, GRUConfig::default(), vb.pp("gru"))?;
+                let cell = Gru::new(pre.out_dim(), width, vb.pp("gru"))?;
                 let post = Mlp::new(width, post, vb.pp("post"))?;
                 Some((cell, post))
             }
@@ -66,18 +90,20 @@ impl Trunk {
         let Some((cell, post)) = &self.recurrent else {
             return Ok((features, None));
         };
-        let width = features.dim(1)?;
-        let seq = features.reshape((steps, batch, width))?;
+        // Input projections of all steps in one matrix product.
+        let gi = bias_act(&features.matmul(&cell.w_ih_t)?, &cell.b_ih, false)?;
+        let seq = gi.reshape((steps, batch, 3 * cell.width))?;
         let mut h = match h0 {
             Some(h) => h.clone(),
-            None => cell.zero_state(batch)?.h,
+            None => Tensor::zeros((batch, cell.width), x.dtype(), x.device())?,
         };
         let mut outs = Vec::with_capacity(steps);
         for t in 0..steps {
             if let Some(keep) = keep {
                 h = h.broadcast_mul(&keep.get(t)?)?;
             }
-            h = cell.step(&seq.get(t)?, &GRUState { h })?.h;
+            let gh = bias_act(&h.matmul(&cell.w_hh_t)?, &cell.b_hh, false)?;
+            h = gru_cell(&seq.get(t)?, &gh, &h)?;
             outs.push(h.clone());
         }
         let stacked = Tensor::stack(&outs, 0)?.reshape((steps * batch, ()))?;
