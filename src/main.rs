@@ -22,6 +22,12 @@ enum Command {
     Bench(cli::sim::BenchArgs),
     /// Generate, inspect and render object sets.
     Objects(cli::objects::ObjectsArgs),
+    /// Train a teacher with PPO (progress bar, metrics.csv, checkpoints, learning_curve.png).
+    Train(cli::learn::TrainArgs),
+    /// Distil a teacher checkpoint into a student with online DAgger.
+    Distill(cli::learn::DistillArgs),
+    /// Evaluate a checkpoint (mean actions): return and success mean ± std, per-episode CSV.
+    Eval(cli::learn::EvalArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -31,5 +37,8 @@ fn main() -> anyhow::Result<()> {
         Command::Compare(args) => cli::sim::compare(args),
         Command::Bench(args) => cli::sim::bench(args),
         Command::Objects(args) => cli::objects::run(args),
+        Command::Train(args) => cli::learn::train(args),
+        Command::Distill(args) => cli::learn::distill(args),
+        Command::Eval(args) => cli::learn::eval(args),
     }
 }

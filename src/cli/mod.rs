@@ -1,4 +1,6 @@
 //! Subcommands of the `inhand` binary.
 
+pub mod envs;
+pub mod learn;
 pub mod objects;
 pub mod sim;
