@@ -7,6 +7,7 @@
 //!   time T is ½·g·dt·T; we allow that plus 10 %.
 //! - Contact rest heights differ by each engine's contact softness / allowed penetration
 //!   (millimetres), so rest checks allow a few millimetres.
+//! - Rapier computes in f32, so velocity-level checks allow ~1e-4 of accumulated round-off.
 //! - A PD step response integrated at ω·dt ≈ 0.04 deviates from the continuous solution by
 //!   O(ω·dt) of the step size; we allow 3 % of the step.
 
@@ -62,7 +63,8 @@ fn free_fall_and_spin_match_analytic() {
         println!("{backend}: free fall |Δp| = {pos_err:.2e} m, Δθ = {rot_err:.2e} rad, |Δv| = {vel_err:.2e} m/s, |Δω| = {spin_err:.2e} rad/s");
         let euler_bound = 0.5 * g.length() * scene.options.timestep_s * t * 1.1;
         assert!(pos_err <= euler_bound, "{backend}: position error {pos_err} > {euler_bound}");
-        assert!(vel_err < 1e-6, "{backend}: velocity error {vel_err}");
+        // Rapier works in f32: 240 steps of ~1e-7 relative round-off on ~10 m/s.
+        assert!(vel_err < 1e-4, "{backend}: velocity error {vel_err}");
         assert!(rot_err < 1e-3, "{backend}: orientation error {rot_err}");
         assert!(spin_err < 1e-3, "{backend}: spin error {spin_err}");
     }
@@ -211,7 +213,7 @@ fn hand_holds_its_pose_under_gravity() {
     if let [a, b] = finals.as_slice() {
         let d = max_abs_diff(a, b);
         println!("hold pose: engines differ by at most {d:.4} rad");
-        assert!(d < 0.05, "engines disagree on the held pose by {d} rad");
+        assert!(d < 0.01, "engines disagree on the held pose by {d} rad");
     }
 }
 
@@ -254,7 +256,7 @@ fn scripted_open_close_trajectories_agree_across_engines() {
             }
         }
         println!("open/close: per-joint trajectories differ by at most {:.4} rad (at {})", worst.0, worst.1);
-        assert!(worst.0 < 0.1, "engines disagree by {} rad at {}", worst.0, worst.1);
+        assert!(worst.0 < 0.01, "engines disagree by {} rad at {}", worst.0, worst.1);
     }
 }
 
@@ -284,7 +286,7 @@ fn object_dropped_into_upturned_palm_comes_to_rest() {
     if let [a, b] = rests.as_slice() {
         let d = (*a - *b).length();
         println!("drop into palm: rest positions differ by {:.1} mm", d * 1e3);
-        assert!(d < 0.03, "engines disagree on the rest position by {d} m");
+        assert!(d < 0.015, "engines disagree on the rest position by {d} m");
     }
 }
 
