@@ -22,6 +22,10 @@ enum Command {
     Bench(cli::sim::BenchArgs),
     /// Generate, inspect and render object sets.
     Objects(cli::objects::ObjectsArgs),
+    /// Initial-state banks for the in-air task (`bank seed`, `bank show`).
+    Bank(cli::tasks::BankArgs),
+    /// Full environment steps/s per backend against raw physics on the same scenes.
+    BenchEnv(cli::tasks::BenchEnvArgs),
     /// Train a teacher with PPO (progress bar, metrics.csv, checkpoints, learning_curve.png).
     Train(cli::learn::TrainArgs),
     /// Distil a teacher checkpoint into a student with online DAgger.
@@ -37,6 +41,8 @@ fn main() -> anyhow::Result<()> {
         Command::Compare(args) => cli::sim::compare(args),
         Command::Bench(args) => cli::sim::bench(args),
         Command::Objects(args) => cli::objects::run(args),
+        Command::Bank(args) => cli::tasks::bank(args),
+        Command::BenchEnv(args) => cli::tasks::bench_env(args),
         Command::Train(args) => cli::learn::train(args),
         Command::Distill(args) => cli::learn::distill(args),
         Command::Eval(args) => cli::learn::eval(args),

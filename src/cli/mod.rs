@@ -4,3 +4,4 @@ pub mod envs;
 pub mod learn;
 pub mod objects;
 pub mod sim;
+pub mod tasks;

@@ -376,6 +376,17 @@ impl Instance {
             .with_targets(self.targets_rad.clone())
     }
 
+    /// Steps the bare simulator (targets unchanged, no observations, rewards or resets); for
+    /// raw-rate benchmarks. A divergence restores the state the call started from.
+    pub fn step_physics_only(&mut self, steps: usize) {
+        let start = self.sim.state();
+        for _ in 0..steps {
+            if self.sim.step().is_err() {
+                let _ = self.sim.set_state(&start);
+            }
+        }
+    }
+
     /// Actuator torques of the last physics step, N·m.
     pub fn actuator_torques(&self, out_nm: &mut [f64]) {
         self.sim.actuator_torques(out_nm);

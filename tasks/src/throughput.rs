@@ -1,17 +1,19 @@
 //! Throughput measurement: full environment steps per second (physics, observations, rewards
-//! and resets) against the backend's raw physics rate on the same scenes, same instance count
-//! and same thread count. Used by `benches/env_step.rs` and `inhand bench-env`.
+//! and resets) against the backend's raw physics rate on the same simulators, same instance
+//! count and same thread pool. Used by `benches/env_step.rs` and `inhand bench-env`.
+//!
+//! Both rates are measured on the env's own simulators, alternating raw and full blocks
+//! `rounds` times after the same reset and keeping the fastest block of each, so that load from
+//! other processes on a shared machine distorts the ratio as little as possible.
 
 use std::time::Instant;
 
 use inhand_assets::scenes::ObjectSpec;
 use inhand_core::simulator::SimulatorFactory;
-use rayon::prelude::*;
 
 use crate::config::TaskConfig;
 use crate::error::TaskError;
 use crate::observation::NUM_ACTIONS;
-use crate::scene_setup::task_scene;
 use crate::vec_env::HandVecEnv;
 
 /// One measurement.
@@ -21,11 +23,11 @@ pub struct ThroughputReport {
     pub task: String,
     pub num_envs: usize,
     pub threads: usize,
-    /// Control steps per instance that were timed.
+    /// Control steps per instance in each timed block.
     pub steps: usize,
     /// Instance-steps per second through `HandVecEnv::step_actions`.
     pub env_steps_per_s: f64,
-    /// Instance control steps per second of bare `Simulator::step` on the same scenes.
+    /// Instance control steps per second of bare `Simulator::step` on the same simulators.
     pub raw_steps_per_s: f64,
 }
 
@@ -46,7 +48,8 @@ pub fn wave_actions(step: usize, num_envs: usize, out: &mut [f32]) {
     }
 }
 
-/// Measures env and raw rates (after `warmup` untimed steps each).
+/// Measures env and raw rates: `warmup` untimed env steps, then `rounds` × (raw block, env
+/// block) of `steps` steps each, both starting from the same seeded reset.
 pub fn measure_throughput(
     config: &TaskConfig,
     factory: SimulatorFactory,
@@ -56,9 +59,10 @@ pub fn measure_throughput(
     steps: usize,
     warmup: usize,
 ) -> Result<ThroughputReport, TaskError> {
+    let rounds = 3;
     let mut env = HandVecEnv::with_bank(
         config.clone(),
-        factory.clone(),
+        factory,
         objects.to_vec(),
         num_envs,
         threads,
@@ -66,47 +70,29 @@ pub fn measure_throughput(
     )?;
     let backend = env.instances()[0].simulator().backend_name().to_string();
     let mut actions = vec![0.0f32; num_envs * NUM_ACTIONS];
-    for s in 0..warmup {
-        wave_actions(s, num_envs, &mut actions);
-        env.step_actions(&actions)?;
-    }
-    let t0 = Instant::now();
-    for s in 0..steps {
-        wave_actions(warmup + s, num_envs, &mut actions);
-        env.step_actions(&actions)?;
-    }
-    let env_s = t0.elapsed().as_secs_f64();
-    drop(env);
+    let (mut best_env_s, mut best_raw_s) = (f64::INFINITY, f64::INFINITY);
+    for round in 0..rounds {
+        env.reset_with_seed(round as u64)?;
+        for s in 0..warmup {
+            wave_actions(s, num_envs, &mut actions);
+            env.step_actions(&actions)?;
+        }
+        let t0 = Instant::now();
+        env.step_physics_only(steps);
+        best_raw_s = best_raw_s.min(t0.elapsed().as_secs_f64());
 
-    // Raw: the same scenes, bare simulators, targets held at their initial values; a diverged
-    // simulator is put back to its initial state (counted in the time, as a reset would be).
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| TaskError::ThreadPool(e.to_string()))?;
-    let scenes: Vec<_> = objects.iter().map(|o| task_scene(config.kind, o)).collect();
-    let mut sims = pool.install(|| {
-        (0..num_envs)
-            .into_par_iter()
-            .map(|i| factory(&scenes[i % scenes.len()]))
-            .collect::<Result<Vec<_>, _>>()
-    })?;
-    let initial: Vec<_> = sims.iter().map(|s| s.state()).collect();
-    let run = |sims: &mut Vec<Box<dyn inhand_core::Simulator>>, n: usize| {
-        pool.install(|| {
-            sims.par_iter_mut().zip(&initial).for_each(|(sim, init)| {
-                for _ in 0..n {
-                    if sim.step().is_err() {
-                        let _ = sim.set_state(init);
-                    }
-                }
-            })
-        })
-    };
-    run(&mut sims, warmup);
-    let t0 = Instant::now();
-    run(&mut sims, steps);
-    let raw_s = t0.elapsed().as_secs_f64();
+        env.reset_with_seed(round as u64)?;
+        for s in 0..warmup {
+            wave_actions(s, num_envs, &mut actions);
+            env.step_actions(&actions)?;
+        }
+        let t0 = Instant::now();
+        for s in 0..steps {
+            wave_actions(warmup + s, num_envs, &mut actions);
+            env.step_actions(&actions)?;
+        }
+        best_env_s = best_env_s.min(t0.elapsed().as_secs_f64());
+    }
     let total = (num_envs * steps) as f64;
     Ok(ThroughputReport {
         backend,
@@ -114,7 +100,7 @@ pub fn measure_throughput(
         num_envs,
         threads,
         steps,
-        env_steps_per_s: total / env_s,
-        raw_steps_per_s: total / raw_s,
+        env_steps_per_s: total / best_env_s,
+        raw_steps_per_s: total / best_raw_s,
     })
 }

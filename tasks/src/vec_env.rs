@@ -279,6 +279,18 @@ impl HandVecEnv {
         Ok(())
     }
 
+    /// Benchmark baseline: steps every instance's bare simulator `steps` times in parallel on
+    /// the env's pool, bypassing the task. Episodes are left in an undefined place: call
+    /// `reset_with_seed` before using the env again.
+    pub fn step_physics_only(&mut self, steps: usize) {
+        let instances = &mut self.instances;
+        self.pool.install(|| {
+            instances
+                .par_iter_mut()
+                .for_each(|inst| inst.step_physics_only(steps))
+        });
+    }
+
     /// Record actuator torques (N·m, `[num_envs × 20]`) after every step.
     pub fn set_record_torques(&mut self, on: bool) {
         self.record_torques = on;

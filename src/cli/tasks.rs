@@ -1,0 +1,195 @@
+//! Task subcommands: `inhand bank seed` (scripted-grasp state bank for the in-air task),
+//! `inhand bank show`, and `inhand bench-env` (full env steps/s against raw physics).
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::{Args, Subcommand, ValueEnum};
+use inhand::assets::objects::{ObjectSet, SetConfig, SetKind};
+use inhand::assets::scenes::ObjectSpec;
+use inhand::core::math::Pose;
+use inhand_tasks::grasp::{seed_bank_scripted, ScriptedGraspConfig};
+use inhand_tasks::state_bank::StateBank;
+use inhand_tasks::throughput::measure_throughput;
+use inhand_tasks::{TaskConfig, TaskKind};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ObjectsArg {
+    /// One 5 cm, 0.1 kg cube (the paper's block).
+    Cube,
+    /// EGAD-like procedural shapes (coarse, quick build).
+    Egad,
+    /// Parametric daily objects (coarse, quick build).
+    Daily,
+}
+
+/// Which objects a task runs on.
+#[derive(Args, Clone)]
+pub struct ObjectChoice {
+    #[arg(long, value_enum, default_value = "cube")]
+    pub objects: ObjectsArg,
+    /// Number of objects for generated sets.
+    #[arg(long, default_value_t = 4)]
+    pub count: usize,
+    #[arg(long, default_value_t = 0)]
+    pub object_seed: u64,
+    /// Cache directory for generated sets.
+    #[arg(long, default_value = ".inhand-cache/objects")]
+    pub cache: PathBuf,
+}
+
+impl ObjectChoice {
+    /// The object specs, each named after its object (the env's per-object label).
+    pub fn specs(&self) -> anyhow::Result<Vec<ObjectSpec>> {
+        let kind = match self.objects {
+            ObjectsArg::Cube => {
+                let mut cube = ObjectSpec::cube(0.05, 0.1, Pose::IDENTITY);
+                cube.name = "cube".into();
+                return Ok(vec![cube]);
+            }
+            ObjectsArg::Egad => SetKind::Egad,
+            ObjectsArg::Daily => SetKind::Daily,
+        };
+        let config = SetConfig::fast(kind, self.count, self.object_seed);
+        let set = ObjectSet::generate_with(&config, Some(self.cache.as_path()))
+            .context("building the object set")?;
+        Ok(set
+            .objects
+            .iter()
+            .map(|o| {
+                let mut spec = o.to_object_spec(Pose::IDENTITY);
+                spec.name = o.name.clone();
+                spec
+            })
+            .collect())
+    }
+}
+
+#[derive(Args)]
+pub struct BankArgs {
+    #[command(subcommand)]
+    pub command: BankCommand,
+}
+
+#[derive(Subcommand)]
+pub enum BankCommand {
+    /// Fill a state bank for `down-air` with scripted grasps.
+    Seed(BankSeedArgs),
+    /// Print how many states a bank holds per object.
+    Show {
+        /// Bank file.
+        path: PathBuf,
+    },
+}
+
+#[derive(Args)]
+pub struct BankSeedArgs {
+    #[arg(long, default_value = "rapier")]
+    pub backend: String,
+    #[command(flatten)]
+    pub objects: ObjectChoice,
+    /// States per object (paper: about 250).
+    #[arg(long, default_value_t = 250)]
+    pub states: usize,
+    /// Attempts per object before giving up.
+    #[arg(long, default_value_t = 1000)]
+    pub max_attempts: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Output bank file (written atomically).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn bank(args: BankArgs) -> anyhow::Result<()> {
+    match args.command {
+        BankCommand::Seed(a) => {
+            let factory = inhand::backends::factory(&a.backend)?;
+            let objects = a.objects.specs()?;
+            let config = ScriptedGraspConfig {
+                states_per_object: a.states,
+                max_attempts_per_object: a.max_attempts,
+                seed: a.seed,
+                ..ScriptedGraspConfig::default()
+            };
+            let (bank, report) = seed_bank_scripted(factory, &objects, &config, a.threads)?;
+            for (label, attempts, kept) in &report.per_object {
+                println!("{label}: {kept} states from {attempts} attempts");
+            }
+            bank.save(&a.out)?;
+            println!(
+                "wrote {} states to {}",
+                bank.total_states(),
+                a.out.display()
+            );
+            Ok(())
+        }
+        BankCommand::Show { path } => {
+            let bank = StateBank::load(&path)?;
+            for (object, n) in bank.objects() {
+                println!("{object}: {n}");
+            }
+            println!("total: {}", bank.total_states());
+            Ok(())
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct BenchEnvArgs {
+    /// Backends to measure (default: every compiled one).
+    #[arg(long)]
+    pub backend: Vec<String>,
+    #[arg(long, default_value = "up")]
+    pub task: String,
+    #[command(flatten)]
+    pub objects: ObjectChoice,
+    #[arg(long, default_value_t = 8)]
+    pub envs: usize,
+    #[arg(long, default_value_t = 200)]
+    pub steps: usize,
+    /// Thread counts to measure.
+    #[arg(long, default_values_t = [1, 2])]
+    pub threads: Vec<usize>,
+}
+
+pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
+    let kind: TaskKind = args.task.parse()?;
+    let objects = args.objects.specs()?;
+    let backends: Vec<String> = if args.backend.is_empty() {
+        inhand::backends::compiled_backends()
+            .into_iter()
+            .map(String::from)
+            .collect()
+    } else {
+        args.backend.clone()
+    };
+    println!("backend  task        envs threads  env_steps/s  raw_steps/s  env/raw");
+    for backend in &backends {
+        let factory = inhand::backends::factory(backend)?;
+        for &threads in &args.threads {
+            let r = measure_throughput(
+                &TaskConfig::new(kind),
+                factory.clone(),
+                &objects,
+                args.envs,
+                threads,
+                args.steps,
+                20,
+            )?;
+            println!(
+                "{:<8} {:<11} {:>4} {:>7} {:>12.0} {:>12.0} {:>8.3}",
+                r.backend,
+                r.task,
+                r.num_envs,
+                r.threads,
+                r.env_steps_per_s,
+                r.raw_steps_per_s,
+                r.ratio()
+            );
+        }
+    }
+    Ok(())
+}
