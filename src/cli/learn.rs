@@ -15,8 +15,9 @@ use super::envs::make_env;
 /// Options shared by `train` and `distill`.
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
-    /// Task name (see `make_env`).
-    #[arg(long, default_value = "pendulum")]
+    /// Task: `up`, `down-table`, `down-air`, `lift` (optionally `TASK@egad:N`,
+    /// `TASK@daily:N`, `TASK@cube`) or `pendulum`; see `cli/envs.rs`.
+    #[arg(long, default_value = "up")]
     pub task: String,
     /// Physics backend (tasks without physics ignore it).
     #[arg(long, default_value = "rapier")]
@@ -98,22 +99,26 @@ fn config_of(args: &RunArgs, resumed: Option<Config>) -> anyhow::Result<Config> 
     cfg = cfg.with_overrides(&overrides)?;
     if cfg.threads > 0 {
         // Ignore the error of a pool that already exists (tests, repeated calls).
-        let _ = rayon::ThreadPoolBuilder::new().num_threads(cfg.threads).build_global();
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(cfg.threads)
+            .build_global();
     }
     Ok(cfg)
 }
 
 fn run_dir(args: &RunArgs, kind: &str) -> PathBuf {
-    args.out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{kind}-{}-{}", args.task, args.backend)))
+    args.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{kind}-{}-{}", args.task, args.backend))
+    })
 }
 
 fn resume_point(args: &RunArgs, dir: &Path) -> anyhow::Result<Option<PathBuf>> {
     if !args.resume {
         return Ok(None);
     }
-    Ok(Some(checkpoint::resolve(dir).with_context(|| format!("--resume: no checkpoint under {}", dir.display()))?))
+    Ok(Some(checkpoint::resolve(dir).with_context(|| {
+        format!("--resume: no checkpoint under {}", dir.display())
+    })?))
 }
 
 /// `inhand train`: PPO teacher.
@@ -133,16 +138,27 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         ppo.set_rng(meta.rng.restore());
         // The environment cannot be saved: it restarts from a seed derived from the position.
         env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
-        log::info!("resuming {} at update {}", ckpt.display(), meta.counters.updates);
+        log::info!(
+            "resuming {} at update {}",
+            ckpt.display(),
+            meta.counters.updates
+        );
     }
-    log::info!("training on `{}` ({}), {} envs, run dir {}", a.task, a.backend, cfg.num_envs, dir.display());
+    log::info!(
+        "training on `{}` ({}), {} envs, run dir {}",
+        a.task,
+        a.backend,
+        cfg.num_envs,
+        dir.display()
+    );
     let out = RunOutput {
         dir: Some(dir.clone()),
         task: a.task.clone(),
         show_progress: !a.quiet,
     };
     let summary = run(&mut ppo, env.as_mut(), &out)?;
-    let sps = summary.counters.env_steps.saturating_sub(summary.rows.first().map_or(0, |r| r.env_steps - r.env_steps.min(r.env_steps))) as f64 / summary.wall_s.max(1e-9);
+    let sps =
+        (summary.counters.env_steps - summary.start_env_steps) as f64 / summary.wall_s.max(1e-9);
     println!(
         "trained {} updates, {} env steps in {:.1} s ({:.0} env steps/s incl. inference and updates); checkpoint {}",
         summary.counters.updates,
@@ -185,7 +201,10 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
         summary.counters.updates,
         summary.counters.env_steps,
         summary.wall_s,
-        summary.last_checkpoint.map(|p| p.display().to_string()).unwrap_or_default()
+        summary
+            .last_checkpoint
+            .map(|p| p.display().to_string())
+            .unwrap_or_default()
     );
     Ok(())
 }
@@ -214,7 +233,10 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let csv = args.csv.clone().unwrap_or_else(|| ckpt.join("eval.csv"));
     let mut text = String::from("episode,env_index,return,length,success\n");
     for (i, e) in report.episodes.iter().enumerate() {
-        text.push_str(&format!("{i},{},{},{},{}\n", e.env_index, e.episode_return, e.length, e.success as u8));
+        text.push_str(&format!(
+            "{i},{},{},{},{}\n",
+            e.env_index, e.episode_return, e.length, e.success as u8
+        ));
     }
     let tmp = csv.with_extension("csv.tmp");
     std::fs::File::create(&tmp)
