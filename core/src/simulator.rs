@@ -251,9 +251,8 @@ pub trait Simulator: Send {
 
 /// Builds a simulator for a scene; how tasks and CLIs receive a backend without naming it.
 /// Shared by all environment instances (hence `Send + Sync`).
-pub type SimulatorFactory = std::sync::Arc<
-    dyn Fn(&Scene) -> Result<Box<dyn Simulator>, SimError> + Send + Sync,
->;
+pub type SimulatorFactory =
+    std::sync::Arc<dyn Fn(&Scene) -> Result<Box<dyn Simulator>, SimError> + Send + Sync>;
 
 /// Twist of a point rigidly attached to a body, given the body frame's twist.
 pub fn point_twist(body_pose: &Pose, body_twist: &Twist, point_world_m: DVec3) -> Twist {

@@ -63,7 +63,10 @@ fn scripted_policy_statistics_agree_between_engines() {
             (hr - hm).abs() < 0.012,
             "{kind}: mean object height {hr:.4} vs {hm:.4}"
         );
-        let (dr, dm) = (mean(&r.fingertip_distances_m), mean(&m.fingertip_distances_m));
+        let (dr, dm) = (
+            mean(&r.fingertip_distances_m),
+            mean(&m.fingertip_distances_m),
+        );
         assert!(
             (dr - dm).abs() < 0.02,
             "{kind}: mean fingertip distance {dr:.4} vs {dm:.4}"
