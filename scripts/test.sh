@@ -6,4 +6,4 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ./scripts/fetch_mujoco.sh
 cargo fmt --all -- --check
-cargo test --release --workspace --features "inhand/mujoco" "$@"
+cargo test --release --workspace --features "inhand/mujoco inhand-tasks/mujoco" "$@"

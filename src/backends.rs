@@ -14,13 +14,15 @@ pub use inhand_core::simulator::SimulatorFactory;
 
 /// Names of the backends compiled into this binary, default first.
 pub fn compiled_backends() -> Vec<&'static str> {
-    #[allow(unused_mut)] // empty when built without any backend feature
-    let mut names = Vec::new();
-    #[cfg(feature = "rapier")]
-    names.push("rapier");
-    #[cfg(feature = "mujoco")]
-    names.push("mujoco");
-    names
+    KNOWN_BACKENDS
+        .iter()
+        .copied()
+        .filter(|name| match *name {
+            "rapier" => cfg!(feature = "rapier"),
+            "mujoco" => cfg!(feature = "mujoco"),
+            _ => false,
+        })
+        .collect()
 }
 
 /// Every backend name inhand knows, compiled in or not.
