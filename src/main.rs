@@ -35,7 +35,8 @@ enum Command {
 }
 
 fn main() -> anyhow::Result<()> {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,mujoco=warn")).init();
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,mujoco=warn"))
+        .init();
     match Cli::parse().command {
         Command::Export(args) => cli::sim::export(args),
         Command::Compare(args) => cli::sim::compare(args),

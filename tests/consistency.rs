@@ -31,7 +31,12 @@ fn free_fall_and_spin_match_analytic() {
     let mut scene = Scene::new("free_fall");
     scene.options = physics(1.0 / 240.0, 4);
     let p0 = DVec3::new(0.0, 0.0, 2.0);
-    scene.add_body(free_body("ball", Shape::Sphere { radius_m: 0.03 }, 0.1, Pose::from_position(p0)));
+    scene.add_body(free_body(
+        "ball",
+        Shape::Sphere { radius_m: 0.03 },
+        0.1,
+        Pose::from_position(p0),
+    ));
     let v0 = DVec3::new(0.3, -0.2, 2.0);
     let w0 = DVec3::new(1.0, 2.0, -3.0);
     let duration_s = 1.0;
@@ -62,7 +67,10 @@ fn free_fall_and_spin_match_analytic() {
         let spin_err = (twist.angular_rad_s - w0).length();
         println!("{backend}: free fall |Δp| = {pos_err:.2e} m, Δθ = {rot_err:.2e} rad, |Δv| = {vel_err:.2e} m/s, |Δω| = {spin_err:.2e} rad/s");
         let euler_bound = 0.5 * g.length() * scene.options.timestep_s * t * 1.1;
-        assert!(pos_err <= euler_bound, "{backend}: position error {pos_err} > {euler_bound}");
+        assert!(
+            pos_err <= euler_bound,
+            "{backend}: position error {pos_err} > {euler_bound}"
+        );
         // Rapier works in f32: 240 steps of ~1e-7 relative round-off on ~10 m/s.
         assert!(vel_err < 1e-4, "{backend}: velocity error {vel_err}");
         assert!(rot_err < 1e-3, "{backend}: orientation error {rot_err}");
@@ -159,7 +167,10 @@ fn pd_joint_step_response_matches_second_order_solution() {
     let zeta = damping / (2.0 * (kp * inertia).sqrt());
     let wd = wn * (1.0 - zeta * zeta).sqrt();
     let analytic = |t: f64| {
-        target * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()))
+        target
+            * (1.0
+                - (-zeta * wn * t).exp()
+                    * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()))
     };
     let mut trajectories = Vec::new();
     for backend in backends() {
@@ -173,7 +184,10 @@ fn pd_joint_step_response_matches_second_order_solution() {
             traj.push(q[0]);
         }
         println!("{backend}: PD step response max |q − q_analytic| = {worst:.4} rad ({:.1} % of the step)", 100.0 * worst / target);
-        assert!(worst < 0.03 * target, "{backend}: step response deviates by {worst} rad");
+        assert!(
+            worst < 0.03 * target,
+            "{backend}: step response deviates by {worst} rad"
+        );
         trajectories.push(traj);
     }
     if let [a, b] = trajectories.as_slice() {
@@ -240,7 +254,10 @@ fn scripted_open_close_trajectories_agree_across_engines() {
             run.push(q.clone());
         }
         println!("{backend}: open/close tracking error max {worst_tracking:.4} rad");
-        assert!(worst_tracking < 0.3, "{backend}: servos do not follow the sweep ({worst_tracking} rad)");
+        assert!(
+            worst_tracking < 0.3,
+            "{backend}: servos do not follow the sweep ({worst_tracking} rad)"
+        );
         runs.push(run);
     }
     if let [a, b] = runs.as_slice() {
@@ -255,8 +272,16 @@ fn scripted_open_close_trajectories_agree_across_engines() {
                 }
             }
         }
-        println!("open/close: per-joint trajectories differ by at most {:.4} rad (at {})", worst.0, worst.1);
-        assert!(worst.0 < 0.01, "engines disagree by {} rad at {}", worst.0, worst.1);
+        println!(
+            "open/close: per-joint trajectories differ by at most {:.4} rad (at {})",
+            worst.0, worst.1
+        );
+        assert!(
+            worst.0 < 0.01,
+            "engines disagree by {} rad at {}",
+            worst.0,
+            worst.1
+        );
     }
 }
 
@@ -274,7 +299,10 @@ fn object_dropped_into_upturned_palm_comes_to_rest() {
         }
         let pose = sim.body_pose(object);
         let speed = sim.body_twist(object).linear_m_s.length();
-        println!("{backend}: cube rests at {:?} m, speed {speed:.2e} m/s", pose.position_m);
+        println!(
+            "{backend}: cube rests at {:?} m, speed {speed:.2e} m/s",
+            pose.position_m
+        );
         assert!(speed < 0.02, "{backend}: cube still moving at {speed} m/s");
         assert!(
             pose.position_m.z > 0.0 && pose.position_m.z < 0.08,

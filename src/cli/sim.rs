@@ -42,8 +42,9 @@ pub struct SceneArgs {
 impl SceneArgs {
     pub fn build(&self) -> anyhow::Result<Scene> {
         if let Some(path) = &self.urdf {
-            let scene = scene_from_urdf_file(path, &UrdfImportOptions::default(), Some(&load_mesh_hulls))
-                .with_context(|| format!("importing {}", path.display()))?;
+            let scene =
+                scene_from_urdf_file(path, &UrdfImportOptions::default(), Some(&load_mesh_hulls))
+                    .with_context(|| format!("importing {}", path.display()))?;
             return Ok(scene);
         }
         Ok(hand_scene(&builtin_config(self.scene)))
@@ -51,7 +52,10 @@ impl SceneArgs {
 }
 
 /// Mesh geometry referenced by a URDF (OBJ or STL), decomposed into convex pieces by V-HACD.
-fn load_mesh_hulls(path: &Path, scale: DVec3) -> Result<Vec<inhand::core::scene::ConvexMesh>, String> {
+fn load_mesh_hulls(
+    path: &Path,
+    scale: DVec3,
+) -> Result<Vec<inhand::core::scene::ConvexMesh>, String> {
     use inhand::assets::objects::{decompose, mesh_io};
     let mut mesh = mesh_io::read_mesh(path).map_err(|e| e.to_string())?;
     for v in &mut mesh.vertices_m {
@@ -69,7 +73,11 @@ pub fn builtin_config(scene: BuiltinScene) -> HandSceneConfig {
         BuiltinScene::DownTable | BuiltinScene::DownAir => {
             config.hand.mount = HandMount::PalmDown;
             config.table = matches!(scene, BuiltinScene::DownTable);
-            config.object = Some(ObjectSpec::cube(0.05, 0.1, Pose::from_position(DVec3::new(0.075, 0.0, -0.06))));
+            config.object = Some(ObjectSpec::cube(
+                0.05,
+                0.1,
+                Pose::from_position(DVec3::new(0.075, 0.0, -0.06)),
+            ));
         }
     }
     config
@@ -110,7 +118,8 @@ pub fn export(args: ExportArgs) -> anyhow::Result<()> {
                 if let Some(parent) = file.parent() {
                     std::fs::create_dir_all(parent)?;
                 }
-                std::fs::write(&file, obj).with_context(|| format!("writing {}", file.display()))?;
+                std::fs::write(&file, obj)
+                    .with_context(|| format!("writing {}", file.display()))?;
             }
             std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
             eprintln!("wrote {}", path.display());
@@ -178,9 +187,14 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
     let mut csv = match &args.out {
         Some(path) => {
             let mut f = std::io::BufWriter::new(
-                std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+                std::fs::File::create(path)
+                    .with_context(|| format!("creating {}", path.display()))?,
             );
-            writeln!(f, "time_s,kind,name,{},{},deviation", backends[0], backends[1])?;
+            writeln!(
+                f,
+                "time_s,kind,name,{},{},deviation",
+                backends[0], backends[1]
+            )?;
             Some(f)
         }
         None => None,
@@ -195,7 +209,8 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
         let targets = open_close_targets(&layout, t, args.period, args.closure);
         for sim in sims.iter_mut() {
             sim.set_actuator_targets(&targets)?;
-            sim.step().with_context(|| format!("stepping {} at t = {t:.3} s", sim.backend_name()))?;
+            sim.step()
+                .with_context(|| format!("stepping {} at t = {t:.3} s", sim.backend_name()))?;
         }
         let t = t + period_s;
         sims[0].joint_positions(&mut qa);
@@ -204,7 +219,11 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
             let d = (qa[j] - qb[j]).abs();
             joint_dev[j].add(d);
             if let Some(f) = csv.as_mut() {
-                writeln!(f, "{t:.5},joint_rad,{},{},{},{d}", layout.joint_names[j], qa[j], qb[j])?;
+                writeln!(
+                    f,
+                    "{t:.5},joint_rad,{},{},{},{d}",
+                    layout.joint_names[j], qa[j], qb[j]
+                )?;
             }
         }
         for b in 0..layout.body_names.len() {
@@ -215,7 +234,11 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
             body_rot_dev[b].add(dr);
             if let Some(f) = csv.as_mut() {
                 writeln!(f, "{t:.5},body_position_m,{},,,{dp}", layout.body_names[b])?;
-                writeln!(f, "{t:.5},body_rotation_rad,{},,,{dr}", layout.body_names[b])?;
+                writeln!(
+                    f,
+                    "{t:.5},body_rotation_rad,{},,,{dr}",
+                    layout.body_names[b]
+                )?;
             }
         }
     }
@@ -228,9 +251,17 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
     );
     println!("{:<14} {:>12} {:>12}", "joint", "max |Δq| rad", "rms rad");
     for (j, d) in joint_dev.iter().enumerate() {
-        println!("{:<14} {:>12.5} {:>12.5}", layout.joint_names[j], d.max, d.rms());
+        println!(
+            "{:<14} {:>12.5} {:>12.5}",
+            layout.joint_names[j],
+            d.max,
+            d.rms()
+        );
     }
-    println!("{:<16} {:>12} {:>12} {:>12}", "body", "max |Δp| mm", "rms mm", "max Δθ rad");
+    println!(
+        "{:<16} {:>12} {:>12} {:>12}",
+        "body", "max |Δp| mm", "rms mm", "max Δθ rad"
+    );
     for (b, d) in body_pos_dev.iter().enumerate() {
         println!(
             "{:<16} {:>12.3} {:>12.3} {:>12.4}",
@@ -273,7 +304,8 @@ fn measure(backend: &str, scene: &Scene, steps: usize, threads: usize) -> anyhow
             .map(|sim| scope.spawn(move || run_scripted(sim.as_mut(), steps)))
             .collect();
         for h in handles {
-            h.join().map_err(|_| anyhow::anyhow!("benchmark thread panicked"))??;
+            h.join()
+                .map_err(|_| anyhow::anyhow!("benchmark thread panicked"))??;
         }
         Ok(())
     })?;
@@ -313,11 +345,17 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         "scene `{}`: physics dt {:.5} s, {substeps} substeps, {} solver iterations; {} control steps per thread",
         scene.name, scene.options.timestep_s, scene.options.solver_iterations, args.steps
     );
-    println!("{:<8} {:>8} {:>16} {:>18}", "backend", "threads", "control steps/s", "sim s / wall s");
+    println!(
+        "{:<8} {:>8} {:>16} {:>18}",
+        "backend", "threads", "control steps/s", "sim s / wall s"
+    );
     for backend in &backends {
         for &t in &threads {
             let rate = measure(backend, &scene, args.steps, t.max(1))?;
-            println!("{backend:<8} {t:>8} {rate:>16.1} {:>18.2}", rate * control_period_s);
+            println!(
+                "{backend:<8} {t:>8} {rate:>16.1} {:>18.2}",
+                rate * control_period_s
+            );
         }
         #[cfg(feature = "mujoco")]
         if backend == "mujoco" {
