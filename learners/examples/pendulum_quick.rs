@@ -37,11 +37,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut env = PendulumVecEnv::new(cfg.num_envs, cfg.seed)?;
     let mut ppo = Ppo::new(cfg.clone(), env.spec(), &Device::Cpu)?;
     let summary = run(&mut ppo, &mut env, &RunOutput::default())?;
-    for r in summary.rows.iter().step_by((summary.rows.len() / 10).max(1)) {
-        println!("update {:4} steps {:7} return {:8.1} sps {:6.0} {:?}", r.update, r.env_steps, r.mean_return, r.env_steps_per_s, r.extra);
+    for r in summary
+        .rows
+        .iter()
+        .step_by((summary.rows.len() / 10).max(1))
+    {
+        println!(
+            "update {:4} steps {:7} return {:8.1} sps {:6.0} {:?}",
+            r.update, r.env_steps, r.mean_return, r.env_steps_per_s, r.extra
+        );
     }
     let mut eval_env = PendulumVecEnv::new(16, 1000)?;
     let report = evaluate(&ppo.agent, &mut eval_env, 1000, 32)?;
-    println!("{network}: {:.1} s, eval return {:.1} ± {:.1}", summary.wall_s, report.return_mean, report.return_std);
+    println!(
+        "{network}: {:.1} s, eval return {:.1} ± {:.1}",
+        summary.wall_s, report.return_mean, report.return_std
+    );
     Ok(())
 }

@@ -7,7 +7,10 @@ use candle_core::Device;
 use inhand_learners::bench_support::UpdateBench;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let iters: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(20);
+    let iters: usize = std::env::args()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
     let mut bench = UpdateBench::new(&Device::Cpu)?;
     for _ in 0..3 {
         bench.step()?;

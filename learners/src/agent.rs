@@ -58,7 +58,12 @@ impl Agent {
             .get(space)
             .ok_or_else(|| LearnError::Mismatch("environment has no observation space".into()))?;
         net_spec.action_dim = spec.action_dim;
-        net_spec.input_dim = space_spec.dim + if prev_action_input { spec.action_dim } else { 0 };
+        net_spec.input_dim = space_spec.dim
+            + if prev_action_input {
+                spec.action_dim
+            } else {
+                0
+            };
         let varmap = VarMap::new();
         let net = ActorCritic::new(net_spec, &varmap, device, seed, init_log_std)?;
         Ok(Self {
@@ -91,7 +96,9 @@ impl Agent {
 
     /// Network inputs for the current observations of `env`.
     pub fn inputs(&self, obs: &[f32], state: &ActState, out: &mut Vec<f32>) {
-        let prev = self.prev_action_input.then_some((state.prev_action.as_slice(), self.action_dim()));
+        let prev = self
+            .prev_action_input
+            .then_some((state.prev_action.as_slice(), self.action_dim()));
         compose_inputs(obs, self.obs_dim, prev, out);
     }
 
@@ -110,7 +117,9 @@ impl Agent {
         } else {
             None
         };
-        let (out, hidden) = self.net.forward(&x, 1, envs, keep.as_ref(), &state.hidden)?;
+        let (out, hidden) = self
+            .net
+            .forward(&x, 1, envs, keep.as_ref(), &state.hidden)?;
         // Acting never backpropagates: cut the graph, or every hidden state would keep the whole
         // history of the run alive (and training from it would walk all of it).
         state.hidden = Hidden {
@@ -119,12 +128,20 @@ impl Agent {
         };
         let a = self.action_dim();
         let mean = out.mean.flatten_all()?.to_vec1::<f32>()?;
-        let log_std = out.log_std.broadcast_as((envs, a))?.flatten_all()?.to_vec1::<f32>()?;
+        let log_std = out
+            .log_std
+            .broadcast_as((envs, a))?
+            .flatten_all()?
+            .to_vec1::<f32>()?;
         let value = out.value.map(|v| v.to_vec1::<f32>()).transpose()?;
         if mean.iter().any(|v| !v.is_finite()) {
             return Err(LearnError::NonFinite("policy mean".into()));
         }
-        Ok(HostOut { mean, log_std, value })
+        Ok(HostOut {
+            mean,
+            log_std,
+            value,
+        })
     }
 
     /// Critic values of `inputs` from the given recurrent critic state (no state update).

@@ -44,7 +44,8 @@ impl UpdateBench {
             cfg.max_grad_norm,
         );
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut uniform = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect() };
+        let mut uniform =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.gen_range(-1.0..1.0)).collect() };
         let batch = Batch {
             x: Tensor::from_vec(uniform(ROWS * INPUT_DIM), (ROWS, INPUT_DIM), device)?,
             actions: Tensor::from_vec(uniform(ROWS * ACTION_DIM), (ROWS, ACTION_DIM), device)?,
@@ -54,9 +55,17 @@ impl UpdateBench {
             steps: 1,
             batch: ROWS,
             keep: None,
-            h0: Hidden { actor: None, critic: None },
+            h0: Hidden {
+                actor: None,
+                critic: None,
+            },
         };
-        Ok(Self { net, optim, cfg, batch })
+        Ok(Self {
+            net,
+            optim,
+            cfg,
+            batch,
+        })
     }
 
     /// One minibatch update.

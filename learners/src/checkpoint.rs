@@ -92,7 +92,8 @@ pub fn save(dir: &Path, agent: &Agent, optim: &Adam, meta: &CheckpointMeta) -> R
     }
     let pointer_tmp = dir.join(format!(".{LATEST}.tmp-{}", std::process::id()));
     std::fs::write(&pointer_tmp, &name).map_err(|e| LearnError::io(&pointer_tmp, e))?;
-    std::fs::rename(&pointer_tmp, dir.join(LATEST)).map_err(|e| LearnError::io(dir.join(LATEST), e))?;
+    std::fs::rename(&pointer_tmp, dir.join(LATEST))
+        .map_err(|e| LearnError::io(dir.join(LATEST), e))?;
     Ok(final_dir)
 }
 
@@ -105,7 +106,8 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
     for base in [path.to_path_buf(), path.join("checkpoints")] {
         let pointer = base.join(LATEST);
         if pointer.is_file() {
-            let name = std::fs::read_to_string(&pointer).map_err(|e| LearnError::io(&pointer, e))?;
+            let name =
+                std::fs::read_to_string(&pointer).map_err(|e| LearnError::io(&pointer, e))?;
             let dir = base.join(name.trim());
             if dir.join(META).is_file() {
                 return Ok(dir);
@@ -114,7 +116,9 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
     }
     Err(LearnError::Checkpoint {
         path: path.to_path_buf(),
-        reason: format!("neither a checkpoint (no {META}) nor a directory with a `{LATEST}` pointer"),
+        reason: format!(
+            "neither a checkpoint (no {META}) nor a directory with a `{LATEST}` pointer"
+        ),
     })
 }
 
@@ -138,15 +142,22 @@ pub fn load_weights(checkpoint: &Path, agent: &mut Agent) -> Result<CheckpointMe
         )));
     }
     let model = checkpoint.join(MODEL);
-    agent.varmap.load(&model).map_err(|e| LearnError::Checkpoint {
-        path: model.clone(),
-        reason: e.to_string(),
-    })?;
+    agent
+        .varmap
+        .load(&model)
+        .map_err(|e| LearnError::Checkpoint {
+            path: model.clone(),
+            reason: e.to_string(),
+        })?;
     Ok(meta)
 }
 
 /// Rebuilds the agent of a checkpoint for an environment and loads its weights.
-pub fn load_agent(checkpoint: &Path, spec: &EnvSpec, device: &Device) -> Result<(Agent, CheckpointMeta)> {
+pub fn load_agent(
+    checkpoint: &Path,
+    spec: &EnvSpec,
+    device: &Device,
+) -> Result<(Agent, CheckpointMeta)> {
     let meta = read_meta(checkpoint)?;
     let mut agent = Agent::new(
         spec,
@@ -164,9 +175,11 @@ pub fn load_agent(checkpoint: &Path, spec: &EnvSpec, device: &Device) -> Result<
 /// Restores the optimizer moments of a checkpoint (after its weights were loaded).
 pub fn load_optimizer(checkpoint: &Path, optim: &mut Adam, steps: u64) -> Result<()> {
     let path = checkpoint.join(OPTIM);
-    let tensors = candle_core::safetensors::load(&path, &Device::Cpu).map_err(|e| LearnError::Checkpoint {
-        path: path.clone(),
-        reason: e.to_string(),
+    let tensors = candle_core::safetensors::load(&path, &Device::Cpu).map_err(|e| {
+        LearnError::Checkpoint {
+            path: path.clone(),
+            reason: e.to_string(),
+        }
     })?;
     optim.load_state_tensors(&tensors, steps)
 }

@@ -132,7 +132,8 @@ impl Config {
         let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
         let is_toml = path.extension().is_some_and(|e| e == "toml");
         let cfg: Self = if is_toml {
-            toml::from_str(&text).map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+            toml::from_str(&text)
+                .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
         } else {
             serde_json::from_str(&text)
                 .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
@@ -144,8 +145,8 @@ impl Config {
     /// Applies `key=value` overrides; values are parsed as JSON (`3e-4`, `[64,64]`, `"gru"`),
     /// falling back to a plain string (`network=gru`).
     pub fn with_overrides<S: AsRef<str>>(&self, overrides: &[S]) -> Result<Self> {
-        let mut value = serde_json::to_value(self)
-            .map_err(|e| LearnError::Config(e.to_string()))?;
+        let mut value =
+            serde_json::to_value(self).map_err(|e| LearnError::Config(e.to_string()))?;
         let map = value
             .as_object_mut()
             .ok_or_else(|| LearnError::Config("config is not an object".into()))?;
@@ -162,8 +163,12 @@ impl Config {
                 .unwrap_or_else(|_| serde_json::Value::String(raw.trim().to_string()));
             map.insert(key.to_string(), parsed);
         }
-        let cfg: Self = serde_json::from_value(value)
-            .map_err(|e| LearnError::Config(format!("overrides {:?}: {e}", overrides.iter().map(|s| s.as_ref()).collect::<Vec<_>>())))?;
+        let cfg: Self = serde_json::from_value(value).map_err(|e| {
+            LearnError::Config(format!(
+                "overrides {:?}: {e}",
+                overrides.iter().map(|s| s.as_ref()).collect::<Vec<_>>()
+            ))
+        })?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -186,10 +191,13 @@ impl Config {
         if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.gae_lambda) {
             return bad("gamma and gae_lambda must lie in [0, 1]");
         }
-        if [self.actor_lr, self.critic_lr, self.student_lr].iter().any(|lr| !(*lr > 0.0)) {
+        if [self.actor_lr, self.critic_lr, self.student_lr]
+            .iter()
+            .any(|lr| lr.is_nan() || *lr <= 0.0)
+        {
             return bad("learning rates must be > 0");
         }
-        if !(self.clip > 0.0) {
+        if self.clip.is_nan() || self.clip <= 0.0 {
             return bad("clip must be > 0");
         }
         Ok(())
@@ -203,8 +211,14 @@ mod tests {
     #[test]
     fn defaults_are_the_paper_table() {
         let c = Config::default();
-        assert_eq!((c.actor_lr, c.critic_lr, c.epochs, c.minibatches), (3e-4, 1e-3, 8, 5));
-        assert_eq!((c.clip, c.gae_lambda, c.gamma, c.value_coef), (0.1, 0.95, 0.99, 0.0005));
+        assert_eq!(
+            (c.actor_lr, c.critic_lr, c.epochs, c.minibatches),
+            (3e-4, 1e-3, 8, 5)
+        );
+        assert_eq!(
+            (c.clip, c.gae_lambda, c.gamma, c.value_coef),
+            (0.1, 0.95, 0.99, 0.0005)
+        );
         assert_eq!(c.rollout_steps_for(NetworkKind::Mlp), 8);
         assert_eq!(c.rollout_steps_for(NetworkKind::Gru), 50);
     }
@@ -228,7 +242,10 @@ mod tests {
         assert_eq!((t.num_envs, t.network), (8, NetworkKind::Gru));
         let json_path = dir.join("c.json");
         std::fs::write(&json_path, "{\"num_envs\": 4, \"typo\": 1}").unwrap();
-        assert!(matches!(Config::from_file(&json_path), Err(LearnError::Config(_))));
+        assert!(matches!(
+            Config::from_file(&json_path),
+            Err(LearnError::Config(_))
+        ));
         std::fs::remove_dir_all(&dir).ok();
     }
 }

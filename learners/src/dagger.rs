@@ -64,7 +64,11 @@ impl Dagger {
                 spec.action_dim
             )));
         }
-        let student_space = cfg.student_space.as_deref().unwrap_or(&teacher.space_name).to_string();
+        let student_space = cfg
+            .student_space
+            .as_deref()
+            .unwrap_or(&teacher.space_name)
+            .to_string();
         let student = Agent::new(
             spec,
             Some(&student_space),
@@ -75,7 +79,10 @@ impl Dagger {
             device,
         )?;
         let optim = Adam::new(
-            vec![ParamGroup::new(cfg.student_lr, vars_with_prefix(&student.varmap, "actor.")?)?],
+            vec![ParamGroup::new(
+                cfg.student_lr,
+                vars_with_prefix(&student.varmap, "actor.")?,
+            )?],
             cfg.adam_beta1,
             cfg.adam_beta2,
             cfg.adam_eps,
@@ -154,7 +161,12 @@ impl Dagger {
             self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&s_in);
             to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
             env.step(&env_actions)?;
-            let dones: Vec<bool> = env.terminated().iter().zip(env.truncated()).map(|(a, b)| *a || *b).collect();
+            let dones: Vec<bool> = env
+                .terminated()
+                .iter()
+                .zip(env.truncated())
+                .map(|(a, b)| *a || *b)
+                .collect();
             s_state.advance(&applied, &dones);
             t_state.advance(&applied, &dones);
             finished.extend(env.take_finished_episodes());
@@ -170,26 +182,73 @@ impl Dagger {
         let recurrent = self.student.net.is_recurrent();
         let a = self.student.action_dim();
         let (mut total, mut count) = (0.0f32, 0usize);
-        self.optim.groups[0].lr = self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
+        self.optim.groups[0].lr =
+            self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
         for _ in 0..self.cfg.epochs {
-            for mb in minibatches(self.buffer.steps, self.buffer.envs, self.cfg.minibatches, recurrent, &mut self.rng) {
+            for mb in minibatches(
+                self.buffer.steps,
+                self.buffer.envs,
+                self.cfg.minibatches,
+                recurrent,
+                &mut self.rng,
+            ) {
                 let b = &self.buffer;
                 let rows = mb.rows.len();
-                let x = Tensor::from_vec(gather(&b.inputs, b.input_dim, &mb.rows), (rows, b.input_dim), &dev)?;
-                let targets = Tensor::from_vec(gather(&b.targets, 2 * a, &mb.rows), (rows, 2 * a), &dev)?;
+                let x = Tensor::from_vec(
+                    gather(&b.inputs, b.input_dim, &mb.rows),
+                    (rows, b.input_dim),
+                    &dev,
+                )?;
+                let targets =
+                    Tensor::from_vec(gather(&b.targets, 2 * a, &mb.rows), (rows, 2 * a), &dev)?;
                 let (t_mean, t_log_std) = (targets.narrow(1, 0, a)?, targets.narrow(1, a, a)?);
                 let (steps, batch, keep, h0) = match &mb.sequence {
                     Some((steps, batch, envs)) => {
-                        let keep = Tensor::from_vec(gather(&b.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
-                        let idx = Tensor::from_vec(envs.iter().map(|&e| e as u32).collect::<Vec<_>>(), envs.len(), &dev)?;
-                        let h0 = self.h0.as_ref().ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
-                        let actor = h0.actor.as_ref().map(|h| h.index_select(&idx, 0)).transpose()?;
-                        (*steps, *batch, Some(keep), Hidden { actor, critic: None })
+                        let keep = Tensor::from_vec(
+                            gather(&b.keep, 1, &mb.rows),
+                            (*steps, *batch, 1),
+                            &dev,
+                        )?;
+                        let idx = Tensor::from_vec(
+                            envs.iter().map(|&e| e as u32).collect::<Vec<_>>(),
+                            envs.len(),
+                            &dev,
+                        )?;
+                        let h0 = self
+                            .h0
+                            .as_ref()
+                            .ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
+                        let actor = h0
+                            .actor
+                            .as_ref()
+                            .map(|h| h.index_select(&idx, 0))
+                            .transpose()?;
+                        (
+                            *steps,
+                            *batch,
+                            Some(keep),
+                            Hidden {
+                                actor,
+                                critic: None,
+                            },
+                        )
                     }
-                    None => (1, rows, None, Hidden { actor: None, critic: None }),
+                    None => (
+                        1,
+                        rows,
+                        None,
+                        Hidden {
+                            actor: None,
+                            critic: None,
+                        },
+                    ),
                 };
-                let (out, _) = self.student.net.forward(&x, steps, batch, keep.as_ref(), &h0)?;
-                let kl = distributions::kl(&t_mean, &t_log_std, &out.mean, &out.log_std)?.mean_all()?;
+                let (out, _) = self
+                    .student
+                    .net
+                    .forward(&x, steps, batch, keep.as_ref(), &h0)?;
+                let kl =
+                    distributions::kl(&t_mean, &t_log_std, &out.mean, &out.log_std)?.mean_all()?;
                 let grads = kl.backward()?;
                 self.optim.step(&grads)?;
                 let v = kl.to_scalar::<f32>()?;

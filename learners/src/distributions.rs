@@ -18,7 +18,12 @@ pub fn entropy(log_std: &Tensor) -> Result<Tensor> {
 }
 
 /// `KL(p ‖ q)` per row for Gaussians p (target, e.g. teacher) and q (e.g. student).
-pub fn kl(p_mean: &Tensor, p_log_std: &Tensor, q_mean: &Tensor, q_log_std: &Tensor) -> Result<Tensor> {
+pub fn kl(
+    p_mean: &Tensor,
+    p_log_std: &Tensor,
+    q_mean: &Tensor,
+    q_log_std: &Tensor,
+) -> Result<Tensor> {
     let p_var = (p_log_std * 2.0)?.exp()?;
     let q_inv_var = (q_log_std * -2.0)?.exp()?;
     let diff2 = (p_mean - q_mean)?.sqr()?;

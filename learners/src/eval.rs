@@ -41,10 +41,18 @@ impl EvalReport {
 /// Resets `env` with `seed` and runs the agent's mean action until every instance finished its
 /// first `ceil(episodes / num_envs)` episodes (keeping a per-instance quota avoids favouring
 /// short episodes).
-pub fn evaluate(agent: &Agent, env: &mut dyn VecEnv, seed: u64, episodes: usize) -> Result<EvalReport> {
+pub fn evaluate(
+    agent: &Agent,
+    env: &mut dyn VecEnv,
+    seed: u64,
+    episodes: usize,
+) -> Result<EvalReport> {
     env.reset(seed)?;
     let n = env.spec().num_envs;
-    let (low, high) = (env.spec().action_low.clone(), env.spec().action_high.clone());
+    let (low, high) = (
+        env.spec().action_low.clone(),
+        env.spec().action_high.clone(),
+    );
     let mut state = agent.start(n)?;
     let mut inputs = Vec::new();
     let mut env_actions = Vec::new();
@@ -58,7 +66,12 @@ pub fn evaluate(agent: &Agent, env: &mut dyn VecEnv, seed: u64, episodes: usize)
         let applied: Vec<f32> = out.mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
         to_env_actions(&applied, &low, &high, &mut env_actions);
         env.step(&env_actions)?;
-        let dones: Vec<bool> = env.terminated().iter().zip(env.truncated()).map(|(a, b)| *a || *b).collect();
+        let dones: Vec<bool> = env
+            .terminated()
+            .iter()
+            .zip(env.truncated())
+            .map(|(a, b)| *a || *b)
+            .collect();
         state.advance(&applied, &dones);
         for e in env.take_finished_episodes() {
             if counts[e.env_index] < per_env {

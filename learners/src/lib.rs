@@ -24,6 +24,6 @@ pub mod runner;
 pub mod threads;
 
 pub use config::{Config, NetworkKind};
-pub use error::{LearnError, Result};
 pub use dagger::Dagger;
+pub use error::{LearnError, Result};
 pub use ppo::Ppo;

@@ -65,11 +65,18 @@ impl MetricsLog {
     pub fn truncate_after(&mut self, update: u64) -> Result<()> {
         if self.rows.iter().any(|r| r.update > update) {
             self.rows.retain(|r| r.update <= update);
-            let mut text = std::fs::read_to_string(&self.path).map_err(|e| LearnError::io(&self.path, e))?;
+            let mut text =
+                std::fs::read_to_string(&self.path).map_err(|e| LearnError::io(&self.path, e))?;
             let keep: Vec<&str> = text
                 .lines()
                 .enumerate()
-                .filter(|(i, l)| *i == 0 || l.split(',').next().and_then(|u| u.parse::<u64>().ok()).is_some_and(|u| u <= update))
+                .filter(|(i, l)| {
+                    *i == 0
+                        || l.split(',')
+                            .next()
+                            .and_then(|u| u.parse::<u64>().ok())
+                            .is_some_and(|u| u <= update)
+                })
                 .map(|(_, l)| l)
                 .collect();
             text = keep.join("\n") + "\n";
@@ -83,7 +90,13 @@ impl MetricsLog {
     pub fn append(&mut self, row: MetricsRow) -> Result<()> {
         let mut line = format!(
             "{},{},{:.3},{:.1},{},{},{}",
-            row.update, row.env_steps, row.wall_s, row.env_steps_per_s, row.mean_return, row.success_rate, row.episodes
+            row.update,
+            row.env_steps,
+            row.wall_s,
+            row.env_steps_per_s,
+            row.mean_return,
+            row.success_rate,
+            row.episodes
         );
         for v in &row.extra {
             line.push_str(&format!(",{v}"));
@@ -93,7 +106,8 @@ impl MetricsLog {
             .append(true)
             .open(&self.path)
             .map_err(|e| LearnError::io(&self.path, e))?;
-        f.write_all(line.as_bytes()).map_err(|e| LearnError::io(&self.path, e))?;
+        f.write_all(line.as_bytes())
+            .map_err(|e| LearnError::io(&self.path, e))?;
         self.rows.push(row);
         Ok(())
     }
@@ -103,7 +117,10 @@ fn read_rows(path: &Path) -> Result<Vec<MetricsRow>> {
     let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
     let mut rows = Vec::new();
     for line in text.lines().skip(1) {
-        let f: Vec<f64> = line.split(',').map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN)).collect();
+        let f: Vec<f64> = line
+            .split(',')
+            .map(|v| v.trim().parse::<f64>().unwrap_or(f64::NAN))
+            .collect();
         if f.len() < 7 || !f[0].is_finite() {
             continue;
         }
@@ -164,7 +181,12 @@ fn text(img: &mut RgbImage, s: &str, x: i64, y: i64, color: Rgb<u8>) {
                 if bits & (4 >> col) != 0 {
                     for dy in 0..SCALE {
                         for dx in 0..SCALE {
-                            put(img, x + (i as i64 * 4 + col) * SCALE + dx, y + row as i64 * SCALE + dy, color);
+                            put(
+                                img,
+                                x + (i as i64 * 4 + col) * SCALE + dx,
+                                y + row as i64 * SCALE + dy,
+                                color,
+                            );
                         }
                     }
                 }
@@ -200,9 +222,16 @@ fn label(v: f64) -> String {
 pub fn plot_learning_curve(rows: &[MetricsRow], path: &Path) -> Result<()> {
     let mut img = RgbImage::from_pixel(W, H, Rgb([255, 255, 255]));
     let pts: Vec<&MetricsRow> = rows.iter().filter(|r| r.mean_return.is_finite()).collect();
-    let (x_max, mut y_min, mut y_max) = pts.iter().fold((1.0f64, f64::INFINITY, f64::NEG_INFINITY), |(xm, lo, hi), r| {
-        (xm.max(r.env_steps as f64), lo.min(r.mean_return), hi.max(r.mean_return))
-    });
+    let (x_max, mut y_min, mut y_max) = pts.iter().fold(
+        (1.0f64, f64::INFINITY, f64::NEG_INFINITY),
+        |(xm, lo, hi), r| {
+            (
+                xm.max(r.env_steps as f64),
+                lo.min(r.mean_return),
+                hi.max(r.mean_return),
+            )
+        },
+    );
     if !y_min.is_finite() {
         (y_min, y_max) = (0.0, 1.0);
     }
@@ -220,18 +249,61 @@ pub fn plot_learning_curve(rows: &[MetricsRow], path: &Path) -> Result<()> {
         let (gx, gy) = (LEFT as f64 + f * pw, TOP as f64 + f * ph);
         line(&mut img, (gx, TOP as f64), (gx, TOP as f64 + ph), grid);
         line(&mut img, (LEFT as f64, gy), (LEFT as f64 + pw, gy), grid);
-        text(&mut img, &label(f * x_max), gx as i64 - 12, (TOP as f64 + ph) as i64 + 10, ink);
-        text(&mut img, &label(y_max - f * (y_max - y_min)), 8, gy as i64 - 5, ink);
-        text(&mut img, &label(1.0 - f), (LEFT as f64 + pw) as i64 + 8, gy as i64 - 5, Rgb([30, 140, 60]));
+        text(
+            &mut img,
+            &label(f * x_max),
+            gx as i64 - 12,
+            (TOP as f64 + ph) as i64 + 10,
+            ink,
+        );
+        text(
+            &mut img,
+            &label(y_max - f * (y_max - y_min)),
+            8,
+            gy as i64 - 5,
+            ink,
+        );
+        text(
+            &mut img,
+            &label(1.0 - f),
+            (LEFT as f64 + pw) as i64 + 8,
+            gy as i64 - 5,
+            Rgb([30, 140, 60]),
+        );
     }
-    line(&mut img, (LEFT as f64, TOP as f64), (LEFT as f64, TOP as f64 + ph), ink);
-    line(&mut img, (LEFT as f64, TOP as f64 + ph), (LEFT as f64 + pw, TOP as f64 + ph), ink);
-    line(&mut img, (LEFT as f64 + pw, TOP as f64), (LEFT as f64 + pw, TOP as f64 + ph), ink);
+    line(
+        &mut img,
+        (LEFT as f64, TOP as f64),
+        (LEFT as f64, TOP as f64 + ph),
+        ink,
+    );
+    line(
+        &mut img,
+        (LEFT as f64, TOP as f64 + ph),
+        (LEFT as f64 + pw, TOP as f64 + ph),
+        ink,
+    );
+    line(
+        &mut img,
+        (LEFT as f64 + pw, TOP as f64),
+        (LEFT as f64 + pw, TOP as f64 + ph),
+        ink,
+    );
     for w in pts.windows(2) {
         let (a, b) = (w[0], w[1]);
-        line(&mut img, (sx(a.env_steps as f64), sy(a.mean_return)), (sx(b.env_steps as f64), sy(b.mean_return)), Rgb([30, 80, 200]));
+        line(
+            &mut img,
+            (sx(a.env_steps as f64), sy(a.mean_return)),
+            (sx(b.env_steps as f64), sy(b.mean_return)),
+            Rgb([30, 80, 200]),
+        );
         let sr = |v: f64| TOP as f64 + (1.0 - v.clamp(0.0, 1.0)) * ph;
-        line(&mut img, (sx(a.env_steps as f64), sr(a.success_rate)), (sx(b.env_steps as f64), sr(b.success_rate)), Rgb([30, 140, 60]));
+        line(
+            &mut img,
+            (sx(a.env_steps as f64), sr(a.success_rate)),
+            (sx(b.env_steps as f64), sr(b.success_rate)),
+            Rgb([30, 140, 60]),
+        );
     }
     let tmp = path.with_extension("png.tmp");
     img.save_with_format(&tmp, image::ImageFormat::Png)

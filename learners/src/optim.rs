@@ -64,7 +64,13 @@ pub struct Adam {
 }
 
 impl Adam {
-    pub fn new(groups: Vec<ParamGroup>, beta1: f64, beta2: f64, eps: f64, max_grad_norm: f32) -> Self {
+    pub fn new(
+        groups: Vec<ParamGroup>,
+        beta1: f64,
+        beta2: f64,
+        eps: f64,
+        max_grad_norm: f32,
+    ) -> Self {
         Self {
             groups,
             beta1,
@@ -77,6 +83,7 @@ impl Adam {
 
     /// One step from the gradients of a backward pass; returns the gradient norm before
     /// clipping. Variables without a gradient get a zero gradient (Adam moments still decay).
+    #[allow(clippy::needless_range_loop)] // parallel arrays indexed together
     pub fn step(&mut self, grads: &GradStore) -> Result<f32> {
         let mut host_grads: Vec<Vec<Vec<f32>>> = Vec::with_capacity(self.groups.len());
         let mut sum_sq = 0.0f64;
@@ -114,7 +121,13 @@ impl Adam {
                 grad_scale,
             };
             for i in 0..group.vars.len() {
-                kernels::adam(&mut group.params[i], &gs[i], &mut group.m[i], &mut group.v[i], step);
+                kernels::adam(
+                    &mut group.params[i],
+                    &gs[i],
+                    &mut group.m[i],
+                    &mut group.v[i],
+                    step,
+                );
                 let var = &group.vars[i];
                 let t = Tensor::from_slice(&group.params[i], var.shape(), var.device())?;
                 var.set(&t)?;
@@ -129,15 +142,25 @@ impl Adam {
         for (gi, group) in self.groups.iter().enumerate() {
             for (i, name) in group.names.iter().enumerate() {
                 let shape = group.vars[i].shape();
-                out.insert(format!("g{gi}.{name}.m"), Tensor::from_slice(&group.m[i], shape, &Device::Cpu)?);
-                out.insert(format!("g{gi}.{name}.v"), Tensor::from_slice(&group.v[i], shape, &Device::Cpu)?);
+                out.insert(
+                    format!("g{gi}.{name}.m"),
+                    Tensor::from_slice(&group.m[i], shape, &Device::Cpu)?,
+                );
+                out.insert(
+                    format!("g{gi}.{name}.v"),
+                    Tensor::from_slice(&group.v[i], shape, &Device::Cpu)?,
+                );
             }
         }
         Ok(out)
     }
 
     /// Restores moments saved by [`Self::state_tensors`] and re-reads the parameters.
-    pub fn load_state_tensors(&mut self, tensors: &HashMap<String, Tensor>, step_count: u64) -> Result<()> {
+    pub fn load_state_tensors(
+        &mut self,
+        tensors: &HashMap<String, Tensor>,
+        step_count: u64,
+    ) -> Result<()> {
         for (gi, group) in self.groups.iter_mut().enumerate() {
             group.sync_from_vars()?;
             for (i, name) in group.names.iter().enumerate() {
@@ -191,7 +214,10 @@ mod tests {
         let norm = adam.step(&loss.backward().unwrap()).unwrap();
         assert!((norm - (4.0f32 + 16.0).sqrt()).abs() < 1e-5);
         let p = var.as_tensor().to_vec1::<f32>().unwrap();
-        assert!((p[0] - 0.9).abs() < 1e-5 && (p[1] + 1.9).abs() < 1e-5, "{p:?}");
+        assert!(
+            (p[0] - 0.9).abs() < 1e-5 && (p[1] + 1.9).abs() < 1e-5,
+            "{p:?}"
+        );
         // With clipping the moments see the scaled gradient, but the first step is still ±lr.
         adam.max_grad_norm = 0.5;
         let loss = var.as_tensor().sqr().unwrap().sum_all().unwrap();

@@ -103,7 +103,8 @@ impl Ppo {
             cfg.max_grad_norm,
         );
         let steps = cfg.rollout_steps_for(cfg.network);
-        let buffer = RolloutBuffer::new(steps, spec.num_envs, agent.input_dim(), spec.action_dim, 0);
+        let buffer =
+            RolloutBuffer::new(steps, spec.num_envs, agent.input_dim(), spec.action_dim, 0);
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(1);
         Ok(Self {
@@ -135,6 +136,7 @@ impl Ppo {
     }
 
     /// Collects one rollout; returns the episodes that finished during it.
+    #[allow(clippy::needless_range_loop)] // per-env rows of several arrays
     pub fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
         let n = env.spec().num_envs;
         let a_dim = self.agent.action_dim();
@@ -153,7 +155,9 @@ impl Ppo {
             self.agent.env_inputs(env, &state, &mut inputs);
             let keep_now = state.keep.clone();
             let out = self.agent.act(&inputs, &mut state)?;
-            let values = out.value.ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
+            let values = out
+                .value
+                .ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
             let base = t * n;
             for i in 0..n {
                 let row = i * a_dim..(i + 1) * a_dim;
@@ -192,7 +196,11 @@ impl Ppo {
                 .collect();
             if !truncated.is_empty() {
                 state.prev_action.copy_from_slice(&applied);
-                self.agent.inputs(env.final_observations(self.agent.space), &state, &mut inputs);
+                self.agent.inputs(
+                    env.final_observations(self.agent.space),
+                    &state,
+                    &mut inputs,
+                );
                 let final_values = self.agent.values(&inputs, &state)?;
                 for &i in &truncated {
                     self.buffer.rewards[base + i] += gamma * final_values[i];
@@ -212,7 +220,8 @@ impl Ppo {
             masked.hidden.critic = Some(h.broadcast_mul(&keep)?);
         }
         let last_values = self.agent.values(&inputs, &masked)?;
-        self.buffer.compute_gae(&last_values, gamma, self.cfg.gae_lambda);
+        self.buffer
+            .compute_gae(&last_values, gamma, self.cfg.gae_lambda);
         self.state = Some(state);
         self.counters.env_steps += (self.buffer.steps * n) as u64;
         Ok(finished)
@@ -227,7 +236,13 @@ impl Ppo {
         self.optim.groups[0].lr = self.cfg.actor_lr * frac;
         self.optim.groups[1].lr = self.cfg.critic_lr * frac;
         for _ in 0..self.cfg.epochs {
-            let mbs = minibatches(self.buffer.steps, self.buffer.envs, self.cfg.minibatches, recurrent, &mut self.rng);
+            let mbs = minibatches(
+                self.buffer.steps,
+                self.buffer.envs,
+                self.cfg.minibatches,
+                recurrent,
+                &mut self.rng,
+            );
             for mb in &mbs {
                 let s = self.minibatch_step(mb)?;
                 sum.policy_loss += s.policy_loss;
@@ -255,31 +270,58 @@ impl Ppo {
         let dev = self.agent.device.clone();
         let b = &self.buffer;
         let rows = mb.rows.len();
-        let x = Tensor::from_vec(gather(&b.inputs, b.input_dim, &mb.rows), (rows, b.input_dim), &dev)?;
-        let actions = Tensor::from_vec(gather(&b.actions, b.action_dim, &mb.rows), (rows, b.action_dim), &dev)?;
+        let x = Tensor::from_vec(
+            gather(&b.inputs, b.input_dim, &mb.rows),
+            (rows, b.input_dim),
+            &dev,
+        )?;
+        let actions = Tensor::from_vec(
+            gather(&b.actions, b.action_dim, &mb.rows),
+            (rows, b.action_dim),
+            &dev,
+        )?;
         let old_logp = Tensor::from_vec(gather(&b.log_probs, 1, &mb.rows), rows, &dev)?;
         let returns = Tensor::from_vec(gather(&b.returns, 1, &mb.rows), rows, &dev)?;
         let mut adv = gather(&b.advantages, 1, &mb.rows);
         if self.cfg.normalize_advantages && rows > 1 {
             let mean = adv.iter().map(|&v| v as f64).sum::<f64>() / rows as f64;
-            let var = adv.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (rows - 1) as f64;
+            let var =
+                adv.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (rows - 1) as f64;
             let inv = 1.0 / (var.sqrt() + 1e-8);
-            adv.iter_mut().for_each(|v| *v = ((*v as f64 - mean) * inv) as f32);
+            adv.iter_mut()
+                .for_each(|v| *v = ((*v as f64 - mean) * inv) as f32);
         }
         let adv = Tensor::from_vec(adv, rows, &dev)?;
         let (steps, batch, keep, h0) = match &mb.sequence {
             Some((steps, batch, envs)) => {
-                let keep = Tensor::from_vec(gather(&b.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
-                let idx = Tensor::from_vec(envs.iter().map(|&e| e as u32).collect::<Vec<_>>(), envs.len(), &dev)?;
-                let h0 = self.h0.as_ref().ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
-                let pick = |h: &Option<Tensor>| h.as_ref().map(|h| h.index_select(&idx, 0)).transpose();
+                let keep =
+                    Tensor::from_vec(gather(&b.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
+                let idx = Tensor::from_vec(
+                    envs.iter().map(|&e| e as u32).collect::<Vec<_>>(),
+                    envs.len(),
+                    &dev,
+                )?;
+                let h0 = self
+                    .h0
+                    .as_ref()
+                    .ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
+                let pick =
+                    |h: &Option<Tensor>| h.as_ref().map(|h| h.index_select(&idx, 0)).transpose();
                 let h0 = Hidden {
                     actor: pick(&h0.actor)?,
                     critic: pick(&h0.critic)?,
                 };
                 (*steps, *batch, Some(keep), h0)
             }
-            None => (1, rows, None, Hidden { actor: None, critic: None }),
+            None => (
+                1,
+                rows,
+                None,
+                Hidden {
+                    actor: None,
+                    critic: None,
+                },
+            ),
         };
         let batch = Batch {
             x,
@@ -313,9 +355,16 @@ pub struct Batch {
 }
 
 /// Forward, clipped-surrogate + value + entropy loss, backward and one Adam step.
-pub fn ppo_step(net: &crate::nets::ActorCritic, optim: &mut Adam, cfg: &Config, b: &Batch) -> Result<UpdateStats> {
+pub fn ppo_step(
+    net: &crate::nets::ActorCritic,
+    optim: &mut Adam,
+    cfg: &Config,
+    b: &Batch,
+) -> Result<UpdateStats> {
     let (out, _) = net.forward(&b.x, b.steps, b.batch, b.keep.as_ref(), &b.h0)?;
-        let value = out.value.ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
+    let value = out
+        .value
+        .ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
     let logp = distributions::log_prob(&b.actions, &out.mean, &out.log_std)?;
     let log_ratio = (&logp - &b.old_logp)?;
     let ratio = log_ratio.exp()?;
@@ -329,8 +378,14 @@ pub fn ppo_step(net: &crate::nets::ActorCritic, optim: &mut Adam, cfg: &Config, 
         - (&entropy * cfg.entropy_coef as f64)?)?;
     let grads = loss.backward()?;
     let grad_norm = optim.step(&grads)?;
-    let approx_kl = ((&ratio - 1.0)? - &log_ratio)?.mean_all()?.to_scalar::<f32>()?;
-    let clipped = (&ratio - 1.0)?.abs()?.gt(clip)?.to_dtype(candle_core::DType::F32)?.mean_all()?;
+    let approx_kl = ((&ratio - 1.0)? - &log_ratio)?
+        .mean_all()?
+        .to_scalar::<f32>()?;
+    let clipped = (&ratio - 1.0)?
+        .abs()?
+        .gt(clip)?
+        .to_dtype(candle_core::DType::F32)?
+        .mean_all()?;
     let stats = UpdateStats {
         policy_loss: policy_loss.to_scalar::<f32>()?,
         value_loss: value_loss.to_scalar::<f32>()?,
@@ -344,4 +399,3 @@ pub fn ppo_step(net: &crate::nets::ActorCritic, optim: &mut Adam, cfg: &Config, 
     }
     Ok(stats)
 }
-

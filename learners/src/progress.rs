@@ -11,7 +11,11 @@ impl Progress {
     pub fn new(total_env_steps: u64, start: u64, visible: bool) -> Self {
         let bar = ProgressBar::with_draw_target(
             Some(total_env_steps),
-            if visible { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() },
+            if visible {
+                ProgressDrawTarget::stderr()
+            } else {
+                ProgressDrawTarget::hidden()
+            },
         );
         let style = ProgressStyle::with_template(
             "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} steps (eta {eta}) {msg}",

@@ -31,7 +31,13 @@ pub struct RolloutBuffer {
 }
 
 impl RolloutBuffer {
-    pub fn new(steps: usize, envs: usize, input_dim: usize, action_dim: usize, target_dim: usize) -> Self {
+    pub fn new(
+        steps: usize,
+        envs: usize,
+        input_dim: usize,
+        action_dim: usize,
+        target_dim: usize,
+    ) -> Self {
         let n = steps * envs;
         Self {
             steps,
@@ -55,6 +61,7 @@ impl RolloutBuffer {
     /// Generalized advantage estimation. `last_values[i]` is `V` of the observation after the
     /// last step. Truncated episodes were already bootstrapped through their reward, so every
     /// `done` cuts the recursion.
+    #[allow(clippy::needless_range_loop)] // per-env recursion over step-major arrays
     pub fn compute_gae(&mut self, last_values: &[f32], gamma: f32, lambda: f32) {
         let (steps, envs) = (self.steps, self.envs);
         for i in 0..envs {
@@ -109,7 +116,10 @@ pub fn minibatches(
         order.shuffle(rng);
         split(&order, count.min(steps * envs))
             .into_iter()
-            .map(|rows| MinibatchIndex { rows, sequence: None })
+            .map(|rows| MinibatchIndex {
+                rows,
+                sequence: None,
+            })
             .collect()
     }
 }
@@ -134,7 +144,12 @@ pub fn gather(src: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
 
 /// Network input rows: each observation row, then the previous action when `prev_action` is
 /// given.
-pub fn compose_inputs(obs: &[f32], obs_dim: usize, prev_action: Option<(&[f32], usize)>, out: &mut Vec<f32>) {
+pub fn compose_inputs(
+    obs: &[f32],
+    obs_dim: usize,
+    prev_action: Option<(&[f32], usize)>,
+    out: &mut Vec<f32>,
+) {
     out.clear();
     let rows = obs.len() / obs_dim.max(1);
     for r in 0..rows {

@@ -31,13 +31,27 @@ impl Learner for Ppo {
     }
     fn update(&mut self) -> Result<Vec<f64>> {
         let s = Ppo::update(self)?;
-        Ok([s.policy_loss, s.value_loss, s.entropy, s.approx_kl, s.clip_fraction, s.grad_norm]
-            .iter()
-            .map(|&v| v as f64)
-            .collect())
+        Ok([
+            s.policy_loss,
+            s.value_loss,
+            s.entropy,
+            s.approx_kl,
+            s.clip_fraction,
+            s.grad_norm,
+        ]
+        .iter()
+        .map(|&v| v as f64)
+        .collect())
     }
     fn extra_names(&self) -> &'static [&'static str] {
-        &["policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction", "grad_norm"]
+        &[
+            "policy_loss",
+            "value_loss",
+            "entropy",
+            "approx_kl",
+            "clip_fraction",
+            "grad_norm",
+        ]
     }
     fn counters(&self) -> Counters {
         self.counters
@@ -114,6 +128,8 @@ pub struct RunOutput {
 #[derive(Clone, Debug)]
 pub struct RunSummary {
     pub counters: Counters,
+    /// Environment steps already done when this invocation started (resumed runs).
+    pub start_env_steps: u64,
     /// One row per update of this invocation.
     pub rows: Vec<MetricsRow>,
     pub wall_s: f64,
@@ -123,6 +139,7 @@ pub struct RunSummary {
 /// Trains until the learner's `total_env_steps`. The environment must be reset by the caller.
 pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> Result<RunSummary> {
     let start = Instant::now();
+    let start_env_steps = learner.counters().env_steps;
     let mut log = match &out.dir {
         Some(dir) => {
             let mut log = MetricsLog::open(&dir.join("metrics.csv"), learner.extra_names())?;
@@ -131,7 +148,11 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
         }
         None => None,
     };
-    let progress = Progress::new(learner.total_env_steps(), learner.counters().env_steps, out.show_progress);
+    let progress = Progress::new(
+        learner.total_env_steps(),
+        learner.counters().env_steps,
+        out.show_progress,
+    );
     let mut rows = Vec::new();
     let mut last_checkpoint = None;
     let ckpt_dir = out.dir.as_ref().map(|d| d.join("checkpoints"));
@@ -176,6 +197,7 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
         rows.push(row);
         if let Some(dir) = &ckpt_dir {
             let every = learner.checkpoint_every();
+            #[allow(clippy::manual_is_multiple_of)] // keeps the workspace's rust-version 1.86
             if every > 0 && c.updates % every == 0 {
                 last_checkpoint = Some(learner.save(dir, &out.task)?);
             }
@@ -190,6 +212,7 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
     }
     Ok(RunSummary {
         counters: learner.counters(),
+        start_env_steps,
         rows,
         wall_s: start.elapsed().as_secs_f64(),
         last_checkpoint,

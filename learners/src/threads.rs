@@ -12,7 +12,11 @@ pub fn configure(threads: usize) {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         if std::env::var_os("RAYON_NUM_THREADS").is_none() {
-            let n = if threads > 0 { threads } else { rayon::current_num_threads() };
+            let n = if threads > 0 {
+                threads
+            } else {
+                rayon::current_num_threads()
+            };
             // Rust's environment accessors take a lock, and candle reads the variable through
             // `std::env::var`, so this write does not race with its reads.
             std::env::set_var("RAYON_NUM_THREADS", n.to_string());

@@ -17,15 +17,32 @@ const SOLVED_RETURN: f64 = -200.0;
 fn pendulum_config(network: NetworkKind, total_env_steps: u64) -> Config {
     // Recurrent PPO trains on whole sequences: fewer, longer minibatches.
     let per_network: &[&str] = match network {
-        NetworkKind::Mlp => &["gamma=0.98", "rollout_steps=128", "minibatches=8", "epochs=10"],
-        NetworkKind::Gru => &["gamma=0.95", "rollout_steps=64", "minibatches=2", "epochs=8"],
+        NetworkKind::Mlp => &[
+            "gamma=0.98",
+            "rollout_steps=128",
+            "minibatches=8",
+            "epochs=10",
+        ],
+        NetworkKind::Gru => &[
+            "gamma=0.95",
+            "rollout_steps=64",
+            "minibatches=2",
+            "epochs=8",
+        ],
     };
     let cfg = Config::default()
         .with_overrides(&[
             "seed=1",
             "num_envs=16",
             &format!("total_env_steps={total_env_steps}"),
-            &format!("network=\"{}\"", if network == NetworkKind::Gru { "gru" } else { "mlp" }),
+            &format!(
+                "network=\"{}\"",
+                if network == NetworkKind::Gru {
+                    "gru"
+                } else {
+                    "mlp"
+                }
+            ),
             "hidden=[64, 64]",
             "gru_hidden=32",
             "post_gru=[32]",
@@ -55,18 +72,35 @@ fn ppo_mlp_solves_pendulum_and_dagger_distils_it() {
     let (teacher, _) = train(&cfg);
     let mut eval_env = PendulumVecEnv::new(16, 1000).unwrap();
     let t_report = evaluate(&teacher.agent, &mut eval_env, 1000, 32).unwrap();
-    println!("MLP teacher: {:.1} ± {:.1}", t_report.return_mean, t_report.return_std);
-    assert!(t_report.return_mean >= SOLVED_RETURN, "MLP teacher return {}", t_report.return_mean);
+    println!(
+        "MLP teacher: {:.1} ± {:.1}",
+        t_report.return_mean, t_report.return_std
+    );
+    assert!(
+        t_report.return_mean >= SOLVED_RETURN,
+        "MLP teacher return {}",
+        t_report.return_mean
+    );
 
     let student_cfg = cfg
-        .with_overrides(&["student_space=\"noisy\"", "total_env_steps=40000", "student_lr=1e-3", "rollout_steps=64", "epochs=4", "anneal_lr=false"])
+        .with_overrides(&[
+            "student_space=\"noisy\"",
+            "total_env_steps=40000",
+            "student_lr=1e-3",
+            "rollout_steps=64",
+            "epochs=4",
+            "anneal_lr=false",
+        ])
         .unwrap();
     let mut env = PendulumVecEnv::new(cfg.num_envs, 7).unwrap();
     let mut dagger = Dagger::new(student_cfg, env.spec(), teacher.agent, &Device::Cpu).unwrap();
     run(&mut dagger, &mut env, &RunOutput::default()).unwrap();
     let s_report = evaluate(&dagger.student, &mut eval_env, 1000, 32).unwrap();
     let t_report = evaluate(&dagger.teacher, &mut eval_env, 1000, 32).unwrap();
-    println!("DAgger student (noisy obs): {:.1} ± {:.1}", s_report.return_mean, s_report.return_std);
+    println!(
+        "DAgger student (noisy obs): {:.1} ± {:.1}",
+        s_report.return_mean, s_report.return_std
+    );
     // Returns are costs (negative): "≥ 90 % of the teacher" means at most 1/0.9 of its cost.
     assert!(
         s_report.return_mean >= t_report.return_mean / 0.9,
@@ -83,7 +117,11 @@ fn ppo_gru_solves_pendulum() {
     let mut eval_env = PendulumVecEnv::new(16, 1000).unwrap();
     let report = evaluate(&ppo.agent, &mut eval_env, 1000, 32).unwrap();
     println!("GRU: {:.1} ± {:.1}", report.return_mean, report.return_std);
-    assert!(report.return_mean >= SOLVED_RETURN, "GRU return {}", report.return_mean);
+    assert!(
+        report.return_mean >= SOLVED_RETURN,
+        "GRU return {}",
+        report.return_mean
+    );
 }
 
 #[test]

@@ -48,11 +48,20 @@ impl CustomOp3 for GruForward {
         let (gi, gh, h) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
         let (rows, hw) = l3.shape().dims2()?;
         if gi.len() != rows * 3 * hw || gh.len() != gi.len() {
-            bail!("gru cell: shapes {:?} {:?} {:?}", l1.shape(), l2.shape(), l3.shape());
+            bail!(
+                "gru cell: shapes {:?} {:?} {:?}",
+                l1.shape(),
+                l2.shape(),
+                l3.shape()
+            );
         }
         let mut out = vec![0.0f32; rows * hw];
         out.par_chunks_mut(hw).enumerate().for_each(|(b, o)| {
-            let (gi, gh, h) = (&gi[b * 3 * hw..(b + 1) * 3 * hw], &gh[b * 3 * hw..(b + 1) * 3 * hw], &h[b * hw..(b + 1) * hw]);
+            let (gi, gh, h) = (
+                &gi[b * 3 * hw..(b + 1) * 3 * hw],
+                &gh[b * 3 * hw..(b + 1) * 3 * hw],
+                &h[b * hw..(b + 1) * hw],
+            );
             for k in 0..hw {
                 let (_, z, n) = gates(gi, gh, k, hw);
                 o[k] = (1.0 - z) * n + z * h[k];
@@ -61,9 +70,17 @@ impl CustomOp3 for GruForward {
         Ok((CpuStorage::F32(out), l3.shape().clone()))
     }
 
-    fn bwd(&self, gi: &Tensor, gh: &Tensor, h: &Tensor, _res: &Tensor, grad: &Tensor) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        gi: &Tensor,
+        gh: &Tensor,
+        h: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (rows, hw) = h.dims2()?;
-        let packed = Tensor::cat(&[gi, gh], 1)?.apply_op3_no_bwd(h, &grad.contiguous()?, &GruBackward)?;
+        let packed =
+            Tensor::cat(&[gi, gh], 1)?.apply_op3_no_bwd(h, &grad.contiguous()?, &GruBackward)?;
         Ok((
             Some(packed.narrow(1, 0, 3 * hw)?),
             Some(packed.narrow(1, 3 * hw, 3 * hw)?),
@@ -122,7 +139,8 @@ impl CustomOp3 for GruBackward {
 /// One GRU step from the gate pre-activations: `gi, gh: [rows × 3H]`, `h: [rows × H]`.
 pub fn gru_cell(gi: &Tensor, gh: &Tensor, h: &Tensor) -> Result<Tensor> {
     if h.device().is_cpu() {
-        gi.contiguous()?.apply_op3(&gh.contiguous()?, &h.contiguous()?, GruForward)
+        gi.contiguous()?
+            .apply_op3(&gh.contiguous()?, &h.contiguous()?, GruForward)
     } else {
         let hw = h.dim(1)?;
         let r = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, hw)? + gh.narrow(1, 0, hw)?)?)?;
@@ -141,25 +159,59 @@ mod tests {
     fn fused_gru_cell_matches_candle_ops_with_gradients() {
         let dev = Device::Cpu;
         let (rows, hw) = (3, 4);
-        let mk = |n: usize, s: f32| (0..n).map(|i| (i as f32 * 0.37 + s).sin()).collect::<Vec<f32>>();
+        let mk = |n: usize, s: f32| {
+            (0..n)
+                .map(|i| (i as f32 * 0.37 + s).sin())
+                .collect::<Vec<f32>>()
+        };
         let gi = Var::from_vec(mk(rows * 3 * hw, 0.1), (rows, 3 * hw), &dev).unwrap();
         let gh = Var::from_vec(mk(rows * 3 * hw, 1.3), (rows, 3 * hw), &dev).unwrap();
         let h = Var::from_vec(mk(rows * hw, 2.1), (rows, hw), &dev).unwrap();
         let w = Tensor::from_vec(mk(rows * hw, 0.7), (rows, hw), &dev).unwrap();
         let fused = gru_cell(gi.as_tensor(), gh.as_tensor(), h.as_tensor()).unwrap();
         // Reference through candle's own ops (the non-CPU branch, forced here).
-        let r = candle_nn::ops::sigmoid(&(gi.narrow(1, 0, hw).unwrap() + gh.narrow(1, 0, hw).unwrap()).unwrap()).unwrap();
-        let z = candle_nn::ops::sigmoid(&(gi.narrow(1, hw, hw).unwrap() + gh.narrow(1, hw, hw).unwrap()).unwrap()).unwrap();
-        let n = (gi.narrow(1, 2 * hw, hw).unwrap() + (r * gh.narrow(1, 2 * hw, hw).unwrap()).unwrap()).unwrap().tanh().unwrap();
-        let reference = ((&z * h.as_tensor()).unwrap() - ((&z - 1.0).unwrap() * n).unwrap()).unwrap();
-        let d = (&fused - &reference).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+        let r = candle_nn::ops::sigmoid(
+            &(gi.narrow(1, 0, hw).unwrap() + gh.narrow(1, 0, hw).unwrap()).unwrap(),
+        )
+        .unwrap();
+        let z = candle_nn::ops::sigmoid(
+            &(gi.narrow(1, hw, hw).unwrap() + gh.narrow(1, hw, hw).unwrap()).unwrap(),
+        )
+        .unwrap();
+        let n = (gi.narrow(1, 2 * hw, hw).unwrap()
+            + (r * gh.narrow(1, 2 * hw, hw).unwrap()).unwrap())
+        .unwrap()
+        .tanh()
+        .unwrap();
+        let reference =
+            ((&z * h.as_tensor()).unwrap() - ((&z - 1.0).unwrap() * n).unwrap()).unwrap();
+        let d = (&fused - &reference)
+            .unwrap()
+            .abs()
+            .unwrap()
+            .max_all()
+            .unwrap()
+            .to_scalar::<f32>()
+            .unwrap();
         assert!(d < 1e-6);
         let g1 = (fused * &w).unwrap().sum_all().unwrap().backward().unwrap();
-        let g2 = (reference * &w).unwrap().sum_all().unwrap().backward().unwrap();
+        let g2 = (reference * &w)
+            .unwrap()
+            .sum_all()
+            .unwrap()
+            .backward()
+            .unwrap();
         for v in [&gi, &gh, &h] {
             let a = g1.get(v.as_tensor()).unwrap();
             let b = g2.get(v.as_tensor()).unwrap();
-            let d = (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
+            let d = (a - b)
+                .unwrap()
+                .abs()
+                .unwrap()
+                .max_all()
+                .unwrap()
+                .to_scalar::<f32>()
+                .unwrap();
             assert!(d < 1e-5, "gradient differs by {d}");
         }
     }

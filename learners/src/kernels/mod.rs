@@ -28,7 +28,10 @@ pub fn bias_act(z: &[f32], bias: &[f32], out: &mut [f32], elu: bool) {
 /// `out = grad · ELU'(·)` from the ELU output `y`.
 pub fn elu_backward(y: &[f32], grad: &[f32], out: &mut [f32]) {
     out.par_chunks_mut(ELEMS_PER_TASK)
-        .zip(y.par_chunks(ELEMS_PER_TASK).zip(grad.par_chunks(ELEMS_PER_TASK)))
+        .zip(
+            y.par_chunks(ELEMS_PER_TASK)
+                .zip(grad.par_chunks(ELEMS_PER_TASK)),
+        )
         .for_each(|(o, (yc, gc))| simd::elu_grad(yc, gc, o));
 }
 
@@ -73,7 +76,10 @@ pub fn adam(param: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], step:
     param
         .par_chunks_mut(ELEMS_PER_TASK)
         .zip(grad.par_chunks(ELEMS_PER_TASK))
-        .zip(m.par_chunks_mut(ELEMS_PER_TASK).zip(v.par_chunks_mut(ELEMS_PER_TASK)))
+        .zip(
+            m.par_chunks_mut(ELEMS_PER_TASK)
+                .zip(v.par_chunks_mut(ELEMS_PER_TASK)),
+        )
         .for_each(|((p, g), (mc, vc))| simd::adam(p, g, mc, vc, step));
 }
 
@@ -85,7 +91,9 @@ mod tests {
     fn column_sum_and_sum_squares_match_naive() {
         let rows = 300;
         let cols = 7;
-        let x: Vec<f32> = (0..rows * cols).map(|i| ((i * 37) % 11) as f32 - 5.0).collect();
+        let x: Vec<f32> = (0..rows * cols)
+            .map(|i| ((i * 37) % 11) as f32 - 5.0)
+            .collect();
         let sums = column_sum(&x, cols);
         for c in 0..cols {
             let naive: f32 = (0..rows).map(|r| x[r * cols + c]).sum();

@@ -39,7 +39,11 @@ impl CustomOp2 for BiasAct {
         let bias = contiguous_f32(s2, l2)?;
         let dims = l1.shape().dims();
         if dims.len() != 2 || dims[1] != bias.len() {
-            bail!("bias_act: z {:?} and bias [{}] do not match", dims, bias.len());
+            bail!(
+                "bias_act: z {:?} and bias [{}] do not match",
+                dims,
+                bias.len()
+            );
         }
         let mut out = vec![0.0f32; z.len()];
         super::bias_act(z, bias, &mut out, self.elu);
@@ -115,8 +119,7 @@ impl CustomOp1 for ColumnSum {
 /// `z: [rows × cols]`. Fused and multithreaded on CPU.
 pub fn bias_act(z: &Tensor, bias: &Tensor, elu: bool) -> Result<Tensor> {
     if z.device().is_cpu() && z.dtype() == candle_core::DType::F32 && z.rank() == 2 {
-        z.contiguous()?
-            .apply_op2(bias, BiasAct { elu })
+        z.contiguous()?.apply_op2(bias, BiasAct { elu })
     } else {
         let s = z.broadcast_add(bias)?;
         if elu {
@@ -138,7 +141,10 @@ mod tests {
         let z0: Vec<f32> = (0..24).map(|i| (i as f32 - 11.0) * 0.3).collect();
         let z = Var::from_vec(z0, (6, 4), &dev).unwrap();
         let b = Var::from_vec(vec![0.1f32, -0.2, 0.3, -0.4], 4, &dev).unwrap();
-        let w = Tensor::arange(0f32, 24.0, &dev).unwrap().reshape((6, 4)).unwrap();
+        let w = Tensor::arange(0f32, 24.0, &dev)
+            .unwrap()
+            .reshape((6, 4))
+            .unwrap();
         for elu in [true, false] {
             let ours = bias_act(z.as_tensor(), b.as_tensor(), elu).unwrap();
             let s = z.as_tensor().broadcast_add(b.as_tensor()).unwrap();
@@ -146,7 +152,12 @@ mod tests {
             let diff = (&ours - &theirs).unwrap().abs().unwrap().max_all().unwrap();
             assert!(diff.to_scalar::<f32>().unwrap() < 1e-6);
             let g1 = (ours * &w).unwrap().sum_all().unwrap().backward().unwrap();
-            let g2 = (theirs * &w).unwrap().sum_all().unwrap().backward().unwrap();
+            let g2 = (theirs * &w)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .backward()
+                .unwrap();
             for v in [&z, &b] {
                 let a = g1.get(v.as_tensor()).unwrap();
                 let c = g2.get(v.as_tensor()).unwrap();

@@ -66,7 +66,13 @@ pub struct ActorCritic {
 
 impl ActorCritic {
     /// Builds the network into `varmap` and initializes it from `seed`.
-    pub fn new(spec: NetSpec, varmap: &VarMap, device: &Device, seed: u64, init_log_std: f32) -> Result<Self> {
+    pub fn new(
+        spec: NetSpec,
+        varmap: &VarMap,
+        device: &Device,
+        seed: u64,
+        init_log_std: f32,
+    ) -> Result<Self> {
         let vb = VarBuilder::from_varmap(varmap, DType::F32, device);
         let net = Self::build(spec, vb)?;
         super::init::initialize(varmap, seed, init_log_std)?;
@@ -84,10 +90,21 @@ impl ActorCritic {
         let mu = Linear::new(features, spec.action_dim, avb.pp("mu"))?;
         let (log_std, log_std_head) = match spec.std {
             StdKind::StateIndependent => (
-                Some(avb.get_with_hints((1, spec.action_dim), "log_std", candle_nn::Init::Const(0.0))?),
+                Some(avb.get_with_hints(
+                    (1, spec.action_dim),
+                    "log_std",
+                    candle_nn::Init::Const(0.0),
+                )?),
                 None,
             ),
-            StdKind::StateDependent => (None, Some(Linear::new(features, spec.action_dim, avb.pp("log_std_head"))?)),
+            StdKind::StateDependent => (
+                None,
+                Some(Linear::new(
+                    features,
+                    spec.action_dim,
+                    avb.pp("log_std_head"),
+                )?),
+            ),
         };
         let critic = if spec.with_critic {
             let cvb = vb.pp("critic");
@@ -114,7 +131,8 @@ impl ActorCritic {
     /// Zero recurrent state for `batch` environments.
     pub fn zero_hidden(&self, batch: usize, device: &Device) -> Result<Hidden> {
         let zeros = |w: Option<usize>| -> Result<Option<Tensor>> {
-            w.map(|w| Tensor::zeros((batch, w), DType::F32, device)).transpose()
+            w.map(|w| Tensor::zeros((batch, w), DType::F32, device))
+                .transpose()
         };
         Ok(Hidden {
             actor: zeros(self.actor.hidden_width())?,
@@ -133,11 +151,15 @@ impl ActorCritic {
         keep: Option<&Tensor>,
         h0: &Hidden,
     ) -> Result<(PolicyOut, Hidden)> {
-        let (features, actor_h) = self.actor.forward(x, steps, batch, keep, h0.actor.as_ref())?;
+        let (features, actor_h) = self
+            .actor
+            .forward(x, steps, batch, keep, h0.actor.as_ref())?;
         let mean = self.mu.forward(&features, false)?;
         let log_std = match (&self.log_std, &self.log_std_head) {
             (Some(p), _) => p.clone(),
-            (None, Some(head)) => head.forward(&features, false)?.clamp(LOG_STD_MIN, LOG_STD_MAX)?,
+            (None, Some(head)) => head
+                .forward(&features, false)?
+                .clamp(LOG_STD_MIN, LOG_STD_MAX)?,
             (None, None) => unreachable!("one std parameterization is always built"),
         };
         let (value, critic_h) = match &self.critic {
@@ -147,7 +169,17 @@ impl ActorCritic {
             }
             None => (None, None),
         };
-        Ok((PolicyOut { mean, log_std, value }, Hidden { actor: actor_h, critic: critic_h }))
+        Ok((
+            PolicyOut {
+                mean,
+                log_std,
+                value,
+            },
+            Hidden {
+                actor: actor_h,
+                critic: critic_h,
+            },
+        ))
     }
 
     /// The critic alone (for value bootstrap on truncation).

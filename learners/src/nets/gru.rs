@@ -22,8 +22,12 @@ impl Gru {
     pub fn new(in_dim: usize, width: usize, vb: VarBuilder) -> Result<Self> {
         let zero = Init::Const(0.0);
         Ok(Self {
-            w_ih_t: vb.get_with_hints((3 * width, in_dim), "weight_ih_l0", zero)?.t()?,
-            w_hh_t: vb.get_with_hints((3 * width, width), "weight_hh_l0", zero)?.t()?,
+            w_ih_t: vb
+                .get_with_hints((3 * width, in_dim), "weight_ih_l0", zero)?
+                .t()?,
+            w_hh_t: vb
+                .get_with_hints((3 * width, width), "weight_hh_l0", zero)?
+                .t()?,
             b_ih: vb.get_with_hints(3 * width, "bias_ih_l0", zero)?,
             b_hh: vb.get_with_hints(3 * width, "bias_hh_l0", zero)?,
             width,

@@ -18,7 +18,10 @@ fn name_hash(name: &str) -> u64 {
 
 /// Sets every variable of `varmap` from `seed` by its name.
 pub fn initialize(varmap: &VarMap, seed: u64, init_log_std: f32) -> Result<()> {
-    let data = varmap.data().lock().map_err(|_| candle_core::Error::Msg("poisoned varmap".into()))?;
+    let data = varmap
+        .data()
+        .lock()
+        .map_err(|_| candle_core::Error::Msg("poisoned varmap".into()))?;
     let mut names: Vec<&String> = data.keys().collect();
     names.sort();
     for name in names {
