@@ -86,6 +86,11 @@ fn config_of(args: &RunArgs, resumed: Option<Config>) -> anyhow::Result<Config> 
         (None, Some(path)) => Config::from_file(path)?,
         (None, None) => Config::default(),
     };
+    if resumed.is_none() && args.task != "pendulum" {
+        // The hand tasks' observations already end with the previous action (the paper's
+        // s_t, a_{t-1}); the learner must not append it a second time.
+        cfg.prev_action_input = false;
+    }
     let mut overrides = args.overrides.clone();
     if let Some(n) = args.num_envs {
         overrides.push(format!("num_envs={n}"));
