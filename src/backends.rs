@@ -17,10 +17,9 @@ pub fn compiled_backends() -> Vec<&'static str> {
     KNOWN_BACKENDS
         .iter()
         .copied()
-        .filter(|name| match *name {
-            "rapier" => cfg!(feature = "rapier"),
-            "mujoco" => cfg!(feature = "mujoco"),
-            _ => false,
+        .filter(|&name| {
+            (name == "rapier" && cfg!(feature = "rapier"))
+                || (name == "mujoco" && cfg!(feature = "mujoco"))
         })
         .collect()
 }
