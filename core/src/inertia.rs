@@ -224,30 +224,10 @@ mod tests {
     use std::sync::Arc;
 
     fn cube_hull(h: f64) -> ConvexMesh {
-        let mut vertices_m = Vec::new();
-        for i in 0..8 {
-            vertices_m.push(DVec3::new(
-                if i & 1 == 0 { -h } else { h },
-                if i & 2 == 0 { -h } else { h },
-                if i & 4 == 0 { -h } else { h },
-            ));
-        }
-        // Outward CCW faces of the cube (two triangles each).
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        let triangles = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
+        let mesh = crate::geometry::mesh::TriMesh::cuboid(DVec3::splat(h));
         ConvexMesh {
-            vertices_m,
-            triangles,
+            vertices_m: mesh.vertices_m,
+            triangles: mesh.triangles,
         }
     }
 

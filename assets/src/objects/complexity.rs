@@ -67,28 +67,7 @@ mod tests {
     use glam::DVec3;
 
     fn cube() -> TriMesh {
-        let vertices_m = (0..8)
-            .map(|i| {
-                DVec3::new(
-                    (i & 1) as f64 * 2.0 - 1.0,
-                    ((i >> 1) & 1) as f64 * 2.0 - 1.0,
-                    ((i >> 2) & 1) as f64 * 2.0 - 1.0,
-                )
-            })
-            .collect();
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        let triangles = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        TriMesh::new(vertices_m, triangles)
+        TriMesh::cuboid(DVec3::ONE)
     }
 
     #[test]

@@ -44,6 +44,32 @@ impl TriMesh {
         }
     }
 
+    /// An axis-aligned box centred at the origin with outward CCW faces (12 triangles).
+    pub fn cuboid(half: DVec3) -> TriMesh {
+        let vertices_m = (0..8)
+            .map(|i| {
+                DVec3::new(
+                    if i & 1 == 0 { -half.x } else { half.x },
+                    if i & 2 == 0 { -half.y } else { half.y },
+                    if i & 4 == 0 { -half.z } else { half.z },
+                )
+            })
+            .collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        let triangles = quads
+            .iter()
+            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
+            .collect();
+        TriMesh::new(vertices_m, triangles)
+    }
+
     /// The three corners of triangle `t`.
     pub fn corners(&self, t: usize) -> [DVec3; 3] {
         self.triangles[t].map(|i| self.vertices_m[i as usize])
@@ -262,30 +288,9 @@ impl TriMesh {
 pub(crate) mod tests {
     use super::*;
 
-    /// An axis-aligned box with outward CCW faces.
+    /// An axis-aligned box (the tests' analytic reference shape).
     pub fn box_mesh(half: DVec3) -> TriMesh {
-        let vertices_m = (0..8)
-            .map(|i| {
-                DVec3::new(
-                    if i & 1 == 0 { -half.x } else { half.x },
-                    if i & 2 == 0 { -half.y } else { half.y },
-                    if i & 4 == 0 { -half.z } else { half.z },
-                )
-            })
-            .collect();
-        let quads = [
-            [0, 2, 3, 1],
-            [4, 5, 7, 6],
-            [0, 1, 5, 4],
-            [2, 6, 7, 3],
-            [0, 4, 6, 2],
-            [1, 3, 7, 5],
-        ];
-        let triangles = quads
-            .iter()
-            .flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]])
-            .collect();
-        TriMesh::new(vertices_m, triangles)
+        TriMesh::cuboid(half)
     }
 
     #[test]
