@@ -243,13 +243,14 @@ impl Dagger {
                         },
                     ),
                 };
-                let (out, _) = self
+                let pass = self
                     .student
                     .net
-                    .forward(&x, steps, batch, keep.as_ref(), &h0)?;
+                    .forward_train(&x, steps, batch, keep.as_ref(), &h0)?;
+                let out = &pass.out;
                 let kl =
                     distributions::kl(&t_mean, &t_log_std, &out.mean, &out.log_std)?.mean_all()?;
-                let grads = kl.backward()?;
+                let grads = pass.backward(&kl)?;
                 self.optim.step(&grads)?;
                 let v = kl.to_scalar::<f32>()?;
                 if !v.is_finite() {

@@ -361,9 +361,11 @@ pub fn ppo_step(
     cfg: &Config,
     b: &Batch,
 ) -> Result<UpdateStats> {
-    let (out, _) = net.forward(&b.x, b.steps, b.batch, b.keep.as_ref(), &b.h0)?;
+    let pass = net.forward_train(&b.x, b.steps, b.batch, b.keep.as_ref(), &b.h0)?;
+    let out = &pass.out;
     let value = out
         .value
+        .as_ref()
         .ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
     let logp = distributions::log_prob(&b.actions, &out.mean, &out.log_std)?;
     let log_ratio = (&logp - &b.old_logp)?;
@@ -372,11 +374,11 @@ pub fn ppo_step(
     let surr1 = (&ratio * &b.advantages)?;
     let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * &b.advantages)?;
     let policy_loss = surr1.minimum(&surr2)?.mean_all()?.neg()?;
-    let value_loss = ((&value - &b.returns)?.sqr()?.mean_all()? * 0.5)?;
+    let value_loss = ((value - &b.returns)?.sqr()?.mean_all()? * 0.5)?;
     let entropy = distributions::entropy(&out.log_std)?.mean_all()?;
     let loss = ((&policy_loss + (&value_loss * cfg.value_coef as f64)?)?
         - (&entropy * cfg.entropy_coef as f64)?)?;
-    let grads = loss.backward()?;
+    let grads = pass.backward(&loss)?;
     let grad_norm = optim.step(&grads)?;
     let approx_kl = ((&ratio - 1.0)? - &log_ratio)?
         .mean_all()?

@@ -7,6 +7,7 @@
 //! how many threads ran them (same seed + same code → same numbers).
 
 pub mod gru_cell;
+pub mod matmul;
 pub mod ops;
 pub mod simd;
 
@@ -23,6 +24,13 @@ pub fn bias_act(z: &[f32], bias: &[f32], out: &mut [f32], elu: bool) {
     out.par_chunks_mut(chunk)
         .zip(z.par_chunks(chunk))
         .for_each(|(o, zc)| simd::bias_act_rows(zc, bias, o, elu));
+}
+
+/// `z = ELU(z + bias)` in place for a row-major `[rows × bias.len()]` matrix.
+pub fn bias_elu_in_place(z: &mut [f32], bias: &[f32]) {
+    let chunk = ROWS_PER_TASK * bias.len().max(1);
+    z.par_chunks_mut(chunk)
+        .for_each(|c| simd::bias_elu_rows_in_place(c, bias));
 }
 
 /// `out = grad · ELU'(·)` from the ELU output `y`.
@@ -109,6 +117,9 @@ mod tests {
         let bias = vec![0.5f32, -0.5, 0.0];
         let mut y = vec![0.0; 6];
         bias_act(&z, &bias, &mut y, true);
+        let mut in_place = z.clone();
+        bias_elu_in_place(&mut in_place, &bias);
+        assert_eq!(in_place, y);
         for i in 0..6 {
             let s = z[i] + bias[i % 3];
             let want = if s > 0.0 { s } else { s.exp() - 1.0 };

@@ -81,6 +81,22 @@ dispatch!(
 );
 
 #[inline(always)]
+fn bias_elu_rows_in_place_body(z: &mut [f32], bias: &[f32]) {
+    for row in z.chunks_exact_mut(bias.len()) {
+        for (v, &b) in row.iter_mut().zip(bias) {
+            let s = *v + b;
+            let neg = exp_nonpositive(s) - 1.0;
+            *v = if s > 0.0 { s } else { neg };
+        }
+    }
+}
+
+dispatch!(
+    /// `z = ELU(z + bias)` row by row, in place.
+    bias_elu_rows_in_place, bias_elu_rows_in_place_body, (z: &mut [f32], bias: &[f32])
+);
+
+#[inline(always)]
 fn elu_grad_body(y: &[f32], grad: &[f32], out: &mut [f32]) {
     for ((o, &yv), &g) in out.iter_mut().zip(y).zip(grad) {
         // ELU'(s) = 1 for s > 0, exp(s) = y + 1 otherwise: computed from the output.

@@ -1,12 +1,14 @@
 //! Gaussian actor-critic: separate actor and critic trunks (separate learning rates), a mean
 //! head, a state-independent log-std (teacher) or a log-std head (student), and a value head.
 
-use candle_core::{DType, Device, Result, Tensor};
+use candle_core::backprop::GradStore;
+use candle_core::{DType, Device, Result, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::gru::Trunk;
-use super::mlp::Linear;
+use super::mlp::{Linear, MlpTape};
 use crate::config::NetworkKind;
 
 /// How the policy's standard deviation is parameterized.
@@ -154,14 +156,7 @@ impl ActorCritic {
         let (features, actor_h) = self
             .actor
             .forward(x, steps, batch, keep, h0.actor.as_ref())?;
-        let mean = self.mu.forward(&features, false)?;
-        let log_std = match (&self.log_std, &self.log_std_head) {
-            (Some(p), _) => p.clone(),
-            (None, Some(head)) => head
-                .forward(&features, false)?
-                .clamp(LOG_STD_MIN, LOG_STD_MAX)?,
-            (None, None) => unreachable!("one std parameterization is always built"),
-        };
+        let (mean, log_std) = self.heads(&features)?;
         let (value, critic_h) = match &self.critic {
             Some((trunk, head)) => {
                 let (f, h) = trunk.forward(x, steps, batch, keep, h0.critic.as_ref())?;
@@ -182,6 +177,82 @@ impl ActorCritic {
         ))
     }
 
+    /// A forward pass for training: the outputs, and [`TrainPass::backward`] to get the
+    /// parameter gradients of a loss built on them. Feed-forward trunks on the CPU run taped
+    /// (see [`super::mlp`]); everything else is one candle graph.
+    pub fn forward_train(
+        &self,
+        x: &Tensor,
+        steps: usize,
+        batch: usize,
+        keep: Option<&Tensor>,
+        h0: &Hidden,
+    ) -> Result<TrainPass<'_>> {
+        let taped = x.device().is_cpu()
+            && self.actor.feed_forward().is_some()
+            && self
+                .critic
+                .as_ref()
+                .is_none_or(|(t, _)| t.feed_forward().is_some());
+        if !taped {
+            let (out, _) = self.forward(x, steps, batch, keep, h0)?;
+            return Ok(TrainPass {
+                out,
+                net: self,
+                tapes: Vec::new(),
+            });
+        }
+        // Actor and critic are independent until the loss: run them side by side.
+        let critic_mlp = self.critic.as_ref().and_then(|(t, _)| t.feed_forward());
+        let (actor_run, critic_run) = rayon::join(
+            || {
+                self.actor
+                    .feed_forward()
+                    .map(|m| m.forward_taped(x))
+                    .transpose()
+            },
+            || critic_mlp.map(|m| m.forward_taped(x)).transpose(),
+        );
+        let mut tapes = Vec::with_capacity(2);
+        let mut leaf = |run: Option<(Var, MlpTape)>| -> Result<Option<Tensor>> {
+            let Some((features, tape)) = run else {
+                return Ok(None);
+            };
+            let t = features.as_tensor().clone();
+            tapes.push((tape, features));
+            Ok(Some(t))
+        };
+        let features = leaf(actor_run?)?.expect("the actor trunk is feed-forward");
+        let critic_features = leaf(critic_run?)?;
+        let (mean, log_std) = self.heads(&features)?;
+        let value = match (&self.critic, critic_features) {
+            (Some((_, head)), Some(f)) => Some(head.forward(&f, false)?.squeeze(1)?),
+            _ => None,
+        };
+        Ok(TrainPass {
+            out: PolicyOut {
+                mean,
+                log_std,
+                value,
+            },
+            net: self,
+            tapes,
+        })
+    }
+
+    /// Mean and log-std heads on the actor features.
+    fn heads(&self, features: &Tensor) -> Result<(Tensor, Tensor)> {
+        let mean = self.mu.forward(features, false)?;
+        let log_std = match (&self.log_std, &self.log_std_head) {
+            (Some(p), _) => p.clone(),
+            (None, Some(head)) => head
+                .forward(features, false)?
+                .clamp(LOG_STD_MIN, LOG_STD_MAX)?,
+            (None, None) => unreachable!("one std parameterization is always built"),
+        };
+        Ok((mean, log_std))
+    }
+
     /// The critic alone (for value bootstrap on truncation).
     pub fn value(&self, x: &Tensor, batch: usize, h: Option<&Tensor>) -> Result<Option<Tensor>> {
         match &self.critic {
@@ -191,5 +262,43 @@ impl ActorCritic {
             }
             None => Ok(None),
         }
+    }
+}
+
+/// The result of [`ActorCritic::forward_train`].
+pub struct TrainPass<'a> {
+    pub out: PolicyOut,
+    net: &'a ActorCritic,
+    /// Taped trunks (actor first) with the leaf variable standing for their output features.
+    tapes: Vec<(MlpTape, Var)>,
+}
+
+impl TrainPass<'_> {
+    /// Gradients of `loss` (built on [`Self::out`]) for every parameter of the network.
+    pub fn backward(self, loss: &Tensor) -> Result<GradStore> {
+        let mut grads = loss.backward()?;
+        let mut trunks = Vec::with_capacity(2);
+        let mlps = [
+            self.net.actor.feed_forward(),
+            self.net.critic.as_ref().and_then(|(t, _)| t.feed_forward()),
+        ];
+        for ((tape, features), mlp) in self.tapes.into_iter().zip(mlps) {
+            let mlp = mlp.expect("only feed-forward trunks are taped");
+            let d_features = grads.remove(features.as_tensor()).ok_or_else(|| {
+                candle_core::Error::Msg("loss does not depend on a trunk's features".into())
+            })?;
+            trunks.push((mlp, tape, d_features.flatten_all()?.to_vec1::<f32>()?));
+        }
+        let mut results = Vec::with_capacity(2);
+        trunks
+            .into_par_iter()
+            .map(|(mlp, tape, d)| mlp.backward(tape, d))
+            .collect_into_vec(&mut results);
+        for result in results {
+            for (param, grad) in result? {
+                grads.insert(&param, grad);
+            }
+        }
+        Ok(grads)
     }
 }

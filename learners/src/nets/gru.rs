@@ -74,6 +74,14 @@ impl Trunk {
         }
     }
 
+    /// The MLP of a feed-forward trunk (`None` when recurrent).
+    pub fn feed_forward(&self) -> Option<&Mlp> {
+        match self.recurrent {
+            None => Some(&self.pre),
+            Some(_) => None,
+        }
+    }
+
     /// Width of the hidden state (`None` for a feed-forward trunk).
     pub fn hidden_width(&self) -> Option<usize> {
         self.recurrent.as_ref().map(|_| self.gru_width)

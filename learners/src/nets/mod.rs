@@ -5,4 +5,4 @@ pub mod gru;
 pub mod init;
 pub mod mlp;
 
-pub use actor_critic::{ActorCritic, Hidden, NetSpec, PolicyOut, StdKind};
+pub use actor_critic::{ActorCritic, Hidden, NetSpec, PolicyOut, StdKind, TrainPass};
