@@ -30,8 +30,9 @@ enum Command {
     Train(cli::learn::TrainArgs),
     /// Distil a teacher checkpoint into a student with online DAgger.
     Distill(cli::learn::DistillArgs),
-    /// Evaluate a checkpoint (mean actions): return and success mean ± std, per-episode CSV.
-    Eval(cli::learn::EvalArgs),
+    /// Evaluate a checkpoint (mean actions) or a random baseline: success mean ± std over seeds,
+    /// overall and per object (CSV), at one or more success thresholds.
+    Eval(cli::eval::EvalArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -46,6 +47,6 @@ fn main() -> anyhow::Result<()> {
         Command::BenchEnv(args) => cli::tasks::bench_env(args),
         Command::Train(args) => cli::learn::train(args),
         Command::Distill(args) => cli::learn::distill(args),
-        Command::Eval(args) => cli::learn::eval(args),
+        Command::Eval(args) => cli::eval::eval(args),
     }
 }

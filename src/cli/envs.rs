@@ -63,6 +63,24 @@ pub fn make_env(
             num_envs, seed,
         )?));
     }
+    Ok(Box::new(make_hand_env(
+        task,
+        backend,
+        num_envs,
+        seed,
+        |_| {},
+    )?))
+}
+
+/// The hand environment of `task` (not `pendulum`) on `backend`; `adjust` may change the task
+/// configuration before the environment is built (e.g. the success threshold for evaluation).
+pub fn make_hand_env(
+    task: &str,
+    backend: &str,
+    num_envs: usize,
+    seed: u64,
+    adjust: impl FnOnce(&mut TaskConfig),
+) -> anyhow::Result<HandVecEnv> {
     let (kind, objects, set_label) = parse_hand_task(task).with_context(|| {
         format!("task `{task}`; known tasks: {TASKS:?} (optionally TASK@SET:N)")
     })?;
@@ -74,6 +92,7 @@ pub fn make_env(
             ".inhand-cache/banks/{set_label}.bank"
         )));
     }
+    adjust(&mut config);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut env =
         HandVecEnv::new(config, factory, specs, num_envs, threads).with_context(|| {
@@ -83,5 +102,5 @@ pub fn make_env(
             )
         })?;
     env.reset(seed)?;
-    Ok(Box::new(env))
+    Ok(env)
 }

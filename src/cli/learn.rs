@@ -1,12 +1,11 @@
-//! Learning subcommands: `train` (PPO teacher), `distill` (DAgger student), `eval`.
+//! Learning subcommands: `train` (PPO teacher) and `distill` (DAgger student); `eval` is in
+//! `cli/eval.rs`.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
 use inhand_learners::checkpoint::{self, load_agent, load_optimizer, load_weights, read_meta};
-use inhand_learners::eval::evaluate;
 use inhand_learners::runner::{run, RunOutput};
 use inhand_learners::{Config, Dagger, Ppo};
 
@@ -58,26 +57,6 @@ pub struct DistillArgs {
     pub teacher: PathBuf,
     #[command(flatten)]
     pub run: RunArgs,
-}
-
-#[derive(Args, Clone, Debug)]
-pub struct EvalArgs {
-    /// Checkpoint (a checkpoint directory or a run directory).
-    pub checkpoint: PathBuf,
-    #[arg(long, default_value = "rapier")]
-    pub backend: String,
-    /// Task (defaults to the one the checkpoint was trained on).
-    #[arg(long)]
-    pub task: Option<String>,
-    #[arg(long, default_value_t = 100)]
-    pub episodes: usize,
-    #[arg(long, default_value_t = 16)]
-    pub num_envs: usize,
-    #[arg(long, default_value_t = 12345)]
-    pub seed: u64,
-    /// Per-episode CSV (default: `eval.csv` next to the checkpoint).
-    #[arg(long)]
-    pub csv: Option<PathBuf>,
 }
 
 fn config_of(args: &RunArgs, resumed: Option<Config>) -> anyhow::Result<Config> {
@@ -211,43 +190,5 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
             .map(|p| p.display().to_string())
             .unwrap_or_default()
     );
-    Ok(())
-}
-
-/// `inhand eval`: the evaluation harness (mean actions).
-pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
-    let ckpt = checkpoint::resolve(&args.checkpoint)?;
-    let meta = read_meta(&ckpt)?;
-    let task = args.task.clone().unwrap_or_else(|| meta.task.clone());
-    let device = inhand_learners::device::default_device()?;
-    let mut env = make_env(&task, &args.backend, args.num_envs, args.seed)?;
-    let (agent, _) = load_agent(&ckpt, env.spec(), &device)?;
-    let report = evaluate(&agent, env.as_mut(), args.seed, args.episodes)?;
-    println!(
-        "{} ({}, {} on {}): return {:.2} ± {:.2}, success {:.3} ± {:.3} over {} episodes",
-        ckpt.display(),
-        meta.role,
-        task,
-        args.backend,
-        report.return_mean,
-        report.return_std,
-        report.success_mean,
-        report.success_std,
-        report.episodes.len()
-    );
-    let csv = args.csv.clone().unwrap_or_else(|| ckpt.join("eval.csv"));
-    let mut text = String::from("episode,env_index,return,length,success\n");
-    for (i, e) in report.episodes.iter().enumerate() {
-        text.push_str(&format!(
-            "{i},{},{},{},{}\n",
-            e.env_index, e.episode_return, e.length, e.success as u8
-        ));
-    }
-    let tmp = csv.with_extension("csv.tmp");
-    std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(text.as_bytes()))
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &csv).with_context(|| format!("writing {}", csv.display()))?;
-    println!("per-episode results: {}", csv.display());
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! Subcommands of the `inhand` binary.
 
 pub mod envs;
+pub mod eval;
 pub mod learn;
 pub mod objects;
 pub mod sim;

@@ -86,9 +86,25 @@ pub struct SeedResult {
     pub seed: u64,
     /// `(successes, episodes)` per object.
     pub per_object: Vec<(usize, usize)>,
+    /// Sum of the counted episodes' lengths (control steps) and returns.
+    pub total_steps: usize,
+    pub total_return: f64,
 }
 
 impl SeedResult {
+    fn episodes(&self) -> usize {
+        self.per_object.iter().map(|p| p.1).sum()
+    }
+
+    /// Mean length of the counted episodes, control steps.
+    pub fn mean_length(&self) -> f64 {
+        self.total_steps as f64 / self.episodes().max(1) as f64
+    }
+
+    pub fn mean_return(&self) -> f64 {
+        self.total_return / self.episodes().max(1) as f64
+    }
+
     pub fn success_rate(&self) -> f64 {
         let (s, e) = self
             .per_object
@@ -260,6 +276,7 @@ pub fn evaluate(
     for &seed in &config.seeds {
         env.reset_with_seed(seed)?;
         let mut counts = vec![(0usize, 0usize); num_objects];
+        let (mut total_steps, mut total_return) = (0usize, 0.0f64);
         // Per-instance torque trace of the running episode.
         let mut traces: Vec<Vec<f32>> = vec![Vec::new(); num_envs];
         let mut starts = vec![true; num_envs];
@@ -289,6 +306,8 @@ pub fn evaluate(
                 if counts[o].1 < config.episodes_per_object {
                     counts[o].1 += 1;
                     counts[o].0 += usize::from(ep.success);
+                    total_steps += ep.length;
+                    total_return += ep.episode_return;
                     report.max_abs_torque_nm.extend(trace);
                 }
             }
@@ -296,6 +315,8 @@ pub fn evaluate(
         report.seeds.push(SeedResult {
             seed,
             per_object: counts,
+            total_steps,
+            total_return,
         });
     }
     env.set_record_torques(false);
@@ -313,10 +334,14 @@ mod tests {
                 SeedResult {
                     seed: 0,
                     per_object: vec![(8, 10), (2, 10)],
+                    total_steps: 2000,
+                    total_return: -20.0,
                 },
                 SeedResult {
                     seed: 1,
                     per_object: vec![(6, 10), (4, 10)],
+                    total_steps: 1000,
+                    total_return: 40.0,
                 },
             ],
             max_abs_torque_nm: vec![0.1, 0.5, 0.2, 0.3, 0.4],
@@ -336,6 +361,8 @@ mod tests {
         assert_eq!(r.torque_quantile(0.5), Some(0.3));
         assert_eq!(r.torque_quantile(1.0), Some(0.5));
         assert_eq!(MeanStd::of(&[0.3]).std, 0.0);
+        assert_eq!(r.seeds[0].mean_length(), 100.0);
+        assert_eq!(r.seeds[1].mean_return(), 2.0);
     }
 
     #[test]
