@@ -15,7 +15,7 @@ use crate::error::{LearnError, Result};
 use crate::nets::{Hidden, NetSpec, StdKind};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::ppo::Counters;
-use crate::rollout::{gather, minibatches, to_env_actions, RolloutBuffer};
+use crate::rollout::{gather, minibatches, sequence_inputs, to_env_actions, RolloutBuffer};
 
 /// The student's network spec from a config.
 pub fn student_spec(cfg: &Config) -> NetSpec {
@@ -202,47 +202,8 @@ impl Dagger {
                 let targets =
                     Tensor::from_vec(gather(&b.targets, 2 * a, &mb.rows), (rows, 2 * a), &dev)?;
                 let (t_mean, t_log_std) = (targets.narrow(1, 0, a)?, targets.narrow(1, a, a)?);
-                let (steps, batch, keep, h0) = match &mb.sequence {
-                    Some((steps, batch, envs)) => {
-                        let keep = Tensor::from_vec(
-                            gather(&b.keep, 1, &mb.rows),
-                            (*steps, *batch, 1),
-                            &dev,
-                        )?;
-                        let idx = Tensor::from_vec(
-                            envs.iter().map(|&e| e as u32).collect::<Vec<_>>(),
-                            envs.len(),
-                            &dev,
-                        )?;
-                        let h0 = self
-                            .h0
-                            .as_ref()
-                            .ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
-                        let actor = h0
-                            .actor
-                            .as_ref()
-                            .map(|h| h.index_select(&idx, 0))
-                            .transpose()?;
-                        (
-                            *steps,
-                            *batch,
-                            Some(keep),
-                            Hidden {
-                                actor,
-                                critic: None,
-                            },
-                        )
-                    }
-                    None => (
-                        1,
-                        rows,
-                        None,
-                        Hidden {
-                            actor: None,
-                            critic: None,
-                        },
-                    ),
-                };
+                let (steps, batch, keep, h0) =
+                    sequence_inputs(&mb, &b.keep, self.h0.as_ref(), &dev)?;
                 let pass = self
                     .student
                     .net

@@ -16,7 +16,9 @@ use crate::distributions;
 use crate::error::{LearnError, Result};
 use crate::nets::{Hidden, NetSpec, StdKind};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
-use crate::rollout::{gather, minibatches, to_env_actions, MinibatchIndex, RolloutBuffer};
+use crate::rollout::{
+    gather, minibatches, sequence_inputs, to_env_actions, MinibatchIndex, RolloutBuffer,
+};
 
 /// Run counters, saved in checkpoints.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -292,37 +294,8 @@ impl Ppo {
                 .for_each(|v| *v = ((*v as f64 - mean) * inv) as f32);
         }
         let adv = Tensor::from_vec(adv, rows, &dev)?;
-        let (steps, batch, keep, h0) = match &mb.sequence {
-            Some((steps, batch, envs)) => {
-                let keep =
-                    Tensor::from_vec(gather(&b.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
-                let idx = Tensor::from_vec(
-                    envs.iter().map(|&e| e as u32).collect::<Vec<_>>(),
-                    envs.len(),
-                    &dev,
-                )?;
-                let h0 = self
-                    .h0
-                    .as_ref()
-                    .ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
-                let pick =
-                    |h: &Option<Tensor>| h.as_ref().map(|h| h.index_select(&idx, 0)).transpose();
-                let h0 = Hidden {
-                    actor: pick(&h0.actor)?,
-                    critic: pick(&h0.critic)?,
-                };
-                (*steps, *batch, Some(keep), h0)
-            }
-            None => (
-                1,
-                rows,
-                None,
-                Hidden {
-                    actor: None,
-                    critic: None,
-                },
-            ),
-        };
+        let (steps, batch, keep, h0) =
+            sequence_inputs(mb, &b.keep, self.h0.as_ref(), &dev)?;
         let batch = Batch {
             x,
             actions,

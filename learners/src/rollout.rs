@@ -1,8 +1,12 @@
 //! Rollout storage (`[steps × envs]`, host memory), GAE with the value bootstrap on truncation,
 //! and minibatch index sets (random rows for MLPs, whole env sequences for recurrent nets).
 
+use candle_core::{Device, Tensor};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+
+use crate::error::{LearnError, Result};
+use crate::nets::Hidden;
 
 /// One rollout of `steps × envs` transitions; per-step arrays are step-major.
 #[derive(Clone, Debug, Default)]
@@ -86,6 +90,39 @@ pub struct MinibatchIndex {
     pub rows: Vec<usize>,
     /// `(steps, batch, envs)` when the rows are whole sequences.
     pub sequence: Option<(usize, usize, Vec<usize>)>,
+}
+
+/// How a minibatch runs through a network: `(steps, batch, keep, h0)` for
+/// [`crate::nets::ActorCritic::forward_train`]. Whole sequences start from the hidden state
+/// their environments had when the rollout began (`rollout_h0`), with `keep` (`[steps × batch
+/// × 1]`, from the buffer's per-row flags) zeroing it at episode starts; loose rows run as one
+/// step of a feed-forward network.
+pub fn sequence_inputs(
+    mb: &MinibatchIndex,
+    keep: &[f32],
+    rollout_h0: Option<&Hidden>,
+    device: &Device,
+) -> Result<(usize, usize, Option<Tensor>, Hidden)> {
+    let Some((steps, batch, envs)) = &mb.sequence else {
+        let none = Hidden {
+            actor: None,
+            critic: None,
+        };
+        return Ok((1, mb.rows.len(), None, none));
+    };
+    let keep = Tensor::from_vec(gather(keep, 1, &mb.rows), (*steps, *batch, 1), device)?;
+    let idx = Tensor::from_vec(
+        envs.iter().map(|&e| e as u32).collect::<Vec<_>>(),
+        envs.len(),
+        device,
+    )?;
+    let h0 = rollout_h0.ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
+    let pick = |h: &Option<Tensor>| h.as_ref().map(|h| h.index_select(&idx, 0)).transpose();
+    let h0 = Hidden {
+        actor: pick(&h0.actor)?,
+        critic: pick(&h0.critic)?,
+    };
+    Ok((*steps, *batch, Some(keep), h0))
 }
 
 /// Shuffled minibatches for one epoch.
