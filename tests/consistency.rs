@@ -337,3 +337,73 @@ fn same_inputs_twice_give_bit_identical_states() {
         println!("{backend}: two runs of 45 control steps are bit-identical");
     }
 }
+
+/// Worst coupling error `|q_follower − ratio·q_leader|` over a scripted open/close sweep.
+fn worst_coupling_error(sim: &mut dyn Simulator, scene: &Scene) -> f64 {
+    let layout = sim.layout().clone();
+    let pairs: Vec<(usize, usize, f64)> = scene
+        .couplings
+        .iter()
+        .map(|c| {
+            let f = layout.joint(&c.follower).unwrap();
+            let l = layout.joint(&c.leader).unwrap();
+            (f, l, c.ratio)
+        })
+        .collect();
+    let mut q = vec![0.0; layout.num_joints()];
+    let mut worst = 0.0f64;
+    for _ in 0..steps_for(sim, 2.0) {
+        let targets = open_close_targets(&layout, sim.time_s(), 2.0, 0.6);
+        sim.set_actuator_targets(&targets).unwrap();
+        sim.step().unwrap();
+        sim.joint_positions(&mut q);
+        for &(f, l, ratio) in &pairs {
+            worst = worst.max((q[f] - ratio * q[l]).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn softened_tendons_from_dynamics_params_act_alike_on_both_engines() {
+    let scene = hand_only();
+    assert!(
+        !scene.couplings.is_empty(),
+        "the hand has coupled distal joints"
+    );
+    let mut soft_errors = Vec::new();
+    for backend in backends() {
+        let mut nominal = build(backend, &scene);
+        let stiff = worst_coupling_error(nominal.as_mut(), &scene);
+        let mut soft = build(backend, &scene);
+        let mut params = soft.dynamics();
+        for k in &mut params.coupling_stiffness_nm_per_rad {
+            *k *= 0.05;
+        }
+        soft.set_dynamics(&params).unwrap();
+        assert_eq!(soft.dynamics(), params, "{backend}: parameters read back");
+        let loose = worst_coupling_error(soft.as_mut(), &scene);
+        println!(
+            "{backend}: coupling error {stiff:.4} rad nominal, {loose:.4} rad at 5 % stiffness"
+        );
+        assert!(
+            loose > 2.0 * stiff,
+            "{backend}: softer tendons must couple more loosely"
+        );
+        soft_errors.push(loose);
+        // Bad values are refused, not applied.
+        let mut bad = params.clone();
+        bad.coupling_stiffness_nm_per_rad[0] = f64::NAN;
+        assert!(soft.set_dynamics(&bad).is_err());
+        bad.coupling_stiffness_nm_per_rad.pop();
+        assert!(soft.set_dynamics(&bad).is_err());
+    }
+    if let [a, b] = soft_errors.as_slice() {
+        let rel = (a - b).abs() / a.max(*b);
+        println!(
+            "soft tendons: engines' coupling errors differ by {:.1} %",
+            100.0 * rel
+        );
+        assert!(rel < 0.2, "engines disagree on soft tendons: {a} vs {b}");
+    }
+}

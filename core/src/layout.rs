@@ -29,6 +29,8 @@ pub struct ModelLayout {
     pub site_names: Vec<String>,
     /// Owning body of each site.
     pub site_bodies: Vec<BodyId>,
+    /// Joint couplings (tendons) in scene order.
+    pub coupling_names: Vec<String>,
     index: HashMap<(&'static str, String), usize>,
 }
 
@@ -47,6 +49,7 @@ impl ModelLayout {
             geom_bodies: Vec::new(),
             site_names: Vec::new(),
             site_bodies: Vec::new(),
+            coupling_names: scene.couplings.iter().map(|c| c.name.clone()).collect(),
             index: HashMap::new(),
         };
         for (body, joint) in scene.revolute_joints() {

@@ -57,6 +57,10 @@ pub struct DynamicsParams {
     pub actuator_kp: Vec<f64>,
     /// Per actuator, N·m·s/rad.
     pub actuator_kd: Vec<f64>,
+    /// Per joint coupling (tendon), N·m/rad: the spring on the coupling error.
+    pub coupling_stiffness_nm_per_rad: Vec<f64>,
+    /// Per joint coupling (tendon), N·m·s/rad.
+    pub coupling_damping_nm_s_per_rad: Vec<f64>,
 }
 
 impl DynamicsParams {
@@ -78,6 +82,16 @@ impl DynamicsParams {
             joint_range_rad: layout.joint_ranges_rad.clone(),
             actuator_kp: scene.actuators.iter().map(|a| a.kp_nm_per_rad).collect(),
             actuator_kd: scene.actuators.iter().map(|a| a.kd_nm_s_per_rad).collect(),
+            coupling_stiffness_nm_per_rad: scene
+                .couplings
+                .iter()
+                .map(|c| c.stiffness_nm_per_rad)
+                .collect(),
+            coupling_damping_nm_s_per_rad: scene
+                .couplings
+                .iter()
+                .map(|c| c.damping_nm_s_per_rad)
+                .collect(),
         }
     }
 
@@ -124,6 +138,16 @@ impl DynamicsParams {
             layout.num_actuators(),
             self.actuator_kd.len(),
         )?;
+        len(
+            "coupling stiffness",
+            layout.coupling_names.len(),
+            self.coupling_stiffness_nm_per_rad.len(),
+        )?;
+        len(
+            "coupling damping",
+            layout.coupling_names.len(),
+            self.coupling_damping_nm_s_per_rad.len(),
+        )?;
         let check = |what: &'static str, names: &[String], values: &[f64], min_exclusive: bool| {
             for (i, &value) in values.iter().enumerate() {
                 let ok = value.is_finite()
@@ -168,6 +192,18 @@ impl DynamicsParams {
             "actuator kd",
             &layout.actuator_names,
             &self.actuator_kd,
+            false,
+        )?;
+        check(
+            "coupling stiffness",
+            &layout.coupling_names,
+            &self.coupling_stiffness_nm_per_rad,
+            true,
+        )?;
+        check(
+            "coupling damping",
+            &layout.coupling_names,
+            &self.coupling_damping_nm_s_per_rad,
             false,
         )?;
         for (i, &[lo, hi]) in self.joint_range_rad.iter().enumerate() {

@@ -294,8 +294,7 @@ impl Ppo {
                 .for_each(|v| *v = ((*v as f64 - mean) * inv) as f32);
         }
         let adv = Tensor::from_vec(adv, rows, &dev)?;
-        let (steps, batch, keep, h0) =
-            sequence_inputs(mb, &b.keep, self.h0.as_ref(), &dev)?;
+        let (steps, batch, keep, h0) = sequence_inputs(mb, &b.keep, self.h0.as_ref(), &dev)?;
         let batch = Batch {
             x,
             actions,

@@ -11,7 +11,7 @@ use clap::Args;
 use inhand_learners::agent::Agent;
 use inhand_learners::checkpoint::{self, load_agent, read_meta};
 use inhand_learners::rollout::to_env_actions;
-use inhand_tasks::evaluation::{evaluate, EvalConfig, EvalReport, MeanStd};
+use inhand_tasks::evaluation::{evaluate, EvalConfig, EvalPolicy, EvalReport, MeanStd};
 use inhand_tasks::HandVecEnv;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -189,7 +189,7 @@ fn agent_policy<'a>(
     low: &'a [f32],
     high: &'a [f32],
     failure: &'a mut Option<anyhow::Error>,
-) -> anyhow::Result<impl FnMut(&[f32], &[bool], &mut [f32]) + 'a> {
+) -> anyhow::Result<impl EvalPolicy + 'a> {
     let mut state = agent.start(num_envs)?;
     let mut applied = vec![0.0f32; num_envs * agent.action_dim()];
     let mut inputs = Vec::new();

@@ -35,6 +35,10 @@ pub struct RandomizationConfig {
     pub joint_damping_scale: [f64; 2],
     /// Log-uniform bounds.
     pub joint_stiffness_scale: [f64; 2],
+    /// Log-uniform bounds, applied to every tendon (joint coupling) alike.
+    pub tendon_damping_scale: [f64; 2],
+    /// Log-uniform bounds, applied to every tendon alike.
+    pub tendon_stiffness_scale: [f64; 2],
     /// Standard deviation of the additive limit noise, rad.
     pub joint_limit_std_rad: f64,
     /// Half-width of the uniform observation noise.
@@ -53,6 +57,8 @@ impl Default for RandomizationConfig {
             finger_friction_scale: [0.7, 1.3],
             joint_damping_scale: [0.3, 3.0],
             joint_stiffness_scale: [0.75, 1.5],
+            tendon_damping_scale: [0.3, 3.0],
+            tendon_stiffness_scale: [0.75, 1.5],
             joint_limit_std_rad: 0.01,
             observation_noise: 0.001,
             action_noise_std: 0.01,
@@ -120,6 +126,14 @@ impl RandomizationConfig {
             "randomization.joint_stiffness_scale",
             self.joint_stiffness_scale,
         )?;
+        range(
+            "randomization.tendon_damping_scale",
+            self.tendon_damping_scale,
+        )?;
+        range(
+            "randomization.tendon_stiffness_scale",
+            self.tendon_stiffness_scale,
+        )?;
         for (field, v) in [
             (
                 "randomization.joint_limit_std_rad",
@@ -172,6 +186,14 @@ impl RandomizationConfig {
         }
         for kp in &mut p.actuator_kp {
             *kp *= log_uniform(rng, self.joint_stiffness_scale);
+        }
+        let tendon_damping = log_uniform(rng, self.tendon_damping_scale);
+        for c in &mut p.coupling_damping_nm_s_per_rad {
+            *c *= tendon_damping;
+        }
+        let tendon_stiffness = log_uniform(rng, self.tendon_stiffness_scale);
+        for k in &mut p.coupling_stiffness_nm_per_rad {
+            *k *= tendon_stiffness;
         }
         if self.joint_limit_std_rad > 0.0 {
             let normal = Normal::new(0.0, self.joint_limit_std_rad).ok();
@@ -226,6 +248,8 @@ mod tests {
             joint_range_rad: vec![[-1.0, 1.0]; 200],
             actuator_kp: vec![2.0; 200],
             actuator_kd: vec![0.0; 200],
+            coupling_stiffness_nm_per_rad: vec![4.0; 4],
+            coupling_damping_nm_s_per_rad: vec![0.2; 4],
         }
     }
 
@@ -254,6 +278,18 @@ mod tests {
                 assert!((1.5..=3.0 + 1e-12).contains(kp));
                 mean_log_damping += (d / 0.1).ln() / (50.0 * 200.0);
             }
+            let k = p.coupling_stiffness_nm_per_rad[0] / 4.0;
+            let c = p.coupling_damping_nm_s_per_rad[0] / 0.2;
+            assert!((0.75..=1.5 + 1e-12).contains(&k), "tendon stiffness ×{k}");
+            assert!((0.3..=3.0 + 1e-12).contains(&c), "tendon damping ×{c}");
+            assert!(p
+                .coupling_stiffness_nm_per_rad
+                .iter()
+                .all(|&v| v == 4.0 * k));
+            assert!(p
+                .coupling_damping_nm_s_per_rad
+                .iter()
+                .all(|&v| v == 0.2 * c));
             for r in &p.joint_range_rad {
                 limit_shift_sq += ((r[0] + 1.0).powi(2) + (r[1] - 1.0).powi(2)) / (50.0 * 400.0);
             }

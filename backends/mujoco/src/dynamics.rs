@@ -56,6 +56,16 @@ impl MujocoSimulator {
             bias[1] = -kp;
             bias[2] = -kd;
         }
+        for (c, (&stiffness, &damping)) in params
+            .coupling_stiffness_nm_per_rad
+            .iter()
+            .zip(&params.coupling_damping_nm_s_per_rad)
+            .enumerate()
+        {
+            let id = map.tendon_id[c];
+            model.tendon_stiffness_mut()[id] = stiffness;
+            model.tendon_damping_mut()[id] = damping;
+        }
         if masses_changed {
             // MuJoCo caches mass-derived constants at compile time (the diagonal mass of
             // "simple" bodies `dof_M0`, `body_subtreemass`, `*_invweight0`); without

@@ -26,6 +26,8 @@ pub struct IndexMap {
     pub site_id: Vec<usize>,
     /// Per actuator: MuJoCo actuator id.
     pub actuator_id: Vec<usize>,
+    /// Per joint coupling: MuJoCo tendon id.
+    pub tendon_id: Vec<usize>,
 }
 
 fn lookup(
@@ -84,7 +86,9 @@ impl IndexMap {
             "actuator",
             &layout.actuator_names,
         )?;
+        let tendon_id = ids(MjtObjBase::mjOBJ_TENDON, "tendon", &layout.coupling_names)?;
         Ok(Self {
+            tendon_id,
             joint_id,
             joint_qpos,
             joint_dof,

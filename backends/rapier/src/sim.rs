@@ -523,6 +523,15 @@ impl Simulator for RapierSimulator {
             gains.kp = kp;
             gains.kd = kd;
         }
+        for (coupling, (&stiffness, &damping)) in self.couplings.iter_mut().zip(
+            params
+                .coupling_stiffness_nm_per_rad
+                .iter()
+                .zip(&params.coupling_damping_nm_s_per_rad),
+        ) {
+            coupling.stiffness = stiffness;
+            coupling.damping = damping;
+        }
         apply_dynamics(
             &mut self.world,
             &self.map,
