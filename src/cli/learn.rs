@@ -59,6 +59,12 @@ pub struct DistillArgs {
     pub run: RunArgs,
 }
 
+/// Initial log-std of the hand teachers (the paper does not give one). With σ = 1 the action
+/// penalty −0.1·‖a‖² of Eq. 1 outweighs the rotation reward, and the policy first learns to end
+/// episodes by dropping the object: measured on `up@egad:8`, σ = 1 needed ≈ 4.5 M steps to reach
+/// a mean return of 55, σ = e⁻¹ ≈ 0.37 was at ≈ 60 after 0.5 M (README, documented runs).
+const HAND_INIT_LOG_STD: f32 = -1.0;
+
 fn config_of(args: &RunArgs, resumed: Option<Config>) -> anyhow::Result<Config> {
     let mut cfg = match (&resumed, &args.config) {
         (Some(c), _) => c.clone(),
@@ -69,6 +75,10 @@ fn config_of(args: &RunArgs, resumed: Option<Config>) -> anyhow::Result<Config> 
         // The hand tasks' observations already end with the previous action (the paper's
         // s_t, a_{t-1}); the learner must not append it a second time.
         cfg.prev_action_input = false;
+        if args.config.is_none() {
+            // A default only: a config file (and `--set`) keeps its own value.
+            cfg.init_log_std = HAND_INIT_LOG_STD;
+        }
     }
     let mut overrides = args.overrides.clone();
     if let Some(n) = args.num_envs {
