@@ -284,10 +284,10 @@ impl TrainPass<'_> {
         ];
         for ((tape, features), mlp) in self.tapes.into_iter().zip(mlps) {
             let mlp = mlp.expect("only feed-forward trunks are taped");
-            let d_features = grads.remove(features.as_tensor()).ok_or_else(|| {
-                candle_core::Error::Msg("loss does not depend on a trunk's features".into())
-            })?;
-            trunks.push((mlp, tape, d_features.flatten_all()?.to_vec1::<f32>()?));
+            // A loss that does not use a trunk gives it no gradient (Adam reads that as zero).
+            if let Some(d_features) = grads.remove(features.as_tensor()) {
+                trunks.push((mlp, tape, d_features.flatten_all()?.to_vec1::<f32>()?));
+            }
         }
         let mut results = Vec::with_capacity(2);
         trunks
