@@ -7,16 +7,7 @@
 use candle_core::{bail, CpuStorage, CustomOp3, Layout, Result, Shape, Tensor};
 use rayon::prelude::*;
 
-fn slice<'a>(s: &'a CpuStorage, l: &Layout) -> Result<&'a [f32]> {
-    let data = match s {
-        CpuStorage::F32(v) => v.as_slice(),
-        _ => bail!("gru cell takes f32"),
-    };
-    match l.contiguous_offsets() {
-        Some((a, b)) => Ok(&data[a..b]),
-        None => bail!("gru cell takes contiguous tensors"),
-    }
-}
+use super::ops::contiguous_f32;
 
 fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
@@ -45,7 +36,11 @@ impl CustomOp3 for GruForward {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (gi, gh, h) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let (gi, gh, h) = (
+            contiguous_f32(s1, l1)?,
+            contiguous_f32(s2, l2)?,
+            contiguous_f32(s3, l3)?,
+        );
         let (rows, hw) = l3.shape().dims2()?;
         if gi.len() != rows * 3 * hw || gh.len() != gi.len() {
             bail!(
@@ -106,7 +101,11 @@ impl CustomOp3 for GruBackward {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> Result<(CpuStorage, Shape)> {
-        let (gigh, h, grad) = (slice(s1, l1)?, slice(s2, l2)?, slice(s3, l3)?);
+        let (gigh, h, grad) = (
+            contiguous_f32(s1, l1)?,
+            contiguous_f32(s2, l2)?,
+            contiguous_f32(s3, l3)?,
+        );
         let (rows, hw) = l2.shape().dims2()?;
         let width = 7 * hw;
         let mut out = vec![0.0f32; rows * width];
