@@ -52,6 +52,12 @@ pub struct EpisodeRecord {
     pub episode_return: f64,
     pub length: usize,
     pub success: bool,
+    /// The task's error measure when the episode ended (reorientation: rotation distance to
+    /// the goal, rad; lifting: height gap, m), if the task has one.
+    pub final_error: Option<f64>,
+    /// Goals reached during the episode (more than one when a task resamples goals on
+    /// success).
+    pub goals_reached: u32,
 }
 
 #[derive(Debug, Error)]
@@ -98,4 +104,28 @@ pub trait VecEnv: Send {
 
     /// Episodes that finished since the last call.
     fn take_finished_episodes(&mut self) -> Vec<EpisodeRecord>;
+
+    /// Names of the values [`end_iteration`](Self::end_iteration) returns, in order (fixed for
+    /// the life of the environment: they become metrics columns).
+    fn iteration_metric_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+
+    /// Called by a trainer once per policy update, after the rollout: curricula (goal range,
+    /// success threshold, gravity) advance here. Returns the current curriculum values.
+    fn end_iteration(&mut self) -> Result<Vec<f64>, EnvError> {
+        Ok(Vec::new())
+    }
+
+    /// Training-time state of the environment that a checkpoint must keep (curricula), as
+    /// JSON; `null` when there is none.
+    fn training_state(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+
+    /// Restores what [`training_state`](Self::training_state) returned (a resumed run).
+    fn restore_training_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
+        let _ = state;
+        Ok(())
+    }
 }

@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod inertia;
 pub mod layout;
 pub mod math;
+pub mod overrides;
 pub mod scene;
 pub mod simulator;
 pub mod state;

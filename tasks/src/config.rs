@@ -5,13 +5,18 @@ use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
+use serde::{Deserialize, Serialize};
+
 use crate::curriculum::GravityCurriculumConfig;
 use crate::error::TaskError;
+use crate::goal_curriculum::GoalCurriculumConfig;
+use crate::goals::{GoalConfig, GoalDistribution};
 use crate::randomization::RandomizationConfig;
 use crate::reward::{LiftReward, ReorientReward};
 
 /// The four task settings of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum TaskKind {
     /// Reorientation with the palm facing up (paper Fig. 2a).
     Up,
@@ -84,12 +89,16 @@ impl FromStr for TaskKind {
 /// action moves a target by `20/60 ≈ 0.333` rad per 60 Hz step, which the paper's 0.33 rad clamp
 /// then bounds. With raw rad/s actions the action penalty `−0.1‖a‖²` would dwarf every other
 /// reward term, so the normalized action is the one penalized and fed back to the policy.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ControlConfig {
     /// Joint-target speed commanded by a unit action, rad/s.
     pub action_speed_rad_s: f64,
     /// Largest change of any joint target in one control step, rad (paper: 0.33).
     pub max_target_change_rad: f64,
+    /// Physics steps (240 Hz) per control step; `None` keeps the scene's 4 (60 Hz control).
+    /// 8 gives 30 Hz, 12 gives 20 Hz (MuJoCo Playground's rate).
+    pub physics_substeps: Option<u32>,
 }
 
 impl Default for ControlConfig {
@@ -97,12 +106,14 @@ impl Default for ControlConfig {
         Self {
             action_speed_rad_s: 20.0,
             max_target_change_rad: 0.33,
+            physics_substeps: None,
         }
     }
 }
 
 /// Optional Chamfer-distance success check (paper §2.2.2, vision experiments).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ChamferConfig {
     /// Success when `d_C ≤ threshold` (paper: 0.01, on clouds scaled into the unit sphere; see
     /// [`crate::object_points::rotated_chamfer`] for the per-point mean we use).
@@ -126,7 +137,8 @@ impl Default for ChamferConfig {
 /// its centre of mass is farther than `fall_distance_m` from the palm-centre site. The object
 /// starts at most ≈0.15 m from that site in every task, a held or resting object stays well
 /// inside, and a dropped one crosses the limit within a few control steps.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TerminationConfig {
     /// Success threshold θ̄ on the rotation distance, rad (paper: 0.1; vision: 0.2).
     pub success_threshold_rad: f64,
@@ -155,17 +167,25 @@ impl TerminationConfig {
 }
 
 /// Where the palm-down in-air task draws its initial states from.
-#[derive(Clone, Debug, PartialEq, Default)]
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct StateBankSource {
     /// A bank file written by [`crate::state_bank::StateBank::save`].
     pub path: Option<PathBuf>,
 }
 
-/// Everything that defines one task setting.
-#[derive(Clone, Debug, PartialEq)]
+/// Everything that defines one task setting (serde: the `[task]` table of a config file and
+/// `--set task.KEY=VALUE`; see [`TaskConfig::with_overrides`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TaskConfig {
     pub kind: TaskKind,
     pub control: ControlConfig,
+    /// How goal orientations are drawn (paper: uniform SO(3) at the reset).
+    pub goals: GoalConfig,
+    /// Training curriculum from easy goals and a loose threshold to `goals` and
+    /// `termination.success_threshold_rad`; `None` (the paper) trains on the target directly.
+    pub goal_curriculum: Option<GoalCurriculumConfig>,
     pub reorient_reward: ReorientReward,
     pub lift_reward: LiftReward,
     pub termination: TerminationConfig,
@@ -190,6 +210,8 @@ impl TaskConfig {
         Self {
             kind,
             control: ControlConfig::default(),
+            goals: GoalConfig::default(),
+            goal_curriculum: None,
             reorient_reward: ReorientReward::default(),
             lift_reward: LiftReward::default(),
             termination: TerminationConfig::for_task(kind),
@@ -261,7 +283,96 @@ impl TaskConfig {
         if let Some(c) = &self.gravity_curriculum {
             c.validate()?;
         }
+        self.goals.validate()?;
+        if let Some(c) = &self.goal_curriculum {
+            c.validate()?;
+        }
+        if self.control.physics_substeps == Some(0) {
+            return Err(TaskError::InvalidConfig {
+                field: "control.physics_substeps",
+                reason: "must be at least 1".into(),
+            });
+        }
         Ok(())
+    }
+
+    /// The paper's settings (the same as [`TaskConfig::new`]).
+    pub fn paper(kind: TaskKind) -> Self {
+        Self::new(kind)
+    }
+
+    /// The recipe that learns on a small CPU budget (README, "Training recipe"): goals drawn
+    /// after the object settles, resampled on success, a curriculum from yaw goals within
+    /// 1 rad at θ̄ = 0.4 to the paper's uniform SO(3) goals at θ̄ = 0.1, and an action
+    /// penalty of −0.01 (the paper's −0.1 over 20 actions outweighs the rotation reward far
+    /// from the goal, so holding still wins). Evaluation with `--protocol paper` still
+    /// measures the paper's task.
+    pub fn recommended(kind: TaskKind) -> Self {
+        let mut c = Self::new(kind);
+        c.reorient_reward.action_coef = -0.01;
+        c.lift_reward.action_coef = -0.01;
+        if kind.is_reorientation() {
+            c.goals = GoalConfig {
+                distribution: GoalDistribution::Uniform,
+                settle_steps: if kind == TaskKind::DownAir { 0 } else { 20 },
+                resample_on_success: true,
+                exclude_start_within_threshold: true,
+                ..GoalConfig::default()
+            };
+            c.goal_curriculum = Some(GoalCurriculumConfig::default());
+        }
+        if kind == TaskKind::DownAir {
+            c.gravity_curriculum = Some(GravityCurriculumConfig::default());
+            c.gravity_z_m_s2 = GravityCurriculumConfig::default().initial_gravity_z_m_s2;
+        }
+        c
+    }
+
+    /// The configuration as JSON with every optional section filled with its defaults: the
+    /// set of valid keys for [`with_overrides`](Self::with_overrides).
+    pub fn schema(kind: TaskKind) -> serde_json::Value {
+        let mut full = Self::new(kind);
+        full.randomization = Some(RandomizationConfig::default());
+        full.gravity_curriculum = Some(GravityCurriculumConfig::default());
+        full.goal_curriculum = Some(GoalCurriculumConfig::default());
+        full.termination.chamfer = Some(ChamferConfig::default());
+        full.control.physics_substeps = Some(4);
+        full.state_bank.path = Some(PathBuf::new());
+        serde_json::to_value(full).unwrap_or(serde_json::Value::Null)
+    }
+
+    /// Applies a config file's `[task]` table, then `KEY=VALUE` overrides (dotted keys, values
+    /// parsed as JSON), and validates. An optional section set to `null` is off; setting one of
+    /// its keys turns it on with defaults for the rest. The task kind comes from `--task` and
+    /// cannot be changed here.
+    pub fn with_overrides<S: AsRef<str>>(
+        &self,
+        table: Option<&serde_json::Value>,
+        overrides: &[S],
+    ) -> Result<Self, TaskError> {
+        use inhand_core::overrides::{merge_table, set_path, split_key_value};
+        let invalid = |reason: String| TaskError::InvalidConfig {
+            field: "task",
+            reason,
+        };
+        let schema = Self::schema(self.kind);
+        let mut value = serde_json::to_value(self).map_err(|e| invalid(e.to_string()))?;
+        if let Some(table) = table {
+            merge_table(&mut value, &schema, table).map_err(|e| invalid(e.to_string()))?;
+        }
+        for item in overrides {
+            let (key, v) = split_key_value(item.as_ref()).map_err(|e| invalid(e.to_string()))?;
+            set_path(&mut value, &schema, key, v).map_err(|e| invalid(e.to_string()))?;
+        }
+        let cfg: Self = serde_json::from_value(value).map_err(|e| invalid(e.to_string()))?;
+        if cfg.kind != self.kind {
+            return Err(invalid(format!(
+                "`kind` is {} from --task and cannot be changed to {} by the config",
+                self.kind, cfg.kind
+            )));
+        }
+        cfg.validate()?;
+        Ok(cfg)
     }
 }
 
@@ -299,5 +410,85 @@ mod tests {
             bad.validate(),
             Err(TaskError::InvalidConfig { .. })
         ));
+    }
+
+    #[test]
+    fn every_knob_is_reachable_by_key_and_bad_keys_are_named() {
+        let base = TaskConfig::recommended(TaskKind::Up);
+        let table = serde_json::json!({
+            "goals": {"distribution": "palm_normal", "min_angle_rad": 0.6},
+            "termination": {"max_episode_steps": 200},
+        });
+        let c = base
+            .with_overrides(
+                Some(&table),
+                &[
+                    "reorient_reward.action_coef=-0.02",
+                    "randomization.observation_noise=0.002",
+                    "control.physics_substeps=8",
+                    "goal_curriculum.window_episodes=64",
+                ],
+            )
+            .unwrap();
+        assert_eq!(c.goals.distribution, GoalDistribution::PalmNormal);
+        assert_eq!(c.goals.min_angle_rad, 0.6);
+        assert_eq!(c.termination.max_episode_steps, 200);
+        assert_eq!(c.reorient_reward.action_coef, -0.02);
+        // Setting one key of an off section turns it on with the paper's other values.
+        let dr = c.randomization.as_ref().expect("randomization on");
+        assert_eq!(dr.observation_noise, 0.002);
+        assert_eq!(dr.object_mass_scale, [0.5, 1.5]);
+        assert_eq!(c.control.physics_substeps, Some(8));
+        assert_eq!(
+            c.goal_curriculum.as_ref().map(|g| g.window_episodes),
+            Some(64)
+        );
+        let off = c.with_overrides(None, &["goal_curriculum=null"]).unwrap();
+        assert!(off.goal_curriculum.is_none());
+        // Round trip through JSON (checkpoints record it).
+        let back: TaskConfig = serde_json::from_value(serde_json::to_value(&c).unwrap()).unwrap();
+        assert_eq!(back, c);
+
+        let err = base
+            .with_overrides(None, &["termination.sucess_threshold_rad=0.2"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("termination.sucess_threshold_rad")
+                && err.contains("success_threshold_rad")
+                && err.contains("max_episode_steps"),
+            "{err}"
+        );
+        let err = base
+            .with_overrides(None, &["goals.distribution=sideways"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("sideways") && err.contains("palm_normal"),
+            "{err}"
+        );
+        let err = base
+            .with_overrides(None, &["goals.max_angle_rad=4"])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("goals.max_angle_rad"), "{err}");
+        assert!(base.with_overrides(None, &["kind=\"lift\""]).is_err());
+        assert!(base.with_overrides(None, &["control=3"]).is_err());
+    }
+
+    #[test]
+    fn paper_preset_has_no_curriculum_and_uniform_goals() {
+        for (kind, _) in TaskKind::ALL {
+            let p = TaskConfig::paper(kind);
+            assert_eq!(p, TaskConfig::new(kind));
+            assert!(p.goal_curriculum.is_none() && p.gravity_curriculum.is_none());
+            assert_eq!(p.goals, GoalConfig::default());
+            let r = TaskConfig::recommended(kind);
+            r.validate().unwrap();
+            assert_eq!(r.goal_curriculum.is_some(), kind.is_reorientation());
+        }
+        assert!(TaskConfig::recommended(TaskKind::DownAir)
+            .gravity_curriculum
+            .is_some());
     }
 }

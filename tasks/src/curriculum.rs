@@ -15,7 +15,8 @@ use std::collections::VecDeque;
 use crate::error::TaskError;
 
 /// Settings of Algorithm 1 (defaults are the paper's).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GravityCurriculumConfig {
     /// Starting vertical gravity, m/s² (`g_0 = +1`).
     pub initial_gravity_z_m_s2: f64,
@@ -86,7 +87,7 @@ pub enum CurriculumStep {
 }
 
 /// State of Algorithm 1.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct GravityCurriculum {
     config: GravityCurriculumConfig,
     gravity_z_m_s2: f64,

@@ -74,6 +74,8 @@ pub struct Instance {
     goal: DQuat,
     pub steps: usize,
     pub episode_return: f64,
+    /// Goals reached in this episode (several when goals are resampled on success).
+    pub goals_reached: u32,
     resets: usize,
     lift_hold: usize,
     raw: RawState,
@@ -114,6 +116,7 @@ impl Instance {
             goal: DQuat::IDENTITY,
             steps: 0,
             episode_return: 0.0,
+            goals_reached: 0,
             resets: 0,
             lift_hold: 0,
             raw: RawState::default(),
@@ -209,8 +212,6 @@ impl Instance {
                 )
             }
         };
-        self.goal = sample_goal(config.kind, &mut self.rng);
-
         let layout = self.sim.layout();
         let bank_targets = bank_targets.filter(|t| t.len() == self.targets_rad.len());
         for (a, (t, (&j, &[lo, hi]))) in self
@@ -251,7 +252,13 @@ impl Instance {
         self.prev_action = [0.0; NUM_ACTIONS];
         self.steps = 0;
         self.episode_return = 0.0;
+        self.goals_reached = 0;
         self.lift_hold = 0;
+        // The object settles under the hand's start targets before the goal is drawn, so that
+        // goals relative to its pose are relative to where it lies, not where it was dropped.
+        for _ in 0..config.goals.settle_steps {
+            self.sim.step()?;
+        }
         self.read_raw();
         if !self.raw_is_finite() {
             return Err(TaskError::Sim(SimError::Unstable {
@@ -259,6 +266,8 @@ impl Instance {
                 reason: "non-finite state right after reset".into(),
             }));
         }
+        self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
+        self.raw.goal_orientation = self.goal;
         Ok(())
     }
 
@@ -333,7 +342,18 @@ impl Instance {
                 gap,
             )
         };
-        let terminated = success || fell;
+        if success {
+            self.goals_reached += 1;
+        }
+        // Consecutive goals (training): a reached goal is replaced by a new one drawn from the
+        // current pose, and the episode goes on.
+        let resampled =
+            success && config.kind.is_reorientation() && config.goals.resample_on_success;
+        if resampled {
+            self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
+            self.raw.goal_orientation = self.goal;
+        }
+        let terminated = (success && !resampled) || fell;
         let truncated = !terminated && self.steps >= config.termination.max_episode_steps;
         self.episode_return += reward;
         StepOutcome {
@@ -341,7 +361,7 @@ impl Instance {
             terminated,
             truncated,
             success,
-            fell: fell && !success,
+            fell,
             unstable: false,
             error,
         }

@@ -7,6 +7,8 @@ pub mod control;
 pub mod curriculum;
 pub mod error;
 pub mod evaluation;
+pub mod goal_curriculum;
+pub mod goals;
 pub mod grasp;
 pub mod instance;
 pub mod object_points;

@@ -224,6 +224,8 @@ impl VecEnv for PendulumVecEnv {
                     episode_return: instance.episode_return,
                     length: instance.steps,
                     success: false,
+                    final_error: None,
+                    goals_reached: 0,
                 });
                 self.write_observations(i, true);
                 self.instances[i].start_episode();

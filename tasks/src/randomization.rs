@@ -26,7 +26,8 @@ use rand_distr::{Distribution, Normal};
 use crate::error::TaskError;
 
 /// Ranges of the randomization table (defaults are the paper's).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RandomizationConfig {
     pub object_mass_scale: [f64; 2],
     pub object_friction_scale: [f64; 2],

@@ -10,7 +10,8 @@
 use crate::error::TaskError;
 
 /// Coefficients of Eq. 1.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ReorientReward {
     pub c_theta1: f64,
     pub c_theta2: f64,
@@ -58,7 +59,8 @@ impl ReorientReward {
 }
 
 /// Coefficients of Eq. 2.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct LiftReward {
     pub c_h1: f64,
     pub c_h2: f64,

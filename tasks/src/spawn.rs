@@ -61,11 +61,14 @@ pub fn sample_object_start<R: Rng + ?Sized>(
     }
 }
 
-/// Draws a goal orientation: uniform in SO(3) for the reorientation tasks; identity for
-/// lifting (which has no goal; the goal fields of its observation are constant).
-pub fn sample_goal<R: Rng + ?Sized>(kind: TaskKind, rng: &mut R) -> DQuat {
-    if kind.is_reorientation() {
-        random_rotation(rng)
+/// Draws the goal of an episode for an object now at `current`: the task's goal distribution
+/// for the reorientation tasks (see [`crate::goals`]); identity for lifting (which has no goal;
+/// the goal fields of its observation are constant).
+pub fn sample_goal<R: Rng + ?Sized>(config: &TaskConfig, current: DQuat, rng: &mut R) -> DQuat {
+    if config.kind.is_reorientation() {
+        config
+            .goals
+            .sample(current, config.termination.success_threshold_rad, rng)
     } else {
         DQuat::IDENTITY
     }
@@ -138,8 +141,15 @@ mod tests {
     #[test]
     fn lift_goal_is_identity_and_default_pose_is_in_limits() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        assert_eq!(sample_goal(TaskKind::Lift, &mut rng), DQuat::IDENTITY);
-        assert_ne!(sample_goal(TaskKind::Up, &mut rng), DQuat::IDENTITY);
+        let (lift, up) = (
+            TaskConfig::new(TaskKind::Lift),
+            TaskConfig::new(TaskKind::Up),
+        );
+        assert_eq!(
+            sample_goal(&lift, DQuat::IDENTITY, &mut rng),
+            DQuat::IDENTITY
+        );
+        assert_ne!(sample_goal(&up, DQuat::IDENTITY, &mut rng), DQuat::IDENTITY);
         let q = default_joint_positions(&[[-1.0, 1.0], [0.2, 1.0], [-1.0, -0.5]]);
         assert_eq!(q, vec![0.0, 0.2, -0.5]);
     }

@@ -17,7 +17,9 @@ use inhand_core::simulator::SimulatorFactory;
 
 use crate::config::{TaskConfig, TaskKind};
 use crate::control::sanitize_actions;
+use crate::curriculum::{CurriculumStep, GravityCurriculum};
 use crate::error::TaskError;
+use crate::goal_curriculum::{GoalCurriculum, GoalCurriculumState};
 use crate::instance::{
     Instance, ObjectInfo, SharedTask, StepOutcome, FULL_OBS_DIM, REDUCED_OBS_DIM,
 };
@@ -50,6 +52,7 @@ struct InstanceResult {
     outcome: StepOutcome,
     episode_return: f64,
     length: usize,
+    goals_reached: u32,
     final_state: Option<BankState>,
     torques: Option<[f32; NUM_ACTIONS]>,
     reset_error: Option<TaskError>,
@@ -75,6 +78,28 @@ pub struct HandVecEnv {
     torques: Vec<f32>,
     record_final_states: bool,
     final_states: Vec<(usize, BankState)>,
+    goal_curriculum: Option<GoalCurriculum>,
+    gravity_curriculum: Option<GravityCurriculum>,
+    /// `(successful, all)` episodes since the gravity curriculum's last evaluation.
+    gravity_window: (u64, u64),
+}
+
+/// Names of [`HandVecEnv`]'s per-iteration curriculum values (metrics columns).
+pub const ITERATION_METRICS: [&str; 6] = [
+    "goal_level",
+    "goal_max_angle_rad",
+    "goal_axis_tilt_rad",
+    "success_threshold_rad",
+    "curriculum_success",
+    "gravity_z_m_s2",
+];
+
+/// Puts a goal-curriculum level into a task configuration (the reward's bonus threshold
+/// follows the success threshold).
+fn apply_goal_level(config: &mut TaskConfig, state: &GoalCurriculumState) {
+    config.goals = state.goals.clone();
+    config.termination.success_threshold_rad = state.threshold_rad;
+    config.reorient_reward.bonus_threshold_rad = state.threshold_rad;
 }
 
 impl HandVecEnv {
@@ -130,7 +155,16 @@ impl HandVecEnv {
             .map_err(|e| TaskError::ThreadPool(e.to_string()))?;
 
         let labels = unique_labels(&objects);
-        let scenes: Vec<_> = objects.iter().map(|o| task_scene(config.kind, o)).collect();
+        let scenes: Vec<_> = objects
+            .iter()
+            .map(|o| {
+                let mut scene = task_scene(config.kind, o);
+                if let Some(substeps) = config.control.physics_substeps {
+                    scene.options.substeps = substeps;
+                }
+                scene
+            })
+            .collect();
         for scene in &scenes {
             scene.validate()?;
         }
@@ -154,6 +188,26 @@ impl HandVecEnv {
             })
             .collect();
 
+        let mut config = config;
+        let goal_curriculum = match (&config.goal_curriculum, config.kind.is_reorientation()) {
+            (Some(c), true) => Some(GoalCurriculum::new(
+                c.clone(),
+                &config.goals,
+                config.termination.success_threshold_rad,
+            )?),
+            _ => None,
+        };
+        if let Some(c) = &goal_curriculum {
+            apply_goal_level(&mut config, c.state());
+        }
+        let gravity_curriculum = config
+            .gravity_curriculum
+            .clone()
+            .map(GravityCurriculum::new)
+            .transpose()?;
+        if let Some(g) = &gravity_curriculum {
+            config.gravity_z_m_s2 = g.gravity_z_m_s2();
+        }
         let gravity = config.gravity_z_m_s2;
         let sims = pool.install(|| {
             (0..num_envs)
@@ -227,6 +281,9 @@ impl HandVecEnv {
             torques: vec![0.0; num_envs * NUM_ACTIONS],
             record_final_states: false,
             final_states: Vec::new(),
+            goal_curriculum,
+            gravity_curriculum,
+            gravity_window: (0, 0),
         };
         env.reset_with_seed(0)?;
         Ok(env)
@@ -375,6 +432,7 @@ impl HandVecEnv {
                         outcome,
                         episode_return: inst.episode_return,
                         length: inst.steps,
+                        goals_reached: inst.goals_reached,
                         final_state: None,
                         torques,
                         reset_error: None,
@@ -416,7 +474,8 @@ impl HandVecEnv {
             }
             if o.terminated || o.truncated {
                 self.stats.episodes += 1;
-                if o.success {
+                let success = res.goals_reached > 0;
+                if success {
                     self.stats.successes += 1;
                 } else if o.unstable {
                     self.stats.instabilities += 1;
@@ -429,8 +488,26 @@ impl HandVecEnv {
                     env_index: i,
                     episode_return: res.episode_return,
                     length: res.length,
-                    success: o.success,
+                    success,
+                    final_error: (!o.unstable).then_some(o.error),
+                    goals_reached: res.goals_reached,
                 });
+                self.gravity_window.0 += u64::from(success);
+                self.gravity_window.1 += 1;
+                if let Some(c) = self.goal_curriculum.as_mut() {
+                    if c.record([success]) {
+                        let state = c.state().clone();
+                        apply_goal_level(&mut self.shared.config, &state);
+                        log::info!(
+                            "goal curriculum: level {} ({:?}, angle ≤ {:.2} rad, tilt ≤ {:.2} rad, θ̄ = {:.2} rad)",
+                            state.level,
+                            state.goals.distribution,
+                            state.goals.max_angle_rad,
+                            state.goals.max_axis_tilt_rad,
+                            state.threshold_rad
+                        );
+                    }
+                }
             }
             if let Some(s) = res.final_state {
                 self.final_states.push((self.instances[i].object_index, s));
@@ -513,5 +590,86 @@ impl VecEnv for HandVecEnv {
 
     fn take_finished_episodes(&mut self) -> Vec<EpisodeRecord> {
         std::mem::take(&mut self.finished)
+    }
+
+    fn iteration_metric_names(&self) -> Vec<String> {
+        ITERATION_METRICS.iter().map(|s| s.to_string()).collect()
+    }
+
+    /// Runs the gravity curriculum (Algorithm 1) once per update. Its evaluation success `w`
+    /// is the success rate of the training episodes that ended since its last evaluation (the
+    /// paper runs a separate evaluation; the training episodes are the same policy with
+    /// exploration noise, so `w` is a slight underestimate).
+    fn end_iteration(&mut self) -> Result<Vec<f64>, EnvError> {
+        let mut new_gravity = None;
+        if let Some(g) = self.gravity_curriculum.as_mut() {
+            if g.end_iteration() == CurriculumStep::Evaluate {
+                let (wins, all) = std::mem::take(&mut self.gravity_window);
+                let rate = if all == 0 {
+                    f64::NAN
+                } else {
+                    wins as f64 / all as f64
+                };
+                new_gravity = g.report_evaluation(rate);
+            }
+        }
+        if let Some(gz) = new_gravity {
+            log::info!("gravity curriculum: g_z = {gz} m/s²");
+            self.set_gravity_z(gz).map_err(EnvError::from)?;
+        }
+        let c = &self.shared.config;
+        let (level, rolling) = match &self.goal_curriculum {
+            Some(gc) => (f64::from(gc.state().level), gc.rolling_success()),
+            None => (f64::NAN, f64::NAN),
+        };
+        let relative = c.goals.distribution != crate::goals::GoalDistribution::Uniform;
+        Ok(vec![
+            level,
+            if relative {
+                c.goals.max_angle_rad
+            } else {
+                f64::NAN
+            },
+            match c.goals.distribution {
+                crate::goals::GoalDistribution::PalmNormal => 0.0,
+                crate::goals::GoalDistribution::Tilted => c.goals.max_axis_tilt_rad,
+                crate::goals::GoalDistribution::Uniform => f64::NAN,
+            },
+            c.termination.success_threshold_rad,
+            rolling,
+            c.gravity_z_m_s2,
+        ])
+    }
+
+    fn training_state(&self) -> serde_json::Value {
+        serde_json::json!({
+            "goal_curriculum": self.goal_curriculum.as_ref().map(|c| c.state()),
+            "gravity_curriculum": self.gravity_curriculum,
+        })
+    }
+
+    fn restore_training_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
+        let bad = |what: &str, e: String| EnvError::Setup(format!("saved {what} state: {e}"));
+        if let (Some(c), Some(saved)) = (
+            self.goal_curriculum.as_mut(),
+            state.get("goal_curriculum").filter(|v| !v.is_null()),
+        ) {
+            let saved: GoalCurriculumState = serde_json::from_value(saved.clone())
+                .map_err(|e| bad("goal curriculum", e.to_string()))?;
+            c.restore(saved)
+                .map_err(|e| bad("goal curriculum", e.to_string()))?;
+            let s = c.state().clone();
+            apply_goal_level(&mut self.shared.config, &s);
+        }
+        if let Some(saved) = state.get("gravity_curriculum").filter(|v| !v.is_null()) {
+            if self.gravity_curriculum.is_some() {
+                let g: GravityCurriculum = serde_json::from_value(saved.clone())
+                    .map_err(|e| bad("gravity curriculum", e.to_string()))?;
+                let gz = g.gravity_z_m_s2();
+                self.gravity_curriculum = Some(g);
+                self.set_gravity_z(gz).map_err(EnvError::from)?;
+            }
+        }
+        Ok(())
     }
 }
