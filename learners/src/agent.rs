@@ -7,6 +7,7 @@ use inhand_core::env::{EnvSpec, VecEnv};
 
 use crate::error::{LearnError, Result};
 use crate::nets::{ActorCritic, Hidden, NetSpec};
+use crate::normalizer::RunningNorm;
 use crate::rollout::compose_inputs;
 
 /// Network, its variables, and how it reads an environment.
@@ -19,6 +20,9 @@ pub struct Agent {
     pub space_name: String,
     pub obs_dim: usize,
     pub prev_action_input: bool,
+    /// Running observation statistics the observation part of the input is normalized with
+    /// (updated only by [`Agent::observe`], i.e. by the learner that trains this agent).
+    pub obs_norm: Option<RunningNorm>,
 }
 
 /// Per-environment acting state.
@@ -74,7 +78,20 @@ impl Agent {
             space_name: space_spec.name.clone(),
             obs_dim: space_spec.dim,
             prev_action_input,
+            obs_norm: None,
         })
+    }
+
+    /// Turns on running observation normalization (fresh statistics).
+    pub fn enable_obs_norm(&mut self, clip: f32) {
+        self.obs_norm = Some(RunningNorm::new(self.obs_dim, clip));
+    }
+
+    /// Folds a batch of raw observations (`[envs × obs_dim]`) into the normalizer.
+    pub fn observe(&mut self, obs: &[f32]) {
+        if let Some(norm) = self.obs_norm.as_mut() {
+            norm.update(obs);
+        }
     }
 
     pub fn action_dim(&self) -> usize {
@@ -99,7 +116,14 @@ impl Agent {
         let prev = self
             .prev_action_input
             .then_some((state.prev_action.as_slice(), self.action_dim()));
-        compose_inputs(obs, self.obs_dim, prev, out);
+        match &self.obs_norm {
+            Some(norm) => {
+                let mut normalized = obs.to_vec();
+                norm.normalize(&mut normalized);
+                compose_inputs(&normalized, self.obs_dim, prev, out);
+            }
+            None => compose_inputs(obs, self.obs_dim, prev, out),
+        }
     }
 
     /// Inputs from the environment's current observations of this agent's space.

@@ -15,6 +15,7 @@ use crate::agent::Agent;
 use crate::config::Config;
 use crate::error::{LearnError, Result};
 use crate::nets::NetSpec;
+use crate::normalizer::RunningNorm;
 use crate::optim::Adam;
 use crate::ppo::Counters;
 
@@ -60,6 +61,22 @@ pub struct CheckpointMeta {
     pub optimizer_steps: u64,
     /// The teacher checkpoint a student was distilled from.
     pub teacher: Option<PathBuf>,
+    /// Observation statistics the policy's inputs are normalized with (frozen when loaded).
+    #[serde(default)]
+    pub obs_norm: Option<RunningNorm>,
+    /// Return statistics of a value-normalized critic (resumed training).
+    #[serde(default)]
+    pub value_norm: Option<RunningNorm>,
+    /// Learning-rate multiplier of a KL-adaptive run.
+    #[serde(default)]
+    pub lr_scale: Option<f64>,
+    /// The full resolved task configuration the policy was trained with (JSON), so `eval`
+    /// rebuilds the same task; `null` for tasks without one.
+    #[serde(default)]
+    pub task_config: serde_json::Value,
+    /// Training state of the environment (curricula) at the save.
+    #[serde(default)]
+    pub env_state: serde_json::Value,
 }
 
 const MODEL: &str = "model.safetensors";
@@ -149,6 +166,14 @@ pub fn load_weights(checkpoint: &Path, agent: &mut Agent) -> Result<CheckpointMe
             path: model.clone(),
             reason: e.to_string(),
         })?;
+    if let Some(norm) = &meta.obs_norm {
+        norm.check(agent.obs_dim)
+            .map_err(|reason| LearnError::Checkpoint {
+                path: checkpoint.join(META),
+                reason,
+            })?;
+    }
+    agent.obs_norm = meta.obs_norm.clone();
     Ok(meta)
 }
 

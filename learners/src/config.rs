@@ -63,6 +63,20 @@ pub struct Config {
     pub normalize_advantages: bool,
     /// Rewards are multiplied by this before learning (logging uses raw rewards).
     pub reward_scale: f32,
+    /// Running observation normalization (Welford mean/std; saved in checkpoints, frozen at
+    /// evaluation and in a DAgger teacher).
+    pub normalize_observations: bool,
+    /// Normalized observations are clipped to `±observation_clip`.
+    pub observation_clip: f32,
+    /// The critic learns normalized returns (running mean/std of the GAE returns).
+    pub normalize_values: bool,
+    /// KL-adaptive learning rate (rl_games' rule, per minibatch: ÷1.5 when approx-KL exceeds
+    /// 2× the target, ×1.5 when it is below half); 0 keeps the learning rates fixed.
+    pub kl_target: f32,
+    /// Bounds of the adapted actor learning rate (the critic's keeps its ratio to it).
+    pub adaptive_lr_bounds: [f64; 2],
+    /// Floor of the state-independent log-std, applied after every optimizer step.
+    pub min_log_std: Option<f32>,
     /// DAgger: the student's observation space (`None` = same as the teacher's).
     pub student_space: Option<String>,
     pub student_network: NetworkKind,
@@ -107,6 +121,12 @@ impl Default for Config {
             max_grad_norm: 1.0,
             normalize_advantages: true,
             reward_scale: 1.0,
+            normalize_observations: false,
+            observation_clip: 5.0,
+            normalize_values: false,
+            kl_target: 0.0,
+            adaptive_lr_bounds: [1e-6, 1e-2],
+            min_log_std: None,
             student_space: None,
             student_network: NetworkKind::Mlp,
             student_lr: 3e-4,
@@ -118,7 +138,62 @@ impl Default for Config {
     }
 }
 
+/// Name of the config-file table that holds the task's settings.
+pub const TASK_TABLE: &str = "task";
+
+/// Reads a `.json` or `.toml` config file as a JSON tree: learner keys at the top, task keys in
+/// a `task` table.
+pub fn read_config_file(path: &Path) -> Result<serde_json::Value> {
+    let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+    let is_toml = path.extension().is_some_and(|e| e == "toml");
+    let value: serde_json::Value = if is_toml {
+        toml::from_str(&text).map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+    } else {
+        serde_json::from_str(&text)
+            .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+    };
+    if !value.is_object() {
+        return Err(LearnError::Config(format!(
+            "{}: a config file is a table of keys",
+            path.display()
+        )));
+    }
+    Ok(value)
+}
+
 impl Config {
+    /// The paper's hyperparameter table (the same as `Config::default()`).
+    pub fn paper() -> Self {
+        Self::default()
+    }
+
+    /// The PPO recipe for the hand tasks on hundreds of environments (README, "Training
+    /// recipe"): observation and value normalization, reward ×0.01, a KL-adaptive learning
+    /// rate (target 0.016), clip 0.2, rollouts of 16 steps over 256 environments in 4 epochs ×
+    /// 4 minibatches (1 024 rows each), initial σ = e⁻¹ with a floor at e^−2.5. The paper's
+    /// table is sized for 40 000 environments; at a few hundred it moves the policy far past
+    /// its trust region every update.
+    pub fn recommended_hand() -> Self {
+        Self {
+            num_envs: 256,
+            // About 25 minutes on 2 cores with Rapier (the default backend), 6 with MuJoCo.
+            total_env_steps: 1_500_000,
+            rollout_steps: Some(16),
+            epochs: 4,
+            minibatches: 4,
+            clip: 0.2,
+            value_coef: 1.0,
+            reward_scale: 0.01,
+            normalize_observations: true,
+            normalize_values: true,
+            kl_target: 0.016,
+            init_log_std: -1.0,
+            min_log_std: Some(-2.5),
+            prev_action_input: false,
+            ..Self::default()
+        }
+    }
+
     /// Rollout steps per update for a network kind.
     pub fn rollout_steps_for(&self, kind: NetworkKind) -> usize {
         self.rollout_steps.unwrap_or(match kind {
@@ -127,50 +202,66 @@ impl Config {
         })
     }
 
-    /// Reads a `.json` or `.toml` file (unknown keys are errors).
+    /// Reads a `.json` or `.toml` file over the paper's table (unknown keys are errors; a
+    /// `task` table is left to the task, see [`read_config_file`]).
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
-        let is_toml = path.extension().is_some_and(|e| e == "toml");
-        let cfg: Self = if is_toml {
-            toml::from_str(&text)
-                .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
-        } else {
-            serde_json::from_str(&text)
-                .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
-        };
+        let mut table = read_config_file(path)?;
+        if let Some(map) = table.as_object_mut() {
+            map.remove(TASK_TABLE);
+        }
+        Self::default()
+            .with_table(&table)
+            .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))
+    }
+
+    /// Applies a config file's learner keys (everything but its `task` table).
+    pub fn with_table(&self, table: &serde_json::Value) -> Result<Self> {
+        use inhand_core::overrides::merge_table;
+        let mut value =
+            serde_json::to_value(self).map_err(|e| LearnError::Config(e.to_string()))?;
+        let mut learner_keys = table.clone();
+        if let Some(map) = learner_keys.as_object_mut() {
+            map.remove(TASK_TABLE);
+        }
+        merge_table(&mut value, &Self::schema(), &learner_keys)
+            .map_err(|e| LearnError::Config(e.to_string()))?;
+        Self::from_value(value)
+    }
+
+    /// Applies `key=value` overrides; values are parsed as JSON (`3e-4`, `[64,64]`, `"gru"`),
+    /// falling back to a plain string (`network=gru`). Unknown keys are errors that list the
+    /// valid ones.
+    pub fn with_overrides<S: AsRef<str>>(&self, overrides: &[S]) -> Result<Self> {
+        use inhand_core::overrides::{set_path, split_key_value};
+        let mut value =
+            serde_json::to_value(self).map_err(|e| LearnError::Config(e.to_string()))?;
+        let schema = Self::schema();
+        for item in overrides {
+            let (key, v) =
+                split_key_value(item.as_ref()).map_err(|e| LearnError::Config(e.to_string()))?;
+            set_path(&mut value, &schema, key, v).map_err(|e| LearnError::Config(e.to_string()))?;
+        }
+        Self::from_value(value)
+    }
+
+    /// Reads a JSON tree (a config file's learner keys), unknown keys are errors.
+    pub fn from_value(value: serde_json::Value) -> Result<Self> {
+        let cfg: Self =
+            serde_json::from_value(value).map_err(|e| LearnError::Config(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
 
-    /// Applies `key=value` overrides; values are parsed as JSON (`3e-4`, `[64,64]`, `"gru"`),
-    /// falling back to a plain string (`network=gru`).
-    pub fn with_overrides<S: AsRef<str>>(&self, overrides: &[S]) -> Result<Self> {
-        let mut value =
-            serde_json::to_value(self).map_err(|e| LearnError::Config(e.to_string()))?;
-        let map = value
-            .as_object_mut()
-            .ok_or_else(|| LearnError::Config("config is not an object".into()))?;
-        for item in overrides {
-            let item = item.as_ref();
-            let (key, raw) = item
-                .split_once('=')
-                .ok_or_else(|| LearnError::Config(format!("override `{item}` is not key=value")))?;
-            let key = key.trim();
-            if !map.contains_key(key) {
-                return Err(LearnError::Config(format!("unknown key `{key}`")));
-            }
-            let parsed = serde_json::from_str(raw.trim())
-                .unwrap_or_else(|_| serde_json::Value::String(raw.trim().to_string()));
-            map.insert(key.to_string(), parsed);
-        }
-        let cfg: Self = serde_json::from_value(value).map_err(|e| {
-            LearnError::Config(format!(
-                "overrides {:?}: {e}",
-                overrides.iter().map(|s| s.as_ref()).collect::<Vec<_>>()
-            ))
-        })?;
-        cfg.validate()?;
-        Ok(cfg)
+    /// Every key with a value (optional ones filled): the valid keys of `--set`.
+    pub fn schema() -> serde_json::Value {
+        let full = Self {
+            observation_space: Some(String::new()),
+            rollout_steps: Some(1),
+            student_space: Some(String::new()),
+            min_log_std: Some(0.0),
+            ..Self::default()
+        };
+        serde_json::to_value(full).unwrap_or(serde_json::Value::Null)
     }
 
     /// Rejects settings that cannot run.
@@ -199,6 +290,19 @@ impl Config {
         }
         if self.clip.is_nan() || self.clip <= 0.0 {
             return bad("clip must be > 0");
+        }
+        if !(self.kl_target.is_finite() && self.kl_target >= 0.0) {
+            return bad("kl_target must be ≥ 0 (0 = fixed learning rates)");
+        }
+        let [lo, hi] = self.adaptive_lr_bounds;
+        if !(lo > 0.0 && hi >= lo && hi.is_finite()) {
+            return bad("adaptive_lr_bounds must be [low, high] with 0 < low ≤ high");
+        }
+        if !(self.observation_clip.is_finite() && self.observation_clip > 0.0) {
+            return bad("observation_clip must be > 0");
+        }
+        if self.min_log_std.is_some_and(|v| !v.is_finite()) {
+            return bad("min_log_std must be finite");
         }
         Ok(())
     }

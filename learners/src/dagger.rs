@@ -69,7 +69,7 @@ impl Dagger {
             .as_deref()
             .unwrap_or(&teacher.space_name)
             .to_string();
-        let student = Agent::new(
+        let mut student = Agent::new(
             spec,
             Some(&student_space),
             student_spec(&cfg),
@@ -78,6 +78,9 @@ impl Dagger {
             cfg.init_log_std,
             device,
         )?;
+        if cfg.normalize_observations {
+            student.enable_obs_norm(cfg.observation_clip);
+        }
         let optim = Adam::new(
             vec![ParamGroup::new(
                 cfg.student_lr,
@@ -139,6 +142,8 @@ impl Dagger {
         let mut env_actions = Vec::new();
         for t in 0..self.buffer.steps {
             let base = t * n;
+            // The teacher's statistics stay frozen; the student learns its own.
+            self.student.observe(env.observations(self.student.space));
             self.student.env_inputs(env, &s_state, &mut s_in);
             self.teacher.env_inputs(env, &t_state, &mut t_in);
             self.buffer.keep[base..base + n].copy_from_slice(&s_state.keep);

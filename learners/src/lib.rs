@@ -16,6 +16,7 @@ pub mod eval;
 pub mod kernels;
 pub mod metrics;
 pub mod nets;
+pub mod normalizer;
 pub mod optim;
 pub mod ppo;
 pub mod progress;

@@ -136,6 +136,23 @@ impl Adam {
         Ok(norm)
     }
 
+    /// Clamps the parameter `name` (master copy and variable) into `[lo, hi]`, e.g. a floor
+    /// on a log-std; returns whether the parameter exists.
+    pub fn clamp_parameter(&mut self, name: &str, lo: f32, hi: f32) -> Result<bool> {
+        for group in &mut self.groups {
+            if let Some(i) = group.names.iter().position(|n| n == name) {
+                let p = &mut group.params[i];
+                if p.iter().any(|&x| x < lo || x > hi) {
+                    p.iter_mut().for_each(|x| *x = x.clamp(lo, hi));
+                    let var = &group.vars[i];
+                    var.set(&Tensor::from_slice(p, var.shape(), var.device())?)?;
+                }
+                return Ok(true);
+            }
+        }
+        Ok(false)
+    }
+
     /// Moments as named tensors (`g{i}.{name}.m` / `.v`) for checkpoints.
     pub fn state_tensors(&self) -> Result<HashMap<String, Tensor>> {
         let mut out = HashMap::new();

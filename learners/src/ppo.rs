@@ -15,6 +15,7 @@ use crate::config::Config;
 use crate::distributions;
 use crate::error::{LearnError, Result};
 use crate::nets::{Hidden, NetSpec, StdKind};
+use crate::normalizer::RunningNorm;
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::rollout::{
     gather, minibatches, sequence_inputs, to_env_actions, MinibatchIndex, RolloutBuffer,
@@ -36,7 +37,16 @@ pub struct UpdateStats {
     pub approx_kl: f32,
     pub clip_fraction: f32,
     pub grad_norm: f32,
+    /// Mean policy standard deviation (normalized action units).
+    pub sigma: f32,
+    /// `1 − Var(returns − values) / Var(returns)` over the rollout.
+    pub explained_variance: f32,
+    /// Actor learning rate after the update (KL-adaptive when enabled).
+    pub actor_lr: f32,
 }
+
+/// Name of the state-independent log-std parameter.
+const LOG_STD_PARAM: &str = "actor.log_std";
 
 /// The PPO learner: agent, optimizer, rollout storage and sampling stream.
 pub struct Ppo {
@@ -44,6 +54,10 @@ pub struct Ppo {
     pub agent: Agent,
     pub optim: Adam,
     pub counters: Counters,
+    /// Running statistics of the returns the critic learns in normalized form.
+    pub value_norm: Option<RunningNorm>,
+    /// Multiplier of both learning rates, adapted to the KL target (1 when fixed).
+    pub lr_scale: f64,
     rng: ChaCha8Rng,
     state: Option<ActState>,
     buffer: RolloutBuffer,
@@ -85,7 +99,7 @@ impl Ppo {
                 spec.num_envs, cfg.num_envs
             )));
         }
-        let agent = Agent::new(
+        let mut agent = Agent::new(
             spec,
             cfg.observation_space.as_deref(),
             teacher_spec(&cfg),
@@ -94,6 +108,9 @@ impl Ppo {
             cfg.init_log_std,
             device,
         )?;
+        if cfg.normalize_observations {
+            agent.enable_obs_norm(cfg.observation_clip);
+        }
         let optim = Adam::new(
             vec![
                 ParamGroup::new(cfg.actor_lr, vars_with_prefix(&agent.varmap, "actor.")?)?,
@@ -109,11 +126,14 @@ impl Ppo {
             RolloutBuffer::new(steps, spec.num_envs, agent.input_dim(), spec.action_dim, 0);
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(1);
+        let value_norm = cfg.normalize_values.then(|| RunningNorm::new(1, 0.0));
         Ok(Self {
             cfg,
             agent,
             optim,
             counters: Counters::default(),
+            value_norm,
+            lr_scale: 1.0,
             rng,
             state: None,
             buffer,
@@ -137,6 +157,14 @@ impl Ppo {
         self.state = None;
     }
 
+    /// Critic outputs in return units (undoes value normalization).
+    fn denormalize(&self, values: &mut [f32]) {
+        if let Some(norm) = &self.value_norm {
+            let (mean, std) = (norm.mean1(), norm.std1());
+            values.iter_mut().for_each(|v| *v = *v * std + mean);
+        }
+    }
+
     /// Collects one rollout; returns the episodes that finished during it.
     #[allow(clippy::needless_range_loop)] // per-env rows of several arrays
     pub fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
@@ -154,12 +182,14 @@ impl Ppo {
         let mut env_actions = Vec::with_capacity(n * a_dim);
         let mut applied = vec![0.0f32; n * a_dim];
         for t in 0..self.buffer.steps {
+            self.agent.observe(env.observations(self.agent.space));
             self.agent.env_inputs(env, &state, &mut inputs);
             let keep_now = state.keep.clone();
             let out = self.agent.act(&inputs, &mut state)?;
-            let values = out
+            let mut values = out
                 .value
                 .ok_or_else(|| LearnError::Mismatch("PPO needs a critic".into()))?;
+            self.denormalize(&mut values);
             let base = t * n;
             for i in 0..n {
                 let row = i * a_dim..(i + 1) * a_dim;
@@ -203,7 +233,8 @@ impl Ppo {
                     &state,
                     &mut inputs,
                 );
-                let final_values = self.agent.values(&inputs, &state)?;
+                let mut final_values = self.agent.values(&inputs, &state)?;
+                self.denormalize(&mut final_values);
                 for &i in &truncated {
                     self.buffer.rewards[base + i] += gamma * final_values[i];
                 }
@@ -221,9 +252,13 @@ impl Ppo {
             let keep = Tensor::from_slice(&state.keep, (n, 1), &self.agent.device)?;
             masked.hidden.critic = Some(h.broadcast_mul(&keep)?);
         }
-        let last_values = self.agent.values(&inputs, &masked)?;
+        let mut last_values = self.agent.values(&inputs, &masked)?;
+        self.denormalize(&mut last_values);
         self.buffer
             .compute_gae(&last_values, gamma, self.cfg.gae_lambda);
+        if let Some(norm) = self.value_norm.as_mut() {
+            norm.update(&self.buffer.returns);
+        }
         self.state = Some(state);
         self.counters.env_steps += (self.buffer.steps * n) as u64;
         Ok(finished)
@@ -235,8 +270,6 @@ impl Ppo {
         let mut count = 0usize;
         let recurrent = self.agent.net.is_recurrent();
         let frac = lr_fraction(&self.cfg, self.counters.env_steps);
-        self.optim.groups[0].lr = self.cfg.actor_lr * frac;
-        self.optim.groups[1].lr = self.cfg.critic_lr * frac;
         for _ in 0..self.cfg.epochs {
             let mbs = minibatches(
                 self.buffer.steps,
@@ -246,7 +279,14 @@ impl Ppo {
                 &mut self.rng,
             );
             for mb in &mbs {
+                self.optim.groups[0].lr = self.cfg.actor_lr * frac * self.lr_scale;
+                self.optim.groups[1].lr = self.cfg.critic_lr * frac * self.lr_scale;
                 let s = self.minibatch_step(mb)?;
+                if let Some(floor) = self.cfg.min_log_std {
+                    self.optim.clamp_parameter(LOG_STD_PARAM, floor, f32::MAX)?;
+                }
+                self.adapt_lr(s.approx_kl);
+                sum.sigma += s.sigma;
                 sum.policy_loss += s.policy_loss;
                 sum.value_loss += s.value_loss;
                 sum.entropy += s.entropy;
@@ -265,7 +305,25 @@ impl Ppo {
             approx_kl: sum.approx_kl / c,
             clip_fraction: sum.clip_fraction / c,
             grad_norm: sum.grad_norm / c,
+            sigma: sum.sigma / c,
+            explained_variance: explained_variance(&self.buffer.values, &self.buffer.returns),
+            actor_lr: (self.cfg.actor_lr * frac * self.lr_scale) as f32,
         })
+    }
+
+    /// rl_games' adaptive rule on the minibatch's approx-KL.
+    fn adapt_lr(&mut self, approx_kl: f32) {
+        let target = self.cfg.kl_target;
+        if target <= 0.0 || !approx_kl.is_finite() {
+            return;
+        }
+        let [lo, hi] = self.cfg.adaptive_lr_bounds;
+        let (min_scale, max_scale) = (lo / self.cfg.actor_lr, hi / self.cfg.actor_lr);
+        if approx_kl > 2.0 * target {
+            self.lr_scale = (self.lr_scale / 1.5).max(min_scale);
+        } else if approx_kl < 0.5 * target {
+            self.lr_scale = (self.lr_scale * 1.5).min(max_scale);
+        }
     }
 
     fn minibatch_step(&mut self, mb: &MinibatchIndex) -> Result<UpdateStats> {
@@ -283,7 +341,12 @@ impl Ppo {
             &dev,
         )?;
         let old_logp = Tensor::from_vec(gather(&b.log_probs, 1, &mb.rows), rows, &dev)?;
-        let returns = Tensor::from_vec(gather(&b.returns, 1, &mb.rows), rows, &dev)?;
+        let mut returns = gather(&b.returns, 1, &mb.rows);
+        if let Some(norm) = &self.value_norm {
+            let (mean, std) = (norm.mean1(), norm.std1());
+            returns.iter_mut().for_each(|r| *r = (*r - mean) / std);
+        }
+        let returns = Tensor::from_vec(returns, rows, &dev)?;
         let mut adv = gather(&b.advantages, 1, &mb.rows);
         if self.cfg.normalize_advantages && rows > 1 {
             let mean = adv.iter().map(|&v| v as f64).sum::<f64>() / rows as f64;
@@ -308,6 +371,24 @@ impl Ppo {
         };
         ppo_step(&self.agent.net, &mut self.optim, &self.cfg, &batch)
     }
+}
+
+/// `1 − Var(returns − values) / Var(returns)` (NaN when the returns are constant).
+pub fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
+    let n = values.len().min(returns.len());
+    if n < 2 {
+        return f32::NAN;
+    }
+    let var = |f: &dyn Fn(usize) -> f64| {
+        let mean = (0..n).map(f).sum::<f64>() / n as f64;
+        (0..n).map(|i| (f(i) - mean).powi(2)).sum::<f64>() / n as f64
+    };
+    let var_returns = var(&|i| f64::from(returns[i]));
+    if var_returns <= 0.0 {
+        return f32::NAN;
+    }
+    let var_residual = var(&|i| f64::from(returns[i]) - f64::from(values[i]));
+    (1.0 - var_residual / var_returns) as f32
 }
 
 /// One PPO minibatch as tensors (rows step-major when `steps > 1`).
@@ -348,6 +429,7 @@ pub fn ppo_step(
     let policy_loss = surr1.minimum(&surr2)?.mean_all()?.neg()?;
     let value_loss = ((value - &b.returns)?.sqr()?.mean_all()? * 0.5)?;
     let entropy = distributions::entropy(&out.log_std)?.mean_all()?;
+    let sigma = out.log_std.exp()?.mean_all()?.to_scalar::<f32>()?;
     let loss = ((&policy_loss + (&value_loss * cfg.value_coef as f64)?)?
         - (&entropy * cfg.entropy_coef as f64)?)?;
     let grads = pass.backward(&loss)?;
@@ -367,6 +449,9 @@ pub fn ppo_step(
         approx_kl,
         clip_fraction: clipped.to_scalar::<f32>()?,
         grad_norm,
+        sigma,
+        explained_variance: f32::NAN,
+        actor_lr: f32::NAN,
     };
     if !stats.policy_loss.is_finite() || !stats.value_loss.is_finite() {
         return Err(LearnError::NonFinite(format!("losses {stats:?}")));

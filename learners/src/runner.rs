@@ -22,7 +22,18 @@ pub trait Learner {
     fn counters(&self) -> Counters;
     fn total_env_steps(&self) -> u64;
     fn checkpoint_every(&self) -> u64;
-    fn save(&self, dir: &std::path::Path, task: &str) -> Result<PathBuf>;
+    fn save(&self, dir: &std::path::Path, task: &SaveContext) -> Result<PathBuf>;
+}
+
+/// What a checkpoint records besides the learner: the task and the environment's curricula.
+#[derive(Clone, Debug, Default)]
+pub struct SaveContext {
+    /// The task name as given to `make_env`.
+    pub task: String,
+    /// The resolved task configuration (JSON; `null` when the task has none).
+    pub task_config: serde_json::Value,
+    /// [`VecEnv::training_state`] at the save.
+    pub env_state: serde_json::Value,
 }
 
 impl Learner for Ppo {
@@ -38,6 +49,9 @@ impl Learner for Ppo {
             s.approx_kl,
             s.clip_fraction,
             s.grad_norm,
+            s.sigma,
+            s.explained_variance,
+            s.actor_lr,
         ]
         .iter()
         .map(|&v| v as f64)
@@ -51,6 +65,9 @@ impl Learner for Ppo {
             "approx_kl",
             "clip_fraction",
             "grad_norm",
+            "sigma",
+            "explained_variance",
+            "actor_lr",
         ]
     }
     fn counters(&self) -> Counters {
@@ -62,10 +79,10 @@ impl Learner for Ppo {
     fn checkpoint_every(&self) -> u64 {
         self.cfg.checkpoint_every
     }
-    fn save(&self, dir: &std::path::Path, task: &str) -> Result<PathBuf> {
+    fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
         let meta = CheckpointMeta {
             role: "teacher".into(),
-            task: task.into(),
+            task: ctx.task.clone(),
             config: self.cfg.clone(),
             net: self.agent.net.spec.clone(),
             space_name: self.agent.space_name.clone(),
@@ -74,6 +91,11 @@ impl Learner for Ppo {
             rng: RngState::of(self.rng()),
             optimizer_steps: self.optim.step_count,
             teacher: None,
+            obs_norm: self.agent.obs_norm.clone(),
+            value_norm: self.value_norm.clone(),
+            lr_scale: Some(self.lr_scale),
+            task_config: ctx.task_config.clone(),
+            env_state: ctx.env_state.clone(),
         };
         checkpoint::save(dir, &self.agent, &self.optim, &meta)
     }
@@ -98,10 +120,10 @@ impl Learner for Dagger {
     fn checkpoint_every(&self) -> u64 {
         self.cfg.checkpoint_every
     }
-    fn save(&self, dir: &std::path::Path, task: &str) -> Result<PathBuf> {
+    fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
         let meta = CheckpointMeta {
             role: "student".into(),
-            task: task.into(),
+            task: ctx.task.clone(),
             config: self.cfg.clone(),
             net: self.student.net.spec.clone(),
             space_name: self.student.space_name.clone(),
@@ -110,6 +132,11 @@ impl Learner for Dagger {
             rng: RngState::of(self.rng()),
             optimizer_steps: self.optim.step_count,
             teacher: self.teacher_path.clone(),
+            obs_norm: self.student.obs_norm.clone(),
+            value_norm: None,
+            lr_scale: None,
+            task_config: ctx.task_config.clone(),
+            env_state: ctx.env_state.clone(),
         };
         checkpoint::save(dir, &self.student, &self.optim, &meta)
     }
@@ -121,8 +148,14 @@ pub struct RunOutput {
     /// Run directory: `metrics.csv`, `learning_curve.png`, `checkpoints/`.
     pub dir: Option<PathBuf>,
     pub task: String,
+    /// The resolved task configuration, recorded in every checkpoint.
+    pub task_config: serde_json::Value,
     pub show_progress: bool,
 }
+
+/// Columns every run logs after the learner's own: the episodes' mean final error (rotation
+/// distance to the goal for reorientation, rad) and goals reached per episode.
+pub const EPISODE_COLUMNS: [&str; 2] = ["final_error", "goals_per_episode"];
 
 /// What a finished run reports.
 #[derive(Clone, Debug)]
@@ -136,18 +169,34 @@ pub struct RunSummary {
     pub last_checkpoint: Option<PathBuf>,
 }
 
+fn save_context(out: &RunOutput, env: &dyn VecEnv) -> SaveContext {
+    SaveContext {
+        task: out.task.clone(),
+        task_config: out.task_config.clone(),
+        env_state: env.training_state(),
+    }
+}
+
 /// Trains until the learner's `total_env_steps`. The environment must be reset by the caller.
 pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> Result<RunSummary> {
     let start = Instant::now();
     let start_env_steps = learner.counters().env_steps;
+    let env_names = env.iteration_metric_names();
+    let mut names: Vec<&str> = learner.extra_names().to_vec();
+    names.extend(EPISODE_COLUMNS);
+    names.extend(env_names.iter().map(String::as_str));
     let mut log = match &out.dir {
         Some(dir) => {
-            let mut log = MetricsLog::open(&dir.join("metrics.csv"), learner.extra_names())?;
+            let mut log = MetricsLog::open(&dir.join("metrics.csv"), &names)?;
             log.truncate_after(learner.counters().updates)?;
             Some(log)
         }
         None => None,
     };
+    let wall_offset_s = log
+        .as_ref()
+        .and_then(|l| l.rows().last())
+        .map_or(0.0, |r| r.wall_s);
     let progress = Progress::new(
         learner.total_env_steps(),
         learner.counters().env_steps,
@@ -161,7 +210,23 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
         let t0 = Instant::now();
         let steps_before = learner.counters().env_steps;
         let episodes = learner.collect(env)?;
-        let extra = learner.update()?;
+        let mut extra = learner.update()?;
+        let errors: Vec<f64> = episodes.iter().filter_map(|e| e.final_error).collect();
+        extra.push(if errors.is_empty() {
+            f64::NAN
+        } else {
+            errors.iter().sum::<f64>() / errors.len() as f64
+        });
+        extra.push(if episodes.is_empty() {
+            f64::NAN
+        } else {
+            episodes
+                .iter()
+                .map(|e| f64::from(e.goals_reached))
+                .sum::<f64>()
+                / episodes.len() as f64
+        });
+        extra.extend(env.end_iteration()?);
         let c = learner.counters();
         let dt = t0.elapsed().as_secs_f64().max(1e-9);
         // Progress shows a running window so that sparse episode ends do not blank it.
@@ -178,7 +243,8 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
         let row = MetricsRow {
             update: c.updates,
             env_steps: c.env_steps,
-            wall_s: start.elapsed().as_secs_f64(),
+            // Resumed runs continue the wall clock of the rows before them.
+            wall_s: wall_offset_s + start.elapsed().as_secs_f64(),
             env_steps_per_s: (c.env_steps - steps_before) as f64 / dt,
             mean_return: mean(&episodes, |e| e.episode_return),
             success_rate: mean(&episodes, |e| if e.success { 1.0 } else { 0.0 }),
@@ -199,14 +265,14 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
             let every = learner.checkpoint_every();
             #[allow(clippy::manual_is_multiple_of)] // keeps the workspace's rust-version 1.86
             if every > 0 && c.updates % every == 0 {
-                last_checkpoint = Some(learner.save(dir, &out.task)?);
+                last_checkpoint = Some(learner.save(dir, &save_context(out, env))?);
             }
         }
     }
     progress.finish();
     if let (Some(dir), Some(log)) = (&out.dir, &log) {
         if let Some(ckpt) = &ckpt_dir {
-            last_checkpoint = Some(learner.save(ckpt, &out.task)?);
+            last_checkpoint = Some(learner.save(ckpt, &save_context(out, env))?);
         }
         plot_learning_curve(log.rows(), &dir.join("learning_curve.png"))?;
     }

@@ -3,8 +3,8 @@
 
 use candle_core::Device;
 use inhand_core::env::VecEnv;
-use inhand_learners::checkpoint::{load_optimizer, load_weights, read_meta, resolve};
-use inhand_learners::runner::{run, Learner, RunOutput};
+use inhand_learners::checkpoint::{load_agent, load_optimizer, load_weights, read_meta, resolve};
+use inhand_learners::runner::{run, Learner, RunOutput, SaveContext};
 use inhand_learners::{Config, Ppo};
 use inhand_tasks::pendulum::PendulumVecEnv;
 
@@ -19,6 +19,9 @@ fn save_resume_and_interrupted_write() {
             "rollout_steps=16",
             "total_env_steps=128",
             "checkpoint_every=1",
+            "normalize_observations=true",
+            "normalize_values=true",
+            "kl_target=0.01",
         ])
         .unwrap();
     let mut env = PendulumVecEnv::new(4, 0).unwrap();
@@ -26,6 +29,7 @@ fn save_resume_and_interrupted_write() {
     let out = RunOutput {
         dir: Some(dir.clone()),
         task: "pendulum".into(),
+        task_config: serde_json::json!({"recorded": true}),
         show_progress: false,
     };
     let summary = run(&mut ppo, &mut env, &out).unwrap();
@@ -66,6 +70,20 @@ fn save_resume_and_interrupted_write() {
     };
     assert_eq!(weights(&ppo), weights(&restored));
     assert_eq!(restored.rng(), ppo.rng());
+    // Normalizer statistics and the adapted learning rate travel with the checkpoint, and an
+    // agent rebuilt for evaluation acts exactly like the trained one.
+    assert_eq!(meta.value_norm, ppo.value_norm);
+    assert_eq!(meta.lr_scale, Some(ppo.lr_scale));
+    assert_eq!(meta.task_config, serde_json::json!({"recorded": true}));
+    let (agent, _) = load_agent(&ckpt, env.spec(), &Device::Cpu).unwrap();
+    assert_eq!(agent.obs_norm, ppo.agent.obs_norm);
+    assert!(agent.obs_norm.as_ref().is_some_and(|n| n.count > 100.0));
+    let state = agent.start(4).unwrap();
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    agent.env_inputs(&env, &state, &mut a);
+    ppo.agent.env_inputs(&env, &state, &mut b);
+    assert_eq!(a, b);
+    assert!(a.iter().all(|v| v.abs() <= 5.0));
 
     // A save killed before its rename: only a hidden temporary directory exists.
     std::fs::create_dir_all(dir.join("checkpoints/.update_00000003.tmp-1")).unwrap();
@@ -78,7 +96,11 @@ fn save_resume_and_interrupted_write() {
     // Saving again works and moves `latest`.
     restored.counters = meta.counters;
     restored.counters.updates += 1;
-    let new = restored.save(&dir.join("checkpoints"), "pendulum").unwrap();
+    let ctx = SaveContext {
+        task: "pendulum".into(),
+        ..SaveContext::default()
+    };
+    let new = restored.save(&dir.join("checkpoints"), &ctx).unwrap();
     assert_eq!(resolve(&dir).unwrap(), new);
     std::fs::remove_dir_all(&dir).ok();
 }

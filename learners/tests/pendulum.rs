@@ -124,16 +124,48 @@ fn ppo_gru_solves_pendulum() {
     );
 }
 
+/// The hand recipe's additions (observation and value normalization, KL-adaptive learning
+/// rate, log-std floor) on a problem solved in seconds: they must learn, not just run.
+#[test]
+fn normalized_kl_adaptive_ppo_solves_pendulum() {
+    let cfg = pendulum_config(NetworkKind::Mlp, 300_000)
+        .with_overrides(&[
+            "normalize_observations=true",
+            "normalize_values=true",
+            "kl_target=0.02",
+            "min_log_std=-2.0",
+            "reward_scale=1.0",
+        ])
+        .unwrap();
+    let (ppo, _) = train(&cfg);
+    assert!(ppo.agent.obs_norm.as_ref().is_some_and(|n| n.count > 1e5));
+    assert!(ppo.value_norm.as_ref().is_some_and(|n| n.std1() > 1.0));
+    assert!(ppo.lr_scale != 1.0, "the learning rate never adapted");
+    let mut eval_env = PendulumVecEnv::new(16, 1000).unwrap();
+    let report = evaluate(&ppo.agent, &mut eval_env, 1000, 32).unwrap();
+    println!(
+        "normalized, KL-adaptive MLP: {:.1} ± {:.1} (lr × {:.3})",
+        report.return_mean, report.return_std, ppo.lr_scale
+    );
+    assert!(
+        report.return_mean >= SOLVED_RETURN,
+        "normalized PPO return {}",
+        report.return_mean
+    );
+}
+
 #[test]
 fn same_seed_same_losses() {
     for network in [NetworkKind::Mlp, NetworkKind::Gru] {
         let cfg = pendulum_config(network, 4 * 16 * 128);
-        let runs: Vec<Vec<Vec<f64>>> = (0..2)
+        // Bit patterns, so that columns without a value (NaN) compare equal too.
+        let bits = |row: &[f64]| row.iter().map(|v| v.to_bits()).collect::<Vec<u64>>();
+        let runs: Vec<Vec<Vec<u64>>> = (0..2)
             .map(|_| {
                 let mut env = PendulumVecEnv::new(cfg.num_envs, cfg.seed).unwrap();
                 let mut ppo = Ppo::new(cfg.clone(), env.spec(), &Device::Cpu).unwrap();
                 let s = run(&mut ppo, &mut env, &RunOutput::default()).unwrap();
-                s.rows.iter().map(|r| r.extra.clone()).collect()
+                s.rows.iter().map(|r| bits(&r.extra)).collect()
             })
             .collect();
         assert!(runs[0].len() >= 4);
@@ -142,6 +174,6 @@ fn same_seed_same_losses() {
         let mut env = PendulumVecEnv::new(other.num_envs, other.seed).unwrap();
         let mut ppo = Ppo::new(other, env.spec(), &Device::Cpu).unwrap();
         let s = run(&mut ppo, &mut env, &RunOutput::default()).unwrap();
-        assert_ne!(s.rows[0].extra, runs[0][0]);
+        assert_ne!(bits(&s.rows[0].extra), runs[0][0]);
     }
 }
