@@ -50,49 +50,91 @@ fn parse_hand_task(task: &str) -> anyhow::Result<(TaskKind, ObjectChoice, String
     Ok((kind, choice, set.replace(':', "-")))
 }
 
-/// The batched environment of `task` on `backend` (ignored by tasks without physics engine).
-pub fn make_env(
-    task: &str,
-    backend: &str,
-    num_envs: usize,
-    seed: u64,
-) -> anyhow::Result<Box<dyn VecEnv>> {
+/// The hand-task kind of a task name (`None` for `pendulum`).
+pub fn hand_task_kind(task: &str) -> anyhow::Result<Option<TaskKind>> {
     if task == "pendulum" {
-        let _ = backend; // classic control: no physics engine
-        return Ok(Box::new(inhand_tasks::pendulum::PendulumVecEnv::new(
-            num_envs, seed,
-        )?));
+        return Ok(None);
     }
-    Ok(Box::new(make_hand_env(
-        task,
-        backend,
-        num_envs,
-        seed,
-        |_| {},
-    )?))
-}
-
-/// The hand environment of `task` (not `pendulum`) on `backend`; `adjust` may change the task
-/// configuration before the environment is built (e.g. the success threshold for evaluation).
-pub fn make_hand_env(
-    task: &str,
-    backend: &str,
-    num_envs: usize,
-    seed: u64,
-    adjust: impl FnOnce(&mut TaskConfig),
-) -> anyhow::Result<HandVecEnv> {
-    let (kind, objects, set_label) = parse_hand_task(task).with_context(|| {
+    let (kind, _, _) = parse_hand_task(task).with_context(|| {
         format!("task `{task}`; known tasks: {TASKS:?} (optionally TASK@SET:N)")
     })?;
-    let factory = inhand::backends::factory(backend)?;
-    let specs = objects.specs()?;
-    let mut config = TaskConfig::new(kind);
+    Ok(Some(kind))
+}
+
+/// The task configuration a hand task starts from: the preset's, with the state bank of the
+/// object set for `down-air` (`.inhand-cache/banks/<set>.bank`).
+pub fn preset_task_config(task: &str, preset: Preset) -> anyhow::Result<TaskConfig> {
+    let (kind, _, set_label) = parse_hand_task(task).with_context(|| {
+        format!("task `{task}`; known tasks: {TASKS:?} (optionally TASK@SET:N)")
+    })?;
+    let mut config = match preset {
+        Preset::Paper => TaskConfig::paper(kind),
+        Preset::Default => TaskConfig::recommended(kind),
+    };
     if kind == TaskKind::DownAir {
         config.state_bank.path = Some(PathBuf::from(format!(
             ".inhand-cache/banks/{set_label}.bank"
         )));
     }
-    adjust(&mut config);
+    Ok(config)
+}
+
+/// Named starting points for the task and learner settings (`--preset`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// The paper's tables exactly (PPO hyperparameters, rewards, uniform goals, no curriculum).
+    Paper,
+    /// The recipe that learns on a small CPU budget (README, "Training recipe").
+    Default,
+}
+
+/// The batched environment of `task` on `backend` (ignored by tasks without physics engine);
+/// hand tasks need their configuration.
+pub fn make_env(
+    task: &str,
+    backend: &str,
+    num_envs: usize,
+    seed: u64,
+    task_config: Option<&TaskConfig>,
+) -> anyhow::Result<Box<dyn VecEnv>> {
+    match task_config {
+        None if task == "pendulum" => {
+            let _ = backend; // classic control: no physics engine
+            Ok(Box::new(inhand_tasks::pendulum::PendulumVecEnv::new(
+                num_envs, seed,
+            )?))
+        }
+        None => bail!("task `{task}` needs a task configuration"),
+        Some(config) => Ok(Box::new(make_hand_env(
+            task,
+            backend,
+            num_envs,
+            seed,
+            config.clone(),
+        )?)),
+    }
+}
+
+/// The hand environment of `task` (not `pendulum`) on `backend` with a task configuration of
+/// the same kind.
+pub fn make_hand_env(
+    task: &str,
+    backend: &str,
+    num_envs: usize,
+    seed: u64,
+    config: TaskConfig,
+) -> anyhow::Result<HandVecEnv> {
+    let (kind, objects, _) = parse_hand_task(task).with_context(|| {
+        format!("task `{task}`; known tasks: {TASKS:?} (optionally TASK@SET:N)")
+    })?;
+    if config.kind != kind {
+        bail!(
+            "the task configuration is for `{}` but the task is `{task}`",
+            config.kind
+        );
+    }
+    let factory = inhand::backends::factory(backend)?;
+    let specs = objects.specs()?;
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut env =
         HandVecEnv::new(config, factory, specs, num_envs, threads).with_context(|| {

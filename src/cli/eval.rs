@@ -16,7 +16,10 @@ use inhand_tasks::HandVecEnv;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::envs::{make_env, make_hand_env};
+use super::envs::{hand_task_kind, make_env, make_hand_env, Preset};
+use super::learn::{resolve_task_config, split_overrides};
+use inhand_tasks::goals::{GoalConfig, GoalDistribution};
+use inhand_tasks::TaskConfig;
 
 #[derive(Args, Clone, Debug)]
 pub struct EvalArgs {
@@ -48,6 +51,131 @@ pub struct EvalArgs {
     /// Directory for the CSVs (default: the checkpoint, or `runs/random-<task>-<backend>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// `train`: the goal distribution the checkpoint was trained towards (its curriculum's
+    /// target); `reached`: the goal distribution its curriculum had reached when it was saved;
+    /// `paper`: the paper's protocol, uniform SO(3) goals whatever the run trained with. All
+    /// end episodes on success, with no curriculum and no goal resampling.
+    #[arg(long, value_enum, default_value = "train")]
+    pub protocol: Protocol,
+    /// With `--random-policy`: take the task settings (and curriculum level) of this
+    /// checkpoint, so the baseline runs on the same goal distribution.
+    #[arg(long, value_name = "CKPT")]
+    pub like: Option<PathBuf>,
+    /// Task settings for `--random-policy` (and checkpoints saved without them).
+    #[arg(long, value_enum, default_value = "default")]
+    pub preset: Preset,
+    /// Task overrides, `--set task.KEY=VALUE` (e.g. the goal range of a baseline).
+    #[arg(long = "set", value_name = "task.KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+/// Which goal distribution an evaluation measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Protocol {
+    Train,
+    Reached,
+    Paper,
+}
+
+/// The success threshold a saved curriculum had reached.
+pub fn reached_threshold(env_state: &serde_json::Value) -> Option<f64> {
+    env_state
+        .get("goal_curriculum")?
+        .get("threshold_rad")?
+        .as_f64()
+}
+
+/// After `train`: the final checkpoint and uniform random actions through the evaluation
+/// harness on the goals the run had reached (or its target without a curriculum), mean
+/// actions, one seed; prints both and where the CSVs are.
+pub fn summary_after_training(
+    checkpoint: &Path,
+    backend: &str,
+    episodes_per_object: usize,
+    num_envs: usize,
+) -> anyhow::Result<()> {
+    let meta = read_meta(checkpoint)?;
+    if meta.task_config.is_null() || episodes_per_object == 0 {
+        return Ok(());
+    }
+    let reached = reached_threshold(&meta.env_state);
+    let threshold = match reached {
+        Some(t) => t,
+        None => meta
+            .task_config
+            .pointer("/termination/success_threshold_rad")
+            .and_then(|v| v.as_f64())
+            .unwrap_or(0.1),
+    };
+    let protocol = if reached.is_some() {
+        Protocol::Reached
+    } else {
+        Protocol::Train
+    };
+    println!("evaluation of the final checkpoint next to random actions (same goals):");
+    let base = EvalArgs {
+        checkpoint: Some(checkpoint.to_path_buf()),
+        random_policy: false,
+        backend: backend.to_string(),
+        task: None,
+        episodes_per_object,
+        seeds: vec![0],
+        success_threshold_rad: vec![threshold],
+        num_envs,
+        torques: false,
+        out: None,
+        protocol,
+        like: None,
+        preset: Preset::Default,
+        overrides: Vec::new(),
+    };
+    eval(base.clone())?;
+    let run_dir = checkpoint
+        .parent()
+        .and_then(Path::parent)
+        .unwrap_or(checkpoint);
+    eval(EvalArgs {
+        checkpoint: None,
+        random_policy: true,
+        like: Some(checkpoint.to_path_buf()),
+        out: Some(run_dir.join("random_baseline")),
+        ..base
+    })
+}
+
+/// The goal distribution a saved curriculum had reached (`env_state.goal_curriculum.goals`).
+fn reached_goals(env_state: &serde_json::Value) -> Option<GoalConfig> {
+    let goals = env_state.get("goal_curriculum")?.get("goals")?;
+    serde_json::from_value(goals.clone()).ok()
+}
+
+/// The task configuration an evaluation runs: the checkpoint's (or the preset's) with
+/// evaluation rules: no curriculum, no goal resampling (success ends the episode), goals that
+/// start within θ̄ redrawn, θ̄ and the reward's bonus threshold from `--success-threshold-rad`,
+/// and uniform goals under `--protocol paper`.
+pub fn evaluation_task_config(
+    mut config: TaskConfig,
+    protocol: Protocol,
+    reached: Option<&GoalConfig>,
+    threshold_rad: f64,
+) -> TaskConfig {
+    if let (Protocol::Reached, Some(goals)) = (protocol, reached) {
+        config.goals = goals.clone();
+    }
+    config.goal_curriculum = None;
+    config.goals.resample_on_success = false;
+    config.goals.exclude_start_within_threshold = true;
+    config.termination.success_threshold_rad = threshold_rad;
+    config.reorient_reward.bonus_threshold_rad = threshold_rad;
+    if protocol == Protocol::Paper {
+        config.goals.distribution = GoalDistribution::Uniform;
+    }
+    if let Some(g) = &config.gravity_curriculum {
+        // Evaluated at the final gravity, not where a curriculum starts.
+        config.gravity_z_m_s2 = g.final_gravity_z_m_s2;
+        config.gravity_curriculum = None;
+    }
+    config
 }
 
 /// What is evaluated.
@@ -57,26 +185,70 @@ enum Policy {
 }
 
 pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
-    let (policy, task) = match (&args.checkpoint, args.random_policy) {
+    let (learner_keys, task_overrides) = split_overrides(&args.overrides);
+    if !learner_keys.is_empty() {
+        bail!("eval takes only task settings (`--set task.KEY=VALUE`), got {learner_keys:?}");
+    }
+    let like = match (&args.like, args.random_policy) {
+        (Some(_), false) => bail!("--like CKPT is for --random-policy"),
+        (Some(path), true) => Some(read_meta(&checkpoint::resolve(path)?)?),
+        (None, _) => None,
+    };
+    let (policy, task, saved_task_config, env_state) = match (&args.checkpoint, args.random_policy)
+    {
         (Some(_), true) => bail!("give a checkpoint or --random-policy, not both"),
         (None, false) => bail!("give a checkpoint to evaluate (or --random-policy --task TASK)"),
         (None, true) => {
-            let task = args.task.clone().context("--random-policy needs --task")?;
-            (Policy::Random, task)
+            let task = match (&args.task, &like) {
+                (Some(t), _) => t.clone(),
+                (None, Some(meta)) => meta.task.clone(),
+                (None, None) => bail!("--random-policy needs --task (or --like CKPT)"),
+            };
+            let (saved, state) = like
+                .as_ref()
+                .map(|m| (m.task_config.clone(), m.env_state.clone()))
+                .unwrap_or_default();
+            (Policy::Random, task, saved, state)
         }
         (Some(path), false) => {
             let path = checkpoint::resolve(path)?;
             let meta = read_meta(&path)?;
-            let task = args.task.clone().unwrap_or(meta.task);
+            let task = args.task.clone().unwrap_or(meta.task.clone());
+            let saved = meta.task_config.clone();
+            let saved_kind = saved
+                .get("kind")
+                .and_then(|k| k.as_str())
+                .map(str::to_string);
+            if let (Some(saved_kind), Some(kind)) = (saved_kind, hand_task_kind(&task)?) {
+                if saved_kind != kind.name() {
+                    bail!(
+                        "{} was trained on the `{saved_kind}` task; `--task {task}` is another task (its observations mean other things): evaluate it on a `{saved_kind}@…` task",
+                        path.display()
+                    );
+                }
+            }
             (
                 Policy::Checkpoint {
                     path,
                     role: meta.role,
                 },
                 task,
+                saved,
+                meta.env_state.clone(),
             )
         }
     };
+    let reached = reached_goals(&env_state);
+    if args.protocol == Protocol::Reached && reached.is_none() {
+        bail!("--protocol reached needs a checkpoint saved with a goal curriculum");
+    }
+    let task_config = resolve_task_config(
+        &task,
+        args.preset,
+        Some(&saved_task_config),
+        None,
+        &task_overrides,
+    )?;
     let out_dir = match (&args.out, &policy) {
         (Some(dir), _) => dir.clone(),
         (None, Policy::Checkpoint { path, .. }) => path.clone(),
@@ -93,9 +265,15 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         Policy::Random => "uniform random actions".to_string(),
     };
     for &threshold in &args.success_threshold_rad {
-        let mut env = make_hand_env(&task, &args.backend, args.num_envs, args.seeds[0], |c| {
-            c.termination.success_threshold_rad = threshold;
-        })?;
+        let config = evaluation_task_config(
+            task_config
+                .clone()
+                .context("the hand tasks have a task configuration")?,
+            args.protocol,
+            reached.as_ref(),
+            threshold,
+        );
+        let mut env = make_hand_env(&task, &args.backend, args.num_envs, args.seeds[0], config)?;
         let report = run_harness(&args, &policy, &mut env)?;
         let overall = report.overall();
         let per_seed = |f: fn(&inhand_tasks::evaluation::SeedResult) -> f64| {
@@ -103,8 +281,10 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         };
         let (length, ret) = (per_seed(|s| s.mean_length()), per_seed(|s| s.mean_return()));
         println!(
-            "{label} on {task} ({}), θ̄ = {threshold} rad: success {:.4} ± {:.4} over {} seeds × {} objects × {} episodes; episode length {:.1} ± {:.1} steps, return {:.2} ± {:.2}",
+            "{label} on {task} ({}, {:?} protocol, {:?} goals), θ̄ = {threshold} rad: success {:.4} ± {:.4} over {} seeds × {} objects × {} episodes; episode length {:.1} ± {:.1} steps, return {:.2} ± {:.2}",
             args.backend,
+            args.protocol,
+            env.config().goals.distribution,
             overall.mean,
             overall.std,
             report.seeds.len(),
@@ -229,7 +409,7 @@ fn eval_episodes(
         bail!("--random-policy is for the hand tasks");
     };
     let device = inhand_learners::device::default_device()?;
-    let mut env = make_env(task, &args.backend, args.num_envs, args.seeds[0])?;
+    let mut env = make_env(task, &args.backend, args.num_envs, args.seeds[0], None)?;
     let (agent, _) = load_agent(path, env.spec(), &device)?;
     let episodes = args.episodes_per_object * args.seeds.len();
     let report = inhand_learners::eval::evaluate(&agent, env.as_mut(), args.seeds[0], episodes)?;

@@ -5,26 +5,37 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
-use inhand_learners::checkpoint::{self, load_agent, load_optimizer, load_weights, read_meta};
+use inhand_learners::checkpoint::{
+    self, load_agent, load_optimizer, load_weights, read_meta, CheckpointMeta,
+};
+use inhand_learners::config::{read_config_file, TASK_TABLE};
 use inhand_learners::runner::{run, RunOutput};
 use inhand_learners::{Config, Dagger, Ppo};
+use inhand_tasks::TaskConfig;
 
-use super::envs::make_env;
+use super::envs::{hand_task_kind, make_env, preset_task_config, Preset};
 
 /// Options shared by `train` and `distill`.
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
     /// Task: `up`, `down-table`, `down-air`, `lift` (optionally `TASK@egad:N`,
-    /// `TASK@daily:N`, `TASK@cube`) or `pendulum`; see `cli/envs.rs`.
-    #[arg(long, default_value = "up")]
+    /// `TASK@daily:N`, `TASK@cube`; a bare task uses `@egad:8`) or `pendulum`; see
+    /// `cli/envs.rs`. The default is the cube stage of the palm-up task.
+    #[arg(long, default_value = "up@cube")]
     pub task: String,
     /// Physics backend (tasks without physics ignore it).
     #[arg(long, default_value = "rapier")]
     pub backend: String,
-    /// Hyperparameters from a JSON or TOML file (defaults: the paper's table).
+    /// Starting point of every setting: `default` (the recipe that learns on a small CPU
+    /// budget) or `paper` (the paper's tables exactly).
+    #[arg(long, value_enum, default_value = "default")]
+    pub preset: Preset,
+    /// Settings from a JSON or TOML file over the preset: learner keys at the top, task keys in
+    /// a `[task]` table.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Override any hyperparameter: `--set key=value` (repeatable; value parsed as JSON).
+    /// Override any setting: `--set key=value` for the learner, `--set task.key.sub=value` for
+    /// the task (repeatable; value parsed as JSON, `null` turns an optional section off).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
     #[arg(long)]
@@ -48,6 +59,10 @@ pub struct RunArgs {
 pub struct TrainArgs {
     #[command(flatten)]
     pub run: RunArgs,
+    /// Hand tasks: after training, evaluate the final checkpoint and random actions on this
+    /// many episodes per object (mean actions, seed 0; 0 skips it).
+    #[arg(long, default_value_t = 16)]
+    pub final_eval_episodes: usize,
 }
 
 #[derive(Args, Clone, Debug)]
@@ -59,28 +74,97 @@ pub struct DistillArgs {
     pub run: RunArgs,
 }
 
-/// Initial log-std of the hand teachers (the paper does not give one). With σ = 1 the action
-/// penalty −0.1·‖a‖² of Eq. 1 outweighs the rotation reward, and the policy first learns to end
-/// episodes by dropping the object: measured on `up@egad:8`, σ = 1 needed ≈ 4.5 M steps to reach
-/// a mean return of 55, σ = e⁻¹ ≈ 0.37 was at ≈ 60 after 0.5 M (README, documented runs).
-const HAND_INIT_LOG_STD: f32 = -1.0;
+/// Prefix of `--set` keys that go to the task configuration.
+const TASK_PREFIX: &str = "task.";
 
-fn config_of(args: &RunArgs, resumed: Option<Config>) -> anyhow::Result<Config> {
-    let mut cfg = match (&resumed, &args.config) {
-        (Some(c), _) => c.clone(),
-        (None, Some(path)) => Config::from_file(path)?,
-        (None, None) => Config::default(),
-    };
-    if resumed.is_none() && args.task != "pendulum" {
-        // The hand tasks' observations already end with the previous action (the paper's
-        // s_t, a_{t-1}); the learner must not append it a second time.
-        cfg.prev_action_input = false;
-        if args.config.is_none() {
-            // A default only: a config file (and `--set`) keeps its own value.
-            cfg.init_log_std = HAND_INIT_LOG_STD;
+/// Splits `--set` items into learner and task (`task.`-prefixed, prefix removed) overrides.
+pub fn split_overrides(items: &[String]) -> (Vec<String>, Vec<String>) {
+    let (task, learner): (Vec<&String>, Vec<&String>) = items
+        .iter()
+        .partition(|s| s.trim_start().starts_with(TASK_PREFIX));
+    (
+        learner.into_iter().cloned().collect(),
+        task.into_iter()
+            .map(|s| s.trim_start()[TASK_PREFIX.len()..].to_string())
+            .collect(),
+    )
+}
+
+/// The task configuration of a run: `saved` (a resumed run's or a teacher's) or else the
+/// preset's, then the config file's `[task]` table, then the `--set task.*` overrides. `None`
+/// for Pendulum.
+pub fn resolve_task_config(
+    task: &str,
+    preset: Preset,
+    saved: Option<&serde_json::Value>,
+    file_table: Option<&serde_json::Value>,
+    task_overrides: &[String],
+) -> anyhow::Result<Option<TaskConfig>> {
+    let table = file_table.and_then(|t| t.get(TASK_TABLE));
+    if hand_task_kind(task)?.is_none() {
+        if table.is_some() || !task_overrides.is_empty() {
+            anyhow::bail!("task `{task}` has no task settings: drop the `task` keys");
         }
+        return Ok(None);
     }
-    let mut overrides = args.overrides.clone();
+    let base = match saved.filter(|v| !v.is_null()) {
+        Some(saved) => serde_json::from_value::<TaskConfig>(saved.clone())
+            .context("the checkpoint's task configuration does not fit this version of inhand")?,
+        None => preset_task_config(task, preset)?,
+    };
+    let config = base
+        .with_overrides(table, task_overrides)
+        .context("task settings (`--set task.KEY=VALUE`, or a `[task]` table)")?;
+    Ok(Some(config))
+}
+
+/// Learner and task settings of a run. A resumed run continues with its checkpoint's settings
+/// (only `--set`, `--num-envs`, `--total-steps` and `--seed` change them); `task_base` is a
+/// saved task configuration to start from (a DAgger teacher's).
+fn config_of(
+    args: &RunArgs,
+    resumed: Option<&CheckpointMeta>,
+    task_base: Option<&serde_json::Value>,
+) -> anyhow::Result<(Config, Option<TaskConfig>)> {
+    let (learner_overrides, task_overrides) = split_overrides(&args.overrides);
+    let file_table = match (&resumed, &args.config) {
+        (None, Some(path)) => Some(read_config_file(path)?),
+        _ => None,
+    };
+    let hand = hand_task_kind(&args.task)?.is_some();
+    let mut cfg = match resumed {
+        Some(meta) => meta.config.clone(),
+        None => {
+            let base = match (args.preset, hand) {
+                (Preset::Default, true) => Config::recommended_hand(),
+                (Preset::Paper, true) => Config {
+                    // The hand tasks' observations already end with the previous action (the
+                    // paper's s_t, a_{t-1}); the learner must not append it a second time.
+                    prev_action_input: false,
+                    // The paper gives no initial σ; with σ = 1 the action penalty of Eq. 1
+                    // first teaches the policy to drop the object (README, documented runs).
+                    init_log_std: -1.0,
+                    ..Config::paper()
+                },
+                (_, false) => Config::default(),
+            };
+            match (&file_table, &args.config) {
+                (Some(table), Some(path)) => base
+                    .with_table(table)
+                    .with_context(|| format!("{}", path.display()))?,
+                _ => base,
+            }
+        }
+    };
+    let saved = resumed.map(|m| &m.task_config).or(task_base);
+    let task_config = resolve_task_config(
+        &args.task,
+        args.preset,
+        saved,
+        file_table.as_ref(),
+        &task_overrides,
+    )?;
+    let mut overrides = learner_overrides;
     if let Some(n) = args.num_envs {
         overrides.push(format!("num_envs={n}"));
     }
@@ -97,7 +181,30 @@ fn config_of(args: &RunArgs, resumed: Option<Config>) -> anyhow::Result<Config> 
             .num_threads(cfg.threads)
             .build_global();
     }
-    Ok(cfg)
+    Ok((cfg, task_config))
+}
+
+fn task_config_json(task_config: &Option<TaskConfig>) -> anyhow::Result<serde_json::Value> {
+    Ok(match task_config {
+        Some(c) => serde_json::to_value(c)?,
+        None => serde_json::Value::Null,
+    })
+}
+
+/// Writes the resolved settings of a run next to its metrics (`run_config.json`), atomically.
+fn write_run_config(
+    dir: &Path,
+    cfg: &Config,
+    task_config: &Option<TaskConfig>,
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let json = serde_json::json!({ "learner": cfg, "task": task_config_json(task_config)? });
+    let path = dir.join("run_config.json");
+    let tmp = dir.join(".run_config.json.tmp");
+    std::fs::write(&tmp, serde_json::to_string_pretty(&json)?)
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
 }
 
 fn run_dir(args: &RunArgs, kind: &str) -> PathBuf {
@@ -121,15 +228,25 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let dir = run_dir(a, "train");
     let resume = resume_point(a, &dir)?;
     let meta = resume.as_deref().map(read_meta).transpose()?;
-    let cfg = config_of(a, meta.as_ref().map(|m| m.config.clone()))?;
+    let (cfg, task_config) = config_of(a, meta.as_ref(), None)?;
+    write_run_config(&dir, &cfg, &task_config)?;
     let device = inhand_learners::device::default_device()?;
-    let mut env = make_env(&a.task, &a.backend, cfg.num_envs, cfg.seed)?;
+    let mut env = make_env(
+        &a.task,
+        &a.backend,
+        cfg.num_envs,
+        cfg.seed,
+        task_config.as_ref(),
+    )?;
     let mut ppo = Ppo::new(cfg.clone(), env.spec(), &device)?;
     if let (Some(ckpt), Some(meta)) = (&resume, &meta) {
         load_weights(ckpt, &mut ppo.agent)?;
         load_optimizer(ckpt, &mut ppo.optim, meta.optimizer_steps)?;
         ppo.counters = meta.counters;
         ppo.set_rng(meta.rng.restore());
+        ppo.value_norm = meta.value_norm.clone();
+        ppo.lr_scale = meta.lr_scale.unwrap_or(1.0);
+        env.restore_training_state(&meta.env_state)?;
         // The environment cannot be saved: it restarts from a seed derived from the position.
         env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
         log::info!(
@@ -148,6 +265,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let out = RunOutput {
         dir: Some(dir.clone()),
         task: a.task.clone(),
+        task_config: task_config_json(&task_config)?,
         show_progress: !a.quiet,
     };
     let summary = run(&mut ppo, env.as_mut(), &out)?;
@@ -159,8 +277,21 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         summary.counters.env_steps,
         summary.wall_s,
         sps,
-        summary.last_checkpoint.map(|p| p.display().to_string()).unwrap_or_default()
+        summary.last_checkpoint.as_ref().map(|p| p.display().to_string()).unwrap_or_default()
     );
+    println!(
+        "metrics: {}, learning curve: {}",
+        dir.join("metrics.csv").display(),
+        dir.join("learning_curve.png").display()
+    );
+    if let (Some(ckpt), true) = (&summary.last_checkpoint, task_config.is_some()) {
+        super::eval::summary_after_training(
+            ckpt,
+            &a.backend,
+            args.final_eval_episodes,
+            cfg.num_envs.min(16),
+        )?;
+    }
     Ok(())
 }
 
@@ -170,10 +301,24 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     let dir = run_dir(a, "distill");
     let resume = resume_point(a, &dir)?;
     let meta = resume.as_deref().map(read_meta).transpose()?;
-    let cfg = config_of(a, meta.as_ref().map(|m| m.config.clone()))?;
-    let device = inhand_learners::device::default_device()?;
-    let mut env = make_env(&a.task, &a.backend, cfg.num_envs, cfg.seed)?;
     let teacher_path = checkpoint::resolve(&args.teacher)?;
+    let teacher_meta = read_meta(&teacher_path)?;
+    // A student learns its teacher's task unless told otherwise: start from its settings, on
+    // the curriculum's target directly (a teacher that finished its curriculum shows the way).
+    let mut teacher_task = teacher_meta.task_config.clone();
+    if let Some(map) = teacher_task.as_object_mut() {
+        map.insert("goal_curriculum".into(), serde_json::Value::Null);
+    }
+    let (cfg, task_config) = config_of(a, meta.as_ref(), Some(&teacher_task))?;
+    write_run_config(&dir, &cfg, &task_config)?;
+    let device = inhand_learners::device::default_device()?;
+    let mut env = make_env(
+        &a.task,
+        &a.backend,
+        cfg.num_envs,
+        cfg.seed,
+        task_config.as_ref(),
+    )?;
     let (teacher, _) = load_agent(&teacher_path, env.spec(), &device)?;
     let mut dagger = Dagger::new(cfg.clone(), env.spec(), teacher, &device)?;
     dagger.teacher_path = Some(teacher_path);
@@ -182,11 +327,13 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
         load_optimizer(ckpt, &mut dagger.optim, meta.optimizer_steps)?;
         dagger.counters = meta.counters;
         dagger.set_rng(meta.rng.restore());
+        env.restore_training_state(&meta.env_state)?;
         env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
     }
     let out = RunOutput {
         dir: Some(dir.clone()),
         task: a.task.clone(),
+        task_config: task_config_json(&task_config)?,
         show_progress: !a.quiet,
     };
     let summary = run(&mut dagger, env.as_mut(), &out)?;
