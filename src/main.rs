@@ -33,6 +33,8 @@ enum Command {
     /// Evaluate a checkpoint (mean actions) or a random baseline: success mean ± std over seeds,
     /// overall and per object (CSV), at one or more success thresholds.
     Eval(cli::eval::EvalArgs),
+    /// Draw a run's learning curve from its metrics.csv (also for runs still going or stopped).
+    Plot(cli::learn::PlotArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -48,5 +50,6 @@ fn main() -> anyhow::Result<()> {
         Command::Train(args) => cli::learn::train(args),
         Command::Distill(args) => cli::learn::distill(args),
         Command::Eval(args) => cli::eval::eval(args),
+        Command::Plot(args) => cli::learn::plot(args),
     }
 }

@@ -151,3 +151,115 @@ fn bad_eval_calls_fail_with_a_message() {
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
 }
+
+/// Task settings reach `train` from a config file's `[task]` table and `--set task.*`; the run
+/// records them, `eval` rebuilds that task (and the paper's protocol on request), and bad keys,
+/// values and presets fail with messages that say what is valid.
+#[test]
+fn task_settings_from_file_and_set_reach_the_run_and_eval() {
+    let dir = scratch("task-config");
+    std::fs::write(
+        dir.join("c.toml"),
+        "epochs = 2\n[task.goals]\ndistribution = \"palm_normal\"\nmin_angle_rad = 0.6\n",
+    )
+    .unwrap();
+    let text = ok(
+        &dir,
+        &[
+            "train",
+            "--task",
+            "up@cube",
+            "--num-envs",
+            "2",
+            "--total-steps",
+            "64",
+            "--config",
+            "c.toml",
+            "--set",
+            "task.termination.max_episode_steps=40",
+            "--set",
+            "task.randomization.observation_noise=0.002",
+            "--out",
+            "run",
+            "--quiet",
+            "--final-eval-episodes",
+            "2",
+        ],
+    );
+    assert!(text.contains("uniform random actions"), "{text}");
+    let run_config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run/run_config.json")).unwrap())
+            .unwrap();
+    assert_eq!(run_config["learner"]["epochs"], 2);
+    assert_eq!(run_config["task"]["goals"]["distribution"], "palm_normal");
+    assert_eq!(run_config["task"]["termination"]["max_episode_steps"], 40);
+    assert_eq!(
+        run_config["task"]["randomization"]["observation_noise"],
+        0.002
+    );
+    let header = std::fs::read_to_string(dir.join("run/metrics.csv")).unwrap();
+    for column in [
+        "sigma",
+        "approx_kl",
+        "explained_variance",
+        "final_error",
+        "goal_level",
+    ] {
+        assert!(header.lines().next().unwrap().contains(column), "{column}");
+    }
+    for protocol in ["train", "paper"] {
+        let text = ok(
+            &dir,
+            &[
+                "eval",
+                "run",
+                "--episodes-per-object",
+                "1",
+                "--seeds",
+                "0",
+                "--num-envs",
+                "2",
+                "--success-threshold-rad",
+                "0.4",
+                "--protocol",
+                protocol,
+                "--out",
+                protocol,
+            ],
+        );
+        let want = if protocol == "paper" {
+            "Uniform goals"
+        } else {
+            "PalmNormal goals"
+        };
+        assert!(text.contains(want), "{protocol}: {text}");
+    }
+    for (args, needle) in [
+        (
+            vec!["--set", "task.termination.sucess_threshold_rad=0.2"],
+            "success_threshold_rad",
+        ),
+        (
+            vec!["--set", "task.goals.max_angle_rad=9"],
+            "goals.max_angle_rad",
+        ),
+        (vec!["--preset", "fancy"], "paper"),
+        (vec!["--set", "nonsense=1"], "valid keys"),
+    ] {
+        let mut all = vec![
+            "train",
+            "--task",
+            "up@cube",
+            "--num-envs",
+            "2",
+            "--total-steps",
+            "32",
+        ];
+        all.extend(args.iter().copied());
+        let out = inhand(&dir, &all);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+    }
+}

@@ -18,6 +18,7 @@ pub mod metrics;
 pub mod nets;
 pub mod normalizer;
 pub mod optim;
+pub mod plot;
 pub mod ppo;
 pub mod progress;
 pub mod rollout;

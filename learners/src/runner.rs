@@ -9,7 +9,8 @@ use inhand_core::env::{EpisodeRecord, VecEnv};
 use crate::checkpoint::{self, CheckpointMeta, RngState};
 use crate::dagger::Dagger;
 use crate::error::Result;
-use crate::metrics::{plot_learning_curve, MetricsLog, MetricsRow};
+use crate::metrics::{MetricsLog, MetricsRow};
+use crate::plot::plot_learning_curve;
 use crate::ppo::{Counters, Ppo};
 use crate::progress::Progress;
 
@@ -274,7 +275,12 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
         if let Some(ckpt) = &ckpt_dir {
             last_checkpoint = Some(learner.save(ckpt, &save_context(out, env))?);
         }
-        plot_learning_curve(log.rows(), &dir.join("learning_curve.png"))?;
+        plot_learning_curve(
+            log.rows(),
+            log.extra_names(),
+            &out.task,
+            &dir.join("learning_curve.png"),
+        )?;
     }
     Ok(RunSummary {
         counters: learner.counters(),

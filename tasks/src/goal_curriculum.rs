@@ -45,7 +45,7 @@ impl Default for GoalCurriculumConfig {
     fn default() -> Self {
         Self {
             window_episodes: 512,
-            advance_success_rate: 0.6,
+            advance_success_rate: 0.45,
             start_max_angle_rad: 1.0,
             angle_step_rad: 0.25,
             tilt_step_rad: 0.25,
