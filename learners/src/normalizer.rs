@@ -106,7 +106,8 @@ impl RunningNorm {
             ));
         }
         let finite = self.mean.iter().chain(&self.var).all(|v| v.is_finite());
-        if !finite || self.var.iter().any(|&v| v < 0.0) || !(self.count > 0.0) {
+        if !finite || self.var.iter().any(|&v| v < 0.0) || self.count.is_nan() || self.count <= 0.0
+        {
             return Err("normalizer statistics are not finite or negative".into());
         }
         Ok(())
