@@ -25,6 +25,7 @@ pub mod rollout;
 pub mod runner;
 pub mod threads;
 
+pub use candle_core::Device;
 pub use config::{Config, NetworkKind};
 pub use dagger::Dagger;
 pub use error::{LearnError, Result};

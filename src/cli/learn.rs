@@ -222,22 +222,41 @@ fn resume_point(args: &RunArgs, dir: &Path) -> anyhow::Result<Option<PathBuf>> {
     })?))
 }
 
+/// What a run starts from: learner and task settings, device, environment.
+type PreparedRun = (
+    Config,
+    Option<TaskConfig>,
+    inhand_learners::Device,
+    Box<dyn inhand::core::env::VecEnv>,
+);
+
+/// Settings, recorded `run_config.json`, device and environment of a run.
+fn prepare_run(
+    args: &RunArgs,
+    dir: &Path,
+    resumed: Option<&CheckpointMeta>,
+    task_base: Option<&serde_json::Value>,
+) -> anyhow::Result<PreparedRun> {
+    let (cfg, task_config) = config_of(args, resumed, task_base)?;
+    write_run_config(dir, &cfg, &task_config)?;
+    let device = inhand_learners::device::default_device()?;
+    let env = make_env(
+        &args.task,
+        &args.backend,
+        cfg.num_envs,
+        cfg.seed,
+        task_config.as_ref(),
+    )?;
+    Ok((cfg, task_config, device, env))
+}
+
 /// `inhand train`: PPO teacher.
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let a = &args.run;
     let dir = run_dir(a, "train");
     let resume = resume_point(a, &dir)?;
     let meta = resume.as_deref().map(read_meta).transpose()?;
-    let (cfg, task_config) = config_of(a, meta.as_ref(), None)?;
-    write_run_config(&dir, &cfg, &task_config)?;
-    let device = inhand_learners::device::default_device()?;
-    let mut env = make_env(
-        &a.task,
-        &a.backend,
-        cfg.num_envs,
-        cfg.seed,
-        task_config.as_ref(),
-    )?;
+    let (cfg, task_config, device, mut env) = prepare_run(a, &dir, meta.as_ref(), None)?;
     let mut ppo = Ppo::new(cfg.clone(), env.spec(), &device)?;
     if let (Some(ckpt), Some(meta)) = (&resume, &meta) {
         load_weights(ckpt, &mut ppo.agent)?;
@@ -309,16 +328,8 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     if let Some(map) = teacher_task.as_object_mut() {
         map.insert("goal_curriculum".into(), serde_json::Value::Null);
     }
-    let (cfg, task_config) = config_of(a, meta.as_ref(), Some(&teacher_task))?;
-    write_run_config(&dir, &cfg, &task_config)?;
-    let device = inhand_learners::device::default_device()?;
-    let mut env = make_env(
-        &a.task,
-        &a.backend,
-        cfg.num_envs,
-        cfg.seed,
-        task_config.as_ref(),
-    )?;
+    let (cfg, task_config, device, mut env) =
+        prepare_run(a, &dir, meta.as_ref(), Some(&teacher_task))?;
     let (teacher, _) = load_agent(&teacher_path, env.spec(), &device)?;
     let mut dagger = Dagger::new(cfg.clone(), env.spec(), teacher, &device)?;
     dagger.teacher_path = Some(teacher_path);
