@@ -176,7 +176,8 @@ impl Config {
     pub fn recommended_hand() -> Self {
         Self {
             num_envs: 256,
-            // About 25 minutes on 2 cores with Rapier (the default backend), 6 with MuJoCo.
+            // Measured: 14.7 minutes on 2 cores with Rapier (the default backend); MuJoCo runs
+            // the recipe at 4 449 env steps/s, under 6 minutes.
             total_env_steps: 1_500_000,
             rollout_steps: Some(16),
             epochs: 4,
