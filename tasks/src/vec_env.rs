@@ -20,6 +20,7 @@ use crate::control::sanitize_actions;
 use crate::curriculum::{CurriculumStep, GravityCurriculum};
 use crate::error::TaskError;
 use crate::goal_curriculum::{GoalCurriculum, GoalCurriculumState};
+use crate::goals::GoalDistribution;
 use crate::instance::{
     Instance, ObjectInfo, SharedTask, StepOutcome, FULL_OBS_DIM, REDUCED_OBS_DIM,
 };
@@ -622,7 +623,7 @@ impl VecEnv for HandVecEnv {
             Some(gc) => (f64::from(gc.state().level), gc.rolling_success()),
             None => (f64::NAN, f64::NAN),
         };
-        let relative = c.goals.distribution != crate::goals::GoalDistribution::Uniform;
+        let relative = c.goals.distribution != GoalDistribution::Uniform;
         Ok(vec![
             level,
             if relative {
@@ -631,9 +632,9 @@ impl VecEnv for HandVecEnv {
                 f64::NAN
             },
             match c.goals.distribution {
-                crate::goals::GoalDistribution::PalmNormal => 0.0,
-                crate::goals::GoalDistribution::Tilted => c.goals.max_axis_tilt_rad,
-                crate::goals::GoalDistribution::Uniform => f64::NAN,
+                GoalDistribution::PalmNormal => 0.0,
+                GoalDistribution::Tilted => c.goals.max_axis_tilt_rad,
+                GoalDistribution::Uniform => f64::NAN,
             },
             c.termination.success_threshold_rad,
             rolling,
