@@ -7,11 +7,25 @@
 //! rejected with a typed error naming the joint. Mesh collision geometry is loaded by the
 //! caller-supplied [`MeshLoader`] and turned into convex hulls.
 //!
+//! Import is strict about values URDF defines and repairs only what established loaders repair,
+//! with a warning naming the link:
+//! - revolute joints need a `<limit>` with finite `lower < upper` (the URDF spec requires
+//!   `<limit>` on revolute and prismatic joints); missing, empty (`lower = upper`), inverted or
+//!   NaN/infinite limits are [`UrdfError::JointLimit`] errors, never silently unlimited;
+//! - negative or NaN `effort`, `damping` and `friction` are [`UrdfError::InvalidJointValue`]
+//!   errors (an `effort` of 0, missing or infinite means "use
+//!   [`UrdfImportOptions::default_force_limit_nm`]");
+//! - `<mimic>` joints following each other in a circle are a [`UrdfError::MimicCycle`] error;
+//! - masses must be finite, ≥ 0 and at most [`MAX_LINK_MASS_KG`];
+//! - massless links and all-zero inertia tensors get an inertia from their collision geometry
+//!   (see [`UrdfImportOptions::min_link_mass_kg`]), with a warning when the link moves;
+//! - principal moments that violate the triangle inequality are balanced as MuJoCo's
+//!   `balanceinertia` does (see [`balance_inertia`]), with a warning.
+//!
 //! Export writes plain URDF 1.0 text: a `world` link welds the fixed roots, free bodies get
 //! `floating` joints, couplings become `<mimic>`, convex hulls become OBJ side files.
 
 use std::collections::HashMap;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -56,9 +70,36 @@ pub enum UrdfError {
         what: &'static str,
         value: String,
     },
+    /// A revolute joint without a usable `<limit>`: missing, `lower >= upper` or non-finite.
+    #[error("joint `{joint}` ({kind}): {problem}; URDF requires `<limit lower=\"…\" upper=\"…\">` with finite lower < upper on revolute and prismatic joints (use type=\"continuous\" for an unlimited joint)")]
+    JointLimit {
+        joint: String,
+        kind: &'static str,
+        problem: String,
+    },
+    /// A joint attribute that must be finite and non-negative (effort, damping, friction) or
+    /// finite (mimic multiplier).
+    #[error("joint `{joint}` has an invalid {what}: {value:?} ({requirement})")]
+    InvalidJointValue {
+        joint: String,
+        what: &'static str,
+        value: f64,
+        requirement: &'static str,
+    },
+    /// `<mimic>` joints that follow each other in a circle: none of them would be actuated.
+    #[error("mimic joints form a cycle ({}): every chain of `<mimic>` joints must end at an actuated joint", joints.join(" -> "))]
+    MimicCycle { joints: Vec<String> },
     #[error(transparent)]
     Scene(#[from] inhand_core::SceneError),
 }
+
+/// Largest link mass accepted, kg. Anything heavier in a hand or object model is a unit or typing
+/// error (1e5 kg is a loaded truck); it would also wreck every engine's conditioning.
+pub const MAX_LINK_MASS_KG: f64 = 1e5;
+
+/// Relative tolerance of the inertia triangle-inequality check: `a + b ≥ c·(1 − tol)`, so
+/// exact flat bodies (a disc has `Ixx + Iyy = Izz`) written with rounding are not "repaired".
+pub const INERTIA_TRIANGLE_TOLERANCE: f64 = 1e-6;
 
 /// Loads a mesh file referenced by a URDF and returns its convex pieces (object frame, m).
 pub type MeshLoader = dyn Fn(&Path, DVec3) -> Result<Vec<ConvexMesh>, String>;
@@ -81,6 +122,12 @@ pub struct UrdfImportOptions {
     /// Friction of every collision geom.
     pub friction: f64,
     /// Mass given to massless links so every engine accepts them, kg.
+    ///
+    /// Rule for a link whose mass is below this or whose inertia tensor is all zero (a missing
+    /// `<inertial>` reads as both): mass `max(mass, min_link_mass_kg)`, inertia of its collision
+    /// geometry at that mass as a uniform solid (a solid sphere of radius 1 cm when it has no
+    /// geometry), centre of mass at the geometry's centroid. Links on a moving joint get a
+    /// warning naming them; massless helper links welded to their parent are repaired quietly.
     pub min_link_mass_kg: f64,
     /// Stiffness and damping of the elastic coupling used for `<mimic>` joints.
     pub mimic_stiffness_nm_per_rad: f64,
@@ -212,7 +259,8 @@ pub fn scene_from_urdf(
             }
         };
         let geoms = import_collisions(link, options, mesh_loader)?;
-        let inertial = import_inertial(link, &geoms, options)?;
+        let moving = !matches!(joint, Joint::Fixed);
+        let inertial = import_inertial(link, &geoms, options, moving)?;
         let body = scene.add_body(Body {
             name: link.name.clone(),
             parent,
@@ -244,6 +292,7 @@ pub fn scene_from_urdf(
         .revolute_joints()
         .map(|(_, j)| j.name.clone())
         .collect();
+    check_mimic_cycles(&robot.joints)?;
     for name in &joint_order {
         let j = revolute[name.as_str()];
         if let Some(mimic) = &j.mimic {
@@ -251,6 +300,15 @@ pub fn scene_from_urdf(
                 return Err(UrdfError::UnknownMimic {
                     joint: j.name.clone(),
                     leader: mimic.joint.clone(),
+                });
+            }
+            let ratio = mimic.multiplier.unwrap_or(1.0);
+            if !ratio.is_finite() {
+                return Err(UrdfError::InvalidJointValue {
+                    joint: j.name.clone(),
+                    what: "mimic multiplier",
+                    value: ratio,
+                    requirement: "must be finite",
                 });
             }
             if mimic.offset.unwrap_or(0.0) != 0.0 {
@@ -264,13 +322,14 @@ pub fn scene_from_urdf(
                 name: format!("{}_mimic", j.name),
                 follower: j.name.clone(),
                 leader: mimic.joint.clone(),
-                ratio: mimic.multiplier.unwrap_or(1.0),
+                ratio,
                 stiffness_nm_per_rad: options.mimic_stiffness_nm_per_rad,
                 damping_nm_s_per_rad: options.mimic_damping_nm_s_per_rad,
             });
             continue;
         }
-        let range = limits_of(j).unwrap_or([-std::f64::consts::TAU, std::f64::consts::TAU]);
+        let range = limits_of(j)?.unwrap_or([-std::f64::consts::TAU, std::f64::consts::TAU]);
+        // Checked finite-or-+inf and non-negative by `import_joint`.
         let effort = j.limit.effort;
         scene.actuators.push(Actuator {
             name: format!("A_{}", j.name),
@@ -289,12 +348,6 @@ pub fn scene_from_urdf(
     Ok(scene)
 }
 
-fn limits_of(j: &urdf_rs::Joint) -> Option<[f64; 2]> {
-    let (lo, hi) = (j.limit.lower, j.limit.upper);
-    (j.joint_type == urdf_rs::JointType::Revolute && lo.is_finite() && hi.is_finite() && lo < hi)
-        .then_some([lo, hi])
-}
-
 fn import_joint(j: &urdf_rs::Joint, options: &UrdfImportOptions) -> Result<Joint, UrdfError> {
     use urdf_rs::JointType as T;
     match j.joint_type {
@@ -308,14 +361,23 @@ fn import_joint(j: &urdf_rs::Joint, options: &UrdfImportOptions) -> Result<Joint
                     value: format!("{:?}", j.axis.xyz.0),
                 });
             }
-            let dynamics = j.dynamics.as_ref();
+            let range_rad = limits_of(j)?;
+            // URDF 1.2 reads a missing effort as +inf ("no limit"): the default then applies.
+            non_negative(j, "effort", j.limit.effort, true)?;
+            let (damping, friction) = match j.dynamics.as_ref() {
+                Some(d) => (
+                    non_negative(j, "damping", d.damping, false)?,
+                    non_negative(j, "friction", d.friction, false)?,
+                ),
+                None => (0.0, 0.0),
+            };
             Ok(Joint::Revolute(RevoluteJoint {
                 name: j.name.clone(),
                 axis: axis.normalize(),
-                range_rad: limits_of(j),
-                damping_nm_s_per_rad: dynamics.map_or(0.0, |d| d.damping.max(0.0)),
+                range_rad,
+                damping_nm_s_per_rad: damping,
                 armature_kg_m2: options.armature_kg_m2,
-                friction_loss_nm: dynamics.map_or(0.0, |d| d.friction.max(0.0)),
+                friction_loss_nm: friction,
             }))
         }
         ref other => Err(UrdfError::UnsupportedJoint {
@@ -412,18 +474,34 @@ fn resolve_mesh_path(filename: &str, root: Option<&Path>) -> PathBuf {
     }
 }
 
+/// Balances principal moments that violate the triangle inequality (`a + b ≥ c` for every
+/// permutation, which every physical body satisfies), the way MuJoCo's compiler does with
+/// `balanceinertia="true"`: all three moments become their mean (the trace is kept, and equal
+/// moments satisfy the inequality). Returns `None` when the moments already satisfy it within
+/// [`INERTIA_TRIANGLE_TOLERANCE`].
+pub fn balance_inertia(principal: DVec3) -> Option<DVec3> {
+    let [a, b, c] = principal.to_array();
+    let holds = |x: f64, y: f64, z: f64| x + y >= z * (1.0 - INERTIA_TRIANGLE_TOLERANCE);
+    if holds(a, b, c) && holds(b, c, a) && holds(c, a, b) {
+        None
+    } else {
+        Some(DVec3::splat((a + b + c) / 3.0))
+    }
+}
+
 fn import_inertial(
     link: &urdf_rs::Link,
     geoms: &[Geom],
     options: &UrdfImportOptions,
+    moving: bool,
 ) -> Result<Inertial, UrdfError> {
     let inertial = &link.inertial;
     let mass = inertial.mass.value;
-    if !mass.is_finite() || mass < 0.0 {
+    if !(mass.is_finite() && (0.0..=MAX_LINK_MASS_KG).contains(&mass)) {
         return Err(UrdfError::InvalidValue {
             link: link.name.clone(),
-            what: "mass",
-            value: mass.to_string(),
+            what: "mass (must be finite, >= 0 and <= 1e5 kg)",
+            value: format!("{mass:?} kg"),
         });
     }
     let i = &inertial.inertia;
@@ -444,21 +522,38 @@ fn import_inertial(
     if mass < options.min_link_mass_kg || tensor_in_origin.to_cols_array().iter().all(|v| *v == 0.0)
     {
         // Massless helper links: give them a small, engine-friendly inertia.
-        return Ok(inertial_from_geoms(
-            geoms,
-            mass.max(options.min_link_mass_kg),
-            0.01,
-        ));
+        let repaired = inertial_from_geoms(geoms, mass.max(options.min_link_mass_kg), 0.01);
+        if moving {
+            log::warn!(
+                "link `{}` moves on a joint but has mass {mass} kg and inertia {:?}: using {} kg \
+                 and the inertia of its collision geometry, {:?} kg m^2",
+                link.name,
+                [i.ixx, i.iyy, i.izz, i.ixy, i.ixz, i.iyz],
+                repaired.mass_kg,
+                repaired.principal_inertia_kg_m2.to_array()
+            );
+        }
+        return Ok(repaired);
     }
     let origin = pose_of(&inertial.origin);
     let rot = DMat3::from_quat(origin.rotation);
-    let (principal, axes) = symmetric_eigen(rot * tensor_in_origin * rot.transpose());
+    let (mut principal, axes) = symmetric_eigen(rot * tensor_in_origin * rot.transpose());
     if principal.min_element() <= 0.0 {
         return Err(UrdfError::InvalidValue {
             link: link.name.clone(),
             what: "inertia (not positive definite)",
             value: format!("{i:?}"),
         });
+    }
+    if let Some(balanced) = balance_inertia(principal) {
+        log::warn!(
+            "link `{}`: principal moments of inertia {:?} kg m^2 violate the triangle inequality \
+             (no rigid body has them); balanced to {:?} as MuJoCo's balanceinertia does",
+            link.name,
+            principal.to_array(),
+            balanced.to_array()
+        );
+        principal = balanced;
     }
     Ok(Inertial {
         mass_kg: mass,
@@ -495,267 +590,10 @@ pub fn cylinder_hull(radius_m: f64, length_m: f64, segments: u32) -> ConvexMesh 
     }
 }
 
-/// A URDF document and the OBJ files its convex-hull geoms refer to.
-#[derive(Clone, Debug)]
-pub struct UrdfExport {
-    pub urdf: String,
-    /// `(relative path, OBJ text)` for each convex hull, referenced from `urdf`.
-    pub meshes: Vec<(String, String)>,
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-fn origin_tag(pose: &Pose) -> String {
-    let p = pose.position_m;
-    let [r, pi, y] = rpy_from_quat(pose.rotation);
-    format!(
-        "<origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/>",
-        p.x, p.y, p.z, r, pi, y
-    )
-}
-
-fn hull_obj(mesh: &ConvexMesh) -> String {
-    let mut out = String::new();
-    for v in &mesh.vertices_m {
-        let _ = writeln!(out, "v {} {} {}", v.x, v.y, v.z);
-    }
-    for t in &mesh.triangles {
-        let _ = writeln!(out, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
-    }
-    out
-}
-
-/// Writes a scene as URDF 1.0 (validated first).
-///
-/// URDF has no servo gains, armature or solver options; those are written as XML comments.
-/// Capsules are written as `<capsule>` (understood by urdf-rs, MuJoCo and most ROS tools).
-pub fn scene_to_urdf(scene: &Scene) -> Result<UrdfExport, UrdfError> {
-    scene.validate()?;
-    let mut out = String::new();
-    let mut meshes = Vec::new();
-    let _ = writeln!(out, "<?xml version=\"1.0\"?>");
-    let _ = writeln!(out, "<!-- exported by inhand: servo gains, armature and physics options are not part of URDF -->");
-    let _ = writeln!(out, "<robot name=\"{}\">", xml_escape(&scene.name));
-    let _ = writeln!(out, "  <link name=\"world\"/>");
-    for (bi, body) in scene.bodies.iter().enumerate() {
-        let name = xml_escape(&body.name);
-        let _ = writeln!(out, "  <link name=\"{name}\">");
-        let inertial = &body.inertial;
-        let ip = Pose::new(inertial.com_m, inertial.principal_axes);
-        let i = inertial.principal_inertia_kg_m2;
-        let _ = writeln!(
-            out,
-            "    <inertial>{}<mass value=\"{}\"/><inertia ixx=\"{}\" ixy=\"0\" ixz=\"0\" iyy=\"{}\" iyz=\"0\" izz=\"{}\"/></inertial>",
-            origin_tag(&ip),
-            inertial.mass_kg,
-            i.x,
-            i.y,
-            i.z
-        );
-        for geom in &body.geoms {
-            let geometry = match &geom.shape {
-                Shape::Sphere { radius_m } => format!("<sphere radius=\"{radius_m}\"/>"),
-                Shape::Capsule {
-                    radius_m,
-                    half_length_m,
-                } => format!(
-                    "<capsule radius=\"{radius_m}\" length=\"{}\"/>",
-                    2.0 * half_length_m
-                ),
-                Shape::Box { half_extents_m: h } => {
-                    format!("<box size=\"{} {} {}\"/>", 2.0 * h.x, 2.0 * h.y, 2.0 * h.z)
-                }
-                Shape::ConvexHull(mesh) => {
-                    let path = format!("meshes/{}.obj", sanitize_file_name(&geom.name));
-                    meshes.push((path.clone(), hull_obj(mesh)));
-                    format!("<mesh filename=\"{}\"/>", xml_escape(&path))
-                }
-                Shape::Plane => continue,
-            };
-            let _ = writeln!(
-                out,
-                "    <collision name=\"{}\">{}<geometry>{geometry}</geometry></collision>",
-                xml_escape(&geom.name),
-                origin_tag(&geom.pose)
-            );
-        }
-        let _ = writeln!(out, "  </link>");
-        let parent = body.parent.map_or_else(
-            || "world".to_string(),
-            |p| xml_escape(&scene.bodies[p].name),
-        );
-        let origin = origin_tag(&body.pose_in_parent);
-        match &body.joint {
-            Joint::Fixed => {
-                let _ = writeln!(
-                    out,
-                    "  <joint name=\"{name}_weld\" type=\"fixed\"><parent link=\"{parent}\"/><child link=\"{name}\"/>{origin}</joint>"
-                );
-            }
-            Joint::Free(j) => {
-                let _ = writeln!(
-                    out,
-                    "  <joint name=\"{}\" type=\"floating\"><parent link=\"{parent}\"/><child link=\"{name}\"/>{origin}</joint>",
-                    xml_escape(&j.name)
-                );
-            }
-            Joint::Revolute(j) => {
-                let effort = scene
-                    .actuators
-                    .iter()
-                    .find(|a| a.joint == j.name)
-                    .map_or(0.0, |a| a.force_limit_nm);
-                let (kind, limit) = match j.range_rad {
-                    Some([lo, hi]) => (
-                        "revolute",
-                        format!("<limit lower=\"{lo}\" upper=\"{hi}\" effort=\"{effort}\" velocity=\"10\"/>"),
-                    ),
-                    None => ("continuous", format!("<limit effort=\"{effort}\" velocity=\"10\"/>")),
-                };
-                let mimic = scene
-                    .couplings
-                    .iter()
-                    .find(|c| c.follower == j.name)
-                    .map(|c| {
-                        format!(
-                            "<mimic joint=\"{}\" multiplier=\"{}\"/>",
-                            xml_escape(&c.leader),
-                            c.ratio
-                        )
-                    })
-                    .unwrap_or_default();
-                let a = j.axis;
-                let _ = writeln!(
-                    out,
-                    "  <joint name=\"{}\" type=\"{kind}\"><parent link=\"{parent}\"/><child link=\"{name}\"/>{origin}<axis xyz=\"{} {} {}\"/>{limit}<dynamics damping=\"{}\" friction=\"{}\"/>{mimic}</joint>",
-                    xml_escape(&j.name),
-                    a.x,
-                    a.y,
-                    a.z,
-                    j.damping_nm_s_per_rad,
-                    j.friction_loss_nm
-                );
-                let _ = writeln!(
-                    out,
-                    "  <!-- {}: armature {} kg m^2 -->",
-                    xml_escape(&j.name),
-                    j.armature_kg_m2
-                );
-            }
-        }
-        let _ = bi;
-    }
-    let _ = writeln!(out, "</robot>");
-    Ok(UrdfExport { urdf: out, meshes })
-}
-
-fn sanitize_file_name(name: &str) -> String {
-    name.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '_' || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
+mod checks;
+mod export;
+use checks::{check_mimic_cycles, limits_of, non_negative};
+pub use export::{scene_to_urdf, UrdfExport};
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::scenes::{hand_scene, HandSceneConfig};
-    use inhand_core::layout::ModelLayout;
-
-    #[test]
-    fn rpy_round_trip() {
-        let q = quat_from_rpy([0.3, -0.4, 1.2]);
-        let back = quat_from_rpy(rpy_from_quat(q));
-        assert!(inhand_core::math::rotation_distance_rad(q, back) < 1e-7);
-        // Yaw 90°: x maps to y.
-        let yaw = quat_from_rpy([0.0, 0.0, std::f64::consts::FRAC_PI_2]);
-        assert!((yaw * DVec3::X - DVec3::Y).length() < 1e-12);
-    }
-
-    #[test]
-    fn hand_round_trips_through_urdf() {
-        let mut config = HandSceneConfig::palm_up_with_cube();
-        config.object = None;
-        let scene = hand_scene(&config);
-        let export = scene_to_urdf(&scene).unwrap();
-        assert!(export.meshes.is_empty());
-        let imported = scene_from_urdf(&export.urdf, &UrdfImportOptions::default(), None).unwrap();
-        let (a, b) = (ModelLayout::new(&scene), ModelLayout::new(&imported));
-        assert_eq!(a.joint_names, b.joint_names);
-        for (ra, rb) in a.joint_ranges_rad.iter().zip(&b.joint_ranges_rad) {
-            assert!((ra[0] - rb[0]).abs() < 1e-12 && (ra[1] - rb[1]).abs() < 1e-12);
-        }
-        // The exported world link is the single root; the forearm hangs below it, welded.
-        assert_eq!(imported.bodies[0].name, "world");
-        assert_eq!(imported.couplings.len(), 4);
-        // Rest poses agree body by body.
-        let (pa, pb) = (scene.rest_poses(), imported.rest_poses());
-        for (i, body) in scene.bodies.iter().enumerate() {
-            let j = imported.body_id(&body.name).unwrap();
-            assert!(
-                (pa[i].position_m - pb[j].position_m).length() < 1e-9,
-                "{}",
-                body.name
-            );
-            assert!(
-                inhand_core::math::rotation_distance_rad(pa[i].rotation, pb[j].rotation) < 1e-6
-            );
-            assert!((body.inertial.mass_kg - imported.bodies[j].inertial.mass_kg).abs() < 1e-12);
-        }
-    }
-
-    #[test]
-    fn malformed_urdf_gives_typed_errors() {
-        assert!(matches!(
-            scene_from_urdf("<robot", &UrdfImportOptions::default(), None),
-            Err(UrdfError::Parse(_))
-        ));
-        let two_roots = r#"<robot name="r"><link name="a"/><link name="b"/></robot>"#;
-        assert!(matches!(
-            scene_from_urdf(two_roots, &UrdfImportOptions::default(), None),
-            Err(UrdfError::RootCount { count: 2, .. })
-        ));
-        let prismatic = r#"<robot name="r"><link name="a"/><link name="b"/>
-            <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
-            <axis xyz="1 0 0"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>"#;
-        match scene_from_urdf(prismatic, &UrdfImportOptions::default(), None) {
-            Err(UrdfError::UnsupportedJoint { joint, .. }) => assert_eq!(joint, "slide"),
-            other => panic!("expected UnsupportedJoint, got {other:?}"),
-        }
-        let unknown = r#"<robot name="r"><link name="a"/>
-            <joint name="j" type="fixed"><parent link="a"/><child link="zz"/></joint></robot>"#;
-        assert!(matches!(
-            scene_from_urdf(unknown, &UrdfImportOptions::default(), None),
-            Err(UrdfError::UnknownLink { .. })
-        ));
-        let missing = scene_from_urdf_file(
-            Path::new("/nonexistent/robot.urdf"),
-            &UrdfImportOptions::default(),
-            None,
-        );
-        assert!(matches!(missing, Err(UrdfError::Io { .. })));
-    }
-
-    #[test]
-    fn cylinder_hull_volume_is_close_to_cylinder() {
-        let hull = cylinder_hull(0.02, 0.1, 64);
-        let props = inhand_core::inertia::shape_mass_properties(&Shape::ConvexHull(Arc::new(hull)))
-            .unwrap();
-        let exact = std::f64::consts::PI * 0.02f64.powi(2) * 0.1;
-        assert!(
-            (props.volume_m3 - exact).abs() / exact < 0.01,
-            "{} vs {exact}",
-            props.volume_m3
-        );
-    }
-}
+mod tests;

@@ -10,6 +10,8 @@ use std::path::PathBuf;
 use std::str::FromStr;
 
 use anyhow::{bail, Context};
+use inhand::assets::objects::set::{human_bytes, PAPER_VARIANTS};
+use inhand::assets::objects::SetKind;
 use inhand::core::env::VecEnv;
 use inhand_tasks::{HandVecEnv, TaskConfig, TaskKind};
 
@@ -22,23 +24,57 @@ pub const TASKS: &[&str] = &["pendulum", "up", "down-table", "down-air", "lift"]
 pub const DEFAULT_OBJECTS: &str = "egad:8";
 
 /// Splits `TASK[@SET[:COUNT]]` and builds the object choice.
+///
+/// `cube` takes no count. `egad:N` and `daily:N` need `1 <= N <=` the paper's set size
+/// ([`SetKind::paper_count`]: 11410 EGAD objects, 2282 shapes x 5 variants; 390 daily objects,
+/// 78 x 5): a set is generated and cached on first use (EGAD about 27 kB, daily about 170 kB of
+/// cache per object, [`SetKind::fast_cache_bytes_per_object`]), so a larger N is refused with
+/// the disk it would need rather than filling the disk.
 fn parse_hand_task(task: &str) -> anyhow::Result<(TaskKind, ObjectChoice, String)> {
     let (name, set) = task.split_once('@').unwrap_or((task, DEFAULT_OBJECTS));
     let kind = TaskKind::from_str(name)?;
-    let (set_name, count) = match set.split_once(':') {
-        Some((s, n)) => (
-            s,
-            n.parse::<usize>()
-                .with_context(|| format!("object count `{n}` in task `{task}` is not a number"))?,
-        ),
-        None => (set, 4),
-    };
-    let objects = match set_name {
-        "cube" => ObjectsArg::Cube,
-        "egad" => ObjectsArg::Egad,
-        "daily" => ObjectsArg::Daily,
+    let (set_name, count) =
+        match set.split_once(':') {
+            Some((s, n)) => (
+                s,
+                Some(n.parse::<usize>().with_context(|| {
+                    format!("object count `{n}` in task `{task}` is not a number")
+                })?),
+            ),
+            None => (set, None),
+        };
+    let (objects, set_kind) = match set_name {
+        "cube" => (ObjectsArg::Cube, None),
+        "egad" => (ObjectsArg::Egad, Some(SetKind::Egad)),
+        "daily" => (ObjectsArg::Daily, Some(SetKind::Daily)),
         other => {
             bail!("unknown object set `{other}` in task `{task}`; known: cube, egad:N, daily:N")
+        }
+    };
+    let count = match (set_kind, count) {
+        (None, Some(_)) => bail!(
+            "object set `cube` takes no count (got `{set}` in task `{task}`); write `{name}@cube`"
+        ),
+        (_, None) => 4,
+        (Some(_), Some(0)) => bail!("object count in task `{task}` must be at least 1"),
+        (Some(k), Some(n)) => {
+            let max = k.paper_count();
+            if n > max {
+                let per = k.fast_cache_bytes_per_object();
+                bail!(
+                    "`{set}` in task `{task}` asks for {n} objects ({} shapes), which would write \
+                     about {} of cache under .inhand-cache/objects (about {} per object); a task \
+                     takes at most {max} `{set_name}` objects, the paper's set ({} shapes x {} \
+                     variants, about {}): use `{name}@{set_name}:{max}` or fewer",
+                    n.div_ceil(PAPER_VARIANTS),
+                    human_bytes(per.saturating_mul(n as u64)),
+                    human_bytes(per),
+                    max / PAPER_VARIANTS,
+                    PAPER_VARIANTS,
+                    human_bytes(per * max as u64)
+                );
+            }
+            n
         }
     };
     let choice = ObjectChoice {

@@ -7,7 +7,7 @@ use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
 use inhand_assets::objects::manifest::{write_atomic, Manifest};
 use inhand_assets::objects::mesh_io::write_obj_groups;
-use inhand_assets::objects::render::{save_png, set_contact_sheet};
+use inhand_assets::objects::render::{save_png, set_contact_sheet, sheet_size};
 use inhand_assets::objects::{ObjectSet, SetConfig, SetKind};
 use inhand_core::geometry::TriMesh;
 
@@ -138,9 +138,11 @@ pub enum ObjectsCommand {
         /// Most shapes drawn.
         #[arg(long, default_value_t = 48)]
         max_shapes: usize,
+        /// Pictures per row.
         #[arg(long, default_value_t = 8)]
         columns: u32,
-        /// Picture size, pixels.
+        /// Picture size, pixels: 32 to 2048. The whole sheet may be at most 16384 pixels wide
+        /// or high and 100 Mpx in all (checked before the set is built).
         #[arg(long, default_value_t = 128)]
         cell: u32,
     },
@@ -215,12 +217,12 @@ fn show(
     columns: u32,
     cell: u32,
 ) -> anyhow::Result<()> {
-    if cell < 32 {
-        bail!("--cell must be at least 32 pixels");
-    }
+    // Cell size and sheet width first (cheap), the full size once the shape count is known.
+    sheet_size(1, columns, cell).context("--cell / --columns")?;
     let set = options.build()?;
     let shown = set.base_shapes().len().min(max_shapes);
-    let img = set_contact_sheet(&set, hulls, max_shapes, columns, cell);
+    let img = set_contact_sheet(&set, hulls, max_shapes, columns, cell)
+        .context("--cell / --columns / --max-shapes")?;
     save_png(&img, out).with_context(|| format!("writing {}", out.display()))?;
     println!("wrote {} ({shown} shapes)", out.display());
     Ok(())

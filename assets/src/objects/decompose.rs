@@ -182,9 +182,14 @@ pub fn decompose_all(
     params: &DecompositionParams,
     cache: Option<&DiskCache>,
 ) -> Vec<Result<(Vec<ConvexMesh>, bool), String>> {
+    let progress = super::Progress::new("convex decomposition", meshes.len());
     meshes
         .par_iter()
-        .map(|m| decompose_cached(m, params, cache))
+        .map(|m| {
+            let r = decompose_cached(m, params, cache);
+            progress.tick();
+            r
+        })
         .collect()
 }
 

@@ -237,6 +237,7 @@ pub fn select_shapes(
     // Past the budget the caps are dropped: first the overflow, then any usable candidate.
     let hard_limit = budget * 20;
     let mut drained = false;
+    let progress = super::Progress::new("EGAD shapes", target);
     while accepted.len() < target && next < hard_limit {
         if next >= budget && !drained {
             drained = true;
@@ -287,6 +288,10 @@ pub fn select_shapes(
             }
         }
         next = end;
+        progress.set(
+            accepted.len().min(target),
+            &format!(" accepted, {next} candidates examined"),
+        );
     }
     let shapes: Vec<Candidate> = accepted
         .par_iter()

@@ -1,5 +1,9 @@
 //! Mesh files: OBJ (read/write) and STL (ASCII and binary, read). Our own small parsers:
 //! only geometry is read (`v` and `f` records; texture and normal indices are ignored).
+//!
+//! Every coordinate must be finite and at most [`MAX_MESH_COORDINATE`] in magnitude; a file
+//! breaking that is a [`MeshIoError::Coordinate`] error naming the file, the line (or binary
+//! STL facet) and the value.
 
 use std::io::Write;
 use std::path::Path;
@@ -7,6 +11,8 @@ use std::path::Path;
 use glam::DVec3;
 use inhand_core::geometry::TriMesh;
 use thiserror::Error;
+
+use super::{coordinate_message, MAX_MESH_COORDINATE};
 
 /// Why a mesh file could not be read.
 #[derive(Debug, Error)]
@@ -25,6 +31,14 @@ pub enum MeshIoError {
     },
     #[error("{path}: not a mesh format we read (want .obj or .stl)")]
     UnsupportedFormat { path: String },
+    /// A coordinate that is NaN, infinite or beyond [`MAX_MESH_COORDINATE`].
+    #[error("{path}: {}", coordinate_message(.location, *.value))]
+    Coordinate {
+        path: String,
+        /// `line N` (text formats) or `facet N` (binary STL).
+        location: String,
+        value: f64,
+    },
 }
 
 /// Reads an `.obj` or `.stl` file (by extension, case-insensitive).
@@ -70,6 +84,7 @@ pub fn parse_obj(text: &str, path: &str) -> Result<TriMesh, MeshIoError> {
                     *c = f
                         .parse::<f64>()
                         .map_err(|_| err(line_no, format!("bad coordinate `{f}`")))?;
+                    check_coordinate(*c, path, || format!("line {line_no}"))?;
                 }
                 mesh.vertices_m.push(DVec3::from_array(xyz));
             }
@@ -128,6 +143,7 @@ pub fn parse_stl(bytes: &[u8], path: &str) -> Result<TriMesh, MeshIoError> {
                             bytes[o + 2],
                             bytes[o + 3],
                         ]) as f64;
+                        check_coordinate(*v, path, || format!("facet {f}"))?;
                     }
                     mesh.vertices_m.push(DVec3::from_array(xyz));
                 }
@@ -156,6 +172,7 @@ pub fn parse_stl(bytes: &[u8], path: &str) -> Result<TriMesh, MeshIoError> {
                     *c = f
                         .parse()
                         .map_err(|_| err(n + 1, format!("bad coordinate `{f}`")))?;
+                    check_coordinate(*c, path, || format!("line {}", n + 1))?;
                 }
                 facet.push(DVec3::from_array(xyz));
             }
@@ -174,6 +191,22 @@ pub fn parse_stl(bytes: &[u8], path: &str) -> Result<TriMesh, MeshIoError> {
         }
     }
     Ok(mesh)
+}
+
+fn check_coordinate(
+    value: f64,
+    path: &str,
+    location: impl FnOnce() -> String,
+) -> Result<(), MeshIoError> {
+    if value.abs() <= MAX_MESH_COORDINATE {
+        Ok(())
+    } else {
+        Err(MeshIoError::Coordinate {
+            path: path.to_string(),
+            location: location(),
+            value,
+        })
+    }
 }
 
 /// Writes one mesh as OBJ text.

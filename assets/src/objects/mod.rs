@@ -29,7 +29,9 @@ pub mod surface;
 mod tests;
 pub mod voxel;
 
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
+use std::time::Instant;
 
 use glam::DVec3;
 use inhand_core::geometry::{sample_surface_points, TriMesh};
@@ -61,6 +63,23 @@ pub enum ObjectsError {
     InvalidConfig(String),
     #[error("no usable object: {0}")]
     Empty(String),
+    /// A contact sheet too large to allocate (see [`render::sheet_size`]).
+    #[error(
+        "contact sheet of {columns} column(s) x {rows} row(s) of {cell_px}-pixel pictures would be \
+         {width} x {height} pixels; the limits are {}..={} pixels per picture, {} pixels per side \
+         and {} pixels in all",
+        render::MIN_CELL_PX,
+        render::MAX_CELL_PX,
+        render::MAX_SHEET_SIDE_PX,
+        render::MAX_SHEET_PIXELS
+    )]
+    SheetTooLarge {
+        columns: u64,
+        rows: u64,
+        cell_px: u32,
+        width: u64,
+        height: u64,
+    },
 }
 
 /// Paper scaling: longest bounding-box side and mass, both uniform.
@@ -194,8 +213,22 @@ pub struct Skipped {
 /// Largest triangle count accepted from a file ("huge" meshes are skipped).
 pub const MAX_TRIANGLES: usize = 2_000_000;
 
+/// Largest absolute vertex coordinate accepted, in the file's units (`|x|, |y|, |z| ≤ 1e6`).
+///
+/// Object meshes come in metres or millimetres; 1e6 allows a kilometre-sized model in
+/// millimetres. Beyond it a coordinate is a corrupt or stray value: welding at 1e-7 of the
+/// bounding box would merge every real vertex into one and the mesh would read as empty.
+pub const MAX_MESH_COORDINATE: f64 = 1e6;
+
+/// Relative weld tolerance of [`normalize_mesh`]: vertices closer than this times the longest
+/// bounding-box side are merged.
+pub const WELD_TOLERANCE: f64 = 1e-7;
+
 /// Makes a raw mesh a base-shape mesh: welds, checks it is a closed manifold of positive
 /// volume and of sane size, centres it on its volume centroid and scales the longest side to 1.
+///
+/// Closed meshes must also be manifold at every vertex ([`check_vertex_manifold`]); every
+/// coordinate must be finite and within [`MAX_MESH_COORDINATE`].
 pub fn normalize_mesh(raw: &TriMesh, require_closed: bool) -> Result<TriMesh, String> {
     if raw.triangles.len() > MAX_TRIANGLES {
         return Err(format!(
@@ -203,8 +236,22 @@ pub fn normalize_mesh(raw: &TriMesh, require_closed: bool) -> Result<TriMesh, St
             raw.triangles.len()
         ));
     }
+    check_coordinates(raw)?;
     raw.validate_basic().map_err(|e| e.to_string())?;
-    let mut mesh = raw.weld(raw.longest_side_m() * 1e-7).compact();
+    let tolerance = raw.longest_side_m() * WELD_TOLERANCE;
+    let mut mesh = raw.weld(tolerance).compact();
+    if mesh.triangles.len() < 4 || mesh.vertices_m.len() < 4 {
+        let (lo, hi) = raw.bbox().unwrap_or_default();
+        return Err(format!(
+            "welding vertices closer than {tolerance:e} ({WELD_TOLERANCE:e} of the longest side) \
+             leaves {} of {} triangles: the bounding box {:?} .. {:?} is far larger than the \
+             shape (a stray vertex?)",
+            mesh.triangles.len(),
+            raw.triangles.len(),
+            lo.to_array(),
+            hi.to_array()
+        ));
+    }
     let side = mesh.longest_side_m();
     if require_closed {
         if mesh.signed_volume_m3() < 0.0 {
@@ -212,6 +259,7 @@ pub fn normalize_mesh(raw: &TriMesh, require_closed: bool) -> Result<TriMesh, St
             mesh.flip_orientation();
         }
         mesh.validate_closed_manifold().map_err(|e| e.to_string())?;
+        check_vertex_manifold(&mesh)?;
     } else {
         mesh.validate_basic().map_err(|e| e.to_string())?;
     }
@@ -222,6 +270,137 @@ pub fn normalize_mesh(raw: &TriMesh, require_closed: bool) -> Result<TriMesh, St
         (lo + hi) / 2.0
     };
     Ok(mesh.translated_scaled(-centre, 1.0 / side))
+}
+
+/// Errors on a non-finite coordinate or one beyond [`MAX_MESH_COORDINATE`], naming the vertex
+/// and the value.
+pub fn check_coordinates(mesh: &TriMesh) -> Result<(), String> {
+    for (i, v) in mesh.vertices_m.iter().enumerate() {
+        if let Some(c) = v
+            .to_array()
+            .into_iter()
+            .find(|c| !c.is_finite() || c.abs() > MAX_MESH_COORDINATE)
+        {
+            return Err(coordinate_message(&format!("vertex {i}"), c));
+        }
+    }
+    Ok(())
+}
+
+/// The words of a bad-coordinate error (shared with the file readers).
+pub(crate) fn coordinate_message(location: &str, value: f64) -> String {
+    let kind = if value.is_finite() {
+        "out of range"
+    } else {
+        "not finite"
+    };
+    format!(
+        "{location}: coordinate {value:e} is {kind} (|coordinate| must be at most {MAX_MESH_COORDINATE:e} mesh units)"
+    )
+}
+
+/// Checks that the triangles around every vertex form a single fan, i.e. the surface is a
+/// manifold at its vertices too. Needs a mesh that passed
+/// [`TriMesh::validate_closed_manifold`] (every directed edge once, its reverse once), which
+/// only looks at edges: two closed surfaces touching at one vertex (a "bowtie") pass it.
+///
+/// At vertex `v` each triangle `(v, a, b)` links `a → b`; on a manifold these links form one
+/// cycle through all of `v`'s triangles, at a bowtie vertex two or more.
+pub fn check_vertex_manifold(mesh: &TriMesh) -> Result<(), String> {
+    let mut corners: Vec<(u32, u32, u32)> = Vec::with_capacity(mesh.triangles.len() * 3);
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            corners.push((t[k], t[(k + 1) % 3], t[(k + 2) % 3]));
+        }
+    }
+    corners.sort_unstable();
+    for fan in corners.chunk_by(|x, y| x.0 == y.0) {
+        let start = fan[0].1;
+        let (mut at, mut steps) = (start, 0usize);
+        while steps < fan.len() {
+            match fan.binary_search_by_key(&at, |c| c.1) {
+                Ok(pos) => at = fan[pos].2,
+                Err(_) => break,
+            }
+            steps += 1;
+            if at == start {
+                break;
+            }
+        }
+        if steps != fan.len() || at != start {
+            let v = fan[0].0;
+            let p = mesh.vertices_m[v as usize];
+            return Err(format!(
+                "mesh is not manifold at vertex {v} ({:?}): its {} triangles form more than one \
+                 fan (surfaces touch at a single point, a \"bowtie\"); split or separate them",
+                p.to_array(),
+                fan.len()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Progress of a long build step, logged at `info` level: every 10 % and at 100 % for steps
+/// of at least [`Progress::MIN_ITEMS_FOR_STEPS`] items or running longer than
+/// [`Progress::INTERVAL_S`] seconds, and at least every [`Progress::INTERVAL_S`] seconds for
+/// any step, with the count and the elapsed time. Thread-safe (parallel iterators tick it).
+pub(crate) struct Progress {
+    what: String,
+    total: usize,
+    done: AtomicUsize,
+    start: Instant,
+    last_log_ms: AtomicU64,
+}
+
+impl Progress {
+    pub(crate) const MIN_ITEMS_FOR_STEPS: usize = 50;
+    pub(crate) const INTERVAL_S: u64 = 5;
+
+    pub(crate) fn new(what: impl Into<String>, total: usize) -> Self {
+        Self {
+            what: what.into(),
+            total,
+            done: AtomicUsize::new(0),
+            start: Instant::now(),
+            last_log_ms: AtomicU64::new(0),
+        }
+    }
+
+    /// One more item done.
+    pub(crate) fn tick(&self) {
+        let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        self.report(done - 1, done, "");
+    }
+
+    /// `done` items done so far (sequential callers), with extra words for the log line.
+    pub(crate) fn set(&self, done: usize, extra: &str) {
+        let before = self.done.swap(done, Ordering::Relaxed);
+        self.report(before, done, extra);
+    }
+
+    fn report(&self, before: usize, done: usize, extra: &str) {
+        let ms = self.start.elapsed().as_millis() as u64;
+        let last = self.last_log_ms.load(Ordering::Relaxed);
+        let step = self.total.div_ceil(10).max(1);
+        let long = self.total >= Self::MIN_ITEMS_FOR_STEPS || ms >= Self::INTERVAL_S * 1000;
+        let crossed = before / step != done / step || (before < self.total && done >= self.total);
+        let due = ms >= last + Self::INTERVAL_S * 1000;
+        if ((long && crossed) || due)
+            && self
+                .last_log_ms
+                .compare_exchange(last, ms.max(1), Ordering::Relaxed, Ordering::Relaxed)
+                .is_ok()
+        {
+            log::info!(
+                "{}: {done}/{} ({:.0}%){extra}, {:.1} s elapsed",
+                self.what,
+                self.total,
+                100.0 * done as f64 / self.total.max(1) as f64,
+                ms as f64 / 1000.0
+            );
+        }
+    }
 }
 
 /// An independent, portable random stream for item `index` of seed `seed` (SplitMix64 mixing,

@@ -7,7 +7,43 @@ use glam::{DQuat, DVec3};
 use image::{Rgb, RgbImage};
 use inhand_core::geometry::TriMesh;
 
-use super::ObjectSet;
+use super::{ObjectSet, ObjectsError};
+
+/// Smallest picture size, pixels (room for a label).
+pub const MIN_CELL_PX: u32 = 32;
+/// Largest picture size, pixels.
+pub const MAX_CELL_PX: u32 = 2048;
+/// Largest sheet width or height, pixels (what common PNG viewers open).
+pub const MAX_SHEET_SIDE_PX: u64 = 16_384;
+/// Largest sheet, pixels in all (100 Mpx: 300 MB of RGB).
+pub const MAX_SHEET_PIXELS: u64 = 100_000_000;
+/// Height of the label strip under each picture, pixels.
+const LABEL_H: u32 = 14;
+
+/// The `(width, height)` of a sheet of `items` pictures, or why it is refused: a cell outside
+/// [`MIN_CELL_PX`]..=[`MAX_CELL_PX`], or a sheet over [`MAX_SHEET_SIDE_PX`] per side or
+/// [`MAX_SHEET_PIXELS`] in all. Checked before anything is allocated.
+pub fn sheet_size(items: usize, columns: u32, cell_px: u32) -> Result<(u32, u32), ObjectsError> {
+    let columns = u64::from(columns.max(1));
+    let rows = (items as u64).div_ceil(columns).max(1);
+    let cell = u64::from(cell_px);
+    let (w, h) = (columns * cell, rows * (cell + u64::from(LABEL_H)));
+    let fits = (MIN_CELL_PX..=MAX_CELL_PX).contains(&cell_px)
+        && w <= MAX_SHEET_SIDE_PX
+        && h <= MAX_SHEET_SIDE_PX
+        && w * h <= MAX_SHEET_PIXELS;
+    if fits {
+        Ok((w as u32, h as u32))
+    } else {
+        Err(ObjectsError::SheetTooLarge {
+            columns,
+            rows,
+            cell_px,
+            width: w,
+            height: h,
+        })
+    }
+}
 
 /// One picture in a sheet: the mesh pieces (each with a colour) and a label.
 pub struct SheetItem {
@@ -158,11 +194,16 @@ pub fn draw_text(img: &mut RgbImage, x: u32, y: u32, px: u32, text: &str, colour
 }
 
 /// A grid of rendered items with labels under each picture.
-pub fn contact_sheet(items: &[SheetItem], columns: u32, cell_px: u32) -> RgbImage {
+///
+/// Errors (before allocating) when [`sheet_size`] refuses the size.
+pub fn contact_sheet(
+    items: &[SheetItem],
+    columns: u32,
+    cell_px: u32,
+) -> Result<RgbImage, ObjectsError> {
+    let (w, h) = sheet_size(items.len(), columns, cell_px)?;
     let columns = columns.max(1);
-    let rows = (items.len() as u32).div_ceil(columns).max(1);
-    let label_h = 14;
-    let (w, h) = (columns * cell_px, rows * (cell_px + label_h));
+    let label_h = LABEL_H;
     let mut img = RgbImage::from_pixel(w, h, Rgb([245, 245, 240]));
     for (i, item) in items.iter().enumerate() {
         let (cx, cy) = (
@@ -174,7 +215,7 @@ pub fn contact_sheet(items: &[SheetItem], columns: u32, cell_px: u32) -> RgbImag
         let label: String = item.label.chars().take(max_chars).collect();
         draw_text(&mut img, cx + 2, cy + cell_px + 2, 2, &label, [40, 40, 40]);
     }
-    img
+    Ok(img)
 }
 
 /// A distinct colour for index `i` (golden-ratio hue steps).
@@ -205,7 +246,9 @@ pub fn set_contact_sheet(
     max_shapes: usize,
     columns: u32,
     cell_px: u32,
-) -> RgbImage {
+) -> Result<RgbImage, ObjectsError> {
+    let shown = set.base_shapes().len().min(max_shapes);
+    sheet_size(shown, columns, cell_px)?;
     let items: Vec<SheetItem> = set
         .base_shapes()
         .iter()

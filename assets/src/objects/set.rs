@@ -15,7 +15,9 @@ use super::decompose::{decompose_all, DecompositionParams};
 use super::egad::{select_shapes, EgadConfig};
 use super::folder::find_meshes;
 use super::mesh_io::read_mesh;
-use super::{normalize_mesh, rng_stream, BaseShape, Object, ObjectsError, ScaleRange, Skipped};
+use super::{
+    normalize_mesh, rng_stream, BaseShape, Object, ObjectsError, Progress, ScaleRange, Skipped,
+};
 
 /// Base meshes in the paper's EGAD set.
 pub const PAPER_EGAD_SHAPES: usize = 2282;
@@ -61,6 +63,32 @@ impl SetKind {
             SetKind::Egad => PAPER_EGAD_SHAPES * PAPER_VARIANTS,
             _ => PAPER_YCB_SHAPES * PAPER_VARIANTS,
         }
+    }
+
+    /// Disk cache written per object by [`SetConfig::fast`] (the settings hand tasks use) with
+    /// [`PAPER_VARIANTS`] variants per shape, bytes; 0 for folders (their meshes are not cached).
+    ///
+    /// Measured on a cold cache with 200 objects (40 shapes): EGAD 5.29 MB (26 KB per object:
+    /// the selected meshes, the rejected candidates' summaries and the hulls), daily 33.0 MB
+    /// (165 KB per object: finer meshes). Rounded up.
+    pub fn fast_cache_bytes_per_object(self) -> u64 {
+        match self {
+            SetKind::Egad => 27_000,
+            SetKind::Daily => 170_000,
+            SetKind::Folder => 0,
+        }
+    }
+}
+
+/// `bytes` in words: `12.3 MB`, `4.5 GB`.
+pub fn human_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    if b >= 1e9 {
+        format!("{:.1} GB", b / 1e9)
+    } else if b >= 1e6 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.0} kB", b / 1e3)
     }
 }
 
@@ -296,6 +324,7 @@ fn daily_shapes(
     cache: Option<&DiskCache>,
     stats: &mut BuildStats,
 ) -> (Vec<Prepared>, Vec<Skipped>) {
+    let progress = Progress::new("daily meshes", shapes_wanted);
     let results: Vec<(Result<Prepared, Skipped>, bool)> = (0..shapes_wanted)
         .into_par_iter()
         .map(|i| {
@@ -340,6 +369,7 @@ fn daily_shapes(
                     }
                 })
                 .map_err(|reason| Skipped { name, reason });
+            progress.tick();
             (r, fresh)
         })
         .collect();

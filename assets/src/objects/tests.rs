@@ -202,7 +202,7 @@ fn write_contact_sheets() {
     for kind in [SetKind::Egad, SetKind::Daily] {
         let set = ObjectSet::generate_with(&SetConfig::new(kind, 220, 0), None).unwrap();
         for hulls in [false, true] {
-            let img = super::render::set_contact_sheet(&set, hulls, 44, 11, 112);
+            let img = super::render::set_contact_sheet(&set, hulls, 44, 11, 112).unwrap();
             let name = format!("{}{}.png", kind.name(), if hulls { "_hulls" } else { "" });
             super::render::save_png(&img, &out.join(name)).unwrap();
         }
@@ -242,5 +242,236 @@ fn bench_cold_vs_warm_startup() {
             cold_s / warm_s
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+/// A tetrahedron with its right angle at the origin, legs `s` along +x, +y, +z, outward.
+fn tetra_at(s: f64) -> inhand_core::geometry::TriMesh {
+    inhand_core::geometry::TriMesh::new(
+        vec![DVec3::ZERO, DVec3::X * s, DVec3::Y * s, DVec3::Z * s],
+        vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    )
+}
+
+/// Two tetrahedra touching only at the origin (mirror images through it): every edge is
+/// shared by exactly two triangles, but the vertex at the origin is not manifold.
+fn bowtie() -> inhand_core::geometry::TriMesh {
+    let mut m = tetra_at(0.1);
+    m.vertices_m
+        .extend([DVec3::X * -0.1, DVec3::Y * -0.1, DVec3::Z * -0.1]);
+    // The point reflection flips orientation, so each mirrored triangle is reversed.
+    m.triangles
+        .extend([[0, 4, 5], [0, 6, 4], [0, 5, 6], [4, 6, 5]]);
+    m
+}
+
+fn write_obj_file(path: &std::path::Path, mesh: &inhand_core::geometry::TriMesh) {
+    let mut text = Vec::new();
+    write_obj(&mut text, mesh).unwrap();
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn bowtie_vertex_is_rejected_naming_the_file() {
+    let m = bowtie();
+    // The edge-manifold check alone accepts it: that is the hole this closes.
+    m.validate_closed_manifold().unwrap();
+    let e = check_vertex_manifold(&m).unwrap_err();
+    assert!(e.contains("not manifold at vertex 0"), "{e}");
+    assert!(e.contains("bowtie"), "{e}");
+    assert!(normalize_mesh(&m, true).is_err());
+    // Manifold shapes pass: a tetrahedron, a box, and every daily class.
+    check_vertex_manifold(&tetra_at(1.0)).unwrap();
+    check_vertex_manifold(&inhand_core::geometry::TriMesh::cuboid(DVec3::ONE)).unwrap();
+    let daily = ObjectSet::generate_with(&SetConfig::fast(SetKind::Daily, 10, 0), None).unwrap();
+    assert_eq!(daily.skipped, []);
+
+    let dir = temp_dir("bowtie");
+    std::fs::create_dir_all(&dir).unwrap();
+    write_obj_file(&dir.join("bowtie.obj"), &m);
+    write_obj_file(&dir.join("good.obj"), &tetra_at(0.1));
+    let set = ObjectSet::load_folder(&dir).unwrap();
+    let names: Vec<&str> = set.objects.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(names, ["good_v0"]);
+    assert_eq!(set.skipped.len(), 1);
+    let reason = &set.skipped[0].reason;
+    assert_eq!(set.skipped[0].name, "bowtie");
+    assert!(reason.contains("bowtie.obj"), "{reason}");
+    assert!(reason.contains("not manifold at vertex"), "{reason}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[cfg(unix)]
+#[test]
+fn symlink_loops_and_links_out_of_the_folder_are_not_followed() {
+    use std::os::unix::fs::symlink;
+    let base = temp_dir("symlinks");
+    let (root, outside) = (base.join("set"), base.join("outside"));
+    std::fs::create_dir_all(root.join("sub")).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    write_obj_file(&root.join("a.obj"), &tetra_at(0.1));
+    write_obj_file(&root.join("sub/b.obj"), &tetra_at(0.2));
+    write_obj_file(&outside.join("c.obj"), &tetra_at(0.3));
+    symlink(&root, root.join("sub/loop")).unwrap(); // to an ancestor
+    symlink("..", root.join("sub/up")).unwrap(); // relative, to the parent
+    symlink(root.join("sub"), root.join("sub/self")).unwrap(); // to itself
+    symlink(&outside, root.join("out")).unwrap(); // out of the folder
+    let found = super::folder::find_meshes(&root).unwrap();
+    let names: Vec<&str> = found.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(names, ["a", "sub"]);
+    let set = ObjectSet::load_folder(&root).unwrap();
+    assert_eq!(set.objects.len(), 2);
+    // A symlink to a directory inside the folder that is not otherwise reached is followed.
+    let inner = base.join("set-with-link");
+    std::fs::create_dir_all(inner.join(".hidden/x")).unwrap();
+    write_obj_file(&inner.join(".hidden/x/d.obj"), &tetra_at(0.1));
+    symlink(inner.join(".hidden/x"), inner.join("a_link")).unwrap();
+    let found = super::folder::find_meshes(&inner).unwrap();
+    assert_eq!(found.len(), 1, "{found:?}");
+    std::fs::remove_dir_all(&base).unwrap();
+}
+
+#[test]
+fn clashing_stems_get_distinct_names_mesh_files_and_cache_entries() {
+    let dir = temp_dir("clash");
+    let cache = temp_dir("clash-cache");
+    std::fs::create_dir_all(&dir).unwrap();
+    let tetra = tetra_at(0.1);
+    let cube = inhand_core::geometry::TriMesh::cuboid(DVec3::new(0.05, 0.03, 0.02));
+    write_obj_file(&dir.join("a.obj"), &tetra);
+    let mut stl = Vec::new();
+    write_stl_binary(&mut stl, &cube).unwrap();
+    std::fs::write(dir.join("a.stl"), &stl).unwrap();
+
+    let mut config = SetConfig::fast(SetKind::Folder, usize::MAX, 0);
+    config.variants_per_shape = 1;
+    let set = ObjectSet::load_folder_with(&dir, &config, Some(&cache)).unwrap();
+    let names: Vec<&str> = set.objects.iter().map(|o| o.name.as_str()).collect();
+    assert_eq!(names, ["a_obj_v0", "a_stl_v0"]);
+    let bases = set.base_shapes();
+    assert_eq!(bases[0].mesh.triangles.len(), 4, "a.obj is the tetrahedron");
+    assert_eq!(bases[1].mesh.triangles.len(), 12, "a.stl is the box");
+    // One manifest row and one mesh file per object, no two the same.
+    let manifest = manifest::Manifest::new(&set, |n| format!("meshes/{n}.obj"));
+    let files: std::collections::HashSet<&str> = manifest
+        .objects
+        .iter()
+        .map(|r| r.mesh_file.as_str())
+        .collect();
+    assert_eq!(files.len(), 2, "{files:?}");
+    // Each shape has its own cached decomposition.
+    let entries: Vec<PathBuf> = bases
+        .iter()
+        .map(|b| {
+            cache_entry_path(
+                &cache::DiskCache::new(&cache).unwrap(),
+                &b.mesh,
+                &config.decomposition,
+            )
+        })
+        .collect();
+    assert_ne!(entries[0], entries[1]);
+    assert!(entries.iter().all(|p| p.is_file()), "{entries:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_dir_all(&cache).unwrap();
+}
+
+#[test]
+fn far_out_coordinates_are_named_errors_not_empty_meshes() {
+    let dir = temp_dir("far");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut text = Vec::new();
+    write_obj(&mut text, &tetra_at(0.1)).unwrap();
+    let mut text = String::from_utf8(text).unwrap();
+    text.push_str("v 1e12 0 0\nf 1 2 5\n");
+    let path = dir.join("far.obj");
+    std::fs::write(&path, &text).unwrap();
+    let e = mesh_io::read_mesh(&path).unwrap_err();
+    let line = text.lines().position(|l| l.starts_with("v 1e12")).unwrap() + 1;
+    let msg = e.to_string();
+    assert!(matches!(e, mesh_io::MeshIoError::Coordinate { value, .. } if value == 1e12));
+    assert_eq!(
+        msg,
+        format!(
+            "{}: line {line}: coordinate 1e12 is out of range (|coordinate| must be at most 1e6 mesh units)",
+            path.display()
+        )
+    );
+    let e = mesh_io::parse_obj("v 0 NaN 0\n", "n.obj")
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        "n.obj: line 1: coordinate NaN is not finite (|coordinate| must be at most 1e6 mesh units)"
+    );
+    let e = mesh_io::parse_obj("v 0 0 1e400\n", "i.obj")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("coordinate inf is not finite"), "{e}");
+    let mut far = tetra_at(0.1);
+    far.vertices_m[3].z = 1e12;
+    let mut stl = Vec::new();
+    write_stl_binary(&mut stl, &far).unwrap();
+    let e = mesh_io::parse_stl(&stl, "far.stl").unwrap_err().to_string();
+    // Binary STL stores f32: 1e12 reads back as 9.99999995904e11.
+    assert!(
+        e.starts_with("far.stl: facet 1: coordinate 9.99999995904e11 is out of range"),
+        "{e}"
+    );
+    // In a folder the mesh is skipped with that reason, and the set says so.
+    match ObjectSet::load_folder(&dir) {
+        Err(ObjectsError::Empty(reason)) => assert!(reason.contains("coordinate 1e12"), "{reason}"),
+        other => panic!("expected Empty, got {other:?}"),
+    }
+    // Within the bound but far from the rest: welding would merge the real shape away, and
+    // the error says so instead of "mesh is empty".
+    let mut stray = tetra_at(0.001);
+    stray.vertices_m.push(DVec3::new(1e5, 0.0, 0.0));
+    stray.triangles.push([0, 1, 4]);
+    let e = normalize_mesh(&stray, true).unwrap_err();
+    assert!(
+        e.contains("welding vertices closer than") && e.contains("stray vertex"),
+        "{e}"
+    );
+    assert!(normalize_mesh(&stray, false).is_err());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn contact_sheet_size_is_checked_before_allocating() {
+    use super::render::{sheet_size, MAX_CELL_PX};
+    assert_eq!(sheet_size(48, 8, 128).unwrap(), (1024, 6 * 142));
+    assert!(sheet_size(1, 1, MAX_CELL_PX).is_ok());
+    for (items, columns, cell) in [
+        (48, 8, 100_000),
+        (48, 8, 16),
+        (48, 100_000, 128),
+        (10_000, 8, 2048),
+    ] {
+        let e = sheet_size(items, columns, cell).unwrap_err();
+        assert!(matches!(e, ObjectsError::SheetTooLarge { .. }));
+        let msg = e.to_string();
+        assert!(
+            msg.contains("the limits are 32..=2048 pixels per picture"),
+            "{msg}"
+        );
+    }
+    let e = sheet_size(48, 8, 100_000).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "contact sheet of 8 column(s) x 6 row(s) of 100000-pixel pictures would be 800000 x \
+         600084 pixels; the limits are 32..=2048 pixels per picture, 16384 pixels per side and \
+         100000000 pixels in all"
+    );
+}
+
+#[test]
+fn progress_handles_any_total() {
+    for total in [0, 1, 7, 1000] {
+        let p = Progress::new("test", total);
+        for _ in 0..total + 3 {
+            p.tick();
+        }
+        p.set(total, " extra");
     }
 }

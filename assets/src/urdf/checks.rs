@@ -1,0 +1,89 @@
+//! Checks of the values a URDF gives its joints: limits, non-negative dynamics, mimic chains.
+
+use std::collections::HashMap;
+
+use super::UrdfError;
+
+/// The position range of a revolute joint (`None` for continuous joints).
+///
+/// urdf-rs reads a missing `<limit>` as all zeros (URDF 1.0/1.1) or as ±infinity (URDF 1.2);
+/// both are errors here, as are `lower >= upper` and NaN.
+pub(super) fn limits_of(j: &urdf_rs::Joint) -> Result<Option<[f64; 2]>, UrdfError> {
+    if j.joint_type != urdf_rs::JointType::Revolute {
+        return Ok(None);
+    }
+    let l = &j.limit;
+    let (lo, hi) = (l.lower, l.upper);
+    let missing = lo == 0.0 && hi == 0.0 && l.effort == 0.0 && l.velocity == 0.0;
+    let problem = if missing {
+        "no `<limit>` element (or an all-zero one)".to_string()
+    } else if !(lo.is_finite() && hi.is_finite()) {
+        format!("non-finite limit lower = {lo}, upper = {hi}")
+    } else if lo > hi {
+        format!("lower limit {lo} is above upper limit {hi}")
+    } else if lo == hi {
+        format!("empty range: lower = upper = {lo}")
+    } else {
+        return Ok(Some([lo, hi]));
+    };
+    Err(UrdfError::JointLimit {
+        joint: j.name.clone(),
+        kind: "revolute",
+        problem,
+    })
+}
+
+/// Errors on a `<mimic>` cycle (`a` follows `b` follows … follows `a`), naming its joints.
+pub(super) fn check_mimic_cycles(joints: &[urdf_rs::Joint]) -> Result<(), UrdfError> {
+    let leader_of: HashMap<&str, &str> = joints
+        .iter()
+        .filter_map(|j| {
+            j.mimic
+                .as_ref()
+                .map(|m| (j.name.as_str(), m.joint.as_str()))
+        })
+        .collect();
+    let mut done: std::collections::HashSet<&str> = Default::default();
+    for j in joints {
+        let mut path: Vec<&str> = Vec::new();
+        let mut at = j.name.as_str();
+        while !done.contains(at) {
+            if let Some(start) = path.iter().position(|&p| p == at) {
+                let mut cycle: Vec<String> = path[start..].iter().map(|s| s.to_string()).collect();
+                cycle.push(at.to_string());
+                return Err(UrdfError::MimicCycle { joints: cycle });
+            }
+            path.push(at);
+            match leader_of.get(at) {
+                Some(&leader) => at = leader,
+                None => break,
+            }
+        }
+        done.extend(path);
+    }
+    Ok(())
+}
+
+/// A joint value that must be a non-negative number (`+inf` allowed when `allow_inf`).
+pub(super) fn non_negative(
+    j: &urdf_rs::Joint,
+    what: &'static str,
+    value: f64,
+    allow_inf: bool,
+) -> Result<f64, UrdfError> {
+    let ok = value >= 0.0 && (value.is_finite() || allow_inf);
+    if ok {
+        Ok(value)
+    } else {
+        Err(UrdfError::InvalidJointValue {
+            joint: j.name.clone(),
+            what,
+            value,
+            requirement: if allow_inf {
+                "must be ≥ 0"
+            } else {
+                "must be finite and ≥ 0"
+            },
+        })
+    }
+}

@@ -1,0 +1,158 @@
+//! Bad or oversized inputs to the CLI fail early with a message that names the bound, instead
+//! of aborting on an allocation, filling the disk or being silently ignored; clashing mesh
+//! names in a folder give one mesh file per object. Each test runs in its own scratch
+//! directory and builds nothing heavy.
+
+mod cli_support;
+
+use std::path::Path;
+use std::process::Output;
+use std::time::{Duration, Instant};
+
+use cli_support::scratch;
+use inhand::assets::objects::mesh_io::write_stl_binary;
+use inhand::core::geometry::TriMesh;
+use inhand::core::glam::DVec3;
+
+fn inhand(dir: &Path, args: &[&str]) -> (Output, String) {
+    let out = cli_support::inhand(dir, args);
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    (out, text)
+}
+
+/// Runs a call that must fail quickly, without a panic, and returns its output.
+fn fails(dir: &Path, args: &[&str]) -> String {
+    let t = Instant::now();
+    let (out, text) = inhand(dir, args);
+    assert!(!out.status.success(), "inhand {args:?} succeeded:\n{text}");
+    assert_eq!(out.status.code(), Some(1), "inhand {args:?}:\n{text}");
+    assert!(
+        !text.contains("panicked"),
+        "inhand {args:?} panicked:\n{text}"
+    );
+    assert!(
+        t.elapsed() < Duration::from_secs(30),
+        "inhand {args:?} took {:?} to fail",
+        t.elapsed()
+    );
+    text
+}
+
+#[test]
+fn objects_show_refuses_a_huge_cell_before_allocating() {
+    let dir = scratch("cell");
+    let text = fails(
+        &dir,
+        &["objects", "show", "--cell", "100000", "--out", "x.png"],
+    );
+    assert!(
+        text.contains("100000-pixel pictures would be 800000 x 100014 pixels"),
+        "{text}"
+    );
+    assert!(text.contains("32..=2048 pixels per picture"), "{text}");
+    let text = fails(&dir, &["objects", "show", "--cell", "8", "--out", "x.png"]);
+    assert!(text.contains("32..=2048 pixels per picture"), "{text}");
+    // Nothing was built or written.
+    assert!(!dir.join("x.png").exists());
+    assert!(!dir.join(".inhand-cache").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn task_object_counts_are_checked() {
+    let dir = scratch("task");
+    let train = |task: &str| {
+        fails(
+            &dir,
+            &[
+                "train",
+                "--task",
+                task,
+                "--total-steps",
+                "64",
+                "--out",
+                "run",
+                "--quiet",
+            ],
+        )
+    };
+    let text = train("up@cube:5");
+    assert!(
+        text.contains(
+            "object set `cube` takes no count (got `cube:5` in task `up@cube:5`); write `up@cube`"
+        ),
+        "{text}"
+    );
+    let text = train("up@egad:100000");
+    assert!(
+        text.contains("asks for 100000 objects (20000 shapes), which would write about 2.7 GB"),
+        "{text}"
+    );
+    assert!(text.contains("at most 11410 `egad` objects"), "{text}");
+    assert!(text.contains("use `up@egad:11410` or fewer"), "{text}");
+    let text = train("up@daily:100000");
+    assert!(text.contains("about 17.0 GB"), "{text}");
+    assert!(text.contains("at most 390 `daily` objects"), "{text}");
+    let text = train("up@egad:0");
+    assert!(text.contains("must be at least 1"), "{text}");
+    // Refused before anything was generated.
+    assert!(!dir.join(".inhand-cache").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A closed tetrahedron (OBJ text) with legs `s`.
+fn tetra_obj(s: f64) -> String {
+    format!("v 0 0 0\nv {s} 0 0\nv 0 {s} 0\nv 0 0 {s}\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+}
+
+/// An axis-aligned box (binary STL) with sides 2·h.
+fn box_stl(h: [f64; 3]) -> Vec<u8> {
+    let mesh = TriMesh::cuboid(DVec3::from_array(h));
+    let mut bytes = Vec::new();
+    write_stl_binary(&mut bytes, &mesh).expect("STL into memory");
+    bytes
+}
+
+#[test]
+fn folder_meshes_with_one_stem_get_one_mesh_file_each() {
+    let dir = scratch("clash");
+    std::fs::create_dir_all(dir.join("meshes-in")).unwrap();
+    std::fs::write(dir.join("meshes-in/a.obj"), tetra_obj(0.1)).unwrap();
+    std::fs::write(dir.join("meshes-in/a.stl"), box_stl([0.05, 0.03, 0.02])).unwrap();
+    let (out, text) = inhand(
+        &dir,
+        &[
+            "objects",
+            "generate",
+            "--folder",
+            "meshes-in",
+            "--fast",
+            "--no-cache",
+            "--out",
+            "set",
+        ],
+    );
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("share the object name `a`"), "{text}");
+    let csv = std::fs::read_to_string(dir.join("set/manifest.csv")).unwrap();
+    let files: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(9).unwrap())
+        .collect();
+    assert_eq!(files, ["meshes/a_obj.obj", "meshes/a_stl.obj"], "{csv}");
+    let faces = |f: &str| {
+        std::fs::read_to_string(dir.join("set").join(f))
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with("f "))
+            .count()
+    };
+    assert_eq!(faces(files[0]), 4, "a.obj is the tetrahedron");
+    assert_eq!(faces(files[1]), 12, "a.stl is the box");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
