@@ -148,8 +148,10 @@ pub struct TerminationConfig {
     pub fall_distance_m: f64,
     /// Control steps after which an episode is truncated (paper: 300).
     pub max_episode_steps: usize,
-    /// Lifting: consecutive steps with `Δh < h̄` that count as a successful lift (our choice,
-    /// so the episode ends on a held grasp that is worth storing in the state bank).
+    /// Lifting: an episode is a successful lift when `Δh < h̄` held over its last this-many
+    /// steps. Lifting episodes run their full length (the paper collects the end states of
+    /// successful lifting episodes); ending them at the lift would cut Eq. 2's per-step bonus
+    /// short and teach the policy to avoid succeeding.
     pub lift_hold_steps: usize,
 }
 

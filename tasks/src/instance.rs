@@ -336,11 +336,12 @@ impl Instance {
             } else {
                 self.lift_hold = 0;
             }
-            (
-                r,
-                self.lift_hold >= config.termination.lift_hold_steps.max(1),
-                gap,
-            )
+            // A lift succeeds at the end of the episode, held for its last steps: ending the
+            // episode at the lift would cut the per-step bonus short and teach the policy to
+            // avoid succeeding (measured: return up, success down).
+            let held = self.lift_hold >= config.termination.lift_hold_steps.max(1);
+            let last_step = self.steps >= config.termination.max_episode_steps;
+            (r, held && last_step && !fell, gap)
         };
         if success {
             self.goals_reached += 1;
@@ -353,7 +354,9 @@ impl Instance {
             self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
             self.raw.goal_orientation = self.goal;
         }
-        let terminated = (success && !resampled) || fell;
+        // A lift's success comes with the time limit: a truncation, bootstrapped like any other.
+        let ends_on_success = success && config.kind.is_reorientation() && !resampled;
+        let terminated = ends_on_success || fell;
         let truncated = !terminated && self.steps >= config.termination.max_episode_steps;
         self.episode_return += reward;
         StepOutcome {

@@ -114,6 +114,30 @@ fn down_table_object_falls_onto_the_table_and_lift_reward_is_eq2() {
     }
 }
 
+/// A lift is judged at the end of its episode: held for the last steps, the episode still runs
+/// to its time limit (ending early would cut the per-step bonus short) and counts as a success.
+#[test]
+fn a_lift_succeeds_at_the_time_limit_not_at_the_first_held_steps() {
+    for (name, factory) in common::backends() {
+        let mut config = TaskConfig::new(TaskKind::Lift);
+        // Every height counts as lifted, so the resting cube is "held" from the first step.
+        config.lift_reward.threshold_m = 1.0;
+        config.termination.lift_hold_steps = 5;
+        config.termination.max_episode_steps = 20;
+        let mut env = HandVecEnv::new(config, factory.clone(), vec![common::cube()], 1, 1).unwrap();
+        let actions = zeros(&env);
+        for step in 1..=20 {
+            env.step(&actions).unwrap();
+            let done = env.terminated()[0] || env.truncated()[0];
+            assert_eq!(done, step == 20, "{name}: step {step}");
+        }
+        assert!(env.truncated()[0], "{name}: a lift ends at the time limit");
+        let episodes = env.take_finished_episodes();
+        assert_eq!(episodes.len(), 1, "{name}");
+        assert!(episodes[0].success, "{name}: held at the end is a success");
+    }
+}
+
 #[test]
 fn down_air_resets_from_the_bank_and_gravity_can_be_changed() {
     for (name, factory) in common::backends() {
