@@ -24,6 +24,12 @@ pub fn compiled_backends() -> Vec<&'static str> {
         .collect()
 }
 
+/// The backend a command uses when none is named: the first compiled in (Rapier in the default
+/// build, MuJoCo in a MuJoCo-only one).
+pub fn default_backend() -> &'static str {
+    compiled_backends().first().copied().unwrap_or("rapier")
+}
+
 /// Every backend name inhand knows, compiled in or not.
 pub const KNOWN_BACKENDS: [&str; 2] = ["rapier", "mujoco"];
 

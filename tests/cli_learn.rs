@@ -3,35 +3,9 @@
 //! task's per-object harness at two thresholds) and the random baseline; bad calls fail with a
 //! message instead of a panic. Each test runs in its own scratch directory.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod cli_support;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("inhand-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
-
-fn inhand(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_inhand"))
-        .args(args)
-        .current_dir(dir)
-        .env("RAYON_NUM_THREADS", "2")
-        .output()
-        .expect("the inhand binary runs")
-}
-
-fn ok(dir: &Path, args: &[&str]) -> String {
-    let out = inhand(dir, args);
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(out.status.success(), "inhand {args:?} failed:\n{text}");
-    text
-}
+use cli_support::{inhand, ok, scratch};
 
 #[test]
 fn pendulum_train_then_eval() {

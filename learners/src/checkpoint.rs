@@ -52,6 +52,10 @@ pub struct CheckpointMeta {
     pub role: String,
     /// The task the policy was trained on (as given to `make_env`).
     pub task: String,
+    /// The physics backend it was trained on (`None` in checkpoints older than the field and
+    /// for tasks without physics).
+    #[serde(default)]
+    pub backend: Option<String>,
     pub config: Config,
     pub net: NetSpec,
     pub space_name: String,
@@ -125,7 +129,16 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
         if pointer.is_file() {
             let name =
                 std::fs::read_to_string(&pointer).map_err(|e| LearnError::io(&pointer, e))?;
-            let dir = base.join(name.trim());
+            let name = name.trim();
+            if !is_plain_name(name) {
+                return Err(LearnError::Checkpoint {
+                    path: pointer,
+                    reason: format!(
+                        "`{LATEST}` must name a checkpoint inside its directory, not `{name}`"
+                    ),
+                });
+            }
+            let dir = base.join(name);
             if dir.join(META).is_file() {
                 return Ok(dir);
             }
@@ -137,6 +150,15 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
             "neither a checkpoint (no {META}) nor a directory with a `{LATEST}` pointer"
         ),
     })
+}
+
+/// Whether `name` is one plain path component (no separator, not `.`/`..`, not absolute).
+fn is_plain_name(name: &str) -> bool {
+    let mut parts = Path::new(name).components();
+    matches!(
+        (parts.next(), parts.next()),
+        (Some(std::path::Component::Normal(_)), None)
+    ) && !name.contains(['/', '\\'])
 }
 
 /// Reads `config.json` of a checkpoint.

@@ -147,7 +147,17 @@ pub fn read_config_file(path: &Path) -> Result<serde_json::Value> {
     let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
     let is_toml = path.extension().is_some_and(|e| e == "toml");
     let value: serde_json::Value = if is_toml {
-        toml::from_str(&text).map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+        let table: toml::Value = toml::from_str(&text)
+            .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?;
+        // JSON has no inf/nan: they would turn into `null` and fail later as a type error.
+        if let Some(key) = non_finite_key(&table, "") {
+            return Err(LearnError::Config(format!(
+                "{}: `{key}` is not a finite number",
+                path.display()
+            )));
+        }
+        serde_json::to_value(table)
+            .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
     } else {
         serde_json::from_str(&text)
             .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
@@ -159,6 +169,26 @@ pub fn read_config_file(path: &Path) -> Result<serde_json::Value> {
         )));
     }
     Ok(value)
+}
+
+/// The dotted key of the first non-finite float in a TOML tree.
+fn non_finite_key(value: &toml::Value, prefix: &str) -> Option<String> {
+    let child = |k: &str| {
+        if prefix.is_empty() {
+            k.to_string()
+        } else {
+            format!("{prefix}.{k}")
+        }
+    };
+    match value {
+        toml::Value::Float(f) if !f.is_finite() => Some(prefix.to_string()),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| non_finite_key(v, &child(k))),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(i, v)| non_finite_key(v, &format!("{prefix}[{i}]"))),
+        _ => None,
+    }
 }
 
 impl Config {
@@ -265,49 +295,153 @@ impl Config {
         serde_json::to_value(full).unwrap_or(serde_json::Value::Null)
     }
 
-    /// Rejects settings that cannot run.
+    /// Rejects settings that cannot run, naming the key and its value; sizes are bounded
+    /// before anything is allocated.
     pub fn validate(&self) -> Result<()> {
-        let bad = |m: &str| Err(LearnError::Config(m.to_string()));
-        if self.num_envs == 0 {
-            return bad("num_envs must be ≥ 1");
+        let bad = |m: String| Err(LearnError::Config(m));
+        if self.num_envs == 0 || self.num_envs > MAX_NUM_ENVS {
+            return bad(format!(
+                "num_envs = {} must lie in [1, {MAX_NUM_ENVS}] (the paper ran 40 000 on a GPU)",
+                self.num_envs
+            ));
+        }
+        if self.threads > MAX_THREADS {
+            return bad(format!(
+                "threads = {} must be at most {MAX_THREADS} (0 = all cores)",
+                self.threads
+            ));
         }
         if self.epochs == 0 || self.minibatches == 0 {
-            return bad("epochs and minibatches must be ≥ 1");
+            return bad("epochs and minibatches must be ≥ 1".into());
+        }
+        if self.epochs > 1000 || self.minibatches > 1_000_000 {
+            return bad(format!(
+                "epochs = {} (at most 1000) and minibatches = {} (at most 10⁶) are out of range",
+                self.epochs, self.minibatches
+            ));
         }
         if self.rollout_steps == Some(0) {
-            return bad("rollout_steps must be ≥ 1");
+            return bad("rollout_steps must be ≥ 1".into());
         }
-        if self.hidden.iter().chain(&self.post_gru).any(|&h| h == 0) || self.gru_hidden == 0 {
-            return bad("layer widths must be ≥ 1");
+        if self.hidden.is_empty() {
+            return bad("hidden must list at least one layer width, e.g. [256, 256]".into());
+        }
+        if self
+            .hidden
+            .iter()
+            .chain(&self.post_gru)
+            .chain(std::iter::once(&self.gru_hidden))
+            .any(|&h| h == 0 || h > MAX_LAYER_WIDTH)
+        {
+            return bad(format!(
+                "layer widths (hidden = {:?}, gru_hidden = {}, post_gru = {:?}) must lie in [1, {MAX_LAYER_WIDTH}]",
+                self.hidden, self.gru_hidden, self.post_gru
+            ));
+        }
+        let per_update = [self.network, self.student_network]
+            .iter()
+            .map(|&k| self.rollout_steps_for(k) as u64)
+            .min()
+            .unwrap_or(1)
+            .saturating_mul(self.num_envs as u64);
+        if self.total_env_steps < per_update {
+            return bad(format!(
+                "total_env_steps = {} is less than one update (num_envs × rollout_steps = {per_update} env steps)",
+                self.total_env_steps
+            ));
         }
         if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.gae_lambda) {
-            return bad("gamma and gae_lambda must lie in [0, 1]");
+            return bad(format!(
+                "gamma = {} and gae_lambda = {} must lie in [0, 1]",
+                self.gamma, self.gae_lambda
+            ));
         }
-        if [self.actor_lr, self.critic_lr, self.student_lr]
-            .iter()
-            .any(|lr| lr.is_nan() || *lr <= 0.0)
+        for (key, lr) in [
+            ("actor_lr", self.actor_lr),
+            ("critic_lr", self.critic_lr),
+            ("student_lr", self.student_lr),
+        ] {
+            if !(lr.is_finite() && lr > 0.0) {
+                return bad(format!("{key} = {lr} must be finite and > 0"));
+            }
+        }
+        for (key, beta) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+        ] {
+            if !(0.0..1.0).contains(&beta) {
+                return bad(format!("{key} = {beta} must lie in [0, 1)"));
+            }
+        }
+        if !(self.adam_eps.is_finite() && self.adam_eps > 0.0) {
+            return bad(format!(
+                "adam_eps = {} must be finite and > 0",
+                self.adam_eps
+            ));
+        }
+        if !(self.clip.is_finite() && self.clip > 0.0) {
+            return bad(format!("clip = {} must be finite and > 0", self.clip));
+        }
+        for (key, v) in [
+            ("value_coef", self.value_coef),
+            ("entropy_coef", self.entropy_coef),
+            ("max_grad_norm", self.max_grad_norm),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{key} = {v} must be finite and ≥ 0"));
+            }
+        }
+        if !(self.reward_scale.is_finite() && self.reward_scale > 0.0) {
+            return bad(format!(
+                "reward_scale = {} must be finite and > 0",
+                self.reward_scale
+            ));
+        }
+        if !(LOG_STD_RANGE.0..=LOG_STD_RANGE.1).contains(&self.init_log_std) {
+            return bad(format!(
+                "init_log_std = {} must lie in [{}, {}] (σ = e^init_log_std of actions in [-1, 1])",
+                self.init_log_std, LOG_STD_RANGE.0, LOG_STD_RANGE.1
+            ));
+        }
+        if self
+            .min_log_std
+            .is_some_and(|v| !(LOG_STD_RANGE.0..=LOG_STD_RANGE.1).contains(&v))
         {
-            return bad("learning rates must be > 0");
-        }
-        if self.clip.is_nan() || self.clip <= 0.0 {
-            return bad("clip must be > 0");
+            return bad(format!(
+                "min_log_std = {:?} must lie in [{}, {}]",
+                self.min_log_std, LOG_STD_RANGE.0, LOG_STD_RANGE.1
+            ));
         }
         if !(self.kl_target.is_finite() && self.kl_target >= 0.0) {
-            return bad("kl_target must be ≥ 0 (0 = fixed learning rates)");
+            return bad(format!(
+                "kl_target = {} must be ≥ 0 (0 = fixed learning rates)",
+                self.kl_target
+            ));
         }
         let [lo, hi] = self.adaptive_lr_bounds;
         if !(lo > 0.0 && hi >= lo && hi.is_finite()) {
-            return bad("adaptive_lr_bounds must be [low, high] with 0 < low ≤ high");
+            return bad(format!(
+                "adaptive_lr_bounds = [{lo}, {hi}] must be [low, high] with 0 < low ≤ high"
+            ));
         }
         if !(self.observation_clip.is_finite() && self.observation_clip > 0.0) {
-            return bad("observation_clip must be > 0");
-        }
-        if self.min_log_std.is_some_and(|v| !v.is_finite()) {
-            return bad("min_log_std must be finite");
+            return bad(format!(
+                "observation_clip = {} must be finite and > 0",
+                self.observation_clip
+            ));
         }
         Ok(())
     }
 }
+
+/// Most environments one process steps (the paper's GPU ran 40 000).
+pub const MAX_NUM_ENVS: usize = 65_536;
+/// Most worker threads a config may ask for.
+pub const MAX_THREADS: usize = 1024;
+/// Widest layer a config may ask for.
+pub const MAX_LAYER_WIDTH: usize = 16_384;
+/// Range of `init_log_std` and `min_log_std` (σ from 2e-9 to 7.4 on actions in [-1, 1]).
+pub const LOG_STD_RANGE: (f32, f32) = (-20.0, 2.0);
 
 #[cfg(test)]
 mod tests {
@@ -351,6 +485,39 @@ mod tests {
             Config::from_file(&json_path),
             Err(LearnError::Config(_))
         ));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn bad_sizes_and_numbers_are_errors_that_name_the_key() {
+        let err = |items: &[&str]| {
+            Config::default()
+                .with_overrides(items)
+                .expect_err("must be refused")
+                .to_string()
+        };
+        assert!(err(&["hidden=[]"]).contains("hidden"));
+        assert!(err(&["num_envs=100000000"]).contains("num_envs = 100000000"));
+        assert!(err(&["threads=100000"]).contains("threads = 100000"));
+        let one_update = err(&["rollout_steps=100000", "total_env_steps=128"]);
+        assert!(one_update.contains("total_env_steps = 128"), "{one_update}");
+        assert!(err(&["total_env_steps=0"]).contains("total_env_steps = 0"));
+        assert!(err(&["adam_beta1=1.5"]).contains("adam_beta1"));
+        assert!(err(&["init_log_std=1e30"]).contains("init_log_std"));
+        assert!(err(&["actor_lr=-1"]).contains("actor_lr"));
+        let dir = std::env::temp_dir().join(format!("inhand-config-inf-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("c.toml");
+        std::fs::write(
+            &path,
+            "actor_lr = inf\n[task.rewards]\nsuccess_bonus = nan\n",
+        )
+        .unwrap();
+        let text = Config::from_file(&path).unwrap_err().to_string();
+        assert!(text.contains("`actor_lr` is not a finite number"), "{text}");
+        std::fs::write(&path, "[task.rewards]\nsuccess_bonus = nan\n").unwrap();
+        let text = read_config_file(&path).unwrap_err().to_string();
+        assert!(text.contains("task.rewards.success_bonus"), "{text}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -93,7 +93,7 @@ impl Dagger {
         );
         let steps = cfg.rollout_steps_for(cfg.student_network);
         let a = spec.action_dim;
-        let buffer = RolloutBuffer::new(steps, spec.num_envs, student.input_dim(), a, 2 * a);
+        let buffer = RolloutBuffer::new(steps, spec.num_envs, student.input_dim(), a, 2 * a)?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(2);
         Ok(Self {

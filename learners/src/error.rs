@@ -20,6 +20,11 @@ pub enum LearnError {
         path: std::path::PathBuf,
         reason: String,
     },
+    #[error("run directory {path}: {reason}")]
+    RunDir {
+        path: std::path::PathBuf,
+        reason: String,
+    },
     #[error("the environment does not match the network: {0}")]
     Mismatch(String),
     #[error("training diverged: {0}")]

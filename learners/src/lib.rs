@@ -22,6 +22,7 @@ pub mod plot;
 pub mod ppo;
 pub mod progress;
 pub mod rollout;
+pub mod run_dir;
 pub mod runner;
 pub mod threads;
 

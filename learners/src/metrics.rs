@@ -37,6 +37,7 @@ impl MetricsLog {
             rows: Vec::new(),
         };
         if path.is_file() {
+            repair_torn_tail(path)?;
             log.rows = read_rows(path)?;
         } else {
             if let Some(parent) = path.parent() {
@@ -136,6 +137,30 @@ impl MetricsLog {
     }
 }
 
+/// Cuts a last line without its newline (a crash mid-append), so the next row starts a line
+/// of its own; the lost fragment is logged. Rewritten atomically.
+fn repair_torn_tail(path: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+    if text.is_empty() || text.ends_with('\n') {
+        return Ok(());
+    }
+    let keep = text.rfind('\n').map_or(0, |i| i + 1);
+    if keep == 0 {
+        return Err(LearnError::Config(format!(
+            "{} has no complete header line; move it away to start a new log",
+            path.display()
+        )));
+    }
+    log::warn!(
+        "{}: dropped a torn last line (a crash mid-write): `{}`",
+        path.display(),
+        &text[keep..]
+    );
+    let tmp = path.with_extension("csv.tmp");
+    std::fs::write(&tmp, &text[..keep]).map_err(|e| LearnError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+}
+
 fn read_rows(path: &Path) -> Result<Vec<MetricsRow>> {
     let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
     let mut rows = Vec::new();
@@ -197,6 +222,36 @@ mod tests {
         );
         // The smoothed return curve is drawn in its colour.
         assert!(img.pixels().any(|p| p.0 == [30, 80, 200]));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_torn_last_line_is_cut_before_the_next_row() {
+        let dir = std::env::temp_dir().join(format!("inhand-metrics-torn-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let csv = dir.join("metrics.csv");
+        std::fs::write(
+            &csv,
+            format!("{HEADER},kl\n1,100,1.0,100.0,5,0.5,2,0.1\n2,200,2.0,10"),
+        )
+        .unwrap();
+        let mut log = MetricsLog::open(&csv, &["kl"]).unwrap();
+        assert_eq!(log.rows().len(), 1);
+        log.append(MetricsRow {
+            update: 2,
+            env_steps: 200,
+            wall_s: 2.0,
+            env_steps_per_s: 100.0,
+            mean_return: 6.0,
+            success_rate: 0.5,
+            episodes: 2,
+            extra: vec![0.2],
+        })
+        .unwrap();
+        let again = MetricsLog::read(&csv).unwrap();
+        assert_eq!(again.rows().len(), 2);
+        assert_eq!(again.rows()[1].extra, vec![0.2]);
+        assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 3);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

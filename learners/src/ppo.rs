@@ -123,7 +123,7 @@ impl Ppo {
         );
         let steps = cfg.rollout_steps_for(cfg.network);
         let buffer =
-            RolloutBuffer::new(steps, spec.num_envs, agent.input_dim(), spec.action_dim, 0);
+            RolloutBuffer::new(steps, spec.num_envs, agent.input_dim(), spec.action_dim, 0)?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(1);
         let value_norm = cfg.normalize_values.then(|| RunningNorm::new(1, 0.0));

@@ -5,6 +5,7 @@ use candle_core::{Device, Tensor};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
+use crate::device::{available_memory_bytes, GIB};
 use crate::error::{LearnError, Result};
 use crate::nets::Hidden;
 
@@ -35,15 +36,33 @@ pub struct RolloutBuffer {
 }
 
 impl RolloutBuffer {
+    /// A buffer of `steps × envs` rows. Refused (a config error naming the sizes) when it
+    /// would not fit in the memory the system reports available, counting the minibatch copies
+    /// an update makes of it.
     pub fn new(
         steps: usize,
         envs: usize,
         input_dim: usize,
         action_dim: usize,
         target_dim: usize,
-    ) -> Self {
-        let n = steps * envs;
-        Self {
+    ) -> Result<Self> {
+        let n = steps.saturating_mul(envs);
+        // Floats per row: inputs, actions, targets, and six scalars (log-prob, value, reward,
+        // keep, advantage, return); ×2 for the update's gathered minibatch copies.
+        let floats_per_row = input_dim + action_dim + target_dim + 6;
+        let bytes = (n as u128) * (floats_per_row as u128) * 4 * 2;
+        if let Some(available) = available_memory_bytes() {
+            if bytes > u128::from(available) {
+                return Err(LearnError::Config(format!(
+                    "a rollout of rollout_steps × num_envs = {steps} × {envs} rows needs about \
+                     {:.1} GiB, more than the {:.1} GiB of memory available: lower num_envs or \
+                     rollout_steps",
+                    bytes as f64 / GIB,
+                    available as f64 / GIB
+                )));
+            }
+        }
+        Ok(Self {
             steps,
             envs,
             input_dim,
@@ -59,7 +78,7 @@ impl RolloutBuffer {
             returns: vec![0.0; n],
             targets: vec![0.0; n * target_dim],
             target_dim,
-        }
+        })
     }
 
     /// Generalized advantage estimation. `last_values[i]` is `V` of the observation after the
@@ -214,7 +233,7 @@ mod tests {
 
     #[test]
     fn gae_matches_hand_computation() {
-        let mut b = RolloutBuffer::new(3, 1, 1, 1, 0);
+        let mut b = RolloutBuffer::new(3, 1, 1, 1, 0).unwrap();
         b.rewards = vec![1.0, 2.0, 3.0];
         b.values = vec![0.5, 0.5, 0.5];
         b.dones = vec![false, true, false];

@@ -31,6 +31,8 @@ pub trait Learner {
 pub struct SaveContext {
     /// The task name as given to `make_env`.
     pub task: String,
+    /// The physics backend (`None` for tasks without one).
+    pub backend: Option<String>,
     /// The resolved task configuration (JSON; `null` when the task has none).
     pub task_config: serde_json::Value,
     /// [`VecEnv::training_state`] at the save.
@@ -84,6 +86,7 @@ impl Learner for Ppo {
         let meta = CheckpointMeta {
             role: "teacher".into(),
             task: ctx.task.clone(),
+            backend: ctx.backend.clone(),
             config: self.cfg.clone(),
             net: self.agent.net.spec.clone(),
             space_name: self.agent.space_name.clone(),
@@ -125,6 +128,7 @@ impl Learner for Dagger {
         let meta = CheckpointMeta {
             role: "student".into(),
             task: ctx.task.clone(),
+            backend: ctx.backend.clone(),
             config: self.cfg.clone(),
             net: self.student.net.spec.clone(),
             space_name: self.student.space_name.clone(),
@@ -149,6 +153,8 @@ pub struct RunOutput {
     /// Run directory: `metrics.csv`, `learning_curve.png`, `checkpoints/`.
     pub dir: Option<PathBuf>,
     pub task: String,
+    /// The physics backend, recorded in every checkpoint (`None` for tasks without one).
+    pub backend: Option<String>,
     /// The resolved task configuration, recorded in every checkpoint.
     pub task_config: serde_json::Value,
     pub show_progress: bool,
@@ -173,6 +179,7 @@ pub struct RunSummary {
 fn save_context(out: &RunOutput, env: &dyn VecEnv) -> SaveContext {
     SaveContext {
         task: out.task.clone(),
+        backend: out.backend.clone(),
         task_config: out.task_config.clone(),
         env_state: env.training_state(),
     }

@@ -29,6 +29,7 @@ fn save_resume_and_interrupted_write() {
     let out = RunOutput {
         dir: Some(dir.clone()),
         task: "pendulum".into(),
+        backend: None,
         task_config: serde_json::json!({"recorded": true}),
         show_progress: false,
     };

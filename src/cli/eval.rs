@@ -28,8 +28,9 @@ pub struct EvalArgs {
     /// Evaluate uniform random actions instead of a checkpoint (the baseline; needs `--task`).
     #[arg(long)]
     pub random_policy: bool,
-    #[arg(long, default_value = "rapier")]
-    pub backend: String,
+    /// Physics backend (default: the checkpoint's, else the first compiled in).
+    #[arg(long)]
+    pub backend: Option<String>,
     /// Task (defaults to the one the checkpoint was trained on).
     #[arg(long)]
     pub task: Option<String>,
@@ -116,7 +117,7 @@ pub fn summary_after_training(
     let base = EvalArgs {
         checkpoint: Some(checkpoint.to_path_buf()),
         random_policy: false,
-        backend: backend.to_string(),
+        backend: Some(backend.to_string()),
         task: None,
         episodes_per_object,
         seeds: vec![0],
@@ -184,7 +185,44 @@ enum Policy {
     Random,
 }
 
-pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
+impl EvalArgs {
+    /// The backend to run on (resolved by [`eval`] from the flag and the checkpoint).
+    fn backend_name(&self) -> &str {
+        match &self.backend {
+            Some(name) => name,
+            None => inhand::backends::default_backend(),
+        }
+    }
+
+    /// Rejects requests that cannot give a meaningful result.
+    fn validate(&self) -> anyhow::Result<()> {
+        if self.episodes_per_object == 0 || self.num_envs == 0 {
+            bail!("--episodes-per-object and --num-envs must be ≥ 1");
+        }
+        if self.seeds.is_empty() {
+            bail!("--seeds needs at least one seed");
+        }
+        let mut seeds = self.seeds.clone();
+        seeds.sort_unstable();
+        if let Some(w) = seeds.windows(2).find(|w| w[0] == w[1]) {
+            bail!(
+                "--seeds lists seed {} twice: repeated seeds would count the same episodes twice",
+                w[0]
+            );
+        }
+        for &t in &self.success_threshold_rad {
+            if !(t > 0.0 && t < std::f64::consts::PI) {
+                bail!(
+                    "--success-threshold-rad {t}: a threshold must lie in (0, π) rad (every orientation is within π of the goal)"
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
+    args.validate()?;
     let (learner_keys, task_overrides) = split_overrides(&args.overrides);
     if !learner_keys.is_empty() {
         bail!("eval takes only task settings (`--set task.KEY=VALUE`), got {learner_keys:?}");
@@ -213,6 +251,9 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         (Some(path), false) => {
             let path = checkpoint::resolve(path)?;
             let meta = read_meta(&path)?;
+            if args.backend.is_none() {
+                args.backend = meta.backend.clone();
+            }
             let task = args.task.clone().unwrap_or(meta.task.clone());
             let saved = meta.task_config.clone();
             let saved_kind = saved
@@ -253,7 +294,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         (Some(dir), _) => dir.clone(),
         (None, Policy::Checkpoint { path, .. }) => path.clone(),
         (None, Policy::Random) => {
-            PathBuf::from("runs").join(format!("random-{task}-{}", args.backend))
+            PathBuf::from("runs").join(format!("random-{task}-{}", args.backend_name()))
         }
     };
     std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
@@ -273,7 +314,13 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
             reached.as_ref(),
             threshold,
         );
-        let mut env = make_hand_env(&task, &args.backend, args.num_envs, args.seeds[0], config)?;
+        let mut env = make_hand_env(
+            &task,
+            args.backend_name(),
+            args.num_envs,
+            args.seeds[0],
+            config,
+        )?;
         let report = run_harness(&args, &policy, &mut env)?;
         let overall = report.overall();
         let per_seed = |f: fn(&inhand_tasks::evaluation::SeedResult) -> f64| {
@@ -282,7 +329,7 @@ pub fn eval(args: EvalArgs) -> anyhow::Result<()> {
         let (length, ret) = (per_seed(|s| s.mean_length()), per_seed(|s| s.mean_return()));
         println!(
             "{label} on {task} ({}, {:?} protocol, {:?} goals), θ̄ = {threshold} rad: success {:.4} ± {:.4} over {} seeds × {} objects × {} episodes; episode length {:.1} ± {:.1} steps, return {:.2} ± {:.2}",
-            args.backend,
+            args.backend_name(),
             args.protocol,
             env.config().goals.distribution,
             overall.mean,
@@ -409,7 +456,13 @@ fn eval_episodes(
         bail!("--random-policy is for the hand tasks");
     };
     let device = inhand_learners::device::default_device()?;
-    let mut env = make_env(task, &args.backend, args.num_envs, args.seeds[0], None)?;
+    let mut env = make_env(
+        task,
+        args.backend_name(),
+        args.num_envs,
+        args.seeds[0],
+        None,
+    )?;
     let (agent, _) = load_agent(path, env.spec(), &device)?;
     let episodes = args.episodes_per_object * args.seeds.len();
     let report = inhand_learners::eval::evaluate(&agent, env.as_mut(), args.seeds[0], episodes)?;

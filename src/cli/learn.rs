@@ -9,6 +9,7 @@ use inhand_learners::checkpoint::{
     self, load_agent, load_optimizer, load_weights, read_meta, CheckpointMeta,
 };
 use inhand_learners::config::{read_config_file, TASK_TABLE};
+use inhand_learners::run_dir::{RunDir, RunMode};
 use inhand_learners::runner::{run, RunOutput};
 use inhand_learners::{Config, Dagger, Ppo};
 use inhand_tasks::TaskConfig;
@@ -20,12 +21,14 @@ use super::envs::{hand_task_kind, make_env, preset_task_config, Preset};
 pub struct RunArgs {
     /// Task: `up`, `down-table`, `down-air`, `lift` (optionally `TASK@egad:N`,
     /// `TASK@daily:N`, `TASK@cube`; a bare task uses `@egad:8`) or `pendulum`; see
-    /// `cli/envs.rs`. The default is the cube stage of the palm-up task.
-    #[arg(long, default_value = "up@cube")]
-    pub task: String,
-    /// Physics backend (tasks without physics ignore it).
-    #[arg(long, default_value = "rapier")]
-    pub backend: String,
+    /// `cli/envs.rs`. The default is the cube stage of the palm-up task (`up@cube`); a
+    /// resumed run continues its own task.
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Physics backend (tasks without physics ignore it). Default: the first compiled in
+    /// (`rapier`); a resumed run continues on its own.
+    #[arg(long)]
+    pub backend: Option<String>,
     /// Starting point of every setting: `default` (the recipe that learns on a small CPU
     /// budget) or `paper` (the paper's tables exactly).
     #[arg(long, value_enum, default_value = "default")]
@@ -74,6 +77,44 @@ pub struct DistillArgs {
     pub run: RunArgs,
 }
 
+/// The task of a run when `--task` is not given.
+const DEFAULT_TASK: &str = "up@cube";
+
+/// Task and backend of a run: a resumed run's own (a different `--task` or `--backend` is an
+/// error), else the flags or their defaults.
+fn run_identity(
+    args: &RunArgs,
+    resumed: Option<&CheckpointMeta>,
+) -> anyhow::Result<(String, String)> {
+    let default_backend = inhand::backends::default_backend();
+    let Some(meta) = resumed else {
+        return Ok((
+            args.task
+                .clone()
+                .unwrap_or_else(|| DEFAULT_TASK.to_string()),
+            args.backend
+                .clone()
+                .unwrap_or_else(|| default_backend.to_string()),
+        ));
+    };
+    if let Some(task) = args.task.as_ref().filter(|t| **t != meta.task) {
+        anyhow::bail!(
+            "--resume: this run trains `{}`, not `{task}`; drop --task to continue it, or start a new run (another --out)",
+            meta.task
+        );
+    }
+    let backend = match (&args.backend, &meta.backend) {
+        (Some(flag), Some(saved)) if flag != saved => anyhow::bail!(
+            "--resume: this run trains on `{saved}`, not `{flag}`; drop --backend to continue it, or start a new run (another --out)"
+        ),
+        (_, Some(saved)) => saved.clone(),
+        (Some(flag), None) => flag.clone(),
+        // Checkpoints from before the backend was recorded.
+        (None, None) => default_backend.to_string(),
+    };
+    Ok((meta.task.clone(), backend))
+}
+
 /// Prefix of `--set` keys that go to the task configuration.
 const TASK_PREFIX: &str = "task.";
 
@@ -118,20 +159,31 @@ pub fn resolve_task_config(
     Ok(Some(config))
 }
 
+/// What a run is: its task and backend (see [`run_identity`]) and its directory.
+struct RunTarget {
+    task: String,
+    backend: String,
+    dir: PathBuf,
+}
+
 /// Learner and task settings of a run. A resumed run continues with its checkpoint's settings
 /// (only `--set`, `--num-envs`, `--total-steps` and `--seed` change them); `task_base` is a
 /// saved task configuration to start from (a DAgger teacher's).
 fn config_of(
     args: &RunArgs,
+    task: &str,
     resumed: Option<&CheckpointMeta>,
     task_base: Option<&serde_json::Value>,
 ) -> anyhow::Result<(Config, Option<TaskConfig>)> {
     let (learner_overrides, task_overrides) = split_overrides(&args.overrides);
     let file_table = match (&resumed, &args.config) {
         (None, Some(path)) => Some(read_config_file(path)?),
-        _ => None,
+        (Some(_), Some(_)) => anyhow::bail!(
+            "--resume continues with the run's own settings: drop --config (change single keys with --set)"
+        ),
+        (_, None) => None,
     };
-    let hand = hand_task_kind(&args.task)?.is_some();
+    let hand = hand_task_kind(task)?.is_some();
     let mut cfg = match resumed {
         Some(meta) => meta.config.clone(),
         None => {
@@ -158,7 +210,7 @@ fn config_of(
     };
     let saved = resumed.map(|m| &m.task_config).or(task_base);
     let task_config = resolve_task_config(
-        &args.task,
+        task,
         args.preset,
         saved,
         file_table.as_ref(),
@@ -175,6 +227,21 @@ fn config_of(
         overrides.push(format!("seed={s}"));
     }
     cfg = cfg.with_overrides(&overrides)?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cfg.threads > 4 * cores {
+        anyhow::bail!(
+            "threads = {} is far more than the {cores} cores of this machine (it would only slow training down); use --set threads=0 for all cores",
+            cfg.threads
+        );
+    }
+    if let (Some(meta), Some(total)) = (resumed, args.total_steps) {
+        if total <= meta.counters.env_steps {
+            anyhow::bail!(
+                "--resume: the run already has {} env steps; --total-steps {total} leaves nothing to train",
+                meta.counters.env_steps
+            );
+        }
+    }
     if cfg.threads > 0 {
         // Ignore the error of a pool that already exists (tests, repeated calls).
         let _ = rayon::ThreadPoolBuilder::new()
@@ -193,12 +260,18 @@ fn task_config_json(task_config: &Option<TaskConfig>) -> anyhow::Result<serde_js
 
 /// Writes the resolved settings of a run next to its metrics (`run_config.json`), atomically.
 fn write_run_config(
-    dir: &Path,
+    target: &RunTarget,
     cfg: &Config,
     task_config: &Option<TaskConfig>,
 ) -> anyhow::Result<()> {
+    let dir = &target.dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let json = serde_json::json!({ "learner": cfg, "task": task_config_json(task_config)? });
+    let json = serde_json::json!({
+        "task_name": target.task,
+        "backend": target.backend,
+        "learner": cfg,
+        "task": task_config_json(task_config)?,
+    });
     let path = dir.join("run_config.json");
     let tmp = dir.join(".run_config.json.tmp");
     std::fs::write(&tmp, serde_json::to_string_pretty(&json)?)
@@ -207,19 +280,38 @@ fn write_run_config(
     Ok(())
 }
 
-fn run_dir(args: &RunArgs, kind: &str) -> PathBuf {
-    args.out.clone().unwrap_or_else(|| {
-        PathBuf::from("runs").join(format!("{kind}-{}-{}", args.task, args.backend))
-    })
+/// Locks the run directory (`--out`, or `runs/KIND-TASK-BACKEND`) and reads the checkpoint a
+/// `--resume` continues: task and backend of a resumed run are its own.
+fn open_run(args: &RunArgs, kind: &str) -> anyhow::Result<(RunTarget, RunDir, Option<Resumed>)> {
+    let dir = match &args.out {
+        Some(dir) => dir.clone(),
+        None => {
+            let (task, backend) = run_identity(args, None)?;
+            PathBuf::from("runs").join(format!("{kind}-{task}-{backend}"))
+        }
+    };
+    let mode = if args.resume {
+        RunMode::Resume
+    } else {
+        RunMode::Fresh
+    };
+    let lock = RunDir::acquire(&dir, mode)?;
+    let resumed = if args.resume {
+        let ckpt = checkpoint::resolve(&dir)
+            .with_context(|| format!("--resume: no checkpoint under {}", dir.display()))?;
+        let meta = read_meta(&ckpt)?;
+        Some(Resumed { ckpt, meta })
+    } else {
+        None
+    };
+    let (task, backend) = run_identity(args, resumed.as_ref().map(|r| &r.meta))?;
+    Ok((RunTarget { task, backend, dir }, lock, resumed))
 }
 
-fn resume_point(args: &RunArgs, dir: &Path) -> anyhow::Result<Option<PathBuf>> {
-    if !args.resume {
-        return Ok(None);
-    }
-    Ok(Some(checkpoint::resolve(dir).with_context(|| {
-        format!("--resume: no checkpoint under {}", dir.display())
-    })?))
+/// The checkpoint a `--resume` continues.
+struct Resumed {
+    ckpt: PathBuf,
+    meta: CheckpointMeta,
 }
 
 /// What a run starts from: learner and task settings, device, environment.
@@ -233,16 +325,16 @@ type PreparedRun = (
 /// Settings, recorded `run_config.json`, device and environment of a run.
 fn prepare_run(
     args: &RunArgs,
-    dir: &Path,
+    target: &RunTarget,
     resumed: Option<&CheckpointMeta>,
     task_base: Option<&serde_json::Value>,
 ) -> anyhow::Result<PreparedRun> {
-    let (cfg, task_config) = config_of(args, resumed, task_base)?;
-    write_run_config(dir, &cfg, &task_config)?;
+    let (cfg, task_config) = config_of(args, &target.task, resumed, task_base)?;
+    write_run_config(target, &cfg, &task_config)?;
     let device = inhand_learners::device::default_device()?;
     let env = make_env(
-        &args.task,
-        &args.backend,
+        &target.task,
+        &target.backend,
         cfg.num_envs,
         cfg.seed,
         task_config.as_ref(),
@@ -250,15 +342,29 @@ fn prepare_run(
     Ok((cfg, task_config, device, env))
 }
 
+/// Where a run writes, with what its checkpoints record.
+fn run_output(
+    args: &RunArgs,
+    target: &RunTarget,
+    task_config: &Option<TaskConfig>,
+) -> anyhow::Result<RunOutput> {
+    Ok(RunOutput {
+        dir: Some(target.dir.clone()),
+        task: target.task.clone(),
+        backend: task_config.as_ref().map(|_| target.backend.clone()),
+        task_config: task_config_json(task_config)?,
+        show_progress: !args.quiet,
+    })
+}
+
 /// `inhand train`: PPO teacher.
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let a = &args.run;
-    let dir = run_dir(a, "train");
-    let resume = resume_point(a, &dir)?;
-    let meta = resume.as_deref().map(read_meta).transpose()?;
-    let (cfg, task_config, device, mut env) = prepare_run(a, &dir, meta.as_ref(), None)?;
+    let (target, _lock, resumed) = open_run(a, "train")?;
+    let meta = resumed.as_ref().map(|r| &r.meta);
+    let (cfg, task_config, device, mut env) = prepare_run(a, &target, meta, None)?;
     let mut ppo = Ppo::new(cfg.clone(), env.spec(), &device)?;
-    if let (Some(ckpt), Some(meta)) = (&resume, &meta) {
+    if let Some(Resumed { ckpt, meta }) = &resumed {
         load_weights(ckpt, &mut ppo.agent)?;
         load_optimizer(ckpt, &mut ppo.optim, meta.optimizer_steps)?;
         ppo.counters = meta.counters;
@@ -276,17 +382,12 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     }
     log::info!(
         "training on `{}` ({}), {} envs, run dir {}",
-        a.task,
-        a.backend,
+        target.task,
+        target.backend,
         cfg.num_envs,
-        dir.display()
+        target.dir.display()
     );
-    let out = RunOutput {
-        dir: Some(dir.clone()),
-        task: a.task.clone(),
-        task_config: task_config_json(&task_config)?,
-        show_progress: !a.quiet,
-    };
+    let out = run_output(a, &target, &task_config)?;
     let summary = run(&mut ppo, env.as_mut(), &out)?;
     let sps =
         (summary.counters.env_steps - summary.start_env_steps) as f64 / summary.wall_s.max(1e-9);
@@ -300,13 +401,13 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     );
     println!(
         "metrics: {}, learning curve: {}",
-        dir.join("metrics.csv").display(),
-        dir.join("learning_curve.png").display()
+        target.dir.join("metrics.csv").display(),
+        target.dir.join("learning_curve.png").display()
     );
     if let (Some(ckpt), true) = (&summary.last_checkpoint, task_config.is_some()) {
         super::eval::summary_after_training(
             ckpt,
-            &a.backend,
+            &target.backend,
             args.final_eval_episodes,
             cfg.num_envs.min(16),
         )?;
@@ -314,13 +415,30 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Refuses a run directory that holds the teacher (its checkpoints would be overwritten).
+fn check_not_teacher_dir(out: &Path, teacher: &Path) -> anyhow::Result<()> {
+    let (Ok(out), Ok(teacher)) = (out.canonicalize(), teacher.canonicalize()) else {
+        return Ok(());
+    };
+    if teacher.starts_with(&out) {
+        anyhow::bail!(
+            "--out {} holds the teacher {}: the student's checkpoints would replace it; choose another --out",
+            out.display(),
+            teacher.display()
+        );
+    }
+    Ok(())
+}
+
 /// `inhand distill`: DAgger student from a teacher checkpoint.
 pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     let a = &args.run;
-    let dir = run_dir(a, "distill");
-    let resume = resume_point(a, &dir)?;
-    let meta = resume.as_deref().map(read_meta).transpose()?;
     let teacher_path = checkpoint::resolve(&args.teacher)?;
+    if let Some(out) = &a.out {
+        check_not_teacher_dir(out, &teacher_path)?;
+    }
+    let (target, _lock, resumed) = open_run(a, "distill")?;
+    let meta = resumed.as_ref().map(|r| &r.meta);
     let teacher_meta = read_meta(&teacher_path)?;
     // A student learns its teacher's task unless told otherwise: start from its settings, on
     // the curriculum's target directly (a teacher that finished its curriculum shows the way).
@@ -328,12 +446,11 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     if let Some(map) = teacher_task.as_object_mut() {
         map.insert("goal_curriculum".into(), serde_json::Value::Null);
     }
-    let (cfg, task_config, device, mut env) =
-        prepare_run(a, &dir, meta.as_ref(), Some(&teacher_task))?;
+    let (cfg, task_config, device, mut env) = prepare_run(a, &target, meta, Some(&teacher_task))?;
     let (teacher, _) = load_agent(&teacher_path, env.spec(), &device)?;
     let mut dagger = Dagger::new(cfg.clone(), env.spec(), teacher, &device)?;
     dagger.teacher_path = Some(teacher_path);
-    if let (Some(ckpt), Some(meta)) = (&resume, &meta) {
+    if let Some(Resumed { ckpt, meta }) = &resumed {
         load_weights(ckpt, &mut dagger.student)?;
         load_optimizer(ckpt, &mut dagger.optim, meta.optimizer_steps)?;
         dagger.counters = meta.counters;
@@ -341,12 +458,7 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
         env.restore_training_state(&meta.env_state)?;
         env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
     }
-    let out = RunOutput {
-        dir: Some(dir.clone()),
-        task: a.task.clone(),
-        task_config: task_config_json(&task_config)?,
-        show_progress: !a.quiet,
-    };
+    let out = run_output(a, &target, &task_config)?;
     let summary = run(&mut dagger, env.as_mut(), &out)?;
     println!(
         "distilled {} updates, {} env steps in {:.1} s; checkpoint {}",

@@ -84,7 +84,8 @@ pub enum BankCommand {
 
 #[derive(Args)]
 pub struct BankSeedArgs {
-    #[arg(long, default_value = "rapier")]
+    /// Physics backend (default: the first compiled in).
+    #[arg(long, default_value_t = inhand::backends::default_backend().to_string())]
     pub backend: String,
     #[command(flatten)]
     pub objects: ObjectChoice,
