@@ -32,12 +32,19 @@ use inhand_core::math::{quat_from_wxyz, quat_to_wxyz, Pose};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
+use inhand_core::layout::ModelLayout;
+
 use crate::error::TaskError;
 
 /// Identifies bank files.
 pub const BANK_FORMAT: &str = "inhand-state-bank";
 /// Current file-format version.
 pub const BANK_VERSION: u32 = 1;
+/// How far a stored joint position may lie outside the joint's range, rad (a resting grasp
+/// presses joints slightly past their limits on both engines).
+pub const JOINT_RANGE_MARGIN_RAD: f64 = 0.05;
+/// Farthest a stored object may be from the hand base, m (the hand is about 0.45 m long).
+pub const MAX_OBJECT_DISTANCE_M: f64 = 0.5;
 /// States kept per object by default (paper: about 250).
 pub const DEFAULT_STATES_PER_OBJECT: usize = 250;
 
@@ -103,7 +110,39 @@ struct BankFile {
     format: String,
     version: u32,
     joint_names: Vec<String>,
+    #[serde(deserialize_with = "unique_keys")]
     objects: BTreeMap<String, Vec<BankState>>,
+}
+
+/// Reads a JSON object whose keys must be unique (serde would keep the last of a repeated key
+/// and silently drop the states before it).
+fn unique_keys<'de, D>(deserializer: D) -> Result<BTreeMap<String, Vec<BankState>>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    struct Visitor;
+    impl<'de> serde::de::Visitor<'de> for Visitor {
+        type Value = BTreeMap<String, Vec<BankState>>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a map from object names to lists of states")
+        }
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut map: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut out = BTreeMap::new();
+            while let Some((key, states)) = map.next_entry::<String, Vec<BankState>>()? {
+                if out.contains_key(&key) {
+                    return Err(serde::de::Error::custom(format!(
+                        "object `{key}` appears twice"
+                    )));
+                }
+                out.insert(key, states);
+            }
+            Ok(out)
+        }
+    }
+    deserializer.deserialize_map(Visitor)
 }
 
 /// Initial states per object name.
@@ -142,6 +181,15 @@ impl StateBank {
             return Err(TaskError::BankMismatch {
                 object: object.to_string(),
                 reason: "non-finite or degenerate state".into(),
+            });
+        }
+        let distance_m = DVec3::from_array(state.object_position_m).length();
+        if distance_m > MAX_OBJECT_DISTANCE_M {
+            return Err(TaskError::BankMismatch {
+                object: object.to_string(),
+                reason: format!(
+                    "the object is {distance_m:.3} m from the hand base (at most {MAX_OBJECT_DISTANCE_M} m)"
+                ),
             });
         }
         self.objects
@@ -236,19 +284,64 @@ impl StateBank {
         Ok(bank)
     }
 
-    /// Checks that the bank's joints are the scene's joints, in the same order.
-    pub fn check_joints(&self, joint_names: &[String]) -> Result<(), TaskError> {
-        if self.joint_names == joint_names {
-            Ok(())
-        } else {
-            Err(TaskError::BankMismatch {
+    /// Checks the bank against the scene it will reset: the same joints in the same order,
+    /// every joint position within its range (± [`JOINT_RANGE_MARGIN_RAD`]), and actuator
+    /// targets, where given, one per actuator. The first offending state is named.
+    pub fn check_scene(&self, layout: &ModelLayout) -> Result<(), TaskError> {
+        self.check_hand(
+            &layout.joint_names,
+            &layout.joint_ranges_rad,
+            layout.actuator_joints.len(),
+        )
+    }
+
+    /// [`check_scene`](Self::check_scene) from the hand's joint names, ranges and actuator count.
+    pub fn check_hand(
+        &self,
+        joint_names: &[String],
+        joint_ranges_rad: &[[f64; 2]],
+        num_actuators: usize,
+    ) -> Result<(), TaskError> {
+        if self.joint_names != joint_names {
+            return Err(TaskError::BankMismatch {
                 object: String::from("*"),
                 reason: format!(
                     "bank joints {:?} differ from the scene's {:?}",
                     self.joint_names, joint_names
                 ),
-            })
+            });
         }
+        for (object, states) in &self.objects {
+            for (k, state) in states.iter().enumerate() {
+                let bad = |reason: String| TaskError::BankMismatch {
+                    object: object.clone(),
+                    reason: format!("state {k}: {reason}"),
+                };
+                for ((name, &q), range) in joint_names
+                    .iter()
+                    .zip(&state.joint_positions_rad)
+                    .zip(joint_ranges_rad)
+                {
+                    if q < range[0] - JOINT_RANGE_MARGIN_RAD
+                        || q > range[1] + JOINT_RANGE_MARGIN_RAD
+                    {
+                        return Err(bad(format!(
+                            "joint `{name}` at {q} rad is outside its range [{}, {}] rad",
+                            range[0], range[1]
+                        )));
+                    }
+                }
+                if let Some(targets) = &state.actuator_targets_rad {
+                    if targets.len() != num_actuators {
+                        return Err(bad(format!(
+                            "{} actuator targets, the hand has {num_actuators} actuators",
+                            targets.len(),
+                        )));
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -304,7 +397,7 @@ mod tests {
         for i in 0..5 {
             bank.push("cube", state(i as f64 * 0.1)).unwrap();
         }
-        bank.push("sphere", state(0.7).with_targets(vec![0.1; 20]))
+        bank.push("sphere", state(0.45).with_targets(vec![0.1; 20]))
             .unwrap();
         bank.save(&path).unwrap();
         let back = StateBank::load(&path).unwrap();
@@ -348,8 +441,40 @@ mod tests {
         let mut s = state(0.1);
         s.object_position_m[0] = f64::NAN;
         assert!(bank.push("cube", s).is_err());
-        assert!(bank.check_joints(&names()).is_ok());
-        assert!(bank.check_joints(&names()[..2]).is_err());
+        let mut s = state(0.1);
+        s.object_position_m = [100.0, 0.0, 0.0];
+        let err = bank.push("cube", s).unwrap_err().to_string();
+        assert!(err.contains("100.000 m from the hand base"), "{err}");
+        let ranges = vec![[-1.0, 1.0]; 3];
+        let check = |b: &StateBank| b.check_hand(&names(), &ranges, 2);
+        bank.push("cube", state(0.1)).unwrap();
+        assert!(check(&bank).is_ok());
+        assert!(bank.check_hand(&names()[..2], &ranges, 2).is_err());
+        let mut far = bank.clone();
+        let mut s = state(0.1);
+        s.joint_positions_rad[1] = 1000.0;
+        far.push("mug", s).unwrap();
+        let err = check(&far).unwrap_err().to_string();
+        assert!(
+            err.contains("`J1` at 1000 rad is outside its range"),
+            "{err}"
+        );
+        let mut wrong_targets = bank.clone();
+        wrong_targets
+            .push("mug", state(0.2).with_targets(vec![0.0; 5]))
+            .unwrap();
+        let err = check(&wrong_targets).unwrap_err().to_string();
+        assert!(err.contains("5 actuator targets, the hand has 2"), "{err}");
+        let one = r#"{"joint_positions_rad": [0, 0, 0], "object_position_m": [0, 0, -0.05], "object_orientation_wxyz": [1, 0, 0, 0]}"#;
+        std::fs::write(
+            &path,
+            format!(
+                r#"{{"format": "{BANK_FORMAT}", "version": 1, "joint_names": ["J0", "J1", "J2"], "objects": {{"cube": [{one}], "cube": [{one}]}}}}"#
+            ),
+        )
+        .unwrap();
+        let err = StateBank::load(&path).unwrap_err().to_string();
+        assert!(err.contains("object `cube` appears twice"), "{err}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -357,7 +482,7 @@ mod tests {
     fn capped_push_and_sampling() {
         let mut bank = StateBank::new(names());
         for i in 0..10 {
-            bank.push_capped("cube", state(i as f64), 4).unwrap();
+            bank.push_capped("cube", state(i as f64 * 0.01), 4).unwrap();
         }
         assert_eq!(bank.states("cube").len(), 4);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);

@@ -227,7 +227,7 @@ impl HandVecEnv {
                 field: "state_bank",
                 reason: "the down-air task needs a state bank".into(),
             })?;
-            bank.check_joints(&instances[0].simulator().layout().joint_names)?;
+            bank.check_scene(instances[0].simulator().layout())?;
             for info in &infos {
                 if bank.states(&info.label).is_empty() {
                     return Err(TaskError::EmptyBank {
