@@ -35,6 +35,7 @@ fn main() -> anyhow::Result<()> {
                 &config,
                 factory.clone(),
                 std::slice::from_ref(&cube),
+                None,
                 num_envs,
                 threads,
                 steps,

@@ -156,3 +156,45 @@ fn folder_meshes_with_one_stem_get_one_mesh_file_each() {
     assert_eq!(faces(files[1]), 12, "a.stl is the box");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn simulation_commands_refuse_meaningless_numbers() {
+    let dir = scratch("sim-numbers");
+    for (args, expected) in [
+        (vec!["compare", "--seconds", "NaN"], "--seconds NaN"),
+        (vec!["compare", "--seconds=-1"], "--seconds -1"),
+        (vec!["compare", "--closure", "2"], "--closure 2"),
+        (vec!["bench", "--steps", "0"], "--steps must be ≥ 1"),
+        (vec!["bench", "--threads", "0"], "--threads 0"),
+    ] {
+        let text = fails(&dir, &args);
+        assert!(text.contains(expected), "{args:?}: {text}");
+    }
+}
+
+/// `bench-env` runs every task, `down-air` included (it seeds a small bank when given none).
+#[test]
+fn bench_env_runs_every_task() {
+    let dir = scratch("bench-env");
+    for task in ["up", "down-table", "down-air", "lift"] {
+        let (out, text) = inhand(
+            &dir,
+            &[
+                "bench-env",
+                "--task",
+                task,
+                "--envs",
+                "1",
+                "--steps",
+                "5",
+                "--threads",
+                "1",
+            ],
+        );
+        assert!(out.status.success(), "{task}: {text}");
+        assert!(
+            text.contains(task) && text.contains("sim_s/wall_s"),
+            "{text}"
+        );
+    }
+}

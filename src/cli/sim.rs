@@ -11,6 +11,7 @@ use inhand::assets::shadow_hand::HandMount;
 use inhand::assets::urdf::{scene_from_urdf_file, scene_to_urdf, UrdfImportOptions};
 use inhand::backends::{compiled_backends, factory};
 use inhand::core::glam::DVec3;
+use inhand::core::layout::ModelLayout;
 use inhand::core::math::{rotation_distance_rad, Pose};
 use inhand::core::trajectory::open_close_targets;
 use inhand::core::{Scene, Simulator};
@@ -172,6 +173,24 @@ impl Deviation {
 }
 
 pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 86_400.0) {
+        bail!(
+            "--seconds {}: the simulated duration must lie in (0, 86400] s",
+            args.seconds
+        );
+    }
+    if !(args.period.is_finite() && args.period > 0.0) {
+        bail!(
+            "--period {}: the sweep period must be finite and > 0 s",
+            args.period
+        );
+    }
+    if !(0.0..=1.0).contains(&args.closure) {
+        bail!(
+            "--closure {}: a fraction of the target range, in [0, 1]",
+            args.closure
+        );
+    }
     let backends = compiled_backends();
     if backends.len() < 2 {
         bail!("compare needs two backends, but only {backends:?} is compiled in: rebuild with `--features mujoco`");
@@ -289,9 +308,22 @@ pub struct BenchArgs {
     pub backend: Option<String>,
 }
 
-/// Runs `threads` independent simulators for `steps` control steps each; returns aggregate
-/// control steps per second.
-fn measure(backend: &str, scene: &Scene, steps: usize, threads: usize) -> anyhow::Result<f64> {
+/// The scripted open/close sweep of a bench: actuator targets per control step, computed
+/// before any timing so both sides of a comparison get the same inputs for free.
+fn scripted_targets(layout: &ModelLayout, control_period_s: f64, steps: usize) -> Vec<Vec<f64>> {
+    (0..steps)
+        .map(|step| open_close_targets(layout, step as f64 * control_period_s, 2.0, 0.6))
+        .collect()
+}
+
+/// Runs `threads` independent simulators through `targets`; returns aggregate control steps
+/// per wall second.
+fn measure(
+    backend: &str,
+    scene: &Scene,
+    targets: &[Vec<f64>],
+    threads: usize,
+) -> anyhow::Result<f64> {
     let make = factory(backend)?;
     let mut sims = Vec::with_capacity(threads);
     for _ in 0..threads {
@@ -301,7 +333,7 @@ fn measure(backend: &str, scene: &Scene, steps: usize, threads: usize) -> anyhow
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let handles: Vec<_> = sims
             .iter_mut()
-            .map(|sim| scope.spawn(move || run_scripted(sim.as_mut(), steps)))
+            .map(|sim| scope.spawn(move || run_targets(sim.as_mut(), targets)))
             .collect();
         for h in handles {
             h.join()
@@ -309,21 +341,101 @@ fn measure(backend: &str, scene: &Scene, steps: usize, threads: usize) -> anyhow
         }
         Ok(())
     })?;
-    Ok((steps * threads) as f64 / start.elapsed().as_secs_f64())
+    Ok((targets.len() * threads) as f64 / start.elapsed().as_secs_f64())
 }
 
-fn run_scripted(sim: &mut dyn Simulator, steps: usize) -> anyhow::Result<()> {
-    let layout = sim.layout().clone();
-    let period_s = sim.scene().options.control_period_s();
-    for step in 0..steps {
-        let targets = open_close_targets(&layout, step as f64 * period_s, 2.0, 0.6);
-        sim.set_actuator_targets(&targets)?;
+fn run_targets(sim: &mut dyn Simulator, targets: &[Vec<f64>]) -> anyhow::Result<()> {
+    for t in targets {
+        sim.set_actuator_targets(t)?;
         sim.step()?;
     }
     Ok(())
 }
 
+/// CPU time of the calling thread, s (wall time where the platform has no per-thread clock).
+fn thread_cpu_time_s(wall_start: Instant) -> f64 {
+    #[cfg(target_os = "linux")]
+    {
+        let mut ts = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: clock_gettime writes one timespec into the valid pointer it is given.
+        if unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) } == 0 {
+            return ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9;
+        }
+    }
+    wall_start.elapsed().as_secs_f64()
+}
+
+/// Control steps per CPU second of this thread for `run` (which steps `steps` control steps).
+fn cpu_rate(steps: usize, run: impl FnOnce() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+    let origin = Instant::now();
+    let t0 = thread_cpu_time_s(origin);
+    run()?;
+    Ok(steps as f64 / (thread_cpu_time_s(origin) - t0).max(1e-9))
+}
+
+/// Rounds of the backend-against-raw comparison.
+#[cfg(feature = "mujoco")]
+const RAW_ROUNDS: usize = 5;
+
+/// The MuJoCo backend against bare `mj_step` on the same compiled model, from the same initial
+/// state, with the same controls; rounds alternate (fresh simulators each), one thread, CPU
+/// time. Prints the ratio's median and range, and fails when the backend beats the engine it
+/// calls in every round: the two sides would then not be measuring the same work.
+#[cfg(feature = "mujoco")]
+fn backend_against_raw(scene: &Scene, targets: &[Vec<f64>]) -> anyhow::Result<()> {
+    use inhand::mujoco::MujocoSimulator;
+    let substeps = scene.options.substeps as usize;
+    let (mut raw_rates, mut ratios) = (Vec::new(), Vec::new());
+    for _ in 0..RAW_ROUNDS {
+        let mut raw = MujocoSimulator::new(scene)?;
+        let raw_rate = cpu_rate(targets.len(), || {
+            for t in targets {
+                raw.write_controls_raw(t);
+                raw.step_raw(substeps);
+            }
+            Ok(())
+        })?;
+        let mut ours = MujocoSimulator::new(scene)?;
+        let our_rate = cpu_rate(targets.len(), || run_targets(&mut ours, targets))?;
+        let (a, b) = (raw.state(), ours.state());
+        if a.joint_positions_rad != b.joint_positions_rad {
+            bail!("bench: the raw loop and the backend ended in different states; they did not run the same simulation");
+        }
+        raw_rates.push(raw_rate);
+        ratios.push(our_rate / raw_rate);
+    }
+    let sorted = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    let (raw_rates, ratios) = (sorted(raw_rates), sorted(ratios));
+    let median = |v: &[f64]| v[v.len() / 2];
+    println!(
+        "mujoco raw mj_step (same model, state and controls; {RAW_ROUNDS} alternating rounds, CPU time): {:.1} control steps/s; backend/raw = {:.3} (range {:.3}–{:.3})",
+        median(&raw_rates),
+        median(&ratios),
+        ratios[0],
+        ratios[ratios.len() - 1]
+    );
+    if ratios[0] > 1.02 {
+        bail!(
+            "bench: the backend measured faster than the raw engine in every round (backend/raw ≥ {:.3}): a bench bug, the two sides are not doing the same work",
+            ratios[0]
+        );
+    }
+    Ok(())
+}
+
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
+    if args.steps == 0 {
+        bail!("--steps must be ≥ 1");
+    }
+    if let Some(&t) = args.threads.iter().find(|&&t| t == 0 || t > 1024) {
+        bail!("--threads {t}: each thread count must lie in [1, 1024]");
+    }
     let scene = args.scene.build()?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = if args.threads.is_empty() {
@@ -341,6 +453,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     };
     let substeps = scene.options.substeps;
     let control_period_s = scene.options.control_period_s();
+    let targets = scripted_targets(&ModelLayout::new(&scene), control_period_s, args.steps);
     println!(
         "scene `{}`: physics dt {:.5} s, {substeps} substeps, {} solver iterations; {} control steps per thread",
         scene.name, scene.options.timestep_s, scene.options.solver_iterations, args.steps
@@ -351,7 +464,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     );
     for backend in &backends {
         for &t in &threads {
-            let rate = measure(backend, &scene, args.steps, t.max(1))?;
+            let rate = measure(backend, &scene, &targets, t)?;
             println!(
                 "{backend:<8} {t:>8} {rate:>16.1} {:>18.2}",
                 rate * control_period_s
@@ -359,22 +472,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         #[cfg(feature = "mujoco")]
         if backend == "mujoco" {
-            // The same compiled model, stepped by bare mj_step calls with constant controls.
-            // Rounds alternate and the best of each is kept, so background load hits both alike.
-            let mut raw_sim = inhand::mujoco::MujocoSimulator::new(&scene)?;
-            let physics_steps = args.steps * substeps as usize;
-            let (mut best_raw, mut best_ours) = (0.0f64, 0.0f64);
-            for _ in 0..3 {
-                let start = Instant::now();
-                raw_sim.step_raw(physics_steps);
-                best_raw = best_raw.max(physics_steps as f64 / start.elapsed().as_secs_f64());
-                best_ours = best_ours.max(measure(backend, &scene, args.steps, 1)?);
-            }
-            let raw_control = best_raw / substeps as f64;
-            println!(
-                "mujoco raw mj_step: {best_raw:.0} steps/s = {raw_control:.1} control steps/s; backend {best_ours:.1} control steps/s = {:.3}x raw",
-                best_ours / raw_control
-            );
+            backend_against_raw(&scene, &targets)?;
         }
     }
     Ok(())

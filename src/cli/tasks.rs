@@ -154,9 +154,53 @@ pub struct BenchEnvArgs {
     /// Thread counts to measure.
     #[arg(long, default_values_t = [1, 2])]
     pub threads: Vec<usize>,
+    /// State bank of the `down-air` task (default: a few states per object seeded with the
+    /// scripted grasp, which is what the bench needs: resets from a bank, not good grasps).
+    #[arg(long)]
+    pub bank: Option<PathBuf>,
+}
+
+/// States per object of the bank `bench-env` seeds for `down-air` when none is given.
+const BENCH_BANK_STATES: usize = 4;
+
+/// The bank a `down-air` bench resets from: `--bank`, else a small scripted-grasp bank.
+fn bench_bank(
+    args: &BenchEnvArgs,
+    kind: TaskKind,
+    backend: &str,
+    objects: &[ObjectSpec],
+) -> anyhow::Result<Option<StateBank>> {
+    if kind != TaskKind::DownAir {
+        return Ok(None);
+    }
+    if let Some(path) = &args.bank {
+        return Ok(Some(StateBank::load(path)?));
+    }
+    let config = ScriptedGraspConfig {
+        states_per_object: BENCH_BANK_STATES,
+        ..ScriptedGraspConfig::default()
+    };
+    let threads = args.threads.iter().copied().max().unwrap_or(1);
+    let (bank, _) = seed_bank_scripted(
+        inhand::backends::factory(backend)?,
+        objects,
+        &config,
+        threads,
+    )?;
+    println!(
+        "(down-air on {backend}: seeded {} states with the scripted grasp; --bank FILE uses yours)",
+        bank.total_states()
+    );
+    Ok(Some(bank))
 }
 
 pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
+    if args.envs == 0 || args.steps == 0 {
+        anyhow::bail!("--envs and --steps must be ≥ 1");
+    }
+    if let Some(&t) = args.threads.iter().find(|&&t| t == 0 || t > 1024) {
+        anyhow::bail!("--threads {t}: each thread count must lie in [1, 1024]");
+    }
     let kind: TaskKind = args.task.parse()?;
     let objects = args.objects.specs()?;
     let backends: Vec<String> = if args.backend.is_empty() {
@@ -167,26 +211,29 @@ pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
     } else {
         args.backend.clone()
     };
-    println!("backend  task        envs threads  env_steps/s  raw_steps/s  env/raw");
+    println!("backend  task        envs threads  env_steps/s  sim_s/wall_s  raw_steps/s  env/raw");
     for backend in &backends {
         let factory = inhand::backends::factory(backend)?;
+        let bank = bench_bank(&args, kind, backend, &objects)?;
         for &threads in &args.threads {
             let r = measure_throughput(
                 &TaskConfig::new(kind),
                 factory.clone(),
                 &objects,
+                bank.clone(),
                 args.envs,
                 threads,
                 args.steps,
                 20,
             )?;
             println!(
-                "{:<8} {:<11} {:>4} {:>7} {:>12.0} {:>12.0} {:>8.3}",
+                "{:<8} {:<11} {:>4} {:>7} {:>12.0} {:>13.1} {:>12.0} {:>8.3}",
                 r.backend,
                 r.task,
                 r.num_envs,
                 r.threads,
                 r.env_steps_per_s,
+                r.simulated_s_per_s(),
                 r.raw_steps_per_s,
                 r.ratio()
             );

@@ -14,6 +14,7 @@ use inhand_core::simulator::SimulatorFactory;
 use crate::config::TaskConfig;
 use crate::error::TaskError;
 use crate::observation::NUM_ACTIONS;
+use crate::state_bank::StateBank;
 use crate::vec_env::HandVecEnv;
 
 /// One measurement.
@@ -29,12 +30,20 @@ pub struct ThroughputReport {
     pub env_steps_per_s: f64,
     /// Instance control steps per second of bare `Simulator::step` on the same simulators.
     pub raw_steps_per_s: f64,
+    /// Simulated time per control step, s (rates at different control rates compare through
+    /// [`ThroughputReport::simulated_s_per_s`]).
+    pub control_period_s: f64,
 }
 
 impl ThroughputReport {
     /// Environment rate as a fraction of the raw physics rate.
     pub fn ratio(&self) -> f64 {
         self.env_steps_per_s / self.raw_steps_per_s
+    }
+
+    /// Simulated seconds per wall second, summed over instances.
+    pub fn simulated_s_per_s(&self) -> f64 {
+        self.env_steps_per_s * self.control_period_s
     }
 }
 
@@ -49,11 +58,14 @@ pub fn wave_actions(step: usize, num_envs: usize, out: &mut [f32]) {
 }
 
 /// Measures env and raw rates: `warmup` untimed env steps, then `rounds` × (raw block, env
-/// block) of `steps` steps each, both starting from the same seeded reset.
+/// block) of `steps` steps each, both starting from the same seeded reset. `bank` holds the
+/// initial states of the `DownAir` task (ignored by the others).
+#[allow(clippy::too_many_arguments)] // one measurement's settings, all of them needed
 pub fn measure_throughput(
     config: &TaskConfig,
     factory: SimulatorFactory,
     objects: &[ObjectSpec],
+    bank: Option<StateBank>,
     num_envs: usize,
     threads: usize,
     steps: usize,
@@ -66,8 +78,13 @@ pub fn measure_throughput(
         objects.to_vec(),
         num_envs,
         threads,
-        None,
+        bank,
     )?;
+    let control_period_s = env.instances()[0]
+        .simulator()
+        .scene()
+        .options
+        .control_period_s();
     let backend = env.instances()[0].simulator().backend_name().to_string();
     let mut actions = vec![0.0f32; num_envs * NUM_ACTIONS];
     let (mut best_env_s, mut best_raw_s) = (f64::INFINITY, f64::INFINITY);
@@ -102,5 +119,6 @@ pub fn measure_throughput(
         steps,
         env_steps_per_s: total / best_env_s,
         raw_steps_per_s: total / best_raw_s,
+        control_period_s,
     })
 }

@@ -126,6 +126,15 @@ impl MujocoSimulator {
         &self.data
     }
 
+    /// Writes actuator targets straight into `ctrl` (no checks): the raw baseline's input, so
+    /// the baseline runs the same controls as [`Simulator::set_actuator_targets`] would.
+    pub fn write_controls_raw(&mut self, targets_rad: &[f64]) {
+        let ctrl = self.data.ctrl_mut();
+        for (&id, &t) in self.map.actuator_id.iter().zip(targets_rad) {
+            ctrl[id] = t;
+        }
+    }
+
     /// `physics_steps` bare `mj_step` calls on the same model and data: no checks, no
     /// readout refresh. The baseline for measuring the wrapper's overhead.
     pub fn step_raw(&mut self, physics_steps: usize) {
