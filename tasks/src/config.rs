@@ -148,10 +148,10 @@ pub struct TerminationConfig {
     pub fall_distance_m: f64,
     /// Control steps after which an episode is truncated (paper: 300).
     pub max_episode_steps: usize,
-    /// Lifting: an episode is a successful lift when `Δh < h̄` held over its last this-many
-    /// steps. Lifting episodes run their full length (the paper collects the end states of
-    /// successful lifting episodes); ending them at the lift would cut Eq. 2's per-step bonus
-    /// short and teach the policy to avoid succeeding.
+    /// Lifting: consecutive steps with `Δh < h̄` that count as a successful lift. Success ends
+    /// the episode on a held grasp (worth storing in the state bank) and pays `c_h2` for each
+    /// step left to `max_episode_steps`, what holding on would have earned, so that ending
+    /// early never pays less than avoiding success.
     pub lift_hold_steps: usize,
 }
 

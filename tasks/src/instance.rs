@@ -330,18 +330,25 @@ impl Instance {
         } else {
             let base_z = self.sim.body_pose(self.handles.hand_base_body).position_m.z;
             let gap = LiftReward::height_gap_m(base_z, raw.object_position_m.z);
-            let r = config.lift_reward.reward(gap, action);
+            let mut r = config.lift_reward.reward(gap, action);
             if gap < config.lift_reward.threshold_m {
                 self.lift_hold += 1;
             } else {
                 self.lift_hold = 0;
             }
-            // A lift succeeds at the end of the episode, held for its last steps: ending the
-            // episode at the lift would cut the per-step bonus short and teach the policy to
-            // avoid succeeding (measured: return up, success down).
-            let held = self.lift_hold >= config.termination.lift_hold_steps.max(1);
-            let last_step = self.steps >= config.termination.max_episode_steps;
-            (r, held && last_step && !fell, gap)
+            let lifted = self.lift_hold >= config.termination.lift_hold_steps.max(1) && !fell;
+            if lifted {
+                // A held lift ends the episode (the state worth storing in the bank) and pays the
+                // bonus its remaining steps would have earned held: without it, ending early
+                // cuts Eq. 2's per-step bonus short and the policy learns to avoid succeeding
+                // (measured: return 6 k → 100 k while success fell 0.78 → 0.25).
+                let remaining = config
+                    .termination
+                    .max_episode_steps
+                    .saturating_sub(self.steps);
+                r += config.lift_reward.c_h2 * remaining as f64;
+            }
+            (r, lifted, gap)
         };
         if success {
             self.goals_reached += 1;
@@ -354,9 +361,7 @@ impl Instance {
             self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
             self.raw.goal_orientation = self.goal;
         }
-        // A lift's success comes with the time limit: a truncation, bootstrapped like any other.
-        let ends_on_success = success && config.kind.is_reorientation() && !resampled;
-        let terminated = ends_on_success || fell;
+        let terminated = (success && !resampled) || fell;
         let truncated = !terminated && self.steps >= config.termination.max_episode_steps;
         self.episode_return += reward;
         StepOutcome {

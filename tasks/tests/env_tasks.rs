@@ -114,27 +114,32 @@ fn down_table_object_falls_onto_the_table_and_lift_reward_is_eq2() {
     }
 }
 
-/// A lift is judged at the end of its episode: held for the last steps, the episode still runs
-/// to its time limit (ending early would cut the per-step bonus short) and counts as a success.
+/// A held lift ends the episode as a success and pays the bonus of the steps it leaves, so that
+/// succeeding early never earns less than hovering below the threshold.
 #[test]
-fn a_lift_succeeds_at_the_time_limit_not_at_the_first_held_steps() {
+fn a_held_lift_ends_the_episode_with_the_bonus_of_the_steps_left() {
     for (name, factory) in common::backends() {
         let mut config = TaskConfig::new(TaskKind::Lift);
         // Every height counts as lifted, so the resting cube is "held" from the first step.
         config.lift_reward.threshold_m = 1.0;
         config.termination.lift_hold_steps = 5;
         config.termination.max_episode_steps = 20;
+        let c_h2 = config.lift_reward.c_h2;
         let mut env = HandVecEnv::new(config, factory.clone(), vec![common::cube()], 1, 1).unwrap();
         let actions = zeros(&env);
-        for step in 1..=20 {
+        for step in 1..=5 {
             env.step(&actions).unwrap();
-            let done = env.terminated()[0] || env.truncated()[0];
-            assert_eq!(done, step == 20, "{name}: step {step}");
+            assert_eq!(env.terminated()[0], step == 5, "{name}: step {step}");
+            let reward = f64::from(env.rewards()[0]);
+            let bonus_steps = if step == 5 { 1 + 15 } else { 1 };
+            assert!(
+                reward > c_h2 * bonus_steps as f64 && reward < c_h2 * bonus_steps as f64 + 10.0,
+                "{name}: step {step} reward {reward}"
+            );
         }
-        assert!(env.truncated()[0], "{name}: a lift ends at the time limit");
         let episodes = env.take_finished_episodes();
         assert_eq!(episodes.len(), 1, "{name}");
-        assert!(episodes[0].success, "{name}: held at the end is a success");
+        assert!(episodes[0].success, "{name}");
     }
 }
 
