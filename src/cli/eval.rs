@@ -410,7 +410,7 @@ fn run_harness(
 
 /// The agent's mean action as a harness policy; the first error is kept in `failure` (the
 /// harness's callback cannot fail) and zero actions are sent from then on.
-fn agent_policy<'a>(
+pub fn agent_policy<'a>(
     agent: &'a Agent,
     num_envs: usize,
     low: &'a [f32],

@@ -75,6 +75,9 @@ pub struct BankArgs {
 pub enum BankCommand {
     /// Fill a state bank for `down-air` with scripted grasps.
     Seed(BankSeedArgs),
+    /// Fill a state bank for `down-air` with the end states of a lifting policy's successful
+    /// lifts (the paper's initialization).
+    Harvest(super::harvest::HarvestArgs),
     /// Print how many states a bank holds per object.
     Show {
         /// Bank file.
@@ -127,6 +130,7 @@ pub fn bank(args: BankArgs) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        BankCommand::Harvest(a) => super::harvest::harvest(a),
         BankCommand::Show { path } => {
             let bank = StateBank::load(&path)?;
             for (object, n) in bank.objects() {
