@@ -17,6 +17,10 @@
 //!   `filterparent="disable"`), except that bodies welded by a fixed joint never collide;
 //! - `state()` carries a whole-world snapshot so `set_state` reproduces runs bit for bit
 //!   (see [`snapshot`]).
+//! - no speed caps: Rapier's default 400 m/s linear clamp is off, so a body falls as ½gt²
+//!   for as long as it falls; a step is `Unstable` only when the state is non-finite, a joint
+//!   is impossibly fast or far out of range, or a body gained ½·(100 m/s)² of mechanical
+//!   energy per kg (½v² − g·x) since the last restore — which no free fall ever does.
 
 mod checks;
 mod convert;

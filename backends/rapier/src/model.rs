@@ -154,6 +154,11 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     world.gravity = vec_to_rapier(opts.gravity_m_s2);
     world.integration_parameters.dt = opts.timestep_s as f32;
     world.integration_parameters.num_solver_iterations = opts.solver_iterations as usize;
+    // Rapier clamps every body's linear speed to 400 m/s by default. That is not physics:
+    // an object that leaves the hand in a scene without a table free-falls past 400 m/s
+    // after ~41 s, and from then on Rapier silently drifts from ½gt² (and from MuJoCo).
+    // Blow-ups are caught by the simulator's own divergence checks instead.
+    world.integration_parameters.normalized_max_linear_velocity = f32::MAX;
 
     let rest = scene.rest_poses();
     let mut bodies: Vec<BodyMap> = Vec::with_capacity(scene.bodies.len());

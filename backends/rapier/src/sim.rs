@@ -10,7 +10,7 @@ use inhand_core::{
 use rapier3d::prelude::*;
 
 use crate::checks::check_state;
-use crate::convert::vec_to_rapier;
+use crate::convert::{vec_from_rapier, vec_to_rapier};
 use crate::dynamics::apply_dynamics;
 use crate::model::{build, BodyKind, ModelMap, BACKEND};
 use crate::readout;
@@ -21,8 +21,10 @@ use crate::tuning::{IterationMapping, RapierTuning};
 const MAX_JOINT_SPEED_RAD_S: f64 = 1e4;
 /// A joint this far outside its range has torn through its limit.
 const MAX_LIMIT_VIOLATION_RAD: f64 = std::f64::consts::TAU;
-/// A body this far from the origin has been flung away by a blow-up.
-const MAX_DISTANCE_M: f64 = 1e4;
+/// Mechanical energy per unit mass, J/kg, that a body may gain over its value at the last
+/// restore before it counts as a blow-up: ½·(100 m/s)². Fingers impart a few m/s, so only a
+/// solver blow-up gets near it, while free fall (any distance, any duration) gains nothing.
+const MAX_ENERGY_GAIN_J_KG: f64 = 0.5 * 100.0 * 100.0;
 
 /// Position servo gains in force (see [`inhand_core::scene::Actuator`]).
 #[derive(Clone, Copy, Debug)]
@@ -70,6 +72,9 @@ pub struct RapierSimulator {
     targets_rad: Vec<f64>,
     torques_nm: Vec<f64>,
     time_s: f64,
+    /// Per scene body: its mechanical energy per unit mass at the last restore (the baseline
+    /// of the blow-up check; see [`specific_energy`]).
+    energy_ref_j_kg: Vec<f64>,
     /// Per-joint scratch: q, q̇ and generalized force.
     q: Vec<f64>,
     qd: Vec<f64>,
@@ -142,6 +147,7 @@ impl RapierSimulator {
             torques_nm: vec![0.0; layout.num_actuators()],
             targets_rad,
             time_s: 0.0,
+            energy_ref_j_kg: vec![0.0; scene.bodies.len()],
             q: vec![0.0; n],
             qd: vec![0.0; n],
             tau: vec![0.0; n],
@@ -149,6 +155,7 @@ impl RapierSimulator {
         };
         let initial = sim.rest_state();
         sim.restore_cold(&initial)?;
+        sim.reset_energy_refs();
         Ok(sim)
     }
 
@@ -292,6 +299,17 @@ impl RapierSimulator {
         }
     }
 
+    /// Takes every body's current mechanical energy as the baseline of the blow-up check.
+    fn reset_energy_refs(&mut self) {
+        for (e, b) in self.energy_ref_j_kg.iter_mut().zip(&self.map.bodies) {
+            *e = self
+                .world
+                .bodies
+                .get(b.handle)
+                .map_or(0.0, |rb| specific_energy(rb, self.gravity));
+        }
+    }
+
     fn check_finite(&self) -> Result<(), String> {
         if !self.world.quarantine().is_empty() {
             return Err(format!(
@@ -322,15 +340,27 @@ impl RapierSimulator {
                 continue;
             };
             let p = rb.position();
-            let ok = p.translation.is_finite()
-                && (p.translation.length() as f64) < MAX_DISTANCE_M
+            let finite = p.translation.is_finite()
                 && p.rotation.is_finite()
                 && rb.linvel().is_finite()
                 && rb.angvel().is_finite();
-            if !ok {
+            if !finite {
                 return Err(format!(
                     "body `{}` is not finite",
                     self.layout.body_names[i]
+                ));
+            }
+            // Rapier's f32 solver can also blow up to huge but finite speeds. Gravity alone
+            // conserves ½v² − g·x, however far and long a body falls; only a blow-up makes
+            // that much energy out of nothing.
+            let gain = specific_energy(rb, self.gravity) - self.energy_ref_j_kg[i];
+            if gain > MAX_ENERGY_GAIN_J_KG {
+                return Err(format!(
+                    "body `{}` diverged: it gained {gain:.0} J/kg of mechanical energy \
+                     (speed {:.0} m/s at {:.0} m from the origin)",
+                    self.layout.body_names[i],
+                    rb.linvel().length(),
+                    p.translation.length()
                 ));
             }
         }
@@ -411,6 +441,9 @@ impl Simulator for RapierSimulator {
             }
             None => self.restore_cold(state)?,
         }
+        // The settings are this simulator's, whatever world the snapshot came from.
+        self.world.integration_parameters = self.template.integration_parameters;
+        self.reset_energy_refs();
         self.targets_rad
             .copy_from_slice(&state.actuator_targets_rad);
         self.time_s = state.time_s;
@@ -503,6 +536,14 @@ impl Simulator for RapierSimulator {
                 value: f64::NAN,
             });
         }
+        // ½v² − g·x jumps by −Δg·x: move the baselines with it, so that changing gravity
+        // neither hides nor fakes a blow-up.
+        let dg = gravity_m_s2 - self.gravity;
+        for (e, b) in self.energy_ref_j_kg.iter_mut().zip(&self.map.bodies) {
+            if let Some(rb) = self.world.bodies.get(b.handle) {
+                *e -= dg.dot(vec_from_rapier(rb.center_of_mass()));
+            }
+        }
         self.gravity = gravity_m_s2;
         self.world.gravity = vec_to_rapier(gravity_m_s2);
         Ok(())
@@ -551,6 +592,13 @@ impl Simulator for RapierSimulator {
     }
 }
 
+/// Mechanical energy per unit mass of a body's centre of mass, J/kg: ½|v|² − g·x.
+fn specific_energy(rb: &RigidBody, gravity: DVec3) -> f64 {
+    let v = vec_from_rapier(rb.linvel());
+    let x = vec_from_rapier(rb.center_of_mass());
+    0.5 * v.length_squared() - gravity.dot(x)
+}
+
 fn site_local_pose(scene: &Scene, layout: &ModelLayout, site: usize) -> Pose {
     let body = layout.site_bodies[site];
     let first = layout
@@ -569,4 +617,56 @@ fn site_local_pose(scene: &Scene, layout: &ModelLayout, site: usize) -> Pose {
 fn assert_send() {
     fn is_send<T: Send>() {}
     is_send::<RapierSimulator>();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use inhand_core::glam::DQuat;
+    use inhand_core::scene::{Body, FreeJoint, Geom, Inertial, Joint, Shape};
+
+    fn ball_scene() -> Scene {
+        let mut scene = Scene::new("ball");
+        scene.add_body(Body {
+            name: "ball".into(),
+            parent: None,
+            pose_in_parent: Pose::IDENTITY,
+            joint: Joint::Free(FreeJoint {
+                name: "ball_free".into(),
+                damping: 0.0,
+            }),
+            geoms: vec![Geom::new(
+                "ball_geom",
+                Shape::Sphere { radius_m: 0.05 },
+                Pose::IDENTITY,
+                1.0,
+            )],
+            inertial: Inertial {
+                mass_kg: 0.1,
+                com_m: DVec3::ZERO,
+                principal_inertia_kg_m2: DVec3::splat(1e-4),
+                principal_axes: DQuat::IDENTITY,
+            },
+            sites: Vec::new(),
+        });
+        scene
+    }
+
+    #[test]
+    fn a_finite_blow_up_of_a_free_body_is_caught() {
+        let mut sim = RapierSimulator::new(&ball_scene()).expect("builds");
+        sim.step().expect("stable");
+        let handle = sim.map.bodies[0].handle;
+        // What a solver blow-up leaves behind: finite, but far faster than anything could
+        // have made it (gravity had 1/60 s).
+        let rb = sim.world.bodies.get_mut(handle).expect("body");
+        rb.set_linvel(Vector::new(150.0, 0.0, 0.0), true);
+        let err = sim.check_finite().expect_err("a blow-up");
+        assert!(err.contains("diverged"), "{err}");
+        // Non-finite values keep their own message.
+        let rb = sim.world.bodies.get_mut(handle).expect("body");
+        rb.set_linvel(Vector::new(f32::NAN, 0.0, 0.0), true);
+        let err = sim.check_finite().expect_err("NaN");
+        assert!(err.contains("not finite"), "{err}");
+    }
 }

@@ -187,3 +187,48 @@ fn divergence_is_reported_as_unstable() {
     sim.joint_positions(&mut q);
     assert_eq!(q, good.joint_positions_rad);
 }
+
+#[test]
+fn long_falls_and_gravity_changes_are_not_blow_ups() {
+    // Rapier clamps speeds to 400 m/s by default and the divergence check once flagged any
+    // body 10 km away: a minute of free fall (588 m/s, 17.7 km) must be neither.
+    let mut scene = Scene::new("long_fall");
+    scene.options.timestep_s = 0.004;
+    scene.options.substeps = 5;
+    scene.add_body(free_body(
+        "ball",
+        Shape::Sphere { radius_m: 0.05 },
+        0.3,
+        DVec3::ZERO,
+        Pose::IDENTITY,
+    ));
+    let mut sim = RapierSimulator::new(&scene).expect("builds");
+    let speed = |sim: &RapierSimulator| sim.body_twist(0).linear_m_s.z;
+    let run = |sim: &mut RapierSimulator, seconds: f64| {
+        for _ in 0..(seconds / 0.02).round() as usize {
+            sim.step().expect("free fall is stable");
+        }
+    };
+    run(&mut sim, 60.0);
+    println!(
+        "after 60 s: z = {:.1} m, v = {:.2} m/s",
+        sim.body_pose(0).position_m.z,
+        speed(&sim)
+    );
+    assert!((speed(&sim) + 9.81 * 60.0).abs() < 0.1, "{}", speed(&sim));
+    // Switching gravity off keeps the (now unbalanced) kinetic energy; reversing it turns the
+    // fall around. Neither makes energy out of nothing.
+    sim.set_gravity(DVec3::ZERO).expect("gravity");
+    run(&mut sim, 10.0);
+    assert!((speed(&sim) + 9.81 * 60.0).abs() < 0.1, "{}", speed(&sim));
+    sim.set_gravity(DVec3::new(0.0, 0.0, 9.81))
+        .expect("gravity");
+    run(&mut sim, 30.0);
+    assert!((speed(&sim) + 9.81 * 30.0).abs() < 0.1, "{}", speed(&sim));
+    // A restored state is the new baseline, however fast.
+    let mut state = sim.state();
+    state.engine_cache.clear();
+    state.free_bodies[0].twist.linear_m_s = DVec3::new(2000.0, 0.0, 0.0);
+    sim.set_state(&state).expect("restore");
+    run(&mut sim, 1.0);
+}
