@@ -327,11 +327,21 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             MeanStd::of(&report.seeds.iter().map(f).collect::<Vec<_>>())
         };
         let (length, ret) = (per_seed(|s| s.mean_length()), per_seed(|s| s.mean_return()));
+        let c = env.config();
+        let criterion = if c.kind.is_reorientation() {
+            format!(
+                "{:?} protocol, {:?} goals), θ̄ = {threshold} rad",
+                args.protocol, c.goals.distribution
+            )
+        } else {
+            format!(
+                "a lift: Δh < {} m for {} steps)",
+                c.lift_reward.threshold_m, c.termination.lift_hold_steps
+            )
+        };
         println!(
-            "{label} on {task} ({}, {:?} protocol, {:?} goals), θ̄ = {threshold} rad: success {:.4} ± {:.4} over {} seeds × {} objects × {} episodes; episode length {:.1} ± {:.1} steps, return {:.2} ± {:.2}",
+            "{label} on {task} ({}, {criterion}: success {:.4} ± {:.4} over {} seeds × {} objects × {} episodes; episode length {:.1} ± {:.1} steps, return {:.2} ± {:.2}",
             args.backend_name(),
-            args.protocol,
-            env.config().goals.distribution,
             overall.mean,
             overall.std,
             report.seeds.len(),
