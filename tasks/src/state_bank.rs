@@ -258,11 +258,16 @@ impl StateBank {
             path: path.to_path_buf(),
             source,
         })?;
+        Self::from_json(&bytes, path)
+    }
+
+    /// [`load`](Self::load) on the bytes of a bank file already read; `path` names it in errors.
+    pub fn from_json(bytes: &[u8], path: &Path) -> Result<Self, TaskError> {
         let bad = |reason: String| TaskError::BankFile {
             path: path.to_path_buf(),
             reason,
         };
-        let file: BankFile = serde_json::from_slice(&bytes).map_err(|e| bad(e.to_string()))?;
+        let file: BankFile = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
         if file.format != BANK_FORMAT {
             return Err(bad(format!(
                 "format `{}`, expected `{BANK_FORMAT}`",

@@ -495,7 +495,15 @@ impl HandVecEnv {
                 });
                 self.gravity_window.0 += u64::from(success);
                 self.gravity_window.1 += 1;
-                if let Some(c) = self.goal_curriculum.as_mut() {
+                // One difficulty at a time: goals harden only once gravity is final. With both
+                // running, each goal level kept the success rate near the goal curriculum's
+                // bar, below the gravity curriculum's, and gravity never moved (measured:
+                // down-air@cube stayed at g = +1 for 1.5 M steps while goals reached level 5).
+                let gravity_final = self
+                    .gravity_curriculum
+                    .as_ref()
+                    .is_none_or(|g| g.finished());
+                if let Some(c) = self.goal_curriculum.as_mut().filter(|_| gravity_final) {
                     if c.record([success]) {
                         let state = c.state().clone();
                         apply_goal_level(&mut self.shared.config, &state);

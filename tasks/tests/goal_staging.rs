@@ -118,3 +118,41 @@ fn reached_goals_are_replaced_and_the_curriculum_advances_on_real_episodes() {
         assert_eq!(restored[..4], now[..4], "{name}");
     }
 }
+
+/// One difficulty at a time: while a gravity curriculum has not reached its final gravity, the
+/// goal curriculum holds its level however many goals are reached.
+#[test]
+fn goals_wait_for_the_gravity_curriculum() {
+    use inhand_tasks::curriculum::GravityCurriculumConfig;
+    for (name, factory) in common::backends() {
+        let mut config = TaskConfig::new(TaskKind::Up);
+        config.termination.success_threshold_rad = 3.0;
+        config.termination.max_episode_steps = 5;
+        config.goals = yaw_goals(0.2, 0.5);
+        config.goals.exclude_start_within_threshold = false;
+        config.goal_curriculum = Some(GoalCurriculumConfig {
+            window_episodes: 4,
+            advance_success_rate: 0.5,
+            start_max_angle_rad: 0.3,
+            angle_step_rad: 0.1,
+            ..GoalCurriculumConfig::default()
+        });
+        config.gravity_curriculum = Some(GravityCurriculumConfig {
+            eval_every: 1000,
+            ..GravityCurriculumConfig::default()
+        });
+        let mut env = HandVecEnv::new(config, factory, vec![common::cube()], 2, 1).unwrap();
+        let actions = vec![0.0; 2 * 20];
+        let mut episodes = 0;
+        for _ in 0..25 {
+            env.step(&actions).unwrap();
+            episodes += env.take_finished_episodes().len();
+        }
+        assert!(episodes >= 8, "{name}: {episodes} episodes");
+        let now = env.end_iteration().unwrap();
+        assert_eq!(
+            now[0], 0.0,
+            "{name}: goal level moved before gravity was final"
+        );
+    }
+}
