@@ -4,6 +4,7 @@
 //! (cargo features `rapier`, the default, and `mujoco`).
 
 pub mod backends;
+pub mod fuzz;
 
 pub use inhand_assets as assets;
 pub use inhand_core as core;

@@ -35,6 +35,9 @@ enum Command {
     Eval(cli::eval::EvalArgs),
     /// Draw a run's learning curve from its metrics.csv (also for runs still going or stopped).
     Plot(cli::learn::PlotArgs),
+    /// Fuzz every reader a user feeds (URDF, meshes, configs, checkpoints, banks, cache) with
+    /// seeded mutations; counts inputs, errors, panics and data lost per target.
+    Fuzz(cli::fuzz::FuzzArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -51,5 +54,6 @@ fn main() -> anyhow::Result<()> {
         Command::Distill(args) => cli::learn::distill(args),
         Command::Eval(args) => cli::eval::eval(args),
         Command::Plot(args) => cli::learn::plot(args),
+        Command::Fuzz(args) => cli::fuzz::run(args),
     }
 }

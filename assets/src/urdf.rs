@@ -195,6 +195,11 @@ pub fn scene_from_urdf(
     options: &UrdfImportOptions,
     mesh_loader: Option<&MeshLoader>,
 ) -> Result<Scene, UrdfError> {
+    if let Some(depth) = xml_depth_exceeds(text, MAX_XML_DEPTH) {
+        return Err(UrdfError::Parse(format!(
+            "elements nested {depth} deep (at most {MAX_XML_DEPTH}; a URDF needs about 6)"
+        )));
+    }
     let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse(e.to_string()))?;
     let link_index: HashMap<&str, usize> = robot
         .links
@@ -438,6 +443,18 @@ fn import_collisions(
                 })?;
                 let path = resolve_mesh_path(filename, options.mesh_root.as_deref());
                 let scale = scale.map_or(DVec3::ONE, |s| DVec3::from_array(s.0));
+                // The loader multiplies the mesh by it and decomposes the result: a NaN,
+                // infinite or zero factor would hand it a degenerate mesh.
+                if !scale
+                    .to_array()
+                    .iter()
+                    .all(|s| s.is_finite() && s.abs() > 0.0 && s.abs() <= 1e6)
+                {
+                    return Err(invalid(
+                        "mesh scale",
+                        format!("{filename}: {} {} {}", scale.x, scale.y, scale.z),
+                    ));
+                }
                 loader(&path, scale)
                     .map_err(|reason| UrdfError::Mesh {
                         link: link.name.clone(),
@@ -592,7 +609,8 @@ pub fn cylinder_hull(radius_m: f64, length_m: f64, segments: u32) -> ConvexMesh 
 
 mod checks;
 mod export;
-use checks::{check_mimic_cycles, limits_of, non_negative};
+pub use checks::MAX_XML_DEPTH;
+use checks::{check_mimic_cycles, limits_of, non_negative, xml_depth_exceeds};
 pub use export::{scene_to_urdf, UrdfExport};
 
 #[cfg(test)]

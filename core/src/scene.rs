@@ -368,11 +368,12 @@ impl Scene {
             names.insert("geom", &geom.name)?;
             check_geom(geom, true)?;
         }
-        let joint_range = |name: &str| {
-            self.revolute_joints()
-                .find(|(_, j)| j.name == name)
-                .map(|(_, j)| j.range_rad)
-        };
+        // One map, not a scan per actuator: a URDF chain of 20 000 joints spent seconds here.
+        let ranges: std::collections::HashMap<&str, _> = self
+            .revolute_joints()
+            .map(|(_, j)| (j.name.as_str(), j.range_rad))
+            .collect();
+        let joint_range = |name: &str| ranges.get(name).copied();
         for act in &self.actuators {
             names.insert("actuator", &act.name)?;
             if joint_range(&act.joint).is_none() {

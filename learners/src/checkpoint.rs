@@ -4,15 +4,17 @@
 //! and renamed into place, then the `latest` pointer is replaced atomically, so a kill mid-write
 //! leaves the previous checkpoint intact and `latest` always names a complete one.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use candle_core::Device;
 use inhand_core::env::EnvSpec;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
 use crate::agent::Agent;
-use crate::config::Config;
+use crate::config::{Config, NetworkKind, MAX_LAYER_WIDTH};
 use crate::error::{LearnError, Result};
 use crate::nets::NetSpec;
 use crate::normalizer::RunningNorm;
@@ -81,6 +83,122 @@ pub struct CheckpointMeta {
     /// Training state of the environment (curricula) at the save.
     #[serde(default)]
     pub env_state: serde_json::Value,
+    /// SHA-256 (lowercase hex) of every weight file of the checkpoint, by file name
+    /// (`model.safetensors`, `optimizer.safetensors`), filled in by [`save`] and checked before
+    /// a file is loaded. Empty in checkpoints older than the field: those load with a warning.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub checksums: BTreeMap<String, String>,
+}
+
+/// Most hidden layers a checkpoint's network may list (a corrupt `config.json` is refused
+/// before anything is allocated).
+pub const MAX_LAYERS: usize = 64;
+
+/// SHA-256 of a byte string as lowercase hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Writes tensors as safetensors and returns the SHA-256 of the bytes written; a failure
+/// (full disk, missing folder) names the file. The bytes are serialized in memory and written
+/// with one `std::fs::write`, so the error is the file's own I/O error.
+pub fn save_tensors(
+    path: &Path,
+    tensors: &std::collections::HashMap<String, candle_core::Tensor>,
+) -> Result<String> {
+    let bytes = safetensors::tensor::serialize(tensors.iter(), None).map_err(|e| {
+        LearnError::Checkpoint {
+            path: path.to_path_buf(),
+            reason: format!("cannot serialize: {e}"),
+        }
+    })?;
+    std::fs::write(path, &bytes).map_err(|e| LearnError::io(path, e))?;
+    Ok(sha256_hex(&bytes))
+}
+
+/// The SHA-256 of a file on disk.
+fn file_checksum(path: &Path) -> Result<String> {
+    let bytes = std::fs::read(path).map_err(|e| LearnError::io(path, e))?;
+    Ok(sha256_hex(&bytes))
+}
+
+/// Checks a weight file against the checksum `config.json` records for it. Checkpoints
+/// without checksums (older than the field) are loaded unverified, with a warning.
+pub fn verify_file(checkpoint: &Path, meta: &CheckpointMeta, file: &str) -> Result<()> {
+    let path = checkpoint.join(file);
+    let Some(expected) = meta.checksums.get(file) else {
+        if meta.checksums.is_empty() {
+            log::warn!(
+                "checkpoint {} records no checksums (saved by an older version): {file} is loaded unverified",
+                checkpoint.display()
+            );
+            return Ok(());
+        }
+        return Err(LearnError::Checkpoint {
+            path,
+            reason: format!("{META} records checksums but none for {file}"),
+        });
+    };
+    let actual = file_checksum(&path)?;
+    if !actual.eq_ignore_ascii_case(expected) {
+        return Err(LearnError::Checkpoint {
+            path,
+            reason: format!(
+                "the file is corrupt or was altered: its SHA-256 is {actual}, {META} records {expected}"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Rejects a network spec no checkpoint of ours can hold (sizes bounded before allocation).
+fn check_net(meta: &CheckpointMeta) -> std::result::Result<(), String> {
+    let net = &meta.net;
+    if net.hidden.is_empty() || net.hidden.len() > MAX_LAYERS || net.post_gru.len() > MAX_LAYERS {
+        return Err(format!(
+            "network lists {} hidden and {} post-GRU layers (want 1..={MAX_LAYERS} and at most {MAX_LAYERS})",
+            net.hidden.len(),
+            net.post_gru.len()
+        ));
+    }
+    let widths = net.hidden.iter().chain(&net.post_gru).chain([
+        &net.gru_hidden,
+        &net.input_dim,
+        &net.action_dim,
+    ]);
+    if let Some(w) = widths.copied().find(|&w| w > MAX_LAYER_WIDTH) {
+        return Err(format!(
+            "network width {w} is larger than {MAX_LAYER_WIDTH}"
+        ));
+    }
+    if net.hidden.contains(&0) || net.post_gru.contains(&0) {
+        return Err("network has a layer of width 0".into());
+    }
+    Ok(())
+}
+
+/// A lower bound on the parameters of a network spec (the actor's weight matrices).
+fn min_parameters(net: &NetSpec) -> u64 {
+    let mut widths: Vec<u64> = std::iter::once(net.input_dim as u64)
+        .chain(net.hidden.iter().map(|&w| w as u64))
+        .collect();
+    if net.kind == NetworkKind::Gru {
+        let g = net.gru_hidden as u64;
+        // Three gates over the input and the state.
+        let last = *widths.last().unwrap_or(&0);
+        widths.clear();
+        widths.push(g);
+        widths.extend(net.post_gru.iter().map(|&w| w as u64));
+        return 3 * g * (last + g) + chain_products(&widths);
+    }
+    chain_products(&widths)
+}
+
+fn chain_products(widths: &[u64]) -> u64 {
+    widths.windows(2).map(|w| w[0].saturating_mul(w[1])).sum()
 }
 
 const MODEL: &str = "model.safetensors";
@@ -98,9 +216,24 @@ pub fn save(dir: &Path, agent: &Agent, optim: &Adam, meta: &CheckpointMeta) -> R
         std::fs::remove_dir_all(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
     }
     std::fs::create_dir_all(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
-    agent.varmap.save(tmp.join(MODEL))?;
-    candle_core::safetensors::save(&optim.state_tensors()?, tmp.join(OPTIM))?;
-    let json = serde_json::to_string_pretty(meta).map_err(|e| LearnError::Config(e.to_string()))?;
+    let weights: std::collections::HashMap<String, candle_core::Tensor> = {
+        let data = agent
+            .varmap
+            .data()
+            .lock()
+            .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
+        data.iter()
+            .map(|(k, v)| (k.clone(), v.as_tensor().clone()))
+            .collect()
+    };
+    let mut meta = meta.clone();
+    meta.checksums = BTreeMap::new();
+    let model_sum = save_tensors(&tmp.join(MODEL), &weights)?;
+    meta.checksums.insert(MODEL.to_string(), model_sum);
+    let optim_sum = save_tensors(&tmp.join(OPTIM), &optim.state_tensors()?)?;
+    meta.checksums.insert(OPTIM.to_string(), optim_sum);
+    let json =
+        serde_json::to_string_pretty(&meta).map_err(|e| LearnError::Config(e.to_string()))?;
     std::fs::write(tmp.join(META), json).map_err(|e| LearnError::io(tmp.join(META), e))?;
     if final_dir.exists() {
         // Same update saved twice (e.g. a resumed run): replace it, old copy removed last.
@@ -165,10 +298,32 @@ fn is_plain_name(name: &str) -> bool {
 pub fn read_meta(checkpoint: &Path) -> Result<CheckpointMeta> {
     let path = checkpoint.join(META);
     let text = std::fs::read_to_string(&path).map_err(|e| LearnError::io(&path, e))?;
-    serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint {
+    let meta: CheckpointMeta = serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    check_net(&meta).map_err(|reason| LearnError::Checkpoint {
+        path: path.clone(),
+        reason,
+    })?;
+    // A damaged `config.json` must not make us allocate a network its weights cannot fill.
+    if let Ok(model) = std::fs::metadata(checkpoint.join(MODEL)) {
+        let needed = min_parameters(&meta.net).saturating_mul(4);
+        if needed > model.len() {
+            return Err(LearnError::Checkpoint {
+                path,
+                reason: format!(
+                    "its network needs at least {needed} bytes of weights, {MODEL} has {}",
+                    model.len()
+                ),
+            });
+        }
+    }
+    meta.config.validate().map_err(|e| LearnError::Checkpoint {
         path,
         reason: e.to_string(),
-    })
+    })?;
+    Ok(meta)
 }
 
 /// Loads a checkpoint's weights into an existing agent of the same network spec.
@@ -181,6 +336,7 @@ pub fn load_weights(checkpoint: &Path, agent: &mut Agent) -> Result<CheckpointMe
         )));
     }
     let model = checkpoint.join(MODEL);
+    verify_file(checkpoint, &meta, MODEL)?;
     agent
         .varmap
         .load(&model)
@@ -222,6 +378,7 @@ pub fn load_agent(
 /// Restores the optimizer moments of a checkpoint (after its weights were loaded).
 pub fn load_optimizer(checkpoint: &Path, optim: &mut Adam, steps: u64) -> Result<()> {
     let path = checkpoint.join(OPTIM);
+    verify_file(checkpoint, &read_meta(checkpoint)?, OPTIM)?;
     let tensors = candle_core::safetensors::load(&path, &Device::Cpu).map_err(|e| {
         LearnError::Checkpoint {
             path: path.clone(),

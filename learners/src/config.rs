@@ -146,26 +146,28 @@ pub const TASK_TABLE: &str = "task";
 pub fn read_config_file(path: &Path) -> Result<serde_json::Value> {
     let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
     let is_toml = path.extension().is_some_and(|e| e == "toml");
+    parse_config_text(&text, is_toml, &path.display().to_string())
+}
+
+/// [`read_config_file`] on text already read: TOML when `is_toml`, else JSON; `origin` (the
+/// file name) prefixes every error.
+pub fn parse_config_text(text: &str, is_toml: bool, origin: &str) -> Result<serde_json::Value> {
     let value: serde_json::Value = if is_toml {
-        let table: toml::Value = toml::from_str(&text)
-            .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?;
+        let table: toml::Value =
+            toml::from_str(text).map_err(|e| LearnError::Config(format!("{origin}: {e}")))?;
         // JSON has no inf/nan: they would turn into `null` and fail later as a type error.
         if let Some(key) = non_finite_key(&table, "") {
             return Err(LearnError::Config(format!(
-                "{}: `{key}` is not a finite number",
-                path.display()
+                "{origin}: `{key}` is not a finite number"
             )));
         }
-        serde_json::to_value(table)
-            .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+        serde_json::to_value(table).map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
     } else {
-        serde_json::from_str(&text)
-            .map_err(|e| LearnError::Config(format!("{}: {e}", path.display())))?
+        serde_json::from_str(text).map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
     };
     if !value.is_object() {
         return Err(LearnError::Config(format!(
-            "{}: a config file is a table of keys",
-            path.display()
+            "{origin}: a config file is a table of keys"
         )));
     }
     Ok(value)

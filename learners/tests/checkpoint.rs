@@ -105,3 +105,140 @@ fn save_resume_and_interrupted_write() {
     assert_eq!(resolve(&dir).unwrap(), new);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A checkpoint of a tiny pendulum policy, saved into `dir`.
+fn small_checkpoint(dir: &std::path::Path) -> (std::path::PathBuf, PendulumVecEnv) {
+    std::fs::remove_dir_all(dir).ok();
+    let cfg = Config::default()
+        .with_overrides(&[
+            "num_envs=2",
+            "hidden=[8]",
+            "rollout_steps=4",
+            "total_env_steps=8",
+        ])
+        .unwrap();
+    let env = PendulumVecEnv::new(2, 0).unwrap();
+    let ppo = Ppo::new(cfg, env.spec(), &Device::Cpu).unwrap();
+    let ctx = SaveContext {
+        task: "pendulum".into(),
+        ..SaveContext::default()
+    };
+    (ppo.save(dir, &ctx).unwrap(), env)
+}
+
+fn flip_byte(path: &std::path::Path, at_fraction: f64) {
+    let mut bytes = std::fs::read(path).unwrap();
+    let i = ((bytes.len() as f64 * at_fraction) as usize).min(bytes.len() - 1);
+    bytes[i] ^= 0x10;
+    std::fs::write(path, bytes).unwrap();
+}
+
+#[test]
+fn corrupt_weights_are_refused_naming_the_file_and_old_checkpoints_still_load() {
+    use inhand_learners::LearnError;
+    let dir = std::env::temp_dir().join(format!("inhand-ckpt-sum-{}", std::process::id()));
+    let (ckpt, env) = small_checkpoint(&dir);
+    let meta = read_meta(&ckpt).unwrap();
+    for file in ["model.safetensors", "optimizer.safetensors"] {
+        let sum = &meta.checksums[file];
+        assert_eq!(sum.len(), 64, "{file}: {sum}");
+        let bytes = std::fs::read(ckpt.join(file)).unwrap();
+        assert_eq!(*sum, inhand_learners::checkpoint::sha256_hex(&bytes));
+    }
+    let pristine = |f: &str| std::fs::read(ckpt.join(f)).unwrap();
+    let (model, optim) = (
+        pristine("model.safetensors"),
+        pristine("optimizer.safetensors"),
+    );
+    let (agent, _) = load_agent(&ckpt, env.spec(), &Device::Cpu).unwrap();
+    let expect_corrupt = |err: LearnError, file: &str| match err {
+        LearnError::Checkpoint { path, reason } => {
+            assert!(path.ends_with(file), "{}", path.display());
+            assert!(reason.contains("corrupt"), "{reason}");
+        }
+        other => panic!("expected a checkpoint error naming {file}, got {other}"),
+    };
+
+    // One flipped byte in the weights (late in the file: tensor data, not the header).
+    flip_byte(&ckpt.join("model.safetensors"), 0.9);
+    let err = load_agent(&ckpt, env.spec(), &Device::Cpu)
+        .map(|_| ())
+        .unwrap_err();
+    expect_corrupt(err, "model.safetensors");
+    let mut ppo = Ppo::new(meta.config.clone(), env.spec(), &Device::Cpu).unwrap();
+    expect_corrupt(
+        load_weights(&ckpt, &mut ppo.agent).map(|_| ()).unwrap_err(),
+        "model.safetensors",
+    );
+    std::fs::write(ckpt.join("model.safetensors"), &model).unwrap();
+
+    // And in the optimizer moments.
+    flip_byte(&ckpt.join("optimizer.safetensors"), 0.9);
+    expect_corrupt(
+        load_optimizer(&ckpt, &mut ppo.optim, meta.optimizer_steps).unwrap_err(),
+        "optimizer.safetensors",
+    );
+    std::fs::write(ckpt.join("optimizer.safetensors"), &optim).unwrap();
+    load_optimizer(&ckpt, &mut ppo.optim, meta.optimizer_steps).unwrap();
+
+    // A checkpoint from before checksums (no `checksums` key) loads, with a warning.
+    let mut json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(ckpt.join("config.json")).unwrap()).unwrap();
+    json.as_object_mut().unwrap().remove("checksums");
+    std::fs::write(ckpt.join("config.json"), serde_json::to_vec(&json).unwrap()).unwrap();
+    let (old, _) = load_agent(&ckpt, env.spec(), &Device::Cpu).unwrap();
+    assert_eq!(old.net.spec, agent.net.spec);
+
+    // A damaged `config.json` asking for a huge network is refused before it is built.
+    json["net"]["hidden"] = serde_json::json!([16384, 16384]);
+    std::fs::write(ckpt.join("config.json"), serde_json::to_vec(&json).unwrap()).unwrap();
+    match read_meta(&ckpt).unwrap_err() {
+        LearnError::Checkpoint { path, reason } => {
+            assert!(path.ends_with("config.json"), "{}", path.display());
+            assert!(reason.contains("bytes of weights"), "{reason}");
+        }
+        other => panic!("{other}"),
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn a_failed_save_names_the_file() {
+    let tensors: std::collections::HashMap<String, candle_core::Tensor> = [(
+        "w".to_string(),
+        candle_core::Tensor::zeros((64, 64), candle_core::DType::F32, &Device::Cpu).unwrap(),
+    )]
+    .into();
+    let save = inhand_learners::checkpoint::save_tensors;
+    // `/dev/full` opens, and every write fails with "No space left on device": a full disk.
+    // (The weights are written in place, never renamed over the target.)
+    if std::path::Path::new("/dev/full").exists() {
+        let err = save(std::path::Path::new("/dev/full"), &tensors)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("/dev/full") && err.contains("space"), "{err}");
+    }
+    let missing = std::env::temp_dir().join("inhand-no-such-dir/sub/model.safetensors");
+    let err = save(&missing, &tensors).unwrap_err().to_string();
+    assert!(
+        err.contains("inhand-no-such-dir/sub/model.safetensors"),
+        "{err}"
+    );
+}
+
+#[test]
+fn shipped_policies_still_read() {
+    // The checks added to `read_meta` (network bounds, size against the weights, a valid
+    // learner config) must accept every checkpoint we ship.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&root).unwrap() {
+        let dir = entry.unwrap().path();
+        if dir.join("config.json").is_file() {
+            read_meta(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+            seen += 1;
+        }
+    }
+    assert!(seen >= 1, "no policies under {}", root.display());
+}

@@ -2,6 +2,7 @@
 
 pub mod envs;
 pub mod eval;
+pub mod fuzz;
 pub mod harvest;
 pub mod learn;
 pub mod objects;

@@ -87,3 +87,65 @@ pub(super) fn non_negative(
         })
     }
 }
+
+/// Deepest element nesting URDF text may have. A URDF is about six levels deep
+/// (`robot/link/collision/geometry/mesh`); the XML readers behind urdf-rs recurse once per
+/// level, so thousands of nested elements overflow the stack and abort the process (found
+/// by `inhand fuzz`: 100 000 nested elements killed the importer).
+pub const MAX_XML_DEPTH: usize = 256;
+
+/// The element nesting depth of XML text, or the first depth above `max` (an estimate that
+/// never undercounts: comments, CDATA, processing instructions, declarations and quoted
+/// attribute values are skipped, every other `<name` opens and `</` or `/>` closes).
+pub(super) fn xml_depth_exceeds(text: &str, max: usize) -> Option<usize> {
+    let b = text.as_bytes();
+    let skip_to = |from: usize, end: &[u8]| -> usize {
+        b[from..]
+            .windows(end.len())
+            .position(|w| w == end)
+            .map_or(b.len(), |p| from + p + end.len())
+    };
+    let (mut i, mut depth) = (0usize, 0usize);
+    while i < b.len() {
+        if b[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &b[i..];
+        if rest.starts_with(b"<!--") {
+            i = skip_to(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = skip_to(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = skip_to(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            i = skip_to(i + 2, b">");
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = skip_to(i + 2, b">");
+        } else {
+            // An opening tag: find its end outside quoted attribute values.
+            let mut j = i + 1;
+            let mut quote = None;
+            while j < b.len() {
+                match (quote, b[j]) {
+                    (Some(q), c) if c == q => quote = None,
+                    (Some(_), _) => {}
+                    (None, c @ (b'"' | b'\'')) => quote = Some(c),
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                j += 1;
+            }
+            let self_closing = j > i + 1 && b[j - 1] == b'/';
+            if !self_closing {
+                depth += 1;
+                if depth > max {
+                    return Some(depth);
+                }
+            }
+            i = j + 1;
+        }
+    }
+    None
+}

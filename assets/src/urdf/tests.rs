@@ -328,3 +328,37 @@ fn cylinder_hull_volume_is_close_to_cylinder() {
         props.volume_m3
     );
 }
+
+#[test]
+fn deeply_nested_xml_and_degenerate_mesh_scales_are_errors_not_aborts() {
+    // 100 000 nested elements overflowed the XML reader's stack (an abort, found by fuzzing).
+    let depth = 100_000;
+    let deep = format!(
+        r#"<robot name="r">{}{}<link name="a"/></robot>"#,
+        "<a>".repeat(depth),
+        "</a>".repeat(depth)
+    );
+    match import(&deep) {
+        Err(UrdfError::Parse(m)) => assert!(m.contains("nested"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    // Comments, declarations, quoted `>` and self-closing tags do not count as nesting.
+    let ok = one_joint("continuous", r#"<!-- <a><a><a> --><?pi <b> ?>"#).replace(
+        r#"<robot name="r">"#,
+        r#"<!DOCTYPE robot><robot name="r>">"#,
+    );
+    assert!(import(&ok).is_ok(), "{:?}", import(&ok).err());
+    let loader: &MeshLoader = &|_p, _s| Ok(vec![cylinder_hull(0.01, 0.02, 8)]);
+    for scale in ["nan 1 1", "0 1 1", "1 inf 1", "1e300 1 1"] {
+        let text = one_joint("continuous", "").replace(
+            "<inertial>",
+            &format!(
+                r#"<collision><geometry><mesh filename="m.obj" scale="{scale}"/></geometry></collision><inertial>"#
+            ),
+        );
+        match scene_from_urdf(&text, &UrdfImportOptions::default(), Some(loader)) {
+            Err(UrdfError::InvalidValue { what, .. }) => assert_eq!(what, "mesh scale"),
+            other => panic!("{scale}: {other:?}"),
+        }
+    }
+}
