@@ -5,6 +5,8 @@
 //! trait. Tasks and learners only ever see that trait and the [`env::VecEnv`] trait; nothing in
 //! this crate names a physics engine.
 
+#[cfg(feature = "conformance")]
+pub mod conformance;
 pub mod env;
 pub mod error;
 pub mod geometry;

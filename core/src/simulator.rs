@@ -244,6 +244,13 @@ pub trait Simulator: Send {
 
     /// Restores a state returned by `state()` (or built by hand with matching lengths; an
     /// empty `engine_cache` means a cold solver start). Contacts are recomputed.
+    ///
+    /// Every backend checks the state with [`SimState::validate`] (one rule for all engines:
+    /// lengths, finiteness, quaternion norms within
+    /// [`QUATERNION_NORM_TOLERANCE`](crate::state::QUATERNION_NORM_TOLERANCE), target ranges)
+    /// and leaves the simulator untouched when it fails; accepted quaternions are normalized.
+    /// Gravity and dynamics parameters are not part of the state and stay as they were set.
+    /// `inhand_core::conformance` (feature `conformance`) checks this contract.
     fn set_state(&mut self, state: &SimState) -> Result<(), SimError>;
 
     /// Sets the position targets of all actuators (rad), checked by

@@ -9,10 +9,14 @@
 //! exactly what it rotates to, so the frame conversion loses no bits on a round trip.
 
 use glam::{DQuat, DVec3};
-use inhand_core::math::{is_finite_vec, Pose, Twist};
+use inhand_core::math::{Pose, Twist};
+use inhand_core::state::unit_rotation;
 use inhand_core::{FreeBodyState, SimError, SimState, Simulator};
 
 use crate::MujocoSimulator;
+
+/// MuJoCo keeps quaternions normalized in f64: closer to unit than this, one is kept as is.
+const KEEP_UNIT_WITHIN: f64 = 1e-12;
 
 impl MujocoSimulator {
     fn free_rotation(qpos: &[f64], adr: usize) -> DQuat {
@@ -52,70 +56,21 @@ impl MujocoSimulator {
         }
     }
 
+    /// The core's rule ([`SimState::validate`]) plus the length of MuJoCo's engine cache.
     fn check_state(&self, s: &SimState) -> Result<(), SimError> {
-        let len = |what, expected, got| {
-            if expected == got {
-                Ok(())
-            } else {
-                Err(SimError::WrongLength {
-                    what,
-                    expected,
-                    got,
-                })
-            }
-        };
-        let nj = self.layout.num_joints();
-        len("joint positions", nj, s.joint_positions_rad.len())?;
-        len("joint velocities", nj, s.joint_velocities_rad_s.len())?;
-        let nfree = self.layout.free_bodies.len();
-        len("free bodies", nfree, s.free_bodies.len())?;
+        s.validate(&self.layout)?;
         if !s.engine_cache.is_empty() {
             let nv = self.data.model().ffi().nv as usize;
-            len("engine cache", nv + 3 * nfree, s.engine_cache.len())?;
-        }
-        if !s.time_s.is_finite() {
-            return Err(not_finite("time", 0, "time_s", s.time_s));
-        }
-        let joints = s.joint_positions_rad.iter().zip(&s.joint_velocities_rad_s);
-        for (j, (&q, &v)) in joints.enumerate() {
-            let name = &self.layout.joint_names[j];
-            if !q.is_finite() {
-                return Err(not_finite("joint positions", j, name, q));
-            }
-            if !v.is_finite() {
-                return Err(not_finite("joint velocities", j, name, v));
-            }
-        }
-        for (k, fb) in s.free_bodies.iter().enumerate() {
-            let name = &self.layout.body_names[self.layout.free_bodies[k]];
-            let q = fb.pose.rotation;
-            let finite = is_finite_vec(fb.pose.position_m)
-                && [q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
-                && is_finite_vec(fb.twist.linear_m_s)
-                && is_finite_vec(fb.twist.angular_rad_s);
-            if !finite {
-                return Err(not_finite("free bodies", k, name, f64::NAN));
-            }
-            if q.length() < 1e-9 {
-                return Err(SimError::OutOfRange {
-                    what: "free-body quaternion norm",
-                    index: k,
-                    name: name.clone(),
-                    value: q.length(),
-                    min: 1e-9,
-                    max: f64::INFINITY,
+            let expected = nv + 3 * self.layout.free_bodies.len();
+            if s.engine_cache.len() != expected {
+                return Err(SimError::WrongLength {
+                    what: "engine cache",
+                    expected,
+                    got: s.engine_cache.len(),
                 });
             }
         }
-        if let Some((i, &v)) = s
-            .engine_cache
-            .iter()
-            .enumerate()
-            .find(|(_, v)| !v.is_finite())
-        {
-            return Err(not_finite("engine cache", i, "engine_cache", v));
-        }
-        self.layout.check_actuator_targets(&s.actuator_targets_rad)
+        Ok(())
     }
 
     pub(crate) fn write_state(&mut self, s: &SimState) -> Result<(), SimError> {
@@ -129,11 +84,8 @@ impl MujocoSimulator {
         }
         let mut local_angular = Vec::with_capacity(s.free_bodies.len());
         for (k, (fb, &adr)) in s.free_bodies.iter().zip(&map.free_qpos).enumerate() {
-            let mut rot = fb.pose.rotation;
             // Unit quaternions (as MuJoCo keeps them) are stored untouched, bit for bit.
-            if (rot.length() - 1.0).abs() > 1e-12 {
-                rot = rot.normalize();
-            }
+            let rot = unit_rotation(fb.pose.rotation, KEEP_UNIT_WITHIN);
             qpos[adr..adr + 3].copy_from_slice(&fb.pose.position_m.to_array());
             qpos[adr + 3..adr + 7].copy_from_slice(&[rot.w, rot.x, rot.y, rot.z]);
             let wanted = fb.twist.angular_rad_s;
@@ -174,14 +126,5 @@ impl MujocoSimulator {
         self.data.forward();
         debug_assert_eq!(self.time_s(), s.time_s);
         Ok(())
-    }
-}
-
-fn not_finite(what: &'static str, index: usize, name: &str, value: f64) -> SimError {
-    SimError::NotFinite {
-        what,
-        index,
-        name: name.to_string(),
-        value,
     }
 }

@@ -29,14 +29,27 @@ pub fn apply_dynamics(
             continue;
         }
         let props = mass_properties(&body.inertial, mass / body.inertial.mass_kg);
-        if let Some(rb) = world.bodies.get_mut(b.handle) {
-            // Rapier compares and only flags a change when the properties differ.
-            rb.set_additional_mass_properties(props, true);
+        let wanted = Some(Box::new(RigidBodyAdditionalMassProps::MassProps(props)));
+        // `get_mut` alone enters a body in Rapier's modified set (which the next step
+        // processes and a snapshot records): only take it for a real change.
+        let unchanged = world
+            .bodies
+            .get(b.handle)
+            .is_none_or(|rb| rb.mass_properties().additional_local_mprops == wanted);
+        if !unchanged {
+            if let Some(rb) = world.bodies.get_mut(b.handle) {
+                rb.set_additional_mass_properties(props, true);
+            }
         }
     }
     for (&handle, &friction) in map.colliders.iter().zip(&params.geom_friction) {
-        if let Some(c) = world.colliders.get_mut(handle) {
-            if c.friction() != friction as f32 {
+        // Same as for bodies: `get_mut` flags the collider as modified.
+        let unchanged = world
+            .colliders
+            .get(handle)
+            .is_none_or(|c| c.friction() == friction as f32);
+        if !unchanged {
+            if let Some(c) = world.colliders.get_mut(handle) {
                 c.set_friction(friction as f32);
             }
         }

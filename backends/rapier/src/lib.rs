@@ -22,7 +22,6 @@
 //!   is impossibly fast or far out of range, or a body gained ½·(100 m/s)² of mechanical
 //!   energy per kg (½v² − g·x) since the last restore — which no free fall ever does.
 
-mod checks;
 mod convert;
 mod dynamics;
 mod model;

@@ -8,6 +8,7 @@
 use inhand_core::glam::DVec3;
 use inhand_core::math::{Pose, Twist};
 use inhand_core::scene::{BodyId, Scene};
+use inhand_core::state::unit_rotation;
 use inhand_core::{Contact, FreeBodyState, ModelLayout};
 use rapier3d::geometry::NEW_CONTACT_BIT;
 use rapier3d::na::{DVector, Vector6};
@@ -15,6 +16,10 @@ use rapier3d::prelude::*;
 
 use crate::convert::{pose_from_rapier, quat_to_rapier_exact, vec_from_rapier, vec_to_rapier};
 use crate::model::{BodyKind, ModelMap};
+
+/// Quaternions closer to unit norm than this (about 8 f32 ulps of 1) are already as unit as f32
+/// can make them: restored untouched.
+const KEEP_UNIT_WITHIN: f64 = 1e-6;
 
 /// Index of a revolute joint's angle in `MultibodyJoint::coords` (the AngX axis).
 const ANG_X: usize = 3;
@@ -139,9 +144,12 @@ pub fn write_free_body(
         return;
     };
     let p = &state.pose;
+    // `SimState::validate` accepted the norm; one Rapier normalized itself (in f32) is kept
+    // bit for bit, anything further from unit is normalized in f64 first.
+    let rotation = unit_rotation(p.rotation, KEEP_UNIT_WITHIN);
     let pose = rapier3d::math::Pose::from_parts(
         vec_to_rapier(p.position_m),
-        quat_to_rapier_exact(p.rotation),
+        quat_to_rapier_exact(rotation),
     );
     rb.set_position(pose, true);
     let omega = state.twist.angular_rad_s;

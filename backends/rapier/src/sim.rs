@@ -9,7 +9,6 @@ use inhand_core::{
 };
 use rapier3d::prelude::*;
 
-use crate::checks::check_state;
 use crate::convert::{vec_from_rapier, vec_to_rapier};
 use crate::dynamics::apply_dynamics;
 use crate::model::{build, BodyKind, ModelMap, BACKEND};
@@ -405,9 +404,7 @@ impl Simulator for RapierSimulator {
     }
 
     fn set_state(&mut self, state: &SimState) -> Result<(), SimError> {
-        check_state(&self.layout, state)?;
-        self.layout
-            .check_actuator_targets(&state.actuator_targets_rad)?;
+        state.validate(&self.layout)?;
         let warm = match snapshot::decode(&state.engine_cache) {
             Ok(world) => {
                 let visible = self.visible_state(&world);

@@ -1,0 +1,272 @@
+//! The small scenes the checks run on, built from core's own `Scene` types.
+
+use super::*;
+
+// ---------------------------------------------------------------------------------------------
+// Scenes
+// ---------------------------------------------------------------------------------------------
+
+pub(super) fn options() -> PhysicsOptions {
+    PhysicsOptions {
+        timestep_s: 1.0 / 240.0,
+        substeps: 4,
+        gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
+        solver_iterations: 8,
+    }
+}
+
+pub(super) fn inertial(mass_kg: f64, inertia_kg_m2: f64) -> Inertial {
+    Inertial {
+        mass_kg,
+        com_m: DVec3::ZERO,
+        principal_inertia_kg_m2: DVec3::splat(inertia_kg_m2),
+        principal_axes: DQuat::IDENTITY,
+    }
+}
+
+/// A solid box's inertia about its centre: m·(b² + c²)/3 per axis with half extents a, b, c.
+pub(super) fn box_inertial(mass_kg: f64, half: DVec3) -> Inertial {
+    let (x2, y2, z2) = (half.x * half.x, half.y * half.y, half.z * half.z);
+    Inertial {
+        mass_kg,
+        com_m: DVec3::ZERO,
+        principal_inertia_kg_m2: DVec3::new(y2 + z2, x2 + z2, x2 + y2) * (mass_kg / 3.0),
+        principal_axes: DQuat::IDENTITY,
+    }
+}
+
+pub(super) fn free_body(name: &str, shape: Shape, inertial: Inertial, position_m: DVec3) -> Body {
+    Body {
+        name: name.into(),
+        parent: None,
+        pose_in_parent: Pose::from_position(position_m),
+        joint: Joint::Free(FreeJoint {
+            name: format!("{name}_free"),
+            damping: 0.0,
+        }),
+        geoms: vec![Geom::new(
+            format!("{name}_geom"),
+            shape,
+            Pose::IDENTITY,
+            1.0,
+        )],
+        inertial,
+        sites: Vec::new(),
+    }
+}
+
+pub(super) fn ground() -> Geom {
+    Geom::new("ground", Shape::Plane, Pose::IDENTITY, 1.0)
+}
+
+pub(super) fn fixed_base(name: &str, position_m: DVec3) -> Body {
+    Body {
+        name: name.into(),
+        parent: None,
+        pose_in_parent: Pose::from_position(position_m),
+        joint: Joint::Fixed,
+        geoms: Vec::new(),
+        inertial: inertial(1.0, 1e-3),
+        sites: Vec::new(),
+    }
+}
+
+pub(super) fn hinge(name: &str, axis: DVec3, range_rad: Option<[f64; 2]>, damping: f64) -> Joint {
+    Joint::Revolute(RevoluteJoint {
+        name: name.into(),
+        axis,
+        range_rad,
+        damping_nm_s_per_rad: damping,
+        armature_kg_m2: 0.0,
+        friction_loss_nm: 0.0,
+    })
+}
+
+pub(super) fn servo(
+    name: &str,
+    joint: &str,
+    kp: f64,
+    kd: f64,
+    force_limit: f64,
+    range: [f64; 2],
+) -> Actuator {
+    Actuator {
+        name: name.into(),
+        joint: joint.into(),
+        kp_nm_per_rad: kp,
+        kd_nm_s_per_rad: kd,
+        force_limit_nm: force_limit,
+        target_range_rad: range,
+    }
+}
+
+/// A sphere of radius 0.03 m, 0.1 kg, 1 m above nothing.
+pub fn falling_ball_scene() -> Scene {
+    let mut scene = Scene::new("conformance_falling_ball");
+    scene.options = options();
+    scene.add_body(free_body(
+        "ball",
+        Shape::Sphere { radius_m: 0.03 },
+        inertial(0.1, 0.4 * 0.1 * 0.03 * 0.03),
+        DVec3::new(0.0, 0.0, 1.0),
+    ));
+    scene
+}
+
+/// Half extent and mass of the box of [`box_on_plane_scene`].
+pub const BOX_HALF_M: f64 = 0.05;
+pub const BOX_MASS_KG: f64 = 0.5;
+
+/// A 0.1 m cube of 0.5 kg just above a ground plane.
+pub fn box_on_plane_scene() -> Scene {
+    let mut scene = Scene::new("conformance_box_on_plane");
+    scene.options = options();
+    scene.static_geoms.push(ground());
+    let half = DVec3::splat(BOX_HALF_M);
+    scene.add_body(free_body(
+        "box",
+        Shape::Box {
+            half_extents_m: half,
+        },
+        box_inertial(BOX_MASS_KG, half),
+        DVec3::new(0.0, 0.0, BOX_HALF_M + 0.005),
+    ));
+    scene
+}
+
+/// One link (1e-3 kg·m² about every axis, 0.1 kg) on a vertical hinge, so gravity has no
+/// moment, optionally with a servo. No collisions.
+pub fn spinner_scene(servo_force_limit_nm: Option<f64>) -> Scene {
+    let mut scene = Scene::new("conformance_spinner");
+    scene.options = options();
+    scene.add_body(fixed_base("base", DVec3::new(0.0, 0.0, 0.5)));
+    let mut geom = Geom::new(
+        "spinner_geom",
+        Shape::Capsule {
+            radius_m: 0.01,
+            half_length_m: 0.05,
+        },
+        Pose::new(
+            DVec3::new(0.05, 0.0, 0.0),
+            DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2),
+        ),
+        1.0,
+    );
+    geom.collision_mask = 0;
+    scene.add_body(Body {
+        name: "spinner".into(),
+        parent: Some(0),
+        pose_in_parent: Pose::IDENTITY,
+        joint: hinge("spin", DVec3::Z, None, 0.0),
+        geoms: vec![geom],
+        inertial: inertial(0.1, 1e-3),
+        sites: Vec::new(),
+    });
+    if let Some(limit) = servo_force_limit_nm {
+        scene.actuators.push(servo(
+            "spin_servo",
+            "spin",
+            100.0,
+            0.0,
+            limit,
+            [-10.0, 10.0],
+        ));
+    }
+    scene
+}
+
+/// A small arm (vertical hinge, then two horizontal hinges, the last one coupled to the one
+/// before) with two servos above a plane on which a box rests: joints, actuators, a coupling,
+/// free-body contacts and solver warm starts in one scene.
+pub fn mechanism_scene() -> Scene {
+    let mut scene = Scene::new("conformance_mechanism");
+    scene.options = options();
+    scene.static_geoms.push(ground());
+    let link_geom = |name: &str| {
+        let mut g = Geom::new(
+            name,
+            Shape::Capsule {
+                radius_m: 0.01,
+                half_length_m: 0.04,
+            },
+            Pose::new(
+                DVec3::new(0.05, 0.0, 0.0),
+                DQuat::from_rotation_y(std::f64::consts::FRAC_PI_2),
+            ),
+            1.0,
+        );
+        // Links collide with the world and the box, never with each other.
+        g.collision_group = 2;
+        g.collision_mask = 1;
+        g
+    };
+    let base = scene.add_body(fixed_base("arm_base", DVec3::new(0.0, 0.0, 0.4)));
+    let yaw = scene.add_body(Body {
+        name: "arm_yaw".into(),
+        parent: Some(base),
+        pose_in_parent: Pose::IDENTITY,
+        joint: hinge("yaw", DVec3::Z, Some([-1.5, 1.5]), 0.01),
+        geoms: vec![link_geom("arm_yaw_geom")],
+        inertial: inertial(0.1, 1e-4),
+        sites: Vec::new(),
+    });
+    let pitch = scene.add_body(Body {
+        name: "arm_pitch".into(),
+        parent: Some(yaw),
+        pose_in_parent: Pose::from_position(DVec3::new(0.1, 0.0, 0.0)),
+        joint: hinge("pitch", DVec3::Y, Some([-1.0, 1.0]), 0.01),
+        geoms: vec![link_geom("arm_pitch_geom")],
+        inertial: inertial(0.05, 5e-5),
+        sites: Vec::new(),
+    });
+    scene.add_body(Body {
+        name: "arm_tip".into(),
+        parent: Some(pitch),
+        pose_in_parent: Pose::from_position(DVec3::new(0.1, 0.0, 0.0)),
+        joint: hinge("tip", DVec3::Y, Some([-1.0, 1.0]), 0.005),
+        geoms: vec![link_geom("arm_tip_geom")],
+        inertial: inertial(0.02, 2e-5),
+        sites: vec![crate::scene::Site {
+            name: "arm_tip_site".into(),
+            pose: Pose::from_position(DVec3::new(0.1, 0.0, 0.0)),
+        }],
+    });
+    scene.actuators = vec![
+        servo("yaw_servo", "yaw", 2.0, 0.05, 1.0, [-1.0, 1.0]),
+        servo("pitch_servo", "pitch", 2.0, 0.05, 1.0, [-0.8, 0.8]),
+    ];
+    scene.couplings.push(JointCoupling {
+        name: "tip_coupling".into(),
+        follower: "tip".into(),
+        leader: "pitch".into(),
+        ratio: 0.5,
+        stiffness_nm_per_rad: 0.5,
+        damping_nm_s_per_rad: 0.01,
+    });
+    let half = DVec3::new(0.03, 0.02, 0.025);
+    let mut block = free_body(
+        "block",
+        Shape::Box {
+            half_extents_m: half,
+        },
+        box_inertial(0.1, half),
+        DVec3::new(0.15, 0.05, half.z + 0.002),
+    );
+    block.pose_in_parent.rotation = DQuat::from_rotation_z(0.3);
+    scene.add_body(block);
+    scene
+}
+
+/// Targets that move every control step (a deterministic function of the step index).
+pub(super) fn wiggle_targets(layout: &ModelLayout, k: usize) -> Vec<f64> {
+    layout
+        .actuator_target_ranges_rad
+        .iter()
+        .enumerate()
+        .map(|(a, &[lo, hi])| {
+            let s = ((k as f64) * 0.21 + a as f64 * 1.3).sin();
+            let mid = 0.5 * (lo + hi);
+            mid + 0.45 * (hi - lo) * s
+        })
+        .collect()
+}
