@@ -85,14 +85,19 @@ pub struct HandVecEnv {
     gravity_window: (u64, u64),
 }
 
-/// Names of [`HandVecEnv`]'s per-iteration curriculum values (metrics columns).
-pub const ITERATION_METRICS: [&str; 6] = [
+/// Names of [`HandVecEnv`]'s per-iteration values (metrics columns): the curricula, then running
+/// totals of falls, physics blow-ups and non-finite action values.
+pub const ITERATION_METRICS: [&str; 9] = [
     "goal_level",
     "goal_max_angle_rad",
     "goal_axis_tilt_rad",
     "success_threshold_rad",
     "curriculum_success",
     "gravity_z_m_s2",
+    // Running totals since the environment was built: what a long run survived.
+    "falls_total",
+    "instabilities_total",
+    "nan_actions_total",
 ];
 
 /// Puts a goal-curriculum level into a task configuration (the reward's bonus threshold
@@ -647,6 +652,9 @@ impl VecEnv for HandVecEnv {
             c.termination.success_threshold_rad,
             rolling,
             c.gravity_z_m_s2,
+            self.stats.falls as f64,
+            self.stats.instabilities as f64,
+            self.stats.nan_actions as f64,
         ])
     }
 
