@@ -230,3 +230,47 @@ fn bad_numbers_are_errors_before_anything_runs() {
         assert!(err.contains(expected), "{extra:?}: {err}");
     }
 }
+
+/// A hand run resumes on the backend it was trained on; naming another one is an error.
+#[test]
+fn resume_keeps_the_backend_of_the_run() {
+    let dir = scratch("rundir-backend");
+    let hand = |extra: &[&str]| -> Vec<String> {
+        let mut args: Vec<String> = [
+            "train",
+            "--num-envs",
+            "2",
+            "--quiet",
+            "--final-eval-episodes=0",
+            "--out",
+            "run",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        args.extend(extra.iter().map(|s| s.to_string()));
+        args
+    };
+    let first = hand(&[
+        "--task",
+        "up@cube",
+        "--backend",
+        "rapier",
+        "--total-steps",
+        "32",
+    ]);
+    ok(&dir, &first.iter().map(String::as_str).collect::<Vec<_>>());
+    let other = hand(&["--resume", "--backend", "mujoco", "--total-steps", "64"]);
+    if inhand::backends::compiled_backends().contains(&"mujoco") {
+        let err = fails(&dir, &other.iter().map(String::as_str).collect::<Vec<_>>());
+        assert!(err.contains("trains on `rapier`, not `mujoco`"), "{err}");
+    }
+    let same = hand(&["--resume", "--total-steps", "64"]);
+    let text = ok(&dir, &same.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(text.contains("64 env steps"), "{text}");
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run/run_config.json")).unwrap())
+            .unwrap();
+    assert_eq!(config["backend"], "rapier");
+    assert_eq!(config["task_name"], "up@cube");
+}
