@@ -68,3 +68,18 @@ pub enum SimError {
         reason: String,
     },
 }
+
+impl SimError {
+    /// `Ok` when `got == expected`, else [`SimError::WrongLength`] naming `what`.
+    pub fn check_length(what: &'static str, expected: usize, got: usize) -> Result<(), SimError> {
+        if expected == got {
+            Ok(())
+        } else {
+            Err(SimError::WrongLength {
+                what,
+                expected,
+                got,
+            })
+        }
+    }
+}

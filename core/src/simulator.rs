@@ -97,17 +97,7 @@ impl DynamicsParams {
 
     /// Checks lengths against a layout and that every value is physical.
     pub fn check(&self, layout: &ModelLayout) -> Result<(), SimError> {
-        let len = |what: &'static str, expected: usize, got: usize| {
-            if expected == got {
-                Ok(())
-            } else {
-                Err(SimError::WrongLength {
-                    what,
-                    expected,
-                    got,
-                })
-            }
-        };
+        let len = SimError::check_length;
         len(
             "body masses",
             layout.body_names.len(),

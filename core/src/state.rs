@@ -63,17 +63,7 @@ impl SimState {
     /// restored bit for bit. The `engine_cache` length is backend-specific and checked (or
     /// ignored) by the backend.
     pub fn validate(&self, layout: &ModelLayout) -> Result<(), SimError> {
-        let len = |what: &'static str, expected: usize, got: usize| {
-            if expected == got {
-                Ok(())
-            } else {
-                Err(SimError::WrongLength {
-                    what,
-                    expected,
-                    got,
-                })
-            }
-        };
+        let len = SimError::check_length;
         let nj = layout.num_joints();
         len("joint positions", nj, self.joint_positions_rad.len())?;
         len("joint velocities", nj, self.joint_velocities_rad_s.len())?;
