@@ -11,116 +11,14 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
+use inhand::core::conformance::{Fault, FaultySimulator};
 use inhand::core::env::{EnvError, EnvSpec, EpisodeRecord, VecEnv};
-use inhand::core::glam::DVec3;
 use inhand::core::math::Pose;
-use inhand::core::{Scene, SimError, Simulator};
+use inhand::core::{Scene, Simulator};
 use inhand_assets::scenes::ObjectSpec;
 use inhand_learners::runner::{run, RunOutput};
 use inhand_learners::{Config, Device, Ppo};
 use inhand_tasks::{HandVecEnv, SimulatorFactory, TaskConfig, TaskKind};
-
-/// What a faulty simulator does.
-#[derive(Clone, Copy, Debug)]
-enum Fault {
-    /// Its `at`-th step (one control step) returns `SimError::Unstable`.
-    Unstable { at: usize },
-    /// From its `at`-th step on (until the next `set_state`), joint positions read NaN.
-    SilentNan { at: usize },
-}
-
-/// Wraps a real simulator and injects one fault (test-only).
-struct Faulty {
-    inner: Box<dyn Simulator>,
-    fault: Fault,
-    steps: usize,
-    nan: bool,
-    /// Faults actually injected, shared with the test.
-    injected: Arc<Mutex<Vec<&'static str>>>,
-}
-
-impl Simulator for Faulty {
-    fn backend_name(&self) -> &'static str {
-        self.inner.backend_name()
-    }
-    fn scene(&self) -> &Scene {
-        self.inner.scene()
-    }
-    fn layout(&self) -> &inhand::core::ModelLayout {
-        self.inner.layout()
-    }
-    fn time_s(&self) -> f64 {
-        self.inner.time_s()
-    }
-    fn state(&self) -> inhand::core::SimState {
-        self.inner.state()
-    }
-    fn set_state(&mut self, state: &inhand::core::SimState) -> Result<(), SimError> {
-        self.nan = false;
-        self.inner.set_state(state)
-    }
-    fn set_actuator_targets(&mut self, targets_rad: &[f64]) -> Result<(), SimError> {
-        self.inner.set_actuator_targets(targets_rad)
-    }
-    fn step(&mut self) -> Result<inhand::core::StepReport, SimError> {
-        self.steps += 1;
-        let report = self.inner.step()?;
-        match self.fault {
-            Fault::Unstable { at } if self.steps == at => {
-                self.injected.lock().unwrap().push("unstable");
-                return Err(SimError::Unstable {
-                    time_s: self.inner.time_s(),
-                    reason: "injected divergence".into(),
-                });
-            }
-            Fault::SilentNan { at } if self.steps == at => {
-                self.injected.lock().unwrap().push("nan");
-                self.nan = true;
-            }
-            _ => {}
-        }
-        Ok(report)
-    }
-    fn joint_positions(&self, out: &mut [f64]) {
-        self.inner.joint_positions(out);
-        if self.nan {
-            out.fill(f64::NAN);
-        }
-    }
-    fn joint_velocities(&self, out: &mut [f64]) {
-        self.inner.joint_velocities(out)
-    }
-    fn actuator_torques(&self, out: &mut [f64]) {
-        self.inner.actuator_torques(out)
-    }
-    fn body_pose(&self, body: usize) -> Pose {
-        self.inner.body_pose(body)
-    }
-    fn body_twist(&self, body: usize) -> inhand::core::Twist {
-        self.inner.body_twist(body)
-    }
-    fn site_pose(&self, site: usize) -> Pose {
-        self.inner.site_pose(site)
-    }
-    fn site_twist(&self, site: usize) -> inhand::core::Twist {
-        self.inner.site_twist(site)
-    }
-    fn set_gravity(&mut self, g: DVec3) -> Result<(), SimError> {
-        self.inner.set_gravity(g)
-    }
-    fn gravity(&self) -> DVec3 {
-        self.inner.gravity()
-    }
-    fn set_dynamics(&mut self, p: &inhand::core::DynamicsParams) -> Result<(), SimError> {
-        self.inner.set_dynamics(p)
-    }
-    fn dynamics(&self) -> inhand::core::DynamicsParams {
-        self.inner.dynamics()
-    }
-    fn contacts(&self, out: &mut Vec<inhand::core::Contact>) {
-        self.inner.contacts(out)
-    }
-}
 
 /// Rapier simulators; the `i`-th created gets `faults[i]` (if any).
 fn faulty_factory(
@@ -132,13 +30,8 @@ fn faulty_factory(
         let inner = Box::new(inhand::rapier::RapierSimulator::new(scene)?) as Box<dyn Simulator>;
         let i = created.fetch_add(1, Ordering::SeqCst);
         Ok(match faults.get(i).copied().flatten() {
-            Some(fault) => Box::new(Faulty {
-                inner,
-                fault,
-                steps: 0,
-                nan: false,
-                injected: injected.clone(),
-            }) as Box<dyn Simulator>,
+            Some(fault) => Box::new(FaultySimulator::with_log(inner, fault, injected.clone()))
+                as Box<dyn Simulator>,
             None => inner,
         })
     })

@@ -136,11 +136,13 @@ pub fn assert_send<T: Send + ?Sized>() {}
 
 const _: fn() = assert_send::<dyn Simulator>;
 
+mod faults;
 mod physics_checks;
 mod scenes;
 mod state_checks;
 mod support;
 
+pub use faults::{Fault, FaultySimulator};
 pub use physics_checks::*;
 pub use scenes::*;
 pub use state_checks::*;
