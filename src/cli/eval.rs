@@ -327,6 +327,7 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             MeanStd::of(&report.seeds.iter().map(f).collect::<Vec<_>>())
         };
         let (length, ret) = (per_seed(|s| s.mean_length()), per_seed(|s| s.mean_return()));
+        let early = per_seed(|s| s.early_failure_rate());
         let c = env.config();
         let criterion = if c.kind.is_reorientation() {
             format!(
@@ -340,7 +341,7 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             )
         };
         println!(
-            "{label} on {task} ({}, {criterion}: success {:.4} ± {:.4} over {} seeds × {} objects × {} episodes; episode length {:.1} ± {:.1} steps, return {:.2} ± {:.2}",
+            "{label} on {task} ({}, {criterion}: success {:.4} ± {:.4} over {} seeds × {} objects × {} episodes; episode length {:.1} ± {:.1} steps, return {:.2} ± {:.2}; ended early without success (dropped) {:.4} ± {:.4}",
             args.backend_name(),
             overall.mean,
             overall.std,
@@ -350,7 +351,9 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             length.mean,
             length.std,
             ret.mean,
-            ret.std
+            ret.std,
+            early.mean,
+            early.std
         );
         for (o, name) in report.object_labels.iter().enumerate() {
             let m = report.object(o);

@@ -89,6 +89,9 @@ pub struct SeedResult {
     /// Sum of the counted episodes' lengths (control steps) and returns.
     pub total_steps: usize,
     pub total_return: f64,
+    /// Failed episodes that ran to the time limit (the rest of the failures ended early: a
+    /// drop or a blow-up).
+    pub timeouts: usize,
 }
 
 impl SeedResult {
@@ -103,6 +106,14 @@ impl SeedResult {
 
     pub fn mean_return(&self) -> f64 {
         self.total_return / self.episodes().max(1) as f64
+    }
+
+    /// Failed episodes that ended before the time limit (object dropped), as a fraction of
+    /// all counted episodes.
+    pub fn early_failure_rate(&self) -> f64 {
+        let episodes = self.episodes();
+        let successes: usize = self.per_object.iter().map(|p| p.0).sum();
+        (episodes - successes - self.timeouts) as f64 / episodes.max(1) as f64
     }
 
     pub fn success_rate(&self) -> f64 {
@@ -276,7 +287,7 @@ pub fn evaluate(
     for &seed in &config.seeds {
         env.reset_with_seed(seed)?;
         let mut counts = vec![(0usize, 0usize); num_objects];
-        let (mut total_steps, mut total_return) = (0usize, 0.0f64);
+        let (mut total_steps, mut total_return, mut timeouts) = (0usize, 0.0f64, 0usize);
         // Per-instance torque trace of the running episode.
         let mut traces: Vec<Vec<f32>> = vec![Vec::new(); num_envs];
         let mut starts = vec![true; num_envs];
@@ -308,6 +319,7 @@ pub fn evaluate(
                     counts[o].0 += usize::from(ep.success);
                     total_steps += ep.length;
                     total_return += ep.episode_return;
+                    timeouts += usize::from(!ep.success && ep.length >= max_len);
                     report.max_abs_torque_nm.extend(trace);
                 }
             }
@@ -317,6 +329,7 @@ pub fn evaluate(
             per_object: counts,
             total_steps,
             total_return,
+            timeouts,
         });
     }
     env.set_record_torques(false);
@@ -336,12 +349,14 @@ mod tests {
                     per_object: vec![(8, 10), (2, 10)],
                     total_steps: 2000,
                     total_return: -20.0,
+                    timeouts: 3,
                 },
                 SeedResult {
                     seed: 1,
                     per_object: vec![(6, 10), (4, 10)],
                     total_steps: 1000,
                     total_return: 40.0,
+                    timeouts: 0,
                 },
             ],
             max_abs_torque_nm: vec![0.1, 0.5, 0.2, 0.3, 0.4],
@@ -363,6 +378,8 @@ mod tests {
         assert_eq!(MeanStd::of(&[0.3]).std, 0.0);
         assert_eq!(r.seeds[0].mean_length(), 100.0);
         assert_eq!(r.seeds[1].mean_return(), 2.0);
+        // Seed 0: 20 episodes, 10 successes, 3 timeouts → 7 early failures.
+        assert!((r.seeds[0].early_failure_rate() - 0.35).abs() < 1e-12);
     }
 
     #[test]
