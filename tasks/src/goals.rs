@@ -47,6 +47,12 @@ pub struct GoalConfig {
     /// Control steps the object settles (hand holding its start targets) before the goal is
     /// drawn and the episode starts; 0 draws the goal at the spawn pose (the paper).
     pub settle_steps: usize,
+    /// The policy acts during the settle steps (the hand may catch an object that would roll
+    /// off) instead of holding its start targets; those steps earn no reward, cannot succeed,
+    /// count towards the episode length, and the goal is drawn from the pose they end in.
+    /// Without it about 43 % of the cube's drops onto the palm-up hand roll off before the
+    /// policy acts (zero actions, 100 episodes).
+    pub act_while_settling: bool,
     /// Draw a new goal when one is reached instead of ending the episode (training only:
     /// consecutive goals as in Isaac Gym's Shadow tasks; evaluation ends on success).
     pub resample_on_success: bool,
@@ -63,6 +69,7 @@ impl Default for GoalConfig {
             max_angle_rad: PI,
             max_axis_tilt_rad: FRAC_PI_2,
             settle_steps: 0,
+            act_while_settling: false,
             resample_on_success: false,
             exclude_start_within_threshold: false,
         }

@@ -78,6 +78,8 @@ pub struct Instance {
     pub goals_reached: u32,
     resets: usize,
     lift_hold: usize,
+    /// Control steps of policy-driven settling left before the goal is drawn.
+    settle_left: usize,
     raw: RawState,
     joint_buf: Vec<f64>,
     gravity_z_m_s2: f64,
@@ -119,6 +121,7 @@ impl Instance {
             goals_reached: 0,
             resets: 0,
             lift_hold: 0,
+            settle_left: 0,
             raw: RawState::default(),
             joint_buf: vec![0.0; layout.num_joints()],
             gravity_z_m_s2,
@@ -254,10 +257,16 @@ impl Instance {
         self.episode_return = 0.0;
         self.goals_reached = 0;
         self.lift_hold = 0;
-        // The object settles under the hand's start targets before the goal is drawn, so that
-        // goals relative to its pose are relative to where it lies, not where it was dropped.
-        for _ in 0..config.goals.settle_steps {
-            self.sim.step()?;
+        // The object settles before the goal is drawn, so that goals relative to its pose are
+        // relative to where it lies, not where it was dropped: under the hand's start targets,
+        // or under the policy's actions (then the first steps of the episode, see `step`).
+        self.settle_left = 0;
+        if config.goals.act_while_settling {
+            self.settle_left = config.goals.settle_steps;
+        } else {
+            for _ in 0..config.goals.settle_steps {
+                self.sim.step()?;
+            }
         }
         self.read_raw();
         if !self.raw_is_finite() {
@@ -266,7 +275,12 @@ impl Instance {
                 reason: "non-finite state right after reset".into(),
             }));
         }
-        self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
+        self.goal = if self.settle_left > 0 {
+            // No goal yet: the observation shows the object at its goal until settling ends.
+            self.raw.object_orientation
+        } else {
+            sample_goal(config, self.raw.object_orientation, &mut self.rng)
+        };
         self.raw.goal_orientation = self.goal;
         Ok(())
     }
@@ -309,9 +323,13 @@ impl Instance {
             };
         }
 
-        let raw = &self.raw;
         let palm = self.sim.site_pose(self.handles.palm_site).position_m;
-        let fell = (raw.object_position_m - palm).length() > config.termination.fall_distance_m;
+        let fell =
+            (self.raw.object_position_m - palm).length() > config.termination.fall_distance_m;
+        if self.settle_left > 0 {
+            return self.settling_step(config, fell);
+        }
+        let raw = &self.raw;
         let (reward, success, error) = if config.kind.is_reorientation() {
             let dtheta = rotation_distance_rad(raw.object_orientation, raw.goal_orientation);
             let mut success = dtheta <= config.termination.success_threshold_rad;
@@ -369,6 +387,32 @@ impl Instance {
             terminated,
             truncated,
             success,
+            fell,
+            unstable: false,
+            error,
+        }
+    }
+
+    /// A policy-driven settle step: no reward and no success; the goal is drawn when the last
+    /// one ends (its error is unknown before, reported as NaN).
+    fn settling_step(&mut self, config: &TaskConfig, fell: bool) -> StepOutcome {
+        self.settle_left -= 1;
+        self.goal = if self.settle_left == 0 {
+            sample_goal(config, self.raw.object_orientation, &mut self.rng)
+        } else {
+            self.raw.object_orientation
+        };
+        self.raw.goal_orientation = self.goal;
+        let error = if self.settle_left == 0 {
+            rotation_distance_rad(self.raw.object_orientation, self.goal)
+        } else {
+            f64::NAN
+        };
+        StepOutcome {
+            reward: 0.0,
+            terminated: fell,
+            truncated: !fell && self.steps >= config.termination.max_episode_steps,
+            success: false,
             fell,
             unstable: false,
             error,

@@ -495,7 +495,7 @@ impl HandVecEnv {
                     episode_return: res.episode_return,
                     length: res.length,
                     success,
-                    final_error: (!o.unstable).then_some(o.error),
+                    final_error: (!o.unstable && o.error.is_finite()).then_some(o.error),
                     goals_reached: res.goals_reached,
                 });
                 self.gravity_window.0 += u64::from(success);

@@ -156,3 +156,68 @@ fn goals_wait_for_the_gravity_curriculum() {
         );
     }
 }
+
+#[test]
+fn the_policy_acts_while_the_object_settles_and_the_goal_comes_after() {
+    for (name, factory) in common::backends() {
+        let mut config = TaskConfig::new(TaskKind::Up);
+        config.goals = yaw_goals(0.6, 1.5);
+        config.goals.settle_steps = 5;
+        config.goals.act_while_settling = true;
+        let mut env = HandVecEnv::new(config, factory, vec![common::cube()], 2, 1).unwrap();
+        let spawn_z: Vec<f64> = env
+            .instances()
+            .iter()
+            .map(|i| i.object_pose().0.z)
+            .collect();
+        for (inst, z) in env.instances().iter().zip(&spawn_z) {
+            // No settling has happened yet: the cube is still at its spawn height, and the goal
+            // is a placeholder at the object's own orientation.
+            assert!(*z > 0.1, "{name}: cube at z = {z}");
+            let d = rotation_distance_rad(inst.object_pose().1, inst.goal());
+            assert!(d < 1e-9, "{name}: placeholder goal {d} rad away");
+        }
+        // Full flexion on every actuator: the fingers move during the settle steps.
+        let actions = vec![1.0; 2 * 20];
+        let q0 = env.instances()[0].raw_state().joint_positions_rad.clone();
+        for step in 1..=5 {
+            env.step(&actions).unwrap();
+            for (o, inst) in env.outcomes().iter().zip(env.instances()) {
+                assert_eq!(
+                    o.reward, 0.0,
+                    "{name}: settle step {step} paid {}",
+                    o.reward
+                );
+                assert!(!o.success, "{name}: success while settling");
+                let d = rotation_distance_rad(inst.object_pose().1, inst.goal());
+                if step < 5 {
+                    assert!(
+                        o.error.is_nan() && d < 1e-9,
+                        "{name}: goal before settling ended"
+                    );
+                } else {
+                    assert!(
+                        (0.6 - 1e-6..=1.5 + 1e-6).contains(&d),
+                        "{name}: goal {d} rad away after settling"
+                    );
+                }
+            }
+        }
+        let q5 = &env.instances()[0].raw_state().joint_positions_rad;
+        let moved = q0
+            .iter()
+            .zip(q5)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            moved > 0.1,
+            "{name}: the hand held still while settling ({moved} rad)"
+        );
+        // The next step is an ordinary one: the reward of Eq. 1 is positive.
+        env.step(&vec![0.0; 2 * 20]).unwrap();
+        assert!(
+            env.outcomes().iter().all(|o| o.fell || o.reward > 0.0),
+            "{name}"
+        );
+    }
+}
