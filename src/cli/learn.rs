@@ -109,8 +109,12 @@ fn run_identity(
         ),
         (_, Some(saved)) => saved.clone(),
         (Some(flag), None) => flag.clone(),
-        // Checkpoints from before the backend was recorded.
-        (None, None) => default_backend.to_string(),
+        // Checkpoints from before the backend was recorded: a physics task must not silently
+        // continue on another engine than the one it was trained on.
+        (None, None) if meta.task == "pendulum" => default_backend.to_string(),
+        (None, None) => anyhow::bail!(
+            "--resume: this checkpoint (saved by an older version) does not record its physics backend; pass --backend with the one the run was trained on"
+        ),
     };
     Ok((meta.task.clone(), backend))
 }
