@@ -9,8 +9,9 @@
 //! - capsules lie along local z in both conventions, with `size="radius half_length"`;
 //! - convex hulls: MuJoCo collides with the convex hull of a mesh's vertices, which is exactly
 //!   our hull;
+//! - revolute joints are `hinge` joints, prismatic joints `slide` joints (m, N·s/m, kg, N);
 //! - position servos are `<position kp kv>` with `forcerange`/`forcelimited`, so
-//!   `τ = clamp(kp·(target − q) − kv·q̇, ±limit)`;
+//!   `τ = clamp(kp·(target − q) − kv·q̇, ±limit)` (a force in N with kp in N/m on a slide);
 //! - couplings are fixed tendons `q_follower − ratio·q_leader` with `stiffness`, `damping` and
 //!   `springlength="0 0"`: a spring-damper on the coupling error that pushes back on the
 //!   leader, which is exactly the `JointCoupling` semantics;
@@ -28,7 +29,7 @@ use std::fmt::Write as _;
 
 use inhand_core::error::SceneError;
 use inhand_core::math::Pose;
-use inhand_core::scene::{Body, Geom, Joint, Scene, Shape};
+use inhand_core::scene::{Body, Geom, Joint, JointKind, ScalarJoint, Scene, Shape};
 
 use collision::{filter_fixups, MjBody};
 
@@ -147,24 +148,10 @@ fn write_body(w: &mut Writer, scene: &Scene, children: &[Vec<usize>], id: usize)
     );
     match &body.joint {
         Joint::Fixed => {}
-        Joint::Revolute(j) => {
-            let mut attrs = vec![
-                ("name", j.name.clone()),
-                ("type", "hinge".to_string()),
-                ("pos", "0 0 0".to_string()),
-                ("axis", vec3(j.axis.to_array())),
-            ];
-            match j.range_rad {
-                Some([lo, hi]) => {
-                    attrs.push(("limited", "true".into()));
-                    attrs.push(("range", format!("{} {}", num(lo), num(hi))));
-                }
-                None => attrs.push(("limited", "false".into())),
+        Joint::Revolute(_) | Joint::Prismatic(_) => {
+            if let Some(j) = body.joint.as_scalar() {
+                write_scalar_joint(w, j);
             }
-            attrs.push(("damping", num(j.damping_nm_s_per_rad)));
-            attrs.push(("armature", num(j.armature_kg_m2)));
-            attrs.push(("frictionloss", num(j.friction_loss_nm)));
-            w.empty("joint", &attrs);
         }
         Joint::Free(j) => {
             w.empty(
@@ -189,6 +176,33 @@ fn write_body(w: &mut Writer, scene: &Scene, children: &[Vec<usize>], id: usize)
         write_body(w, scene, children, c);
     }
     w.close("body");
+}
+
+/// A revolute joint as `type="hinge"` (rad, N·m·s/rad, kg·m², N·m), a prismatic one as
+/// `type="slide"` (m, N·s/m, kg, N): MuJoCo reads `range`, `damping`, `armature` and
+/// `frictionloss` in the joint's own units, which are the scene's.
+fn write_scalar_joint(w: &mut Writer, j: ScalarJoint<'_>) {
+    let kind = match j.kind() {
+        JointKind::Revolute => "hinge",
+        JointKind::Prismatic => "slide",
+    };
+    let mut attrs = vec![
+        ("name", j.name().to_string()),
+        ("type", kind.to_string()),
+        ("pos", "0 0 0".to_string()),
+        ("axis", vec3(j.axis().to_array())),
+    ];
+    match j.range() {
+        Some([lo, hi]) => {
+            attrs.push(("limited", "true".into()));
+            attrs.push(("range", format!("{} {}", num(lo), num(hi))));
+        }
+        None => attrs.push(("limited", "false".into())),
+    }
+    attrs.push(("damping", num(j.damping())));
+    attrs.push(("armature", num(j.armature())));
+    attrs.push(("frictionloss", num(j.friction_loss())));
+    w.empty("joint", &attrs);
 }
 
 fn write_geom(w: &mut Writer, g: &Geom) {

@@ -4,20 +4,26 @@
 use std::collections::HashMap;
 
 use crate::error::SimError;
-use crate::scene::{BodyId, Scene};
+use crate::scene::{BodyId, JointKind, Scene};
 
 /// Index tables of a scene. Built once by [`ModelLayout::new`]; identical for every backend.
 #[derive(Clone, Debug)]
 pub struct ModelLayout {
-    /// Revolute joint names in canonical (body) order; joint-space vectors use this order.
+    /// Names of the joints of joint space (revolute and prismatic, see
+    /// [`Scene::scalar_joints`]) in canonical (body) order; joint-space vectors use this order.
     pub joint_names: Vec<String>,
-    /// Body id that each revolute joint moves.
+    /// Kind of each joint, which fixes its unit: rad for revolute joints, m for prismatic ones.
+    /// Every joint-space value named `…_rad` (positions, ranges, targets) is in metres for a
+    /// prismatic joint, and `…_rad_s` in m/s.
+    pub joint_kinds: Vec<JointKind>,
+    /// Body id that each joint moves.
     pub joint_bodies: Vec<BodyId>,
-    /// Joint limits, rad (`[-inf, inf]` when unlimited).
+    /// Joint limits, rad or m by `joint_kinds` (`[-inf, inf]` when unlimited).
     pub joint_ranges_rad: Vec<[f64; 2]>,
     pub actuator_names: Vec<String>,
     /// Index into `joint_names` of each actuator's joint.
     pub actuator_joints: Vec<usize>,
+    /// Allowed targets per actuator, in its joint's unit (rad or m).
     pub actuator_target_ranges_rad: Vec<[f64; 2]>,
     pub body_names: Vec<String>,
     /// Bodies with a free joint, in body order; `SimState::free_bodies` uses this order.
@@ -38,6 +44,7 @@ impl ModelLayout {
     pub fn new(scene: &Scene) -> Self {
         let mut layout = ModelLayout {
             joint_names: Vec::new(),
+            joint_kinds: Vec::new(),
             joint_bodies: Vec::new(),
             joint_ranges_rad: Vec::new(),
             actuator_names: Vec::new(),
@@ -52,14 +59,13 @@ impl ModelLayout {
             coupling_names: scene.couplings.iter().map(|c| c.name.clone()).collect(),
             index: HashMap::new(),
         };
-        for (body, joint) in scene.revolute_joints() {
-            layout.joint_names.push(joint.name.clone());
+        for (body, joint) in scene.scalar_joints() {
+            layout.joint_names.push(joint.name().to_string());
+            layout.joint_kinds.push(joint.kind());
             layout.joint_bodies.push(body);
-            layout.joint_ranges_rad.push(
-                joint
-                    .range_rad
-                    .unwrap_or([f64::NEG_INFINITY, f64::INFINITY]),
-            );
+            layout
+                .joint_ranges_rad
+                .push(joint.range().unwrap_or([f64::NEG_INFINITY, f64::INFINITY]));
         }
         for (i, body) in scene.bodies.iter().enumerate() {
             for geom in &body.geoms {
@@ -133,7 +139,8 @@ impl ModelLayout {
         self.actuator_names.len()
     }
 
-    /// Checks a vector of actuator targets: right length, finite, inside each target range.
+    /// Checks a vector of actuator targets (rad, or m on prismatic joints): right length,
+    /// finite, inside each target range.
     pub fn check_actuator_targets(&self, targets_rad: &[f64]) -> Result<(), SimError> {
         if targets_rad.len() != self.num_actuators() {
             return Err(SimError::WrongLength {

@@ -2,9 +2,16 @@
 //! collision shapes, mass properties, position actuators, joint couplings, sites and physics
 //! options. Every backend compiles exactly this into its engine's model.
 //!
-//! Conventions: lengths in m, angles in rad, masses in kg, torques in N·m. A body's pose is
-//! given in its parent's frame (the world for `parent: None`); a revolute joint rotates the
-//! body about `axis` through the body's origin. Capsules lie along their local z axis.
+//! Conventions: lengths in m, angles in rad, masses in kg, torques in N·m, forces in N. A
+//! body's pose is given in its parent's frame (the world for `parent: None`); a revolute joint
+//! rotates the body about `axis` through the body's origin, a prismatic joint translates it
+//! along `axis`. Capsules lie along their local z axis.
+//!
+//! Joint space: every one-coordinate joint (revolute or prismatic, see
+//! [`Scene::scalar_joints`]) has one position in the vectors of `SimState`, `ModelLayout` and
+//! `DynamicsParams`. Its unit follows its kind: rad (rad/s, N·m) for revolute joints, m
+//! (m/s, N) for prismatic ones. The fields named `…_rad`, `…_nm…` in those types and in
+//! [`Actuator`] and [`JointCoupling`] carry the prismatic unit on prismatic joints.
 
 use std::sync::Arc;
 
@@ -79,6 +86,8 @@ pub enum Joint {
     /// Welded to the parent.
     Fixed,
     Revolute(RevoluteJoint),
+    /// A slider: one translation along an axis.
+    Prismatic(PrismaticJoint),
     /// Six degrees of freedom; only allowed on bodies whose parent is the world.
     Free(FreeJoint),
 }
@@ -96,6 +105,111 @@ pub struct RevoluteJoint {
     pub armature_kg_m2: f64,
     /// Coulomb friction torque, N·m.
     pub friction_loss_nm: f64,
+}
+
+/// A slide along `axis` (unit, body frame): at joint position `q` (m) the body origin sits at
+/// `q·axis` (in the body's rest frame) from its rest pose, its orientation unchanged.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PrismaticJoint {
+    pub name: String,
+    pub axis: DVec3,
+    /// Position limits, m; `None` is unlimited.
+    pub range_m: Option<[f64; 2]>,
+    /// Viscous damping, N·s/m.
+    pub damping_n_s_per_m: f64,
+    /// Inertia added to the joint's own diagonal of the mass matrix (a rotor reflected through
+    /// the drive), kg.
+    pub armature_kg: f64,
+    /// Coulomb friction force, N.
+    pub friction_loss_n: f64,
+}
+
+/// The kind of a one-coordinate joint, which fixes the unit of its coordinate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum JointKind {
+    /// Position in rad, velocity in rad/s, effort in N·m.
+    Revolute,
+    /// Position in m, velocity in m/s, effort in N.
+    Prismatic,
+}
+
+impl JointKind {
+    /// Unit of the joint position: `"rad"` or `"m"`.
+    pub fn position_unit(self) -> &'static str {
+        match self {
+            JointKind::Revolute => "rad",
+            JointKind::Prismatic => "m",
+        }
+    }
+}
+
+/// A borrowed one-coordinate joint (revolute or prismatic) with its values in the joint's own
+/// units (see [`JointKind`]).
+#[derive(Clone, Copy, Debug)]
+pub enum ScalarJoint<'a> {
+    Revolute(&'a RevoluteJoint),
+    Prismatic(&'a PrismaticJoint),
+}
+
+impl<'a> ScalarJoint<'a> {
+    pub fn kind(&self) -> JointKind {
+        match self {
+            ScalarJoint::Revolute(_) => JointKind::Revolute,
+            ScalarJoint::Prismatic(_) => JointKind::Prismatic,
+        }
+    }
+    pub fn name(&self) -> &'a str {
+        match self {
+            ScalarJoint::Revolute(j) => &j.name,
+            ScalarJoint::Prismatic(j) => &j.name,
+        }
+    }
+    /// Unit axis in the body frame.
+    pub fn axis(&self) -> DVec3 {
+        match self {
+            ScalarJoint::Revolute(j) => j.axis,
+            ScalarJoint::Prismatic(j) => j.axis,
+        }
+    }
+    /// Position limits, rad or m; `None` is unlimited.
+    pub fn range(&self) -> Option<[f64; 2]> {
+        match self {
+            ScalarJoint::Revolute(j) => j.range_rad,
+            ScalarJoint::Prismatic(j) => j.range_m,
+        }
+    }
+    /// Viscous damping, N·m·s/rad or N·s/m.
+    pub fn damping(&self) -> f64 {
+        match self {
+            ScalarJoint::Revolute(j) => j.damping_nm_s_per_rad,
+            ScalarJoint::Prismatic(j) => j.damping_n_s_per_m,
+        }
+    }
+    /// Armature, kg·m² or kg.
+    pub fn armature(&self) -> f64 {
+        match self {
+            ScalarJoint::Revolute(j) => j.armature_kg_m2,
+            ScalarJoint::Prismatic(j) => j.armature_kg,
+        }
+    }
+    /// Coulomb friction, N·m or N.
+    pub fn friction_loss(&self) -> f64 {
+        match self {
+            ScalarJoint::Revolute(j) => j.friction_loss_nm,
+            ScalarJoint::Prismatic(j) => j.friction_loss_n,
+        }
+    }
+}
+
+impl Joint {
+    /// The joint as a one-coordinate joint, `None` for fixed and free joints.
+    pub fn as_scalar(&self) -> Option<ScalarJoint<'_>> {
+        match self {
+            Joint::Revolute(j) => Some(ScalarJoint::Revolute(j)),
+            Joint::Prismatic(j) => Some(ScalarJoint::Prismatic(j)),
+            Joint::Fixed | Joint::Free(_) => None,
+        }
+    }
 }
 
 /// A six-DoF joint for a loose object.
@@ -173,15 +287,22 @@ pub struct Inertial {
     pub principal_axes: glam::DQuat,
 }
 
-/// A position servo on one revolute joint: `τ = clamp(kp·(target − q) − kd·q̇, ±force_limit)`.
+/// A position servo on one revolute or prismatic joint:
+/// `τ = clamp(kp·(target − q) − kd·q̇, ±force_limit)`.
+///
+/// On a revolute joint: kp in N·m/rad, kd in N·m·s/rad, the limit in N·m, targets in rad. On a
+/// prismatic joint the same fields hold N/m, N·s/m, N and m.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Actuator {
     pub name: String,
     pub joint: String,
+    /// Stiffness, N·m/rad (N/m on a prismatic joint).
     pub kp_nm_per_rad: f64,
+    /// Damping, N·m·s/rad (N·s/m on a prismatic joint).
     pub kd_nm_s_per_rad: f64,
+    /// Largest torque, N·m (force, N, on a prismatic joint).
     pub force_limit_nm: f64,
-    /// Allowed targets, rad.
+    /// Allowed targets, rad (m on a prismatic joint).
     pub target_range_rad: [f64; 2],
 }
 
@@ -191,13 +312,19 @@ pub struct Actuator {
 /// `e = q_follower − ratio·q_leader` with energy `½·k·e²` and dissipation `c·ė`, which applies
 /// `τ_follower = −(k·e + c·ė)` and the reaction `τ_leader = +ratio·(k·e + c·ė)`. The reaction
 /// makes it a tendon, not a second motor: the leader's actuator feels the follower's load.
+///
+/// Either joint may be revolute or prismatic: `ratio` is in follower units per leader unit
+/// (rad/rad, m/m, m/rad or rad/m) and the stiffness and damping are in the follower's units
+/// (N·m/rad and N·m·s/rad, or N/m and N·s/m for a prismatic follower).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct JointCoupling {
     pub name: String,
     pub follower: String,
     pub leader: String,
     pub ratio: f64,
+    /// Spring on the coupling error, N·m/rad (N/m for a prismatic follower).
     pub stiffness_nm_per_rad: f64,
+    /// Damper on the coupling error rate, N·m·s/rad (N·s/m for a prismatic follower).
     pub damping_nm_s_per_rad: f64,
 }
 
@@ -231,7 +358,18 @@ impl Scene {
         self.bodies.iter().position(|b| b.name == name)
     }
 
-    /// Revolute joints in canonical order (body order): `(body id, joint)`.
+    /// The joints of joint space, revolute and prismatic, in canonical order (body order):
+    /// `(body id, joint)`. Every joint-space vector (`SimState`, `ModelLayout`,
+    /// `DynamicsParams`) uses this order.
+    pub fn scalar_joints(&self) -> impl Iterator<Item = (BodyId, ScalarJoint<'_>)> {
+        self.bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| b.joint.as_scalar().map(|j| (i, j)))
+    }
+
+    /// Only the revolute joints, in body order: `(body id, joint)`. Joint space also holds the
+    /// prismatic joints; index it with [`Scene::scalar_joints`].
     pub fn revolute_joints(&self) -> impl Iterator<Item = (BodyId, &RevoluteJoint)> {
         self.bodies
             .iter()
@@ -260,250 +398,6 @@ impl Scene {
         }
         poses
     }
-
-    /// Checks everything a backend relies on; every backend calls this before building.
-    pub fn validate(&self) -> Result<(), SceneError> {
-        let positive = |what: &'static str, name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(SceneError::InvalidValue {
-                    what,
-                    name: name.to_string(),
-                    reason: format!("must be finite and > 0, got {v}"),
-                })
-            }
-        };
-        let non_negative = |what: &'static str, name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(SceneError::InvalidValue {
-                    what,
-                    name: name.to_string(),
-                    reason: format!("must be finite and >= 0, got {v}"),
-                })
-            }
-        };
-        let opts = &self.options;
-        positive("timestep_s", &self.name, opts.timestep_s)?;
-        if opts.substeps == 0 || opts.solver_iterations == 0 {
-            return Err(SceneError::InvalidValue {
-                what: "substeps/solver_iterations",
-                name: self.name.clone(),
-                reason: "must be at least 1".into(),
-            });
-        }
-        if !is_finite_vec(opts.gravity_m_s2) {
-            return Err(SceneError::InvalidValue {
-                what: "gravity",
-                name: self.name.clone(),
-                reason: "not finite".into(),
-            });
-        }
-
-        let mut names = NameSet::default();
-        for (i, body) in self.bodies.iter().enumerate() {
-            names.insert("body", &body.name)?;
-            if let Some(p) = body.parent {
-                if p >= i {
-                    return Err(SceneError::BadParent {
-                        body: body.name.clone(),
-                        parent: p,
-                    });
-                }
-            }
-            check_pose("body pose", &body.name, &body.pose_in_parent)?;
-            positive("mass", &body.name, body.inertial.mass_kg)?;
-            let inertia = body.inertial.principal_inertia_kg_m2;
-            for v in [inertia.x, inertia.y, inertia.z] {
-                positive("inertia", &body.name, v)?;
-            }
-            match &body.joint {
-                Joint::Fixed => {}
-                Joint::Revolute(j) => {
-                    names.insert("joint", &j.name)?;
-                    if !is_finite_vec(j.axis) || (j.axis.length() - 1.0).abs() > 1e-6 {
-                        return Err(SceneError::InvalidValue {
-                            what: "joint axis",
-                            name: j.name.clone(),
-                            reason: format!("must be a unit vector, got {:?}", j.axis),
-                        });
-                    }
-                    if let Some([lo, hi]) = j.range_rad {
-                        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                            return Err(SceneError::InvalidValue {
-                                what: "joint range",
-                                name: j.name.clone(),
-                                reason: format!("need finite lo < hi, got [{lo}, {hi}]"),
-                            });
-                        }
-                    }
-                    non_negative("joint damping", &j.name, j.damping_nm_s_per_rad)?;
-                    non_negative("joint armature", &j.name, j.armature_kg_m2)?;
-                    non_negative("joint friction loss", &j.name, j.friction_loss_nm)?;
-                }
-                Joint::Free(j) => {
-                    names.insert("joint", &j.name)?;
-                    if body.parent.is_some() {
-                        return Err(SceneError::InvalidValue {
-                            what: "free joint",
-                            name: j.name.clone(),
-                            reason: "a free body must be a child of the world".into(),
-                        });
-                    }
-                    non_negative("free-joint damping", &j.name, j.damping)?;
-                }
-            }
-            for geom in &body.geoms {
-                names.insert("geom", &geom.name)?;
-                check_geom(geom, false)?;
-            }
-            for site in &body.sites {
-                names.insert("site", &site.name)?;
-                check_pose("site pose", &site.name, &site.pose)?;
-            }
-        }
-        for geom in &self.static_geoms {
-            names.insert("geom", &geom.name)?;
-            check_geom(geom, true)?;
-        }
-        // One map, not a scan per actuator: a URDF chain of 20 000 joints spent seconds here.
-        let ranges: std::collections::HashMap<&str, _> = self
-            .revolute_joints()
-            .map(|(_, j)| (j.name.as_str(), j.range_rad))
-            .collect();
-        let joint_range = |name: &str| ranges.get(name).copied();
-        for act in &self.actuators {
-            names.insert("actuator", &act.name)?;
-            if joint_range(&act.joint).is_none() {
-                return Err(SceneError::UnknownReference {
-                    kind: "actuator",
-                    name: act.name.clone(),
-                    target_kind: "revolute joint",
-                    target: act.joint.clone(),
-                });
-            }
-            positive("actuator kp", &act.name, act.kp_nm_per_rad)?;
-            non_negative("actuator kd", &act.name, act.kd_nm_s_per_rad)?;
-            positive("actuator force limit", &act.name, act.force_limit_nm)?;
-            let [lo, hi] = act.target_range_rad;
-            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err(SceneError::InvalidValue {
-                    what: "actuator target range",
-                    name: act.name.clone(),
-                    reason: format!("need finite lo <= hi, got [{lo}, {hi}]"),
-                });
-            }
-        }
-        for c in &self.couplings {
-            names.insert("coupling", &c.name)?;
-            for target in [&c.follower, &c.leader] {
-                if joint_range(target).is_none() {
-                    return Err(SceneError::UnknownReference {
-                        kind: "coupling",
-                        name: c.name.clone(),
-                        target_kind: "revolute joint",
-                        target: target.clone(),
-                    });
-                }
-            }
-            if c.follower == c.leader || !c.ratio.is_finite() {
-                return Err(SceneError::InvalidValue {
-                    what: "coupling",
-                    name: c.name.clone(),
-                    reason: "needs two different joints and a finite ratio".into(),
-                });
-            }
-            positive("coupling stiffness", &c.name, c.stiffness_nm_per_rad)?;
-            non_negative("coupling damping", &c.name, c.damping_nm_s_per_rad)?;
-        }
-        Ok(())
-    }
 }
 
-fn check_pose(what: &'static str, name: &str, pose: &Pose) -> Result<(), SceneError> {
-    let q = pose.rotation;
-    let ok = is_finite_vec(pose.position_m)
-        && [q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
-        && (q.length() - 1.0).abs() < 1e-6;
-    if ok {
-        Ok(())
-    } else {
-        Err(SceneError::InvalidValue {
-            what,
-            name: name.to_string(),
-            reason: format!("needs a finite position and a unit quaternion, got {pose:?}"),
-        })
-    }
-}
-
-fn check_geom(geom: &Geom, is_static: bool) -> Result<(), SceneError> {
-    check_pose("geom pose", &geom.name, &geom.pose)?;
-    let bad = |reason: String| SceneError::InvalidValue {
-        what: "geom",
-        name: geom.name.clone(),
-        reason,
-    };
-    if !(geom.friction.is_finite() && geom.friction >= 0.0) {
-        return Err(bad(format!("friction must be >= 0, got {}", geom.friction)));
-    }
-    let pos = |v: f64| v.is_finite() && v > 0.0;
-    match &geom.shape {
-        Shape::Sphere { radius_m } if !pos(*radius_m) => {
-            Err(bad("sphere radius must be > 0".into()))
-        }
-        Shape::Capsule {
-            radius_m,
-            half_length_m,
-        } if !(pos(*radius_m) && half_length_m.is_finite() && *half_length_m >= 0.0) => {
-            Err(bad("capsule needs radius > 0 and half-length >= 0".into()))
-        }
-        Shape::Box { half_extents_m }
-            if !(pos(half_extents_m.x) && pos(half_extents_m.y) && pos(half_extents_m.z)) =>
-        {
-            Err(bad("box half extents must be > 0".into()))
-        }
-        Shape::ConvexHull(mesh) => {
-            if mesh.vertices_m.len() < 4 || mesh.triangles.len() < 4 {
-                return Err(bad(format!(
-                    "convex hull needs >= 4 vertices and triangles, got {} and {}",
-                    mesh.vertices_m.len(),
-                    mesh.triangles.len()
-                )));
-            }
-            if !mesh.vertices_m.iter().all(|v| is_finite_vec(*v)) {
-                return Err(bad("convex hull has non-finite vertices".into()));
-            }
-            let n = mesh.vertices_m.len() as u32;
-            if mesh.triangles.iter().flatten().any(|&i| i >= n) {
-                return Err(bad("convex hull triangle index out of bounds".into()));
-            }
-            Ok(())
-        }
-        Shape::Plane if !is_static => Err(bad("planes must be static geoms".into())),
-        _ => Ok(()),
-    }
-}
-
-#[derive(Default)]
-struct NameSet(std::collections::HashSet<(&'static str, String)>);
-
-impl NameSet {
-    fn insert(&mut self, kind: &'static str, name: &str) -> Result<(), SceneError> {
-        if name.is_empty() {
-            return Err(SceneError::InvalidValue {
-                what: "name",
-                name: String::new(),
-                reason: format!("{kind} names must not be empty"),
-            });
-        }
-        if !self.0.insert((kind, name.to_string())) {
-            return Err(SceneError::DuplicateName {
-                kind,
-                name: name.to_string(),
-            });
-        }
-        Ok(())
-    }
-}
+mod validate;

@@ -49,17 +49,18 @@ pub struct DynamicsParams {
     pub body_mass_kg: Vec<f64>,
     /// Per global geom.
     pub geom_friction: Vec<f64>,
-    /// Per joint, N·m·s/rad.
+    /// Per joint, N·m·s/rad (N·s/m for a prismatic joint).
     pub joint_damping: Vec<f64>,
-    /// Per joint, rad.
+    /// Per joint, rad (m for a prismatic joint).
     pub joint_range_rad: Vec<[f64; 2]>,
-    /// Per actuator, N·m/rad.
+    /// Per actuator, N·m/rad (N/m on a prismatic joint).
     pub actuator_kp: Vec<f64>,
-    /// Per actuator, N·m·s/rad.
+    /// Per actuator, N·m·s/rad (N·s/m on a prismatic joint).
     pub actuator_kd: Vec<f64>,
-    /// Per joint coupling (tendon), N·m/rad: the spring on the coupling error.
+    /// Per joint coupling (tendon), N·m/rad (N/m for a prismatic follower): the spring on the
+    /// coupling error.
     pub coupling_stiffness_nm_per_rad: Vec<f64>,
-    /// Per joint coupling (tendon), N·m·s/rad.
+    /// Per joint coupling (tendon), N·m·s/rad (N·s/m for a prismatic follower).
     pub coupling_damping_nm_s_per_rad: Vec<f64>,
 }
 
@@ -75,10 +76,7 @@ impl DynamicsParams {
         Self {
             body_mass_kg: scene.bodies.iter().map(|b| b.inertial.mass_kg).collect(),
             geom_friction,
-            joint_damping: scene
-                .revolute_joints()
-                .map(|(_, j)| j.damping_nm_s_per_rad)
-                .collect(),
+            joint_damping: scene.scalar_joints().map(|(_, j)| j.damping()).collect(),
             joint_range_rad: layout.joint_ranges_rad.clone(),
             actuator_kp: scene.actuators.iter().map(|a| a.kp_nm_per_rad).collect(),
             actuator_kd: scene.actuators.iter().map(|a| a.kd_nm_s_per_rad).collect(),
@@ -243,7 +241,7 @@ pub trait Simulator: Send {
     /// `inhand_core::conformance` (feature `conformance`) checks this contract.
     fn set_state(&mut self, state: &SimState) -> Result<(), SimError>;
 
-    /// Sets the position targets of all actuators (rad), checked by
+    /// Sets the position targets of all actuators (rad, or m on prismatic joints), checked by
     /// `ModelLayout::check_actuator_targets`.
     fn set_actuator_targets(&mut self, targets_rad: &[f64]) -> Result<(), SimError>;
 
@@ -253,11 +251,13 @@ pub trait Simulator: Send {
     /// divergence; the state is then undefined until `set_state`.
     fn step(&mut self) -> Result<StepReport, SimError>;
 
-    /// Joint positions in canonical order, rad.
+    /// Joint positions in canonical order, rad (m for prismatic joints, see
+    /// `ModelLayout::joint_kinds`).
     fn joint_positions(&self, out_rad: &mut [f64]);
-    /// Joint velocities in canonical order, rad/s.
+    /// Joint velocities in canonical order, rad/s (m/s for prismatic joints).
     fn joint_velocities(&self, out_rad_s: &mut [f64]);
-    /// Torque each actuator applied during the last physics step, N·m.
+    /// Torque each actuator applied during the last physics step, N·m (force, N, on a
+    /// prismatic joint).
     fn actuator_torques(&self, out_nm: &mut [f64]);
 
     /// World pose of a body frame.

@@ -23,12 +23,14 @@ pub struct FreeBodyState {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SimState {
     pub time_s: f64,
-    /// In `ModelLayout::joint_names` order.
+    /// In `ModelLayout::joint_names` order; rad, or m for prismatic joints (see
+    /// `ModelLayout::joint_kinds`).
     pub joint_positions_rad: Vec<f64>,
+    /// Same order; rad/s, or m/s for prismatic joints.
     pub joint_velocities_rad_s: Vec<f64>,
     /// In `ModelLayout::free_bodies` order.
     pub free_bodies: Vec<FreeBodyState>,
-    /// In `ModelLayout::actuator_names` order.
+    /// In `ModelLayout::actuator_names` order; rad, or m on prismatic joints.
     pub actuator_targets_rad: Vec<f64>,
     /// Opaque, backend-specific warm-start data; empty means "cold start".
     pub engine_cache: Vec<f64>,

@@ -8,7 +8,9 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use inhand::assets::scenes::{hand_scene, HandSceneConfig, ObjectSpec};
 use inhand::assets::shadow_hand::HandMount;
-use inhand::assets::urdf::{scene_from_urdf_file, scene_to_urdf, UrdfImportOptions};
+use inhand::assets::urdf::{
+    load_mesh_hulls, scene_from_urdf_file, scene_to_urdf, UrdfImportOptions,
+};
 use inhand::backends::{compiled_backends, factory};
 use inhand::core::glam::DVec3;
 use inhand::core::layout::ModelLayout;
@@ -35,34 +37,44 @@ pub struct SceneArgs {
     /// Built-in scene (ignored with --urdf).
     #[arg(long, value_enum, default_value = "up")]
     pub scene: BuiltinScene,
-    /// Any robot as URDF instead (fixed base at the origin, a position servo per joint).
+    /// Any robot as URDF instead (fixed base at the origin, or the URDF's own `world` link; a
+    /// position servo per revolute or prismatic joint).
     #[arg(long)]
     pub urdf: Option<PathBuf>,
+    /// With --urdf: a directory searched for `package://PKG/...` meshes (holding `PKG/`, or
+    /// being `PKG` itself) and, after the URDF's own directory, for relative mesh paths.
+    /// Repeatable; searched in the order given.
+    #[arg(long = "package-path", value_name = "DIR")]
+    pub package_paths: Vec<PathBuf>,
 }
 
 impl SceneArgs {
     pub fn build(&self) -> anyhow::Result<Scene> {
         if let Some(path) = &self.urdf {
-            let scene =
-                scene_from_urdf_file(path, &UrdfImportOptions::default(), Some(&load_mesh_hulls))
-                    .with_context(|| format!("importing {}", path.display()))?;
-            return Ok(scene);
+            return urdf_scene(path, &self.package_paths);
+        }
+        if !self.package_paths.is_empty() {
+            bail!("--package-path only applies to --urdf");
         }
         Ok(hand_scene(&builtin_config(self.scene)))
     }
 }
 
-/// Mesh geometry referenced by a URDF (OBJ or STL), decomposed into convex pieces by V-HACD.
-fn load_mesh_hulls(
-    path: &Path,
-    scale: DVec3,
-) -> Result<Vec<inhand::core::scene::ConvexMesh>, String> {
-    use inhand::assets::objects::{decompose, mesh_io};
-    let mut mesh = mesh_io::read_mesh(path).map_err(|e| e.to_string())?;
-    for v in &mut mesh.vertices_m {
-        *v *= scale;
+/// The scene `--urdf FILE [--package-path DIR]...` describes: the default import options,
+/// those package paths, and mesh geometry decomposed into convex pieces by V-HACD
+/// ([`load_mesh_hulls`]).
+pub fn urdf_scene(path: &Path, package_paths: &[PathBuf]) -> anyhow::Result<Scene> {
+    for dir in package_paths {
+        if !dir.is_dir() {
+            bail!("--package-path {}: not a directory", dir.display());
+        }
     }
-    decompose::decompose(&mesh, &decompose::DecompositionParams::default())
+    let options = UrdfImportOptions {
+        package_paths: package_paths.to_vec(),
+        ..UrdfImportOptions::default()
+    };
+    scene_from_urdf_file(path, &options, Some(&load_mesh_hulls))
+        .with_context(|| format!("importing {}", path.display()))
 }
 
 /// The hand-scene configuration of a built-in scene.
@@ -238,10 +250,14 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
             let d = (qa[j] - qb[j]).abs();
             joint_dev[j].add(d);
             if let Some(f) = csv.as_mut() {
+                // `joint_rad` for revolute joints, `joint_m` for prismatic ones.
                 writeln!(
                     f,
-                    "{t:.5},joint_rad,{},{},{},{d}",
-                    layout.joint_names[j], qa[j], qb[j]
+                    "{t:.5},joint_{},{},{},{},{d}",
+                    layout.joint_kinds[j].position_unit(),
+                    layout.joint_names[j],
+                    qa[j],
+                    qb[j]
                 )?;
             }
         }
@@ -268,22 +284,34 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
         "{} vs {} on `{}`: {steps} control steps ({:.2} s), scripted open/close sweep",
         backends[0], backends[1], scene.name, args.seconds
     );
-    println!("{:<14} {:>12} {:>12}", "joint", "max |Δq| rad", "rms rad");
+    let width = layout
+        .joint_names
+        .iter()
+        .chain(&layout.body_names)
+        .map(|n| n.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(16);
+    println!(
+        "{:<width$} {:>12} {:>12} {:>5}",
+        "joint", "max |Δq|", "rms", "unit"
+    );
     for (j, d) in joint_dev.iter().enumerate() {
         println!(
-            "{:<14} {:>12.5} {:>12.5}",
+            "{:<width$} {:>12.5} {:>12.5} {:>5}",
             layout.joint_names[j],
             d.max,
-            d.rms()
+            d.rms(),
+            layout.joint_kinds[j].position_unit()
         );
     }
     println!(
-        "{:<16} {:>12} {:>12} {:>12}",
+        "{:<width$} {:>12} {:>12} {:>12}",
         "body", "max |Δp| mm", "rms mm", "max Δθ rad"
     );
     for (b, d) in body_pos_dev.iter().enumerate() {
         println!(
-            "{:<16} {:>12.3} {:>12.3} {:>12.4}",
+            "{:<width$} {:>12.3} {:>12.3} {:>12.4}",
             layout.body_names[b],
             d.max * 1e3,
             d.rms() * 1e3,

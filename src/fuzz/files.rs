@@ -30,7 +30,7 @@ fn fake_mesh_loader(
     Ok(vec![hull])
 }
 
-const URDF_SNIPPETS: [&str; 3] = [
+const URDF_SNIPPETS: [&str; 5] = [
     r#"<?xml version="1.0"?>
 <robot name="r">
   <link name="a"><visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual></link>
@@ -51,6 +51,12 @@ const URDF_SNIPPETS: [&str; 3] = [
     r#"<robot name="chain"><link name="l0"/><link name="l1"/><link name="l2"/>
 <joint name="a" type="revolute"><parent link="l0"/><child link="l1"/><axis xyz="0 1 0"/><limit lower="-0.5" upper="0.5" effort="0" velocity="1"/></joint>
 <joint name="b" type="revolute"><parent link="l1"/><child link="l2"/><axis xyz="0 0 1"/><limit lower="0" upper="1" effort="1" velocity="1"/><mimic joint="a"/></joint></robot>"#,
+    r#"<robot name="gripper"><link name="palm"/><link name="left"/><link name="right"/>
+<joint name="l" type="prismatic"><parent link="palm"/><child link="left"/><origin xyz="0.03 0 0"/><axis xyz="1 0 0"/><limit lower="-0.02" upper="0.02" effort="20" velocity="0.1"/><dynamics damping="0.5" friction="0.05"/></joint>
+<joint name="r" type="prismatic"><parent link="palm"/><child link="right"/><origin xyz="-0.03 0 0"/><axis xyz="-1 0 0"/><limit lower="-0.02" upper="0.02" effort="20" velocity="0.1"/><mimic joint="l" multiplier="1"/></joint></robot>"#,
+    r#"<robot name="rooted"><link name="world"><collision><geometry><box size="1 1 0.1"/></geometry></collision></link><link name="base"/><link name="slider"/>
+<joint name="w" type="fixed"><parent link="world"/><child link="base"/><origin xyz="0 0 0.3"/></joint>
+<joint name="s" type="prismatic"><parent link="base"/><child link="slider"/><axis xyz="0 0 1"/><limit lower="0" upper="0.1" velocity="1"/></joint></robot>"#,
 ];
 
 impl Harness for UrdfHarness {

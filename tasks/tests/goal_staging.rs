@@ -179,7 +179,7 @@ fn the_policy_acts_while_the_object_settles_and_the_goal_comes_after() {
         }
         // Full flexion on every actuator: the fingers move during the settle steps.
         let actions = vec![1.0; 2 * 20];
-        let q0 = env.instances()[0].raw_state().joint_positions_rad.clone();
+        let q0 = env.instances()[0].raw_state().joint_positions_rad;
         for step in 1..=5 {
             env.step(&actions).unwrap();
             for (o, inst) in env.outcomes().iter().zip(env.instances()) {
@@ -214,7 +214,7 @@ fn the_policy_acts_while_the_object_settles_and_the_goal_comes_after() {
             "{name}: the hand held still while settling ({moved} rad)"
         );
         // The next step is an ordinary one: the reward of Eq. 1 is positive.
-        env.step(&vec![0.0; 2 * 20]).unwrap();
+        env.step(&[0.0; 2 * 20]).unwrap();
         assert!(
             env.outcomes().iter().all(|o| o.fell || o.reward > 0.0),
             "{name}"

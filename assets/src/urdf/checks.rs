@@ -4,14 +4,17 @@ use std::collections::HashMap;
 
 use super::UrdfError;
 
-/// The position range of a revolute joint (`None` for continuous joints).
+/// The position range of a revolute (rad) or prismatic (m) joint; `None` for continuous
+/// joints and the other types.
 ///
 /// urdf-rs reads a missing `<limit>` as all zeros (URDF 1.0/1.1) or as ±infinity (URDF 1.2);
 /// both are errors here, as are `lower >= upper` and NaN.
 pub(super) fn limits_of(j: &urdf_rs::Joint) -> Result<Option<[f64; 2]>, UrdfError> {
-    if j.joint_type != urdf_rs::JointType::Revolute {
-        return Ok(None);
-    }
+    let kind = match j.joint_type {
+        urdf_rs::JointType::Revolute => "revolute",
+        urdf_rs::JointType::Prismatic => "prismatic",
+        _ => return Ok(None),
+    };
     let l = &j.limit;
     let (lo, hi) = (l.lower, l.upper);
     let missing = lo == 0.0 && hi == 0.0 && l.effort == 0.0 && l.velocity == 0.0;
@@ -28,7 +31,7 @@ pub(super) fn limits_of(j: &urdf_rs::Joint) -> Result<Option<[f64; 2]>, UrdfErro
     };
     Err(UrdfError::JointLimit {
         joint: j.name.clone(),
-        kind: "revolute",
+        kind,
         problem,
     })
 }

@@ -1,10 +1,11 @@
 //! URDF export of a scene: plain URDF 1.0 text, a `world` link welding the fixed roots,
-//! `floating` joints for free bodies, `<mimic>` for couplings, OBJ side files for hulls.
+//! `floating` joints for free bodies, `revolute`/`continuous`/`prismatic` joints with their
+//! limits, effort and dynamics, `<mimic>` for couplings, OBJ side files for hulls.
 
 use std::fmt::Write as _;
 
 use inhand_core::math::Pose;
-use inhand_core::scene::{ConvexMesh, Scene};
+use inhand_core::scene::{ConvexMesh, ScalarJoint, Scene};
 
 use super::*;
 
@@ -47,6 +48,8 @@ fn hull_obj(mesh: &ConvexMesh) -> String {
 ///
 /// URDF has no servo gains, armature or solver options; those are written as XML comments.
 /// Capsules are written as `<capsule>` (understood by urdf-rs, MuJoCo and most ROS tools).
+/// Prismatic joints are `type="prismatic"` (limits in m, effort in N); an unlimited one gets
+/// the limits ±[`UNLIMITED_PRISMATIC_RANGE_M`], URDF having no unlimited slide.
 pub fn scene_to_urdf(scene: &Scene) -> Result<UrdfExport, UrdfError> {
     scene.validate()?;
     let mut out = String::new();
@@ -117,54 +120,81 @@ pub fn scene_to_urdf(scene: &Scene) -> Result<UrdfExport, UrdfError> {
                     xml_escape(&j.name)
                 );
             }
-            Joint::Revolute(j) => {
-                let effort = scene
-                    .actuators
-                    .iter()
-                    .find(|a| a.joint == j.name)
-                    .map_or(0.0, |a| a.force_limit_nm);
-                let (kind, limit) = match j.range_rad {
-                    Some([lo, hi]) => (
-                        "revolute",
-                        format!("<limit lower=\"{lo}\" upper=\"{hi}\" effort=\"{effort}\" velocity=\"10\"/>"),
-                    ),
-                    None => ("continuous", format!("<limit effort=\"{effort}\" velocity=\"10\"/>")),
-                };
-                let mimic = scene
-                    .couplings
-                    .iter()
-                    .find(|c| c.follower == j.name)
-                    .map(|c| {
-                        format!(
-                            "<mimic joint=\"{}\" multiplier=\"{}\"/>",
-                            xml_escape(&c.leader),
-                            c.ratio
-                        )
-                    })
-                    .unwrap_or_default();
-                let a = j.axis;
-                let _ = writeln!(
-                    out,
-                    "  <joint name=\"{}\" type=\"{kind}\"><parent link=\"{parent}\"/><child link=\"{name}\"/>{origin}<axis xyz=\"{} {} {}\"/>{limit}<dynamics damping=\"{}\" friction=\"{}\"/>{mimic}</joint>",
-                    xml_escape(&j.name),
-                    a.x,
-                    a.y,
-                    a.z,
-                    j.damping_nm_s_per_rad,
-                    j.friction_loss_nm
-                );
-                let _ = writeln!(
-                    out,
-                    "  <!-- {}: armature {} kg m^2 -->",
-                    xml_escape(&j.name),
-                    j.armature_kg_m2
-                );
+            Joint::Revolute(_) | Joint::Prismatic(_) => {
+                if let Some(j) = body.joint.as_scalar() {
+                    write_scalar_joint(&mut out, scene, j, &parent, &name, &origin);
+                }
             }
         }
         let _ = bi;
     }
     let _ = writeln!(out, "</robot>");
     Ok(UrdfExport { urdf: out, meshes })
+}
+
+/// URDF has no unlimited prismatic joint: one is written with this range, m.
+pub const UNLIMITED_PRISMATIC_RANGE_M: f64 = 1e6;
+
+/// A revolute (`revolute`, or `continuous` when unlimited) or prismatic joint with its limit,
+/// effort (the servo's force limit), dynamics, mimic and, as a comment, its armature.
+fn write_scalar_joint(
+    out: &mut String,
+    scene: &Scene,
+    j: ScalarJoint<'_>,
+    parent: &str,
+    child: &str,
+    origin: &str,
+) {
+    let joint_name = xml_escape(j.name());
+    let effort = scene
+        .actuators
+        .iter()
+        .find(|a| a.joint == j.name())
+        .map_or(0.0, |a| a.force_limit_nm);
+    let limit = |lo: f64, hi: f64| {
+        format!("<limit lower=\"{lo}\" upper=\"{hi}\" effort=\"{effort}\" velocity=\"10\"/>")
+    };
+    let (kind, limit, armature_unit) = match (j.kind(), j.range()) {
+        (JointKind::Revolute, Some([lo, hi])) => ("revolute", limit(lo, hi), "kg m^2"),
+        (JointKind::Revolute, None) => (
+            "continuous",
+            format!("<limit effort=\"{effort}\" velocity=\"10\"/>"),
+            "kg m^2",
+        ),
+        (JointKind::Prismatic, Some([lo, hi])) => ("prismatic", limit(lo, hi), "kg"),
+        (JointKind::Prismatic, None) => (
+            "prismatic",
+            limit(-UNLIMITED_PRISMATIC_RANGE_M, UNLIMITED_PRISMATIC_RANGE_M),
+            "kg",
+        ),
+    };
+    let mimic = scene
+        .couplings
+        .iter()
+        .find(|c| c.follower == j.name())
+        .map(|c| {
+            format!(
+                "<mimic joint=\"{}\" multiplier=\"{}\"/>",
+                xml_escape(&c.leader),
+                c.ratio
+            )
+        })
+        .unwrap_or_default();
+    let a = j.axis();
+    let _ = writeln!(
+        out,
+        "  <joint name=\"{joint_name}\" type=\"{kind}\"><parent link=\"{parent}\"/><child link=\"{child}\"/>{origin}<axis xyz=\"{} {} {}\"/>{limit}<dynamics damping=\"{}\" friction=\"{}\"/>{mimic}</joint>",
+        a.x,
+        a.y,
+        a.z,
+        j.damping(),
+        j.friction_loss()
+    );
+    let _ = writeln!(
+        out,
+        "  <!-- {joint_name}: armature {} {armature_unit} -->",
+        j.armature()
+    );
 }
 
 fn sanitize_file_name(name: &str) -> String {

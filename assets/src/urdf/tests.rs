@@ -27,8 +27,13 @@ fn hand_round_trips_through_urdf() {
     for (ra, rb) in a.joint_ranges_rad.iter().zip(&b.joint_ranges_rad) {
         assert!((ra[0] - rb[0]).abs() < 1e-12 && (ra[1] - rb[1]).abs() < 1e-12);
     }
-    // The exported world link is the single root; the forearm hangs below it, welded.
-    assert_eq!(imported.bodies[0].name, "world");
+    // The exported `world` link is the world again, not a body: the bodies are the scene's,
+    // the roots hang from the world, and the MJCF (MuJoCo reserves `world`) can be written.
+    assert_eq!(imported.bodies.len(), scene.bodies.len());
+    assert!(imported.body_id("world").is_none());
+    assert_eq!(imported.bodies[0].parent, None);
+    assert!(matches!(imported.bodies[0].joint, Joint::Fixed));
+    crate::mjcf::scene_to_mjcf(&imported).unwrap();
     assert_eq!(imported.couplings.len(), 4);
     // Rest poses agree body by body.
     let (pa, pb) = (scene.rest_poses(), imported.rest_poses());
@@ -55,11 +60,13 @@ fn malformed_urdf_gives_typed_errors() {
         scene_from_urdf(two_roots, &UrdfImportOptions::default(), None),
         Err(UrdfError::RootCount { count: 2, .. })
     ));
-    let prismatic = r#"<robot name="r"><link name="a"/><link name="b"/>
-        <joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>
+    let planar = r#"<robot name="r"><link name="a"/><link name="b"/>
+        <joint name="plane" type="planar"><parent link="a"/><child link="b"/>
         <axis xyz="1 0 0"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>"#;
-    match scene_from_urdf(prismatic, &UrdfImportOptions::default(), None) {
-        Err(UrdfError::UnsupportedJoint { joint, .. }) => assert_eq!(joint, "slide"),
+    match scene_from_urdf(planar, &UrdfImportOptions::default(), None) {
+        Err(UrdfError::UnsupportedJoint { joint, kind }) => {
+            assert_eq!((joint.as_str(), kind.as_str()), ("plane", "planar"))
+        }
         other => panic!("expected UnsupportedJoint, got {other:?}"),
     }
     let unknown = r#"<robot name="r"><link name="a"/>

@@ -73,9 +73,9 @@ fn backend_err(reason: impl std::fmt::Display) -> SimError {
 }
 
 impl MujocoSimulator {
-    /// Compiles `scene` (validated first) and places it at its rest state: hinge joints at
-    /// zero (MuJoCo's `qpos0`), free bodies at their `pose_in_parent`, zero velocities, each
-    /// actuator target at zero clamped into its target range.
+    /// Compiles `scene` (validated first) and places it at its rest state: hinge and slide
+    /// joints at zero (MuJoCo's `qpos0`), free bodies at their `pose_in_parent`, zero
+    /// velocities, each actuator target at zero clamped into its target range.
     pub fn new(scene: &Scene) -> Result<Self, SimError> {
         install_log_routing();
         let xml = inhand_assets::mjcf::scene_to_mjcf(scene)?;

@@ -68,14 +68,15 @@ pub fn apply_dynamics(
             continue;
         };
         let data = &mut link.joint.data;
+        let (axis, mask) = joint.limit_axis();
         if lo.is_finite() || hi.is_finite() {
             // Only the values: whether the limit row is in the solver is decided before each
             // step from the joint position (see `RapierSimulator::update_active_limits`).
-            let limits = &mut data.limits[JointAxis::AngX as usize];
+            let limits = &mut data.limits[axis as usize];
             limits.min = lo as f32;
             limits.max = hi as f32;
         } else {
-            data.limit_axes.remove(JointAxesMask::ANG_X);
+            data.limit_axes.remove(mask);
         }
     }
 }

@@ -7,8 +7,11 @@
 //! converts to the core's f64.
 //!
 //! Semantics shared with the other backends (see the core's scene docs):
+//! - revolute joints are multibody revolute joints (coordinate in rad), prismatic joints
+//!   multibody prismatic joints (coordinate in m), both about/along the joint frame's x axis;
 //! - position actuators: `τ = clamp(kp·(target − q) − kd·q̇, ±force_limit)`, evaluated at the
-//!   start of each physics step and applied as a generalized joint force;
+//!   start of each physics step and applied as a generalized joint force (a torque pair about a
+//!   hinge, a force pair along a slide at one point);
 //! - couplings: the spring-damper tendon of `JointCoupling`, same evaluation;
 //! - joint damping (implicit), armature and friction loss: Rapier's native per-DoF multibody
 //!   terms, which mean what MuJoCo's `damping`, `armature` and `frictionloss` mean;

@@ -5,12 +5,14 @@
 //! - a body welded (through `Joint::Fixed` links only) to the world → a fixed rigid body;
 //! - a `Joint::Revolute` body → a multibody link with a revolute joint about the scene axis
 //!   through the body origin; its parent is the parent body (or a fixed world anchor);
+//! - a `Joint::Prismatic` body → a multibody link with a prismatic joint along the scene axis
+//!   (the joint frame's x axis, coordinate `LinX`, in m), parented the same way;
 //! - a `Joint::Fixed` body under a moving body → a multibody link with a fixed joint;
 //! - a `Joint::Free` body → an ordinary dynamic rigid body.
 
 use inhand_core::glam::DVec3;
 use inhand_core::math::Pose;
-use inhand_core::scene::{Body, Geom, Inertial, Joint, Scene, Shape};
+use inhand_core::scene::{Body, Geom, Inertial, Joint, JointKind, Scene, Shape};
 use inhand_core::SceneError;
 use rapier3d::prelude::*;
 
@@ -37,9 +39,11 @@ pub struct BodyMap {
     pub handle: RigidBodyHandle,
 }
 
-/// One revolute joint (canonical order) in the Rapier world.
+/// One joint of joint space (revolute or prismatic, canonical order) in the Rapier world.
 #[derive(Clone, Copy, Debug)]
 pub struct JointMap {
+    /// Revolute (coordinate `AngX`, rad) or prismatic (coordinate `LinX`, m).
+    pub kind: JointKind,
     /// The body the joint moves.
     pub child: RigidBodyHandle,
     /// Its parent (a fixed body, the world anchor, or another link).
@@ -51,6 +55,24 @@ pub struct JointMap {
     pub dof: usize,
     /// Joint axis in the child body frame.
     pub axis_in_child: Vector,
+}
+
+impl JointMap {
+    /// Index of the joint's coordinate in `MultibodyJoint::coords` (`LinX` = 0, `AngX` = 3).
+    pub fn coord(&self) -> usize {
+        match self.kind {
+            JointKind::Revolute => 3,
+            JointKind::Prismatic => 0,
+        }
+    }
+
+    /// The joint's free axis, whose limit row the simulator switches on and off.
+    pub fn limit_axis(&self) -> (JointAxis, JointAxesMask) {
+        match self.kind {
+            JointKind::Revolute => (JointAxis::AngX, JointAxesMask::ANG_X),
+            JointKind::Prismatic => (JointAxis::LinX, JointAxesMask::LIN_X),
+        }
+    }
 }
 
 /// Index tables from scene items to Rapier handles.
@@ -187,7 +209,8 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                 })
             }
             (Joint::Fixed, None | Some(BodyKind::Fixed)) => BodyKind::Fixed,
-            (Joint::Fixed, Some(BodyKind::Link)) | (Joint::Revolute(_), _) => BodyKind::Link,
+            (Joint::Fixed, Some(BodyKind::Link))
+            | (Joint::Revolute(_) | Joint::Prismatic(_), _) => BodyKind::Link,
         };
         let handle = world
             .bodies
@@ -206,19 +229,29 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                 None => *world_anchor
                     .get_or_insert_with(|| world.bodies.insert(RigidBodyBuilder::fixed().build())),
             };
-            let (joint, axis) = match &body.joint {
-                Joint::Revolute(j) => {
-                    let frame2 = child_joint_frame(j.axis);
+            let (joint, axis) = match body.joint.as_scalar() {
+                Some(j) => {
+                    // Revolute joints turn about, prismatic joints slide along, the x axis of
+                    // their frames; both frames coincide at q = 0.
+                    let (mask, axis) = match j.kind() {
+                        JointKind::Revolute => {
+                            (JointAxesMask::LOCKED_REVOLUTE_AXES, JointAxis::AngX)
+                        }
+                        JointKind::Prismatic => {
+                            (JointAxesMask::LOCKED_PRISMATIC_AXES, JointAxis::LinX)
+                        }
+                    };
+                    let frame2 = child_joint_frame(j.axis());
                     let frame1 = body.pose_in_parent.compose(&frame2);
-                    let mut builder = GenericJointBuilder::new(JointAxesMask::LOCKED_REVOLUTE_AXES)
+                    let mut builder = GenericJointBuilder::new(mask)
                         .local_frame1(pose_to_rapier(&frame1))
                         .local_frame2(pose_to_rapier(&frame2));
-                    if let Some([lo, hi]) = j.range_rad {
-                        builder = builder.limits(JointAxis::AngX, [lo as f32, hi as f32]);
+                    if let Some([lo, hi]) = j.range() {
+                        builder = builder.limits(axis, [lo as f32, hi as f32]);
                     }
-                    (builder.build(), Some(j.axis))
+                    (builder.build(), Some(j.axis()))
                 }
-                _ => (
+                None => (
                     GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
                         .local_frame1(pose_to_rapier(&body.pose_in_parent))
                         // Welded geoms never collide (as in the MJCF export).
@@ -254,14 +287,14 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     }
     settle_multibodies(&mut world);
 
-    // Joint tables (canonical order = body order of revolute joints).
+    // Joint tables (canonical order = body order of revolute and prismatic joints).
     let mut joints = Vec::new();
-    for (body_id, joint) in scene.revolute_joints() {
+    for (body_id, joint) in scene.scalar_joints() {
         let child = bodies[body_id].handle;
         let Some((_, parent, _, _)) = pending.iter().find(|(c, ..)| *c == child) else {
             return Err(SceneError::Unsupported {
                 backend: BACKEND,
-                reason: format!("joint `{}` was not built", joint.name),
+                reason: format!("joint `{}` was not built", joint.name()),
             });
         };
         let link = world
@@ -270,7 +303,7 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             .copied()
             .ok_or_else(|| SceneError::Unsupported {
                 backend: BACKEND,
-                reason: format!("joint `{}` has no multibody link", joint.name),
+                reason: format!("joint `{}` has no multibody link", joint.name()),
             })?;
         let mb = world
             .multibody_joints
@@ -280,16 +313,18 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                 reason: "multibody vanished".into(),
             })?;
         let dof = mb.link(link.id).map(|l| l.assembly_id()).unwrap_or(0);
-        mb.damping_mut()[dof] = joint.damping_nm_s_per_rad as f32;
-        mb.armature_mut()[dof] = joint.armature_kg_m2 as f32;
-        mb.frictions_mut()[dof] = joint.friction_loss_nm as f32;
+        // Per-DoF terms in the joint's own units (N·m·s/rad, kg·m², N·m or N·s/m, kg, N).
+        mb.damping_mut()[dof] = joint.damping() as f32;
+        mb.armature_mut()[dof] = joint.armature() as f32;
+        mb.frictions_mut()[dof] = joint.friction_loss() as f32;
         joints.push(JointMap {
+            kind: joint.kind(),
             child,
             parent: *parent,
             multibody: link.multibody,
             link_id: link.id,
             dof,
-            axis_in_child: vec_to_rapier(joint.axis),
+            axis_in_child: vec_to_rapier(joint.axis()),
         });
     }
     Ok(BuiltWorld {

@@ -21,10 +21,8 @@ use crate::model::{BodyKind, ModelMap};
 /// can make them: restored untouched.
 const KEEP_UNIT_WITHIN: f64 = 1e-6;
 
-/// Index of a revolute joint's angle in `MultibodyJoint::coords` (the AngX axis).
-const ANG_X: usize = 3;
-
-/// Joint positions and velocities in canonical order.
+/// Joint positions and velocities in canonical order (rad and rad/s, m and m/s on prismatic
+/// joints).
 pub fn joint_state(world: &PhysicsWorld, map: &ModelMap, q: &mut [f64], qd: &mut [f64]) {
     for (j, joint) in map.joints.iter().enumerate() {
         let Some(mb) = world.multibody_joints.get_multibody(joint.multibody) else {
@@ -32,7 +30,7 @@ pub fn joint_state(world: &PhysicsWorld, map: &ModelMap, q: &mut [f64], qd: &mut
         };
         if let Some(link) = mb.link(joint.link_id) {
             if let Some(out) = q.get_mut(j) {
-                *out = link.joint().coords()[ANG_X] as f64;
+                *out = link.joint().coords()[joint.coord()] as f64;
             }
         }
         if let Some(out) = qd.get_mut(j) {
@@ -62,7 +60,7 @@ pub fn write_joint_state(world: &mut PhysicsWorld, map: &ModelMap, q: &[f64], qd
                 continue;
             }
             if let Some(link) = mb.link(joint.link_id) {
-                back[joint.dof] = -link.joint().coords()[ANG_X];
+                back[joint.dof] = -link.joint().coords()[joint.coord()];
             }
             to[joint.dof] = q[j] as f32;
         }

@@ -2,7 +2,7 @@
 
 use inhand_core::glam::DVec3;
 use inhand_core::math::{is_finite_vec, Pose, Twist};
-use inhand_core::scene::{BodyId, Scene};
+use inhand_core::scene::{BodyId, JointKind, Scene};
 use inhand_core::simulator::point_twist;
 use inhand_core::{
     Contact, DynamicsParams, FreeBodyState, ModelLayout, SimError, SimState, Simulator, StepReport,
@@ -16,10 +16,15 @@ use crate::readout;
 use crate::snapshot::{self, WorldParts};
 use crate::tuning::{IterationMapping, RapierTuning};
 
-/// Joint speeds above this (about 95 000 rpm) are a numerical blow-up.
+mod joints;
+
+/// Joint speeds above this (about 95 000 rpm, or 10 km/s on a prismatic joint) are a numerical
+/// blow-up.
 const MAX_JOINT_SPEED_RAD_S: f64 = 1e4;
-/// A joint this far outside its range has torn through its limit.
+/// A revolute joint this far outside its range has torn through its limit.
 const MAX_LIMIT_VIOLATION_RAD: f64 = std::f64::consts::TAU;
+/// A prismatic joint this far outside its range, m, has torn through its limit.
+const MAX_LIMIT_VIOLATION_M: f64 = 1.0;
 /// Mechanical energy per unit mass, J/kg, that a body may gain over its value at the last
 /// restore before it counts as a blow-up: ½·(100 m/s)². Fingers impart a few m/s, so only a
 /// solver blow-up gets near it, while free fall (any distance, any duration) gains nothing.
@@ -56,7 +61,9 @@ pub(crate) struct CouplingTerms {
 ///   constraint.
 ///
 /// Generalized forces enter as equal and opposite torques about the joint axis on the child
-/// and parent links, which project onto exactly that one joint coordinate.
+/// and parent links (revolute joints), or as equal and opposite forces along the axis at one
+/// point, the child's centre of mass (prismatic joints); either projects onto exactly that one
+/// joint coordinate.
 pub struct RapierSimulator {
     scene: Scene,
     layout: ModelLayout,
@@ -223,81 +230,6 @@ impl RapierSimulator {
         (q, qd, free)
     }
 
-    /// Generalized joint forces of actuators and couplings at the current state.
-    fn compute_joint_forces(&mut self) {
-        readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
-        self.tau.iter_mut().for_each(|t| *t = 0.0);
-        for (a, (gains, &target)) in self.actuators.iter().zip(&self.targets_rad).enumerate() {
-            let j = gains.joint;
-            let torque = (gains.kp * (target - self.q[j]) - gains.kd * self.qd[j])
-                .clamp(-gains.force_limit, gains.force_limit);
-            self.torques_nm[a] = torque;
-            self.tau[j] += torque;
-        }
-        for c in &self.couplings {
-            let e = self.q[c.follower] - c.ratio * self.q[c.leader];
-            let e_dot = self.qd[c.follower] - c.ratio * self.qd[c.leader];
-            let s = c.stiffness * e + c.damping * e_dot;
-            self.tau[c.follower] -= s;
-            self.tau[c.leader] += c.ratio * s;
-        }
-    }
-
-    /// Writes `self.tau` as torque pairs on the link bodies (replacing last step's).
-    fn apply_joint_forces(&mut self) {
-        for b in &self.map.bodies {
-            if b.kind == BodyKind::Link {
-                if let Some(rb) = self.world.bodies.get_mut(b.handle) {
-                    rb.reset_torques(false);
-                }
-            }
-        }
-        for (joint, &tau) in self.map.joints.iter().zip(&self.tau) {
-            if tau == 0.0 {
-                continue;
-            }
-            let Some(child) = self.world.bodies.get_mut(joint.child) else {
-                continue;
-            };
-            let torque = *child.rotation() * joint.axis_in_child * tau as f32;
-            child.add_torque(torque, false);
-            if let Some(parent) = self.world.bodies.get_mut(joint.parent) {
-                parent.add_torque(-torque, false);
-            }
-        }
-    }
-
-    /// Keeps a joint's limit row in Rapier's solver only while the joint is outside its range.
-    ///
-    /// Rapier's limit row can only push once the limit is already violated (its impulse bounds
-    /// are zero otherwise), yet it costs a solve with the 24×24 mass matrix every step. Adding
-    /// it only when it can act gives the same impulses and saves that work.
-    fn update_active_limits(&mut self) {
-        for (j, joint) in self.map.joints.iter().enumerate() {
-            let [lo, hi] = self.dynamics.joint_range_rad[j];
-            if !(lo.is_finite() || hi.is_finite()) {
-                continue;
-            }
-            // The comparison Rapier makes, in its own precision.
-            let q = self.q[j] as f32;
-            let violated = q < lo as f32 || q > hi as f32;
-            let Some(mb) = self
-                .world
-                .multibody_joints
-                .get_multibody_mut(joint.multibody)
-            else {
-                continue;
-            };
-            let Some(link) = mb.link_mut(joint.link_id) else {
-                continue;
-            };
-            let axes = &mut link.joint.data.limit_axes;
-            if axes.contains(JointAxesMask::ANG_X) != violated {
-                axes.set(JointAxesMask::ANG_X, violated);
-            }
-        }
-    }
-
     /// Takes every body's current mechanical energy as the baseline of the blow-up check.
     fn reset_energy_refs(&mut self) {
         for (e, b) in self.energy_ref_j_kg.iter_mut().zip(&self.map.bodies) {
@@ -321,9 +253,13 @@ impl RapierSimulator {
         for (j, (&q, &qd)) in self.q.iter().zip(&self.qd).enumerate() {
             let [lo, hi] = self.dynamics.joint_range_rad[j];
             let outside = (lo - q).max(q - hi);
+            let max_violation = match self.layout.joint_kinds[j] {
+                JointKind::Revolute => MAX_LIMIT_VIOLATION_RAD,
+                JointKind::Prismatic => MAX_LIMIT_VIOLATION_M,
+            };
             if !(q.is_finite() && qd.is_finite())
                 || qd.abs() > MAX_JOINT_SPEED_RAD_S
-                || outside > MAX_LIMIT_VIOLATION_RAD
+                || outside > max_violation
             {
                 return Err(format!(
                     "joint `{}` diverged (q = {q}, q̇ = {qd})",
@@ -617,53 +553,4 @@ fn assert_send() {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use inhand_core::glam::DQuat;
-    use inhand_core::scene::{Body, FreeJoint, Geom, Inertial, Joint, Shape};
-
-    fn ball_scene() -> Scene {
-        let mut scene = Scene::new("ball");
-        scene.add_body(Body {
-            name: "ball".into(),
-            parent: None,
-            pose_in_parent: Pose::IDENTITY,
-            joint: Joint::Free(FreeJoint {
-                name: "ball_free".into(),
-                damping: 0.0,
-            }),
-            geoms: vec![Geom::new(
-                "ball_geom",
-                Shape::Sphere { radius_m: 0.05 },
-                Pose::IDENTITY,
-                1.0,
-            )],
-            inertial: Inertial {
-                mass_kg: 0.1,
-                com_m: DVec3::ZERO,
-                principal_inertia_kg_m2: DVec3::splat(1e-4),
-                principal_axes: DQuat::IDENTITY,
-            },
-            sites: Vec::new(),
-        });
-        scene
-    }
-
-    #[test]
-    fn a_finite_blow_up_of_a_free_body_is_caught() {
-        let mut sim = RapierSimulator::new(&ball_scene()).expect("builds");
-        sim.step().expect("stable");
-        let handle = sim.map.bodies[0].handle;
-        // What a solver blow-up leaves behind: finite, but far faster than anything could
-        // have made it (gravity had 1/60 s).
-        let rb = sim.world.bodies.get_mut(handle).expect("body");
-        rb.set_linvel(Vector::new(150.0, 0.0, 0.0), true);
-        let err = sim.check_finite().expect_err("a blow-up");
-        assert!(err.contains("diverged"), "{err}");
-        // Non-finite values keep their own message.
-        let rb = sim.world.bodies.get_mut(handle).expect("body");
-        rb.set_linvel(Vector::new(f32::NAN, 0.0, 0.0), true);
-        let err = sim.check_finite().expect_err("NaN");
-        assert!(err.contains("not finite"), "{err}");
-    }
-}
+mod tests;

@@ -41,6 +41,9 @@
 //! - [`blow_ups_are_unstable`]: absurd velocities and a diverging servo end in
 //!   `SimError::Unstable`, never in a panic or an `Ok` step with non-finite numbers; a
 //!   `set_state` afterwards recovers bit-exactly.
+//! - [`prismatic_joints_follow_the_scene`]: a slide is a coordinate in metres (body origin
+//!   at `q·axis`, velocity `q̇·axis`), its servo force moves it alone and tracks the target,
+//!   and its state replays bit for bit.
 //! - [`simulators_are_send`]: a simulator moves to another thread and keeps stepping there
 //!   (plus the compile-time bound, [`assert_send`]).
 
@@ -84,6 +87,10 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("dynamics_changes_take_effect", dynamics_changes_take_effect),
     ("resting_box_reports_contacts", resting_box_reports_contacts),
     ("blow_ups_are_unstable", blow_ups_are_unstable),
+    (
+        "prismatic_joints_follow_the_scene",
+        prismatic_joints_follow_the_scene,
+    ),
     ("simulators_are_send", simulators_are_send),
 ];
 
@@ -114,11 +121,12 @@ macro_rules! conformance_tests {
             dynamics_changes_take_effect,
             resting_box_reports_contacts,
             blow_ups_are_unstable,
+            prismatic_joints_follow_the_scene,
             simulators_are_send
         );
         #[test]
         fn every_conformance_check_has_a_test() {
-            assert_eq!($crate::conformance::CHECKS.len(), 10);
+            assert_eq!($crate::conformance::CHECKS.len(), 11);
         }
     };
     (@each $factory:path; $($check:ident),+) => {
@@ -137,12 +145,14 @@ pub fn assert_send<T: Send + ?Sized>() {}
 const _: fn() = assert_send::<dyn Simulator>;
 
 mod faults;
+mod joint_checks;
 mod physics_checks;
 mod scenes;
 mod state_checks;
 mod support;
 
 pub use faults::{Fault, FaultySimulator};
+pub use joint_checks::*;
 pub use physics_checks::*;
 pub use scenes::*;
 pub use state_checks::*;

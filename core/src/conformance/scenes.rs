@@ -270,3 +270,60 @@ pub(super) fn wiggle_targets(layout: &ModelLayout, k: usize) -> Vec<f64> {
         })
         .collect()
 }
+
+/// Half extents of the slider block of [`slider_scene`], m.
+const SLIDER_HALF_M: f64 = 0.01;
+
+/// A carousel on a free vertical hinge carrying a block on a prismatic joint along x, offset
+/// 5 cm from the hinge axis, with a position servo on the slide (kp 100 N/m, kd 2 N·s/m,
+/// 20 N, targets and limits [-0.05, 0.1] m). No collisions, no gravity.
+pub fn slider_scene() -> Scene {
+    let mut scene = Scene::new("conformance_slider");
+    scene.options = options();
+    scene.options.gravity_m_s2 = DVec3::ZERO;
+    scene.add_body(fixed_base("slider_base", DVec3::new(0.0, 0.0, 0.5)));
+    scene.add_body(Body {
+        name: "carousel".into(),
+        parent: Some(0),
+        pose_in_parent: Pose::IDENTITY,
+        joint: hinge("carousel_hinge", DVec3::Z, None, 0.0),
+        geoms: Vec::new(),
+        inertial: inertial(0.2, 1e-3),
+        sites: Vec::new(),
+    });
+    let half = DVec3::splat(SLIDER_HALF_M);
+    let mut geom = Geom::new(
+        "slider_geom",
+        Shape::Box {
+            half_extents_m: half,
+        },
+        Pose::IDENTITY,
+        1.0,
+    );
+    geom.collision_mask = 0;
+    scene.add_body(Body {
+        name: "slider".into(),
+        parent: Some(1),
+        pose_in_parent: Pose::new(DVec3::new(0.02, 0.05, 0.0), DQuat::from_rotation_z(0.3)),
+        joint: Joint::Prismatic(crate::scene::PrismaticJoint {
+            name: "slide".into(),
+            axis: DVec3::X,
+            range_m: Some([-0.05, 0.1]),
+            damping_n_s_per_m: 0.0,
+            armature_kg: 0.0,
+            friction_loss_n: 0.0,
+        }),
+        geoms: vec![geom],
+        inertial: box_inertial(0.1, half),
+        sites: Vec::new(),
+    });
+    scene.actuators.push(servo(
+        "slide_servo",
+        "slide",
+        100.0,
+        2.0,
+        20.0,
+        [-0.05, 0.1],
+    ));
+    scene
+}

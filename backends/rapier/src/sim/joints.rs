@@ -1,0 +1,106 @@
+//! The joint-space forces of a [`RapierSimulator`] step: servos and couplings as generalized
+//! forces (torque pairs on hinges, force pairs on slides), and the joint limits Rapier's solver
+//! is given.
+
+use inhand_core::scene::JointKind;
+
+use super::RapierSimulator;
+use crate::model::BodyKind;
+use crate::readout;
+
+impl RapierSimulator {
+    /// Generalized joint forces of actuators and couplings at the current state.
+    pub(super) fn compute_joint_forces(&mut self) {
+        readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
+        self.tau.iter_mut().for_each(|t| *t = 0.0);
+        for (a, (gains, &target)) in self.actuators.iter().zip(&self.targets_rad).enumerate() {
+            let j = gains.joint;
+            let torque = (gains.kp * (target - self.q[j]) - gains.kd * self.qd[j])
+                .clamp(-gains.force_limit, gains.force_limit);
+            self.torques_nm[a] = torque;
+            self.tau[j] += torque;
+        }
+        for c in &self.couplings {
+            let e = self.q[c.follower] - c.ratio * self.q[c.leader];
+            let e_dot = self.qd[c.follower] - c.ratio * self.qd[c.leader];
+            let s = c.stiffness * e + c.damping * e_dot;
+            self.tau[c.follower] -= s;
+            self.tau[c.leader] += c.ratio * s;
+        }
+    }
+
+    /// Writes `self.tau` as torque pairs (revolute joints) or force pairs (prismatic joints) on
+    /// the link bodies, replacing last step's. Fixed parents (the world) take no reaction.
+    pub(super) fn apply_joint_forces(&mut self) {
+        for b in &self.map.bodies {
+            if b.kind == BodyKind::Link {
+                if let Some(rb) = self.world.bodies.get_mut(b.handle) {
+                    rb.reset_torques(false);
+                    rb.reset_forces(false);
+                }
+            }
+        }
+        for (joint, &tau) in self.map.joints.iter().zip(&self.tau) {
+            if tau == 0.0 {
+                continue;
+            }
+            let Some(child) = self.world.bodies.get_mut(joint.child) else {
+                continue;
+            };
+            let along = *child.rotation() * joint.axis_in_child * tau as f32;
+            match joint.kind {
+                JointKind::Revolute => {
+                    child.add_torque(along, false);
+                    if let Some(parent) = self.world.bodies.get_mut(joint.parent) {
+                        if parent.is_dynamic() {
+                            parent.add_torque(-along, false);
+                        }
+                    }
+                }
+                JointKind::Prismatic => {
+                    // Both forces act at one point, so they make no moment on the joints
+                    // above: only the slide's own coordinate feels them.
+                    let point = child.center_of_mass();
+                    child.add_force(along, false);
+                    if let Some(parent) = self.world.bodies.get_mut(joint.parent) {
+                        if parent.is_dynamic() {
+                            parent.add_force_at_point(-along, point, false);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Keeps a joint's limit row in Rapier's solver only while the joint is outside its range.
+    ///
+    /// Rapier's limit row can only push once the limit is already violated (its impulse bounds
+    /// are zero otherwise), yet it costs a solve with the 24×24 mass matrix every step. Adding
+    /// it only when it can act gives the same impulses and saves that work.
+    pub(super) fn update_active_limits(&mut self) {
+        for (j, joint) in self.map.joints.iter().enumerate() {
+            let [lo, hi] = self.dynamics.joint_range_rad[j];
+            if !(lo.is_finite() || hi.is_finite()) {
+                continue;
+            }
+            // The comparison Rapier makes, in its own precision.
+            let q = self.q[j] as f32;
+            let violated = q < lo as f32 || q > hi as f32;
+            let Some(mb) = self
+                .world
+                .multibody_joints
+                .get_multibody_mut(joint.multibody)
+            else {
+                continue;
+            };
+            let Some(link) = mb.link_mut(joint.link_id) else {
+                continue;
+            };
+            let (_, mask) = joint.limit_axis();
+            let axes = &mut link.joint.data.limit_axes;
+            if axes.contains(mask) != violated {
+                axes.set(mask, violated);
+            }
+        }
+    }
+}

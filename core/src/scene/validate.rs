@@ -1,0 +1,271 @@
+//! [`Scene::validate`]: the checks every backend relies on.
+
+use super::*;
+
+impl Scene {
+    /// Checks everything a backend relies on; every backend calls this before building.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let positive = |what: &'static str, name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(SceneError::InvalidValue {
+                    what,
+                    name: name.to_string(),
+                    reason: format!("must be finite and > 0, got {v}"),
+                })
+            }
+        };
+        let non_negative = |what: &'static str, name: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(SceneError::InvalidValue {
+                    what,
+                    name: name.to_string(),
+                    reason: format!("must be finite and >= 0, got {v}"),
+                })
+            }
+        };
+        let opts = &self.options;
+        positive("timestep_s", &self.name, opts.timestep_s)?;
+        if opts.substeps == 0 || opts.solver_iterations == 0 {
+            return Err(SceneError::InvalidValue {
+                what: "substeps/solver_iterations",
+                name: self.name.clone(),
+                reason: "must be at least 1".into(),
+            });
+        }
+        if !is_finite_vec(opts.gravity_m_s2) {
+            return Err(SceneError::InvalidValue {
+                what: "gravity",
+                name: self.name.clone(),
+                reason: "not finite".into(),
+            });
+        }
+
+        let mut names = NameSet::default();
+        for (i, body) in self.bodies.iter().enumerate() {
+            names.insert("body", &body.name)?;
+            if let Some(p) = body.parent {
+                if p >= i {
+                    return Err(SceneError::BadParent {
+                        body: body.name.clone(),
+                        parent: p,
+                    });
+                }
+            }
+            check_pose("body pose", &body.name, &body.pose_in_parent)?;
+            positive("mass", &body.name, body.inertial.mass_kg)?;
+            let inertia = body.inertial.principal_inertia_kg_m2;
+            for v in [inertia.x, inertia.y, inertia.z] {
+                positive("inertia", &body.name, v)?;
+            }
+            match &body.joint {
+                Joint::Fixed => {}
+                Joint::Revolute(j) => check_scalar_joint(&mut names, ScalarJoint::Revolute(j))?,
+                Joint::Prismatic(j) => check_scalar_joint(&mut names, ScalarJoint::Prismatic(j))?,
+                Joint::Free(j) => {
+                    names.insert("joint", &j.name)?;
+                    if body.parent.is_some() {
+                        return Err(SceneError::InvalidValue {
+                            what: "free joint",
+                            name: j.name.clone(),
+                            reason: "a free body must be a child of the world".into(),
+                        });
+                    }
+                    non_negative("free-joint damping", &j.name, j.damping)?;
+                }
+            }
+            for geom in &body.geoms {
+                names.insert("geom", &geom.name)?;
+                check_geom(geom, false)?;
+            }
+            for site in &body.sites {
+                names.insert("site", &site.name)?;
+                check_pose("site pose", &site.name, &site.pose)?;
+            }
+        }
+        for geom in &self.static_geoms {
+            names.insert("geom", &geom.name)?;
+            check_geom(geom, true)?;
+        }
+        // One map, not a scan per actuator: a URDF chain of 20 000 joints spent seconds here.
+        let ranges: std::collections::HashMap<&str, _> = self
+            .scalar_joints()
+            .map(|(_, j)| (j.name(), j.range()))
+            .collect();
+        let joint_range = |name: &str| ranges.get(name).copied();
+        for act in &self.actuators {
+            names.insert("actuator", &act.name)?;
+            if joint_range(&act.joint).is_none() {
+                return Err(SceneError::UnknownReference {
+                    kind: "actuator",
+                    name: act.name.clone(),
+                    target_kind: "revolute or prismatic joint",
+                    target: act.joint.clone(),
+                });
+            }
+            positive("actuator kp", &act.name, act.kp_nm_per_rad)?;
+            non_negative("actuator kd", &act.name, act.kd_nm_s_per_rad)?;
+            positive("actuator force limit", &act.name, act.force_limit_nm)?;
+            let [lo, hi] = act.target_range_rad;
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(SceneError::InvalidValue {
+                    what: "actuator target range",
+                    name: act.name.clone(),
+                    reason: format!("need finite lo <= hi, got [{lo}, {hi}]"),
+                });
+            }
+        }
+        for c in &self.couplings {
+            names.insert("coupling", &c.name)?;
+            for target in [&c.follower, &c.leader] {
+                if joint_range(target).is_none() {
+                    return Err(SceneError::UnknownReference {
+                        kind: "coupling",
+                        name: c.name.clone(),
+                        target_kind: "revolute or prismatic joint",
+                        target: target.clone(),
+                    });
+                }
+            }
+            if c.follower == c.leader || !c.ratio.is_finite() {
+                return Err(SceneError::InvalidValue {
+                    what: "coupling",
+                    name: c.name.clone(),
+                    reason: "needs two different joints and a finite ratio".into(),
+                });
+            }
+            positive("coupling stiffness", &c.name, c.stiffness_nm_per_rad)?;
+            non_negative("coupling damping", &c.name, c.damping_nm_s_per_rad)?;
+        }
+        Ok(())
+    }
+}
+
+/// Name, unit axis, range and non-negative dynamics of a revolute or prismatic joint.
+fn check_scalar_joint(names: &mut NameSet, j: ScalarJoint<'_>) -> Result<(), SceneError> {
+    let name = j.name();
+    names.insert("joint", name)?;
+    let axis = j.axis();
+    if !is_finite_vec(axis) || (axis.length() - 1.0).abs() > 1e-6 {
+        return Err(SceneError::InvalidValue {
+            what: "joint axis",
+            name: name.to_string(),
+            reason: format!("must be a unit vector, got {axis:?}"),
+        });
+    }
+    if let Some([lo, hi]) = j.range() {
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(SceneError::InvalidValue {
+                what: "joint range",
+                name: name.to_string(),
+                reason: format!(
+                    "need finite lo < hi ({}), got [{lo}, {hi}]",
+                    j.kind().position_unit()
+                ),
+            });
+        }
+    }
+    for (what, v) in [
+        ("joint damping", j.damping()),
+        ("joint armature", j.armature()),
+        ("joint friction loss", j.friction_loss()),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(SceneError::InvalidValue {
+                what,
+                name: name.to_string(),
+                reason: format!("must be finite and >= 0, got {v}"),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn check_pose(what: &'static str, name: &str, pose: &Pose) -> Result<(), SceneError> {
+    let q = pose.rotation;
+    let ok = is_finite_vec(pose.position_m)
+        && [q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
+        && (q.length() - 1.0).abs() < 1e-6;
+    if ok {
+        Ok(())
+    } else {
+        Err(SceneError::InvalidValue {
+            what,
+            name: name.to_string(),
+            reason: format!("needs a finite position and a unit quaternion, got {pose:?}"),
+        })
+    }
+}
+
+fn check_geom(geom: &Geom, is_static: bool) -> Result<(), SceneError> {
+    check_pose("geom pose", &geom.name, &geom.pose)?;
+    let bad = |reason: String| SceneError::InvalidValue {
+        what: "geom",
+        name: geom.name.clone(),
+        reason,
+    };
+    if !(geom.friction.is_finite() && geom.friction >= 0.0) {
+        return Err(bad(format!("friction must be >= 0, got {}", geom.friction)));
+    }
+    let pos = |v: f64| v.is_finite() && v > 0.0;
+    match &geom.shape {
+        Shape::Sphere { radius_m } if !pos(*radius_m) => {
+            Err(bad("sphere radius must be > 0".into()))
+        }
+        Shape::Capsule {
+            radius_m,
+            half_length_m,
+        } if !(pos(*radius_m) && half_length_m.is_finite() && *half_length_m >= 0.0) => {
+            Err(bad("capsule needs radius > 0 and half-length >= 0".into()))
+        }
+        Shape::Box { half_extents_m }
+            if !(pos(half_extents_m.x) && pos(half_extents_m.y) && pos(half_extents_m.z)) =>
+        {
+            Err(bad("box half extents must be > 0".into()))
+        }
+        Shape::ConvexHull(mesh) => {
+            if mesh.vertices_m.len() < 4 || mesh.triangles.len() < 4 {
+                return Err(bad(format!(
+                    "convex hull needs >= 4 vertices and triangles, got {} and {}",
+                    mesh.vertices_m.len(),
+                    mesh.triangles.len()
+                )));
+            }
+            if !mesh.vertices_m.iter().all(|v| is_finite_vec(*v)) {
+                return Err(bad("convex hull has non-finite vertices".into()));
+            }
+            let n = mesh.vertices_m.len() as u32;
+            if mesh.triangles.iter().flatten().any(|&i| i >= n) {
+                return Err(bad("convex hull triangle index out of bounds".into()));
+            }
+            Ok(())
+        }
+        Shape::Plane if !is_static => Err(bad("planes must be static geoms".into())),
+        _ => Ok(()),
+    }
+}
+
+#[derive(Default)]
+struct NameSet(std::collections::HashSet<(&'static str, String)>);
+
+impl NameSet {
+    fn insert(&mut self, kind: &'static str, name: &str) -> Result<(), SceneError> {
+        if name.is_empty() {
+            return Err(SceneError::InvalidValue {
+                what: "name",
+                name: String::new(),
+                reason: format!("{kind} names must not be empty"),
+            });
+        }
+        if !self.0.insert((kind, name.to_string())) {
+            return Err(SceneError::DuplicateName {
+                kind,
+                name: name.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
