@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The full test suite, on both backends, from a fresh clone: fetches libmujoco 3.17.0 from the
 # PyPI wheel (sha256-pinned), then runs every test of the workspace in release mode with the
-# MuJoCo backend compiled in next to the default Rapier one.
+# MuJoCo backend compiled in next to the default Rapier one, then the Python package's tests
+# (scripts/test_python.sh: a venv under target/pyenv, the extension built with maturin).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ./scripts/fetch_mujoco.sh
 cargo fmt --all -- --check
 cargo test --release --workspace --features "inhand/mujoco inhand-tasks/mujoco" "$@"
+./scripts/test_python.sh

@@ -4,6 +4,7 @@
 //! (cargo features `rapier`, the default, and `mujoco`).
 
 pub mod backends;
+pub mod envs;
 pub mod fuzz;
 
 pub use inhand_assets as assets;

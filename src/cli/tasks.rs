@@ -3,11 +3,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
-use inhand::assets::objects::{ObjectSet, SetConfig, SetKind};
+use inhand::assets::objects::SetKind;
 use inhand::assets::scenes::ObjectSpec;
-use inhand::core::math::Pose;
+use inhand::envs::ObjectSource;
 use inhand_tasks::grasp::{seed_bank_scripted, ScriptedGraspConfig};
 use inhand_tasks::state_bank::StateBank;
 use inhand_tasks::throughput::measure_throughput;
@@ -41,27 +40,17 @@ pub struct ObjectChoice {
 impl ObjectChoice {
     /// The object specs, each named after its object (the env's per-object label).
     pub fn specs(&self) -> anyhow::Result<Vec<ObjectSpec>> {
-        let kind = match self.objects {
-            ObjectsArg::Cube => {
-                let mut cube = ObjectSpec::cube(0.05, 0.1, Pose::IDENTITY);
-                cube.name = "cube".into();
-                return Ok(vec![cube]);
-            }
-            ObjectsArg::Egad => SetKind::Egad,
-            ObjectsArg::Daily => SetKind::Daily,
-        };
-        let config = SetConfig::fast(kind, self.count, self.object_seed);
-        let set = ObjectSet::generate_with(&config, Some(self.cache.as_path()))
-            .context("building the object set")?;
-        Ok(set
-            .objects
-            .iter()
-            .map(|o| {
-                let mut spec = o.to_object_spec(Pose::IDENTITY);
-                spec.name = o.name.clone();
-                spec
-            })
-            .collect())
+        ObjectSource {
+            set: match self.objects {
+                ObjectsArg::Cube => None,
+                ObjectsArg::Egad => Some(SetKind::Egad),
+                ObjectsArg::Daily => Some(SetKind::Daily),
+            },
+            count: self.count,
+            object_seed: self.object_seed,
+            cache: self.cache.clone(),
+        }
+        .specs()
     }
 }
 

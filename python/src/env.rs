@@ -1,0 +1,486 @@
+//! `inhand._native.HandEnv`: a batched environment built by [`inhand::envs`] (hand tasks) or
+//! the pendulum, stepped with the GIL released, handing out copies of its buffers as numpy
+//! arrays.
+
+use std::str::FromStr;
+use std::sync::Mutex;
+
+use anyhow::{bail, Context};
+use inhand::envs::{make_hand_env_threads, preset_task_config, Preset};
+use inhand_core::env::{EnvSpec, VecEnv};
+use inhand_tasks::pendulum::PendulumVecEnv;
+use inhand_tasks::HandVecEnv;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::{guard, runtime_error, value_error};
+
+/// Most instances one environment may hold (the CLI's bound).
+pub(crate) const MAX_NUM_ENVS: usize = 65_536;
+
+/// What a Python caller asks for; checked by [`build`].
+pub(crate) struct EnvArgs<'a> {
+    pub task: &'a str,
+    pub backend: &'a str,
+    pub num_envs: usize,
+    pub seed: u64,
+    /// A JSON object of task-configuration keys (dotted keys or nested tables) applied over the
+    /// preset, as `inhand train --set task.KEY=VALUE` does.
+    pub config_json: &'a str,
+    /// `None`: the environment's first space.
+    pub observation_space: Option<&'a str>,
+    pub num_threads: Option<usize>,
+    pub preset: &'a str,
+}
+
+/// The environment behind a [`HandEnv`].
+pub(crate) enum Inner {
+    Hand(Box<HandVecEnv>),
+    Plain(Box<dyn VecEnv>),
+}
+
+impl Inner {
+    pub(crate) fn env(&self) -> &dyn VecEnv {
+        match self {
+            Inner::Hand(e) => e.as_ref(),
+            Inner::Plain(e) => e.as_ref(),
+        }
+    }
+
+    pub(crate) fn env_mut(&mut self) -> &mut dyn VecEnv {
+        match self {
+            Inner::Hand(e) => e.as_mut(),
+            Inner::Plain(e) => e.as_mut(),
+        }
+    }
+}
+
+/// A built environment and what the Python side needs to know about it.
+pub(crate) struct Built {
+    pub inner: Inner,
+    pub space: usize,
+    /// The resolved task configuration (`null` for the pendulum).
+    pub config: serde_json::Value,
+    pub object_labels: Vec<String>,
+    /// Object index of every instance.
+    pub object_ids: Vec<i64>,
+    /// `Some(true)` for reorientation tasks, `Some(false)` for lifting, `None` without task
+    /// error measure (pendulum).
+    pub reorientation: Option<bool>,
+}
+
+/// Parses the configuration object the Python side sent.
+fn config_table(config_json: &str) -> anyhow::Result<Option<serde_json::Value>> {
+    let value: serde_json::Value =
+        serde_json::from_str(config_json).context("task configuration is not valid JSON")?;
+    match value {
+        serde_json::Value::Object(ref map) if map.is_empty() => Ok(None),
+        serde_json::Value::Object(_) => Ok(Some(value)),
+        other => bail!("task configuration must be a dict of keys, got {other}"),
+    }
+}
+
+/// Builds the environment the CLI would build for the same task, backend, preset and
+/// overrides, on `num_threads` threads (default: every core), reset with `seed`.
+pub(crate) fn build(args: &EnvArgs<'_>) -> anyhow::Result<Built> {
+    if args.num_envs == 0 || args.num_envs > MAX_NUM_ENVS {
+        bail!(
+            "num_envs = {} must lie in [1, {MAX_NUM_ENVS}]",
+            args.num_envs
+        );
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = args.num_threads.unwrap_or(cores);
+    if threads == 0 || threads > 4 * cores {
+        bail!(
+            "num_threads = {threads} must lie in [1, {}] (4 × the {cores} cores)",
+            4 * cores
+        );
+    }
+    let preset = Preset::from_str(args.preset)?;
+    // An unknown backend is an error for every task, also the pendulum (which ignores it).
+    inhand::backends::factory(args.backend)?;
+    let table = config_table(args.config_json)?;
+    let (inner, config) = if args.task == "pendulum" {
+        if table.is_some() {
+            bail!(
+                "task `pendulum` takes no task configuration (got {})",
+                args.config_json
+            );
+        }
+        let env = PendulumVecEnv::new(args.num_envs, args.seed)?;
+        (Inner::Plain(Box::new(env)), serde_json::Value::Null)
+    } else {
+        let base = preset_task_config(args.task, preset)?;
+        let config = base
+            .with_overrides::<&str>(table.as_ref(), &[])
+            .with_context(|| format!("task configuration {}", args.config_json))?;
+        let env = make_hand_env_threads(
+            args.task,
+            args.backend,
+            args.num_envs,
+            args.seed,
+            config,
+            threads,
+        )?;
+        let json = serde_json::to_value(env.config())?;
+        (Inner::Hand(Box::new(env)), json)
+    };
+    let space = match args.observation_space {
+        Some(name) => inner.env().spec().space(name)?,
+        None => 0,
+    };
+    let (object_labels, object_ids, reorientation) = match &inner {
+        Inner::Hand(env) => (
+            (0..env.num_objects())
+                .map(|o| env.object_label(o).to_string())
+                .collect(),
+            (0..args.num_envs)
+                .map(|i| env.object_of(i) as i64)
+                .collect(),
+            Some(env.config().kind.is_reorientation()),
+        ),
+        Inner::Plain(_) => (Vec::new(), vec![0; args.num_envs], None),
+    };
+    Ok(Built {
+        inner,
+        space,
+        config,
+        object_labels,
+        object_ids,
+        reorientation,
+    })
+}
+
+/// Copies the rows of a flat `[rows × dim]` buffer into a 2-d numpy array.
+pub(crate) fn array2<'py>(
+    py: Python<'py>,
+    data: Vec<f32>,
+    rows: usize,
+    dim: usize,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let arr = Array2::from_shape_vec((rows, dim), data).map_err(runtime_error)?;
+    Ok(arr.into_pyarray(py))
+}
+
+/// Reads an `[rows × dim]` float32 array (any memory layout) into a row-major buffer, checking
+/// its shape.
+pub(crate) fn read_rows(
+    what: &str,
+    array: &PyReadonlyArray2<'_, f32>,
+    rows: usize,
+    dim: usize,
+) -> PyResult<Vec<f32>> {
+    let shape = array.shape();
+    if shape != [rows, dim] {
+        return Err(value_error(anyhow::anyhow!(
+            "{what} has shape {shape:?}, expected [{rows}, {dim}]"
+        )));
+    }
+    Ok(array.as_array().iter().copied().collect())
+}
+
+/// Per-instance outcome flags of a hand task's step.
+struct Outcomes {
+    success: Vec<bool>,
+    fell: Vec<bool>,
+    unstable: Vec<bool>,
+    /// Rotation distance to the goal (rad) or height gap (m) at the end of the step.
+    error: Vec<f64>,
+}
+
+/// What one step hands back, copied out while the GIL is released.
+struct StepOut {
+    obs: Vec<f32>,
+    final_obs: Vec<f32>,
+    rewards: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    /// Hand tasks only.
+    outcomes: Option<Outcomes>,
+    episodes: Vec<inhand_core::env::EpisodeRecord>,
+}
+
+/// A batched inhand environment (`num_envs` instances, same-step autoreset). Used through
+/// `inhand.make_vec`, which wraps it as a `gymnasium.vector.VectorEnv`.
+#[pyclass(module = "inhand._native", frozen)]
+pub struct HandEnv {
+    inner: Mutex<Inner>,
+    spec: EnvSpec,
+    space: usize,
+    task: String,
+    backend: String,
+    config_json: String,
+    object_labels: Vec<String>,
+    object_ids: Vec<i64>,
+    reorientation: Option<bool>,
+}
+
+impl HandEnv {
+    fn lock(&self) -> PyResult<std::sync::MutexGuard<'_, Inner>> {
+        self.inner.lock().map_err(|_| {
+            runtime_error(anyhow::anyhow!(
+                "this environment is unusable after an internal error; build a new one"
+            ))
+        })
+    }
+
+    fn dim(&self) -> usize {
+        self.spec.observation_spaces[self.space].dim
+    }
+}
+
+#[pymethods]
+impl HandEnv {
+    /// Builds `num_envs` instances of `task` on `backend` (see `inhand.make_vec`).
+    #[new]
+    #[pyo3(signature = (task, backend = "rapier", num_envs = 1, seed = 0, config_json = "{}", observation_space = None, num_threads = None, preset = "default"))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        task: &str,
+        backend: &str,
+        num_envs: usize,
+        seed: u64,
+        config_json: &str,
+        observation_space: Option<&str>,
+        num_threads: Option<usize>,
+        preset: &str,
+    ) -> PyResult<Self> {
+        guard("HandEnv()", || {
+            let args = EnvArgs {
+                task,
+                backend,
+                num_envs,
+                seed,
+                config_json,
+                observation_space,
+                num_threads,
+                preset,
+            };
+            let built = py.detach(|| build(&args)).map_err(value_error)?;
+            let spec = built.inner.env().spec().clone();
+            Ok(Self {
+                inner: Mutex::new(built.inner),
+                spec,
+                space: built.space,
+                task: task.to_string(),
+                backend: backend.to_string(),
+                config_json: built.config.to_string(),
+                object_labels: built.object_labels,
+                object_ids: built.object_ids,
+                reorientation: built.reorientation,
+            })
+        })
+    }
+
+    /// Number of instances.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.spec.num_envs
+    }
+
+    /// Action dimension of one instance.
+    #[getter]
+    fn action_dim(&self) -> usize {
+        self.spec.action_dim
+    }
+
+    /// Lower action bounds (actions are clipped to them).
+    #[getter]
+    fn action_low(&self) -> Vec<f32> {
+        self.spec.action_low.clone()
+    }
+
+    /// Upper action bounds.
+    #[getter]
+    fn action_high(&self) -> Vec<f32> {
+        self.spec.action_high.clone()
+    }
+
+    /// Dimension of the selected observation space.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.dim()
+    }
+
+    /// Name of the selected observation space.
+    #[getter]
+    fn observation_space(&self) -> String {
+        self.spec.observation_spaces[self.space].name.clone()
+    }
+
+    /// Every observation space of the environment as `(name, dim)`.
+    #[getter]
+    fn observation_spaces(&self) -> Vec<(String, usize)> {
+        self.spec
+            .observation_spaces
+            .iter()
+            .map(|s| (s.name.clone(), s.dim))
+            .collect()
+    }
+
+    /// Control steps after which an episode is truncated.
+    #[getter]
+    fn max_episode_steps(&self) -> usize {
+        self.spec.max_episode_steps
+    }
+
+    /// The task name the environment was built from.
+    #[getter]
+    fn task(&self) -> String {
+        self.task.clone()
+    }
+
+    /// The physics backend.
+    #[getter]
+    fn backend(&self) -> String {
+        self.backend.clone()
+    }
+
+    /// The resolved task configuration as JSON (`null` for the pendulum).
+    #[getter]
+    fn config_json(&self) -> String {
+        self.config_json.clone()
+    }
+
+    /// Label of every object (index = object id).
+    #[getter]
+    fn object_labels(&self) -> Vec<String> {
+        self.object_labels.clone()
+    }
+
+    /// Object id of every instance.
+    #[getter]
+    fn object_ids(&self) -> Vec<i64> {
+        self.object_ids.clone()
+    }
+
+    /// Name of the task's error measure in infos: `rotation_error` (rad) for reorientation,
+    /// `height_error` (m) for lifting, `None` for the pendulum.
+    #[getter]
+    fn error_name(&self) -> Option<&'static str> {
+        self.reorientation
+            .map(|r| if r { "rotation_error" } else { "height_error" })
+    }
+
+    /// Resets every instance (instance `i` draws from stream `i` of `seed`); returns the first
+    /// observations `[num_envs × obs_dim]`.
+    fn reset<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        guard("HandEnv.reset", || {
+            let space = self.space;
+            let obs = py.detach(|| -> PyResult<Vec<f32>> {
+                let mut inner = self.lock()?;
+                inner.env_mut().reset(seed).map_err(runtime_error)?;
+                Ok(inner.env().observations(space).to_vec())
+            })?;
+            array2(py, obs, self.spec.num_envs, self.dim())
+        })
+    }
+
+    /// One control step of every instance with `actions` (`float32 [num_envs × action_dim]`).
+    /// Returns `(obs, rewards, terminated, truncated, final_obs, extras)`: `obs` after the
+    /// same-step autoreset, `final_obs` the observation each finished episode ended on (other
+    /// rows unspecified), `extras` a dict of per-instance outcome arrays (`success`, `fell`,
+    /// `unstable`, `error`; hand tasks) and `episodes`, the episodes that ended this step.
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f32>,
+    ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        guard("HandEnv.step", || {
+            let (n, a, d) = (self.spec.num_envs, self.spec.action_dim, self.dim());
+            let actions = read_rows("actions", &actions, n, a)?;
+            let space = self.space;
+            let out = py.detach(|| -> PyResult<StepOut> {
+                let mut inner = self.lock()?;
+                inner.env_mut().step(&actions).map_err(runtime_error)?;
+                let outcomes = match &*inner {
+                    Inner::Hand(env) => {
+                        let o = env.outcomes();
+                        Some(Outcomes {
+                            success: o.iter().map(|o| o.success).collect(),
+                            fell: o.iter().map(|o| o.fell).collect(),
+                            unstable: o.iter().map(|o| o.unstable).collect(),
+                            error: o.iter().map(|o| o.error).collect(),
+                        })
+                    }
+                    Inner::Plain(_) => None,
+                };
+                let env = inner.env_mut();
+                let episodes = env.take_finished_episodes();
+                Ok(StepOut {
+                    obs: env.observations(space).to_vec(),
+                    final_obs: env.final_observations(space).to_vec(),
+                    rewards: env.rewards().to_vec(),
+                    terminated: env.terminated().to_vec(),
+                    truncated: env.truncated().to_vec(),
+                    outcomes,
+                    episodes,
+                })
+            })?;
+            let extras = PyDict::new(py);
+            if let Some(o) = out.outcomes {
+                extras.set_item("success", PyArray1::from_vec(py, o.success))?;
+                extras.set_item("fell", PyArray1::from_vec(py, o.fell))?;
+                extras.set_item("unstable", PyArray1::from_vec(py, o.unstable))?;
+                extras.set_item("error", PyArray1::from_vec(py, o.error))?;
+            }
+            let eps = &out.episodes;
+            let episodes = PyDict::new(py);
+            let col_i64 = |f: &dyn Fn(&inhand_core::env::EpisodeRecord) -> i64| {
+                PyArray1::from_vec(py, eps.iter().map(f).collect())
+            };
+            episodes.set_item("env_index", col_i64(&|e| e.env_index as i64))?;
+            episodes.set_item("length", col_i64(&|e| e.length as i64))?;
+            episodes.set_item("goals_reached", col_i64(&|e| i64::from(e.goals_reached)))?;
+            episodes.set_item(
+                "return",
+                PyArray1::from_vec(py, eps.iter().map(|e| e.episode_return).collect()),
+            )?;
+            episodes.set_item(
+                "success",
+                PyArray1::from_vec(py, eps.iter().map(|e| e.success).collect()),
+            )?;
+            episodes.set_item(
+                "final_error",
+                PyArray1::from_vec(
+                    py,
+                    eps.iter()
+                        .map(|e| e.final_error.unwrap_or(f64::NAN))
+                        .collect(),
+                ),
+            )?;
+            extras.set_item("episodes", episodes)?;
+            let items: Vec<Bound<'py, PyAny>> = vec![
+                array2(py, out.obs, n, d)?.into_any(),
+                PyArray1::from_vec(py, out.rewards).into_any(),
+                PyArray1::from_vec(py, out.terminated).into_any(),
+                PyArray1::from_vec(py, out.truncated).into_any(),
+                array2(py, out.final_obs, n, d)?.into_any(),
+                extras.into_any(),
+            ];
+            pyo3::types::PyTuple::new(py, items)
+        })
+    }
+
+    /// Counters over the life of the environment (hand tasks; empty for the pendulum).
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        guard("HandEnv.stats", || {
+            let d = PyDict::new(py);
+            if let Inner::Hand(env) = &*self.lock()? {
+                let s = env.stats();
+                d.set_item("steps", s.steps)?;
+                d.set_item("episodes", s.episodes)?;
+                d.set_item("successes", s.successes)?;
+                d.set_item("falls", s.falls)?;
+                d.set_item("timeouts", s.timeouts)?;
+                d.set_item("instabilities", s.instabilities)?;
+                d.set_item("nan_actions", s.nan_actions)?;
+            }
+            Ok(d)
+        })
+    }
+}

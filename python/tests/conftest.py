@@ -1,0 +1,33 @@
+"""Shared fixtures of the inhand Python tests (run by scripts/test_python.sh)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import inhand
+
+REPO = Path(__file__).resolve().parents[2]
+UP_CUBE_Z = REPO / "policies" / "up-cube-z"
+BACKENDS = inhand.compiled_backends()
+
+#: Short episodes so a few steps cross the autoreset (time limit 6 control steps).
+SHORT = {"termination.max_episode_steps": 6}
+
+needs_mujoco = pytest.mark.skipif(
+    "mujoco" not in BACKENDS, reason="the package was built without the MuJoCo backend"
+)
+
+
+@pytest.fixture(params=BACKENDS)
+def backend(request: pytest.FixtureRequest) -> str:
+    """Every backend compiled into the module."""
+    return request.param
+
+
+def random_actions(steps: int, num_envs: int, seed: int = 0) -> np.ndarray:
+    """Uniform actions in [-1, 1], float32 `[steps, num_envs, 20]`."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(-1.0, 1.0, size=(steps, num_envs, 20)).astype(np.float32)

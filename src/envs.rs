@@ -1,0 +1,220 @@
+//! Builds the batched environment of a hand task by name: the one place that maps task names
+//! (`up@cube`, `down-table@egad:8`, …) to object sets, task presets and environments. The CLI
+//! (`src/cli/envs.rs`) and the Python package (`python/`) both go through here.
+//!
+//! Task names: a hand task `up | down-table | down-air | lift`, optionally with an object set:
+//! `TASK@cube`, `TASK@egad:N`, `TASK@daily:N` (N objects, generated once and cached under
+//! `.inhand-cache/objects`). A bare hand task uses `egad:8`. `down-air` reads its state bank from
+//! `.inhand-cache/banks/<set>.bank` (write one with `inhand bank seed`). `pendulum` (classic
+//! control, no physics engine) is built by the CLI's `make_env`.
+
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use anyhow::{bail, Context};
+use inhand_assets::objects::set::{human_bytes, PAPER_VARIANTS};
+use inhand_assets::objects::{ObjectSet, SetConfig, SetKind};
+use inhand_assets::scenes::ObjectSpec;
+use inhand_core::env::VecEnv;
+use inhand_core::math::Pose;
+use inhand_tasks::{HandVecEnv, TaskConfig, TaskKind};
+
+/// Task names `make_env` knows.
+pub const TASKS: &[&str] = &["pendulum", "up", "down-table", "down-air", "lift"];
+
+/// Object set used by a hand task given without `@SET`.
+pub const DEFAULT_OBJECTS: &str = "egad:8";
+
+/// Where a hand task's objects come from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectSource {
+    /// `None`: one 5 cm, 0.1 kg cube (the paper's block); otherwise a generated set.
+    pub set: Option<SetKind>,
+    /// Number of objects of a generated set.
+    pub count: usize,
+    /// Seed of a generated set.
+    pub object_seed: u64,
+    /// Cache directory of generated sets.
+    pub cache: PathBuf,
+}
+
+impl ObjectSource {
+    /// The object specs, each named after its object (the env's per-object label).
+    pub fn specs(&self) -> anyhow::Result<Vec<ObjectSpec>> {
+        let Some(kind) = self.set else {
+            let mut cube = ObjectSpec::cube(0.05, 0.1, Pose::IDENTITY);
+            cube.name = "cube".into();
+            return Ok(vec![cube]);
+        };
+        let config = SetConfig::fast(kind, self.count, self.object_seed);
+        let set = ObjectSet::generate_with(&config, Some(self.cache.as_path()))
+            .context("building the object set")?;
+        Ok(set
+            .objects
+            .iter()
+            .map(|o| {
+                let mut spec = o.to_object_spec(Pose::IDENTITY);
+                spec.name = o.name.clone();
+                spec
+            })
+            .collect())
+    }
+}
+
+/// Splits `TASK[@SET[:COUNT]]` into the task kind, its objects and the set's file label
+/// (`egad-8`).
+///
+/// `cube` takes no count. `egad:N` and `daily:N` need `1 <= N <=` the paper's set size
+/// ([`SetKind::paper_count`]: 11410 EGAD objects, 2282 shapes x 5 variants; 390 daily objects,
+/// 78 x 5): a set is generated and cached on first use (EGAD about 27 kB, daily about 170 kB of
+/// cache per object, [`SetKind::fast_cache_bytes_per_object`]), so a larger N is refused with
+/// the disk it would need rather than filling the disk.
+pub fn parse_hand_task(task: &str) -> anyhow::Result<(TaskKind, ObjectSource, String)> {
+    let (name, set) = task.split_once('@').unwrap_or((task, DEFAULT_OBJECTS));
+    let kind = TaskKind::from_str(name)?;
+    let (set_name, count) =
+        match set.split_once(':') {
+            Some((s, n)) => (
+                s,
+                Some(n.parse::<usize>().with_context(|| {
+                    format!("object count `{n}` in task `{task}` is not a number")
+                })?),
+            ),
+            None => (set, None),
+        };
+    let set_kind = match set_name {
+        "cube" => None,
+        "egad" => Some(SetKind::Egad),
+        "daily" => Some(SetKind::Daily),
+        other => {
+            bail!("unknown object set `{other}` in task `{task}`; known: cube, egad:N, daily:N")
+        }
+    };
+    let count = match (set_kind, count) {
+        (None, Some(_)) => bail!(
+            "object set `cube` takes no count (got `{set}` in task `{task}`); write `{name}@cube`"
+        ),
+        (_, None) => 4,
+        (Some(_), Some(0)) => bail!("object count in task `{task}` must be at least 1"),
+        (Some(k), Some(n)) => {
+            let max = k.paper_count();
+            if n > max {
+                let per = k.fast_cache_bytes_per_object();
+                bail!(
+                    "`{set}` in task `{task}` asks for {n} objects ({} shapes), which would write \
+                     about {} of cache under .inhand-cache/objects (about {} per object); a task \
+                     takes at most {max} `{set_name}` objects, the paper's set ({} shapes x {} \
+                     variants, about {}): use `{name}@{set_name}:{max}` or fewer",
+                    n.div_ceil(PAPER_VARIANTS),
+                    human_bytes(per.saturating_mul(n as u64)),
+                    human_bytes(per),
+                    max / PAPER_VARIANTS,
+                    PAPER_VARIANTS,
+                    human_bytes(per * max as u64)
+                );
+            }
+            n
+        }
+    };
+    let source = ObjectSource {
+        set: set_kind,
+        count,
+        object_seed: 0,
+        cache: PathBuf::from(".inhand-cache/objects"),
+    };
+    Ok((kind, source, set.replace(':', "-")))
+}
+
+/// [`parse_hand_task`] with the list of known tasks in the error.
+fn parse_named(task: &str) -> anyhow::Result<(TaskKind, ObjectSource, String)> {
+    parse_hand_task(task)
+        .with_context(|| format!("task `{task}`; known tasks: {TASKS:?} (optionally TASK@SET:N)"))
+}
+
+/// The hand-task kind of a task name (`None` for `pendulum`).
+pub fn hand_task_kind(task: &str) -> anyhow::Result<Option<TaskKind>> {
+    if task == "pendulum" {
+        return Ok(None);
+    }
+    let (kind, _, _) = parse_named(task)?;
+    Ok(Some(kind))
+}
+
+/// Named starting points for the task and learner settings (`--preset`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Preset {
+    /// The paper's tables exactly (PPO hyperparameters, rewards, uniform goals, no curriculum).
+    Paper,
+    /// The recipe that learns on a small CPU budget (README, "Training recipe").
+    Default,
+}
+
+impl FromStr for Preset {
+    type Err = anyhow::Error;
+
+    fn from_str(s: &str) -> anyhow::Result<Self> {
+        match s {
+            "paper" => Ok(Preset::Paper),
+            "default" => Ok(Preset::Default),
+            other => bail!("unknown preset `{other}`; known presets: default, paper"),
+        }
+    }
+}
+
+/// The task configuration a hand task starts from: the preset's, with the state bank of the
+/// object set for `down-air` (`.inhand-cache/banks/<set>.bank`).
+pub fn preset_task_config(task: &str, preset: Preset) -> anyhow::Result<TaskConfig> {
+    let (kind, _, set_label) = parse_named(task)?;
+    let mut config = match preset {
+        Preset::Paper => TaskConfig::paper(kind),
+        Preset::Default => TaskConfig::recommended(kind),
+    };
+    if kind == TaskKind::DownAir {
+        config.state_bank.path = Some(PathBuf::from(format!(
+            ".inhand-cache/banks/{set_label}.bank"
+        )));
+    }
+    Ok(config)
+}
+
+/// The hand environment of `task` (not `pendulum`) on `backend` with a task configuration of
+/// the same kind, stepped on as many threads as the machine has cores, reset with `seed`.
+pub fn make_hand_env(
+    task: &str,
+    backend: &str,
+    num_envs: usize,
+    seed: u64,
+    config: TaskConfig,
+) -> anyhow::Result<HandVecEnv> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    make_hand_env_threads(task, backend, num_envs, seed, config, threads)
+}
+
+/// [`make_hand_env`] on `threads` worker threads.
+pub fn make_hand_env_threads(
+    task: &str,
+    backend: &str,
+    num_envs: usize,
+    seed: u64,
+    config: TaskConfig,
+    threads: usize,
+) -> anyhow::Result<HandVecEnv> {
+    let (kind, objects, _) = parse_named(task)?;
+    if config.kind != kind {
+        bail!(
+            "the task configuration is for `{}` but the task is `{task}`",
+            config.kind
+        );
+    }
+    let factory = crate::backends::factory(backend)?;
+    let specs = objects.specs()?;
+    let mut env =
+        HandVecEnv::new(config, factory, specs, num_envs, threads).with_context(|| {
+            format!(
+                "building {num_envs} `{}` environments on {backend}",
+                kind.name()
+            )
+        })?;
+    env.reset(seed)?;
+    Ok(env)
+}
