@@ -24,6 +24,7 @@ pub mod progress;
 pub mod rollout;
 pub mod run_dir;
 pub mod runner;
+pub mod sparse;
 pub mod threads;
 
 pub use candle_core::Device;
