@@ -16,7 +16,7 @@
 //!   physics step of travel at its approach speed (both engines act on a limit only once it is
 //!   passed), and how close to it it must settle.
 //!
-//! Measured (H = held, S = sweep max / rms, M = mimic, in mm): Rapier H 0.42, S 0.74 / 0.53,
+//! Measured (H = held, S = sweep max / rms, M = mimic, in mm): Rapier H 0.39, S 0.75 / 0.53,
 //! M 0.41; MuJoCo H 0.09, S 0.77 / 0.53, M 0.41.
 
 mod cli_support;
@@ -284,7 +284,12 @@ fn vertical_slide_sags_by_its_weight_over_kp() {
             step_checked(sim.as_mut(), "sag");
         }
         let sag = 0.01 - positions(sim.as_ref())[lift];
-        let expected = 0.1 * 9.81 / UrdfImportOptions::default().default_prismatic_kp_n_per_m;
+        let kp = scene.actuators[layout.actuator("A_lift").unwrap()].kp_nm_per_rad;
+        assert_eq!(
+            Some(kp),
+            UrdfImportOptions::default().default_prismatic_kp_n_per_m
+        );
+        let expected = 0.1 * 9.81 / kp;
         println!(
             "{backend}: lift sag {:.3} mm (m·g/kp = {:.3} mm)",
             sag * 1e3,

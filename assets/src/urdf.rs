@@ -35,10 +35,17 @@
 //!
 //! | URDF type | scene joint | position unit | servo gains |
 //! |---|---|---|---|
-//! | `revolute` | [`RevoluteJoint`] with its limits | rad | `default_kp_nm_per_rad`, `default_kd_nm_s_per_rad` |
+//! | `revolute` | [`RevoluteJoint`] with its limits | rad | `default_kp_nm_per_rad`, `default_kd_nm_s_per_rad` (derived by default) |
 //! | `continuous` | unlimited [`RevoluteJoint`] | rad | same |
-//! | `prismatic` | [`PrismaticJoint`] with its limits | m | `default_prismatic_kp_n_per_m`, `default_prismatic_kd_n_s_per_m` |
+//! | `prismatic` | [`PrismaticJoint`] with its limits | m | `default_prismatic_kp_n_per_m`, `default_prismatic_kd_n_s_per_m` (200 N/m, 2 N·s/m) |
 //! | `fixed` | [`Joint::Fixed`] | — | — |
+//!
+//! Gains per joint: [`UrdfImportOptions::joint_gains`] (a gains file, [`read_gains_file`])
+//! first, then the defaults of the table; a gain neither gives is derived from the joint's
+//! inertia at the scene's timestep `dt`: `kp = min(I_max·ω², I_min·ω_cap²)`, `kd =
+//! 2·√(kp·I_max)` with `ω = 25 rad/s`, `ω_cap = 0.5/dt`, and `I_min`, `I_max` the smallest and
+//! largest inertia the joint moves ([`gains`] has the rule and why it is stable on both
+//! engines).
 //!
 //! `effort` is the servo's torque (N·m) or force (N) limit; `velocity` is checked but not
 //! enforced (neither engine's position servo has a speed limit).
@@ -120,6 +127,22 @@ pub enum UrdfError {
     /// `<mimic>` joints that follow each other in a circle: none of them would be actuated.
     #[error("mimic joints form a cycle ({}): every chain of `<mimic>` joints must end at an actuated joint", joints.join(" -> "))]
     MimicCycle { joints: Vec<String> },
+    /// A servo gains file that cannot be read or holds invalid values.
+    #[error("servo gains file {path}: {reason}")]
+    GainsFile { path: PathBuf, reason: String },
+    /// Gains given for a joint that has no servo (not in the URDF, fixed, or a `<mimic>`).
+    #[error("servo gains given for `{joint}`, which has no servo; actuated joints: {actuated}")]
+    UnknownGainsJoint { joint: String, actuated: String },
+    /// Servo gains outside their domain (given for a joint, or as an import default).
+    #[error("servo gains of joint {joint}: {problem}")]
+    InvalidGains { joint: String, problem: String },
+    /// An import option outside its domain.
+    #[error("import option {what} = {value} ({requirement})")]
+    InvalidOption {
+        what: &'static str,
+        value: f64,
+        requirement: &'static str,
+    },
     #[error(transparent)]
     Scene(#[from] inhand_core::SceneError),
 }
@@ -152,6 +175,13 @@ pub const MAX_LINK_MASS_KG: f64 = 1e5;
 /// exact flat bodies (a disc has `Ixx + Iyy = Izz`) written with rounding are not "repaired".
 pub const INERTIA_TRIANGLE_TOLERANCE: f64 = 1e-6;
 
+/// Default bandwidth of derived servos, rad/s (about 4 Hz): see [`gains`].
+pub const DEFAULT_SERVO_BANDWIDTH_RAD_S: f64 = 25.0;
+
+/// Default bound on `ω·dt` of derived servos: see [`gains`] for why it is stable on both
+/// engines.
+pub const DEFAULT_MAX_SERVO_OMEGA_DT: f64 = 0.5;
+
 /// Loads a mesh file referenced by a URDF and returns its convex pieces (object frame, m).
 pub type MeshLoader = dyn Fn(&Path, DVec3) -> Result<Vec<ConvexMesh>, String>;
 
@@ -163,18 +193,31 @@ pub struct UrdfImportOptions {
     /// Give the root a free joint instead of welding it to the world. With a `world` root, the
     /// links welded to `world` get the free joints; links on moving joints stay jointed.
     pub floating_base: bool,
-    /// Servo stiffness for every actuated revolute joint, N·m/rad.
-    pub default_kp_nm_per_rad: f64,
-    /// Servo damping of revolute joints, N·m·s/rad.
-    pub default_kd_nm_s_per_rad: f64,
+    /// Servo stiffness for every actuated revolute joint, N·m/rad; `None` derives it from the
+    /// joint's inertia ([`gains`]).
+    pub default_kp_nm_per_rad: Option<f64>,
+    /// Servo damping of revolute joints, N·m·s/rad; `None` derives it ([`gains`]).
+    pub default_kd_nm_s_per_rad: Option<f64>,
     /// Torque limit when a revolute joint's `effort` is zero or missing, N·m.
     pub default_force_limit_nm: f64,
-    /// Servo stiffness for every actuated prismatic joint, N/m.
-    pub default_prismatic_kp_n_per_m: f64,
-    /// Servo damping of prismatic joints, N·s/m.
-    pub default_prismatic_kd_n_s_per_m: f64,
+    /// Servo stiffness for every actuated prismatic joint, N/m; `None` derives it ([`gains`]).
+    pub default_prismatic_kp_n_per_m: Option<f64>,
+    /// Servo damping of prismatic joints, N·s/m; `None` derives it ([`gains`]).
+    pub default_prismatic_kd_n_s_per_m: Option<f64>,
     /// Force limit when a prismatic joint's `effort` is zero or missing, N.
     pub default_force_limit_n: f64,
+    /// Gains of single joints by URDF joint name, before the defaults above (see
+    /// [`read_gains_file`]); naming a joint without a servo is an error.
+    pub joint_gains: JointGains,
+    /// Bandwidth of derived servos at the joint's heaviest load, rad/s: `ω` of the rule in
+    /// [`gains`], before the timestep bound.
+    pub servo_bandwidth_rad_s: f64,
+    /// `ω_cap·dt` of derived servos (dimensionless; `dt` is the scene's physics step): no
+    /// derived servo is stiffer than `I_min·ω_cap²` (see [`gains`]).
+    pub max_servo_omega_dt: f64,
+    /// Damping ratio `ζ` of derived servo damping at the joint's heaviest load (1 =
+    /// critically damped).
+    pub servo_damping_ratio: f64,
     /// Rotor inertia for every revolute joint (URDF has none), kg·m².
     pub armature_kg_m2: f64,
     /// Reflected drive inertia for every prismatic joint (URDF has none), kg.
@@ -211,12 +254,16 @@ impl Default for UrdfImportOptions {
         Self {
             base_pose: Pose::IDENTITY,
             floating_base: false,
-            default_kp_nm_per_rad: 1.0,
-            default_kd_nm_s_per_rad: 0.0,
+            default_kp_nm_per_rad: None,
+            default_kd_nm_s_per_rad: None,
             default_force_limit_nm: 1.0,
-            default_prismatic_kp_n_per_m: 200.0,
-            default_prismatic_kd_n_s_per_m: 2.0,
+            default_prismatic_kp_n_per_m: Some(200.0),
+            default_prismatic_kd_n_s_per_m: Some(2.0),
             default_force_limit_n: 10.0,
+            joint_gains: JointGains::new(),
+            servo_bandwidth_rad_s: DEFAULT_SERVO_BANDWIDTH_RAD_S,
+            max_servo_omega_dt: DEFAULT_MAX_SERVO_OMEGA_DT,
+            servo_damping_ratio: 1.0,
             armature_kg_m2: 0.001,
             prismatic_armature_kg: 0.01,
             friction: 1.0,
@@ -383,6 +430,7 @@ pub fn scene_from_urdf(
         }
     }
     add_actuators_and_couplings(&mut scene, &robot.joints, options)?;
+    gains::assign_gains(&mut scene, options)?;
     scene.validate()?;
     Ok(scene)
 }
@@ -441,12 +489,14 @@ fn import_world_link(
 
 mod checks;
 mod export;
+pub mod gains;
 mod joints;
 mod links;
 mod meshes;
 pub use checks::MAX_XML_DEPTH;
 use checks::{check_mimic_cycles, limits_of, non_negative, xml_depth_exceeds};
 pub use export::{scene_to_urdf, UrdfExport, UNLIMITED_PRISMATIC_RANGE_M};
+pub use gains::{joint_inertia_ranges, joint_inertias, read_gains_file, JointGains, ServoGains};
 use joints::{add_actuators_and_couplings, import_joint};
 pub use links::{balance_inertia, cylinder_hull};
 use links::{import_collisions, import_inertial};

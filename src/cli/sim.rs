@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use inhand::assets::scenes::{hand_scene, HandSceneConfig, ObjectSpec};
 use inhand::assets::shadow_hand::HandMount;
 use inhand::assets::urdf::{
-    load_mesh_hulls, scene_from_urdf_file, scene_to_urdf, UrdfImportOptions,
+    load_mesh_hulls, read_gains_file, scene_from_urdf_file, scene_to_urdf, UrdfImportOptions,
 };
 use inhand::backends::{compiled_backends, factory};
 use inhand::core::glam::DVec3;
@@ -38,9 +38,15 @@ pub struct SceneArgs {
     #[arg(long, value_enum, default_value = "up")]
     pub scene: BuiltinScene,
     /// Any robot as URDF instead (fixed base at the origin, or the URDF's own `world` link; a
-    /// position servo per revolute or prismatic joint).
+    /// position servo per revolute or prismatic joint, its gains derived from the joint's
+    /// inertia unless --gains gives them).
     #[arg(long)]
     pub urdf: Option<PathBuf>,
+    /// With --urdf: servo gains per joint, a JSON object `{"JOINT": {"kp": N, "kd": N}, ...}`
+    /// (N·m/rad and N·m·s/rad, or N/m and N·s/m on a slide; either may be left out and is
+    /// then derived).
+    #[arg(long, value_name = "FILE")]
+    pub gains: Option<PathBuf>,
     /// With --urdf: a directory searched for `package://PKG/...` meshes (holding `PKG/`, or
     /// being `PKG` itself) and, after the URDF's own directory, for relative mesh paths.
     /// Repeatable; searched in the order given.
@@ -51,26 +57,38 @@ pub struct SceneArgs {
 impl SceneArgs {
     pub fn build(&self) -> anyhow::Result<Scene> {
         if let Some(path) = &self.urdf {
-            return urdf_scene(path, &self.package_paths);
+            return urdf_scene(path, &self.package_paths, self.gains.as_deref());
         }
         if !self.package_paths.is_empty() {
             bail!("--package-path only applies to --urdf");
+        }
+        if self.gains.is_some() {
+            bail!("--gains only applies to --urdf");
         }
         Ok(hand_scene(&builtin_config(self.scene)))
     }
 }
 
-/// The scene `--urdf FILE [--package-path DIR]...` describes: the default import options,
-/// those package paths, and mesh geometry decomposed into convex pieces by V-HACD
-/// ([`load_mesh_hulls`]).
-pub fn urdf_scene(path: &Path, package_paths: &[PathBuf]) -> anyhow::Result<Scene> {
+/// The scene `--urdf FILE [--package-path DIR]... [--gains FILE]` describes: the default
+/// import options, those package paths and per-joint gains, and mesh geometry decomposed into
+/// convex pieces by V-HACD ([`load_mesh_hulls`]).
+pub fn urdf_scene(
+    path: &Path,
+    package_paths: &[PathBuf],
+    gains: Option<&Path>,
+) -> anyhow::Result<Scene> {
     for dir in package_paths {
         if !dir.is_dir() {
             bail!("--package-path {}: not a directory", dir.display());
         }
     }
+    let joint_gains = match gains {
+        Some(file) => read_gains_file(file).context("--gains")?,
+        None => Default::default(),
+    };
     let options = UrdfImportOptions {
         package_paths: package_paths.to_vec(),
+        joint_gains,
         ..UrdfImportOptions::default()
     };
     scene_from_urdf_file(path, &options, Some(&load_mesh_hulls))
@@ -293,16 +311,24 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
         .unwrap_or(0)
         .max(16);
     println!(
-        "{:<width$} {:>12} {:>12} {:>5}",
-        "joint", "max |Δq|", "rms", "unit"
+        "{:<width$} {:>12} {:>12} {:>5} {:>11} {:>11}",
+        "joint", "max |Δq|", "rms", "unit", "servo kp", "servo kd"
     );
     for (j, d) in joint_dev.iter().enumerate() {
+        // The servo's gains (N·m/rad and N·m·s/rad, or N/m and N·s/m), "-" for unactuated joints.
+        let servo = scene
+            .actuators
+            .iter()
+            .find(|a| a.joint == layout.joint_names[j]);
+        let gain = |g: Option<f64>| g.map_or("-".to_string(), |g| format!("{g:.4}"));
         println!(
-            "{:<width$} {:>12.5} {:>12.5} {:>5}",
+            "{:<width$} {:>12.5} {:>12.5} {:>5} {:>11} {:>11}",
             layout.joint_names[j],
             d.max,
             d.rms(),
-            layout.joint_kinds[j].position_unit()
+            layout.joint_kinds[j].position_unit(),
+            gain(servo.map(|a| a.kp_nm_per_rad)),
+            gain(servo.map(|a| a.kd_nm_s_per_rad))
         );
     }
     println!(

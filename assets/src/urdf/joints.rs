@@ -1,6 +1,7 @@
 //! Per-joint import: URDF joint types to scene joints (the table in the [module
-//! docs](super)), then one position servo per actuated joint and one elastic coupling per
-//! `<mimic>` joint, with gains and stiffnesses in the units of the joint they act on.
+//! docs](super)), then one position servo per actuated joint (its gains are set afterwards by
+//! [`super::gains`]) and one elastic coupling per `<mimic>` joint, with stiffnesses in the
+//! units of the joint they act on.
 
 use super::*;
 
@@ -134,24 +135,17 @@ pub(super) fn add_actuators_and_couplings(
         let range = limits_of(j)?.unwrap_or([-std::f64::consts::TAU, std::f64::consts::TAU]);
         // Checked finite-or-+inf and non-negative by `import_joint`.
         let effort = j.limit.effort;
-        let (kp, kd, default_limit) = if prismatic {
-            (
-                options.default_prismatic_kp_n_per_m,
-                options.default_prismatic_kd_n_s_per_m,
-                options.default_force_limit_n,
-            )
+        let default_limit = if prismatic {
+            options.default_force_limit_n
         } else {
-            (
-                options.default_kp_nm_per_rad,
-                options.default_kd_nm_s_per_rad,
-                options.default_force_limit_nm,
-            )
+            options.default_force_limit_nm
         };
         scene.actuators.push(Actuator {
             name: format!("A_{}", j.name),
             joint: j.name.clone(),
-            kp_nm_per_rad: kp,
-            kd_nm_s_per_rad: kd,
+            // Set by `gains::assign_gains` once the whole tree is known.
+            kp_nm_per_rad: 0.0,
+            kd_nm_s_per_rad: 0.0,
             force_limit_nm: if effort.is_finite() && effort > 0.0 {
                 effort
             } else {

@@ -53,8 +53,11 @@ fn gripper_imports_prismatic_fingers_with_a_mimic_coupling() {
     assert_eq!(scene.actuators.len(), 1);
     let a = &scene.actuators[0];
     assert_eq!(a.joint, "left_finger_joint");
-    assert_eq!(a.kp_nm_per_rad, defaults.default_prismatic_kp_n_per_m);
-    assert_eq!(a.kd_nm_s_per_rad, defaults.default_prismatic_kd_n_s_per_m);
+    assert_eq!(Some(a.kp_nm_per_rad), defaults.default_prismatic_kp_n_per_m);
+    assert_eq!(
+        Some(a.kd_nm_s_per_rad),
+        defaults.default_prismatic_kd_n_s_per_m
+    );
     assert_eq!(a.force_limit_nm, 20.0);
     assert_eq!(a.target_range_rad, [-0.02, 0.02]);
     assert_eq!(scene.couplings.len(), 1);
@@ -223,9 +226,13 @@ fn mimic_couplings_take_the_followers_units() {
     let scene = import(text).unwrap();
     let options = UrdfImportOptions::default();
     assert_eq!(scene.actuators.len(), 1);
+    // The hinge's servo is derived from its inertia (the URDF gives no gains).
+    let omega = options.servo_bandwidth_rad_s;
+    let omega_cap = options.max_servo_omega_dt / scene.options.timestep_s;
+    let [lightest, heaviest] = super::joint_inertia_ranges(&scene)[0];
     assert_eq!(
         scene.actuators[0].kp_nm_per_rad,
-        options.default_kp_nm_per_rad
+        (heaviest * omega * omega).min(lightest * omega_cap * omega_cap)
     );
     let c = &scene.couplings[0];
     assert_eq!(

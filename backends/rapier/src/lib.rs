@@ -11,7 +11,13 @@
 //!   multibody prismatic joints (coordinate in m), both about/along the joint frame's x axis;
 //! - position actuators: `τ = clamp(kp·(target − q) − kd·q̇, ±force_limit)`, evaluated at the
 //!   start of each physics step and applied as a generalized joint force (a torque pair about a
-//!   hinge, a force pair along a slide at one point);
+//!   hinge, a force pair along a slide at one point); while the force is inside its limit the
+//!   `kd` term is integrated implicitly through Rapier's per-DoF damping, as MuJoCo's
+//!   `implicitfast` integrates a position actuator's `kv` (an explicit `−kd·q̇` diverges once
+//!   `kd·dt` exceeds twice the joint's inertia, as an arm's `kd` = 40 N·m·s/rad does on a
+//!   shoulder turning the upright arm, 0.027 kg·m², at dt = 1/120 s);
+//! - a free body with bodies jointed to it (a floating base) is the free root of their
+//!   multibody;
 //! - couplings: the spring-damper tendon of `JointCoupling`, same evaluation;
 //! - joint damping (implicit), armature and friction loss: Rapier's native per-DoF multibody
 //!   terms, which mean what MuJoCo's `damping`, `armature` and `frictionloss` mean;

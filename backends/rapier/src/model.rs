@@ -8,7 +8,10 @@
 //! - a `Joint::Prismatic` body → a multibody link with a prismatic joint along the scene axis
 //!   (the joint frame's x axis, coordinate `LinX`, in m), parented the same way;
 //! - a `Joint::Fixed` body under a moving body → a multibody link with a fixed joint;
-//! - a `Joint::Free` body → an ordinary dynamic rigid body.
+//! - a `Joint::Free` body → an ordinary dynamic rigid body; when bodies hang from it (a
+//!   floating base), the free root of their multibody, whose first six generalized coordinates
+//!   are the root's pose (origin position and rotation, world frame) and whose first six
+//!   velocities are the origin's linear and the angular velocity, world frame.
 
 use inhand_core::glam::DVec3;
 use inhand_core::math::Pose;
@@ -199,17 +202,10 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
         let parent_kind = body.parent.map(|p| bodies[p].kind);
         let kind = match (&body.joint, parent_kind) {
             (Joint::Free(_), _) => BodyKind::Free,
-            (_, Some(BodyKind::Free)) => {
-                return Err(SceneError::Unsupported {
-                    backend: BACKEND,
-                    reason: format!(
-                        "body `{}` is jointed to the free body; articulated free bodies are not supported",
-                        body.name
-                    ),
-                })
-            }
             (Joint::Fixed, None | Some(BodyKind::Fixed)) => BodyKind::Fixed,
-            (Joint::Fixed, Some(BodyKind::Link))
+            // A body jointed (or welded) to a free body makes that body the free root of a
+            // multibody (a floating base): its six coordinates come first in the multibody.
+            (Joint::Fixed, Some(BodyKind::Link | BodyKind::Free))
             | (Joint::Revolute(_) | Joint::Prismatic(_), _) => BodyKind::Link,
         };
         let handle = world

@@ -75,19 +75,7 @@ pub fn write_joint_state(world: &mut PhysicsWorld, map: &ModelMap, q: &[f64], qd
         mb.forward_kinematics(&world.bodies, false);
         mb.update_rigid_bodies(&mut world.bodies, true);
     }
-    // Give the link bodies their velocities too (Rapier recomputes them each step; this keeps
-    // read-outs and collision prediction consistent right after a restore).
-    for body in &map.bodies {
-        if body.kind != BodyKind::Link {
-            continue;
-        }
-        if let Some((v, w)) = link_com_velocity(world, body.handle) {
-            if let Some(rb) = world.bodies.get_mut(body.handle) {
-                rb.set_linvel(v, false);
-                rb.set_angvel(w, false);
-            }
-        }
-    }
+    set_link_velocities(world, map, None);
 }
 
 /// COM velocity and angular velocity of a multibody link from `J·q̇`.
@@ -155,6 +143,51 @@ pub fn write_free_body(
     let v_com = state.twist.linear_m_s + omega.cross(r);
     rb.set_linvel(vec_to_rapier(v_com), true);
     rb.set_angvel(vec_to_rapier(omega), true);
+    let Some(link) = world.multibody_joints.rigid_body_link(b.handle).copied() else {
+        return;
+    };
+    // A floating base: its multibody holds the pose (read from the body by forward
+    // kinematics) and the velocity (the root's first six generalized velocities: the
+    // origin's linear velocity, then the angular velocity, world frame).
+    let Some(mb) = world.multibody_joints.get_multibody_mut(link.multibody) else {
+        return;
+    };
+    let mut v = mb.generalized_velocity_mut();
+    let (linear, angular) = (vec_to_rapier(state.twist.linear_m_s), vec_to_rapier(omega));
+    for (k, value) in [
+        linear.x, linear.y, linear.z, angular.x, angular.y, angular.z,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        v[k] = value;
+    }
+    mb.forward_kinematics(&world.bodies, true);
+    mb.update_rigid_bodies(&mut world.bodies, true);
+    set_link_velocities(world, map, Some(link.multibody));
+}
+
+/// Gives the link bodies (of one multibody, or of all) their velocities from `J·q̇`: Rapier
+/// recomputes them each step; this keeps read-outs and collision prediction consistent right
+/// after a restore.
+fn set_link_velocities(world: &mut PhysicsWorld, map: &ModelMap, only: Option<MultibodyIndex>) {
+    for body in &map.bodies {
+        if body.kind == BodyKind::Fixed {
+            continue;
+        }
+        let Some(link) = world.multibody_joints.rigid_body_link(body.handle).copied() else {
+            continue;
+        };
+        if only.is_some_and(|m| m != link.multibody) {
+            continue;
+        }
+        if let Some((v, w)) = link_com_velocity(world, body.handle) {
+            if let Some(rb) = world.bodies.get_mut(body.handle) {
+                rb.set_linvel(v, false);
+                rb.set_angvel(w, false);
+            }
+        }
+    }
 }
 
 /// World pose of a body frame.
@@ -189,7 +222,13 @@ pub fn body_twist(world: &PhysicsWorld, map: &ModelMap, scene: &Scene, body: Bod
     };
     let (v_com, omega) = match b.kind {
         BodyKind::Fixed => return Twist::default(),
-        BodyKind::Free => (rb.linvel(), rb.angvel()),
+        // A floating base (the free root of a multibody) moves with its multibody.
+        BodyKind::Free => {
+            if let Some(twist) = floating_base_twist(world, b.handle) {
+                return twist;
+            }
+            (rb.linvel(), rb.angvel())
+        }
         BodyKind::Link => match link_com_velocity(world, b.handle) {
             Some(v) => v,
             None => return Twist::default(),
@@ -201,6 +240,23 @@ pub fn body_twist(world: &PhysicsWorld, map: &ModelMap, scene: &Scene, body: Bod
         linear_m_s: vec_from_rapier(v_com) - omega.cross(r),
         angular_rad_s: omega,
     }
+}
+
+/// The twist of a floating base (the free root of a multibody), exactly as its multibody holds
+/// it: the first six generalized velocities are the origin's linear velocity and the angular
+/// velocity, world frame. `None` for a body that is no multibody's free root.
+fn floating_base_twist(world: &PhysicsWorld, handle: RigidBodyHandle) -> Option<Twist> {
+    let link = world.multibody_joints.rigid_body_link(handle)?;
+    let mb = world.multibody_joints.get_multibody(link.multibody)?;
+    let v = mb.generalized_velocity();
+    if link.id != 0 || v.len() < 6 {
+        return None;
+    }
+    let at = |k: usize| v[k] as f64;
+    Some(Twist {
+        linear_m_s: DVec3::new(at(0), at(1), at(2)),
+        angular_rad_s: DVec3::new(at(3), at(4), at(5)),
+    })
 }
 
 /// Active contacts with their normal forces over the last physics step.

@@ -53,7 +53,9 @@ pub(crate) struct CouplingTerms {
 ///
 /// Semantics, per physics step of `timestep_s`:
 /// - actuators apply `τ = clamp(kp·(target − q) − kd·q̇, ±force_limit)` from the state at the
-///   start of the step (explicit, like MuJoCo's position actuators);
+///   start of the step, with the stiffness term explicit and, while the force is inside its
+///   limit, the damping term implicit (`dt·kd` on the mass-matrix diagonal) — what MuJoCo's
+///   position actuators do under the `implicitfast` integrator the MJCF export selects;
 /// - couplings apply `τ_f = −(k·e + c·ė)`, `τ_l = +ratio·(k·e + c·ė)` (explicit);
 /// - joint damping, armature and friction loss are Rapier's native multibody terms: damping
 ///   is implicit (`dt·d` on the mass-matrix diagonal, like MuJoCo's Euler integrator),
@@ -81,10 +83,14 @@ pub struct RapierSimulator {
     /// Per scene body: its mechanical energy per unit mass at the last restore (the baseline
     /// of the blow-up check; see [`specific_energy`]).
     energy_ref_j_kg: Vec<f64>,
-    /// Per-joint scratch: q, q̇ and generalized force.
+    /// Per-joint scratch: q, q̇, generalized force and the servo damping of this step
+    /// (N·m·s/rad or N·s/m).
     q: Vec<f64>,
     qd: Vec<f64>,
     tau: Vec<f64>,
+    servo_damping: Vec<f64>,
+    /// [`RapierTuning::implicit_servo_damping`].
+    implicit_servo_damping: bool,
 }
 
 impl RapierSimulator {
@@ -157,6 +163,8 @@ impl RapierSimulator {
             q: vec![0.0; n],
             qd: vec![0.0; n],
             tau: vec![0.0; n],
+            servo_damping: vec![0.0; n],
+            implicit_servo_damping: tuning.implicit_servo_damping,
             layout,
         };
         let initial = sim.rest_state();
@@ -403,7 +411,9 @@ impl Simulator for RapierSimulator {
             self.compute_joint_forces();
             self.apply_joint_forces();
             self.update_active_limits();
+            self.write_servo_damping(true);
             self.world.step();
+            self.write_servo_damping(false);
             self.time_s += dt;
             readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
             if let Err(reason) = self.check_finite() {

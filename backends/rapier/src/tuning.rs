@@ -14,6 +14,10 @@ pub struct RapierTuning {
     pub contact_clustering: bool,
     /// How the scene's `solver_iterations` map onto Rapier's solver.
     pub iterations: IterationMapping,
+    /// Integrate the `kd` of unsaturated servos implicitly (Rapier's per-DoF damping, as
+    /// MuJoCo's `implicitfast` does). `false` applies `−kd·q̇` as an explicit force, which
+    /// diverges when `kd·dt / I > 2` for the joint's inertia `I`: kept to show that.
+    pub implicit_servo_damping: bool,
 }
 
 /// What the scene's `solver_iterations` means to Rapier.
@@ -29,7 +33,7 @@ pub enum IterationMapping {
 
 impl Default for RapierTuning {
     /// CCD on (one substep), recycling off (5 cm of stale contact points is most of a 5 cm
-    /// object), clustering on.
+    /// object), clustering on, implicit servo damping.
     fn default() -> Self {
         Self {
             max_ccd_substeps: 1,
@@ -37,6 +41,7 @@ impl Default for RapierTuning {
             contact_recycle_distance_m: 0.05,
             contact_clustering: true,
             iterations: IterationMapping::PgsIterations,
+            implicit_servo_damping: true,
         }
     }
 }

@@ -1,6 +1,6 @@
 //! The joint-space forces of a [`RapierSimulator`] step: servos and couplings as generalized
-//! forces (torque pairs on hinges, force pairs on slides), and the joint limits Rapier's solver
-//! is given.
+//! forces (torque pairs on hinges, force pairs on slides), servo damping as Rapier's implicit
+//! per-DoF damping, and the joint limits Rapier's solver is given.
 
 use inhand_core::scene::JointKind;
 
@@ -10,15 +10,29 @@ use crate::readout;
 
 impl RapierSimulator {
     /// Generalized joint forces of actuators and couplings at the current state.
+    ///
+    /// A servo whose force is inside its limit puts its stiffness term `kp·(target − q)` into
+    /// `self.tau` and its damping `kd` into `self.servo_damping`, which [`Self::step`] hands to
+    /// Rapier's implicit per-DoF damping for one physics step (MuJoCo's `implicitfast` treats a
+    /// position actuator's `kv` the same way). A saturated servo applies its clamped force
+    /// explicitly and no damping, as MuJoCo does (its force no longer depends on `q̇`).
     pub(super) fn compute_joint_forces(&mut self) {
         readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
         self.tau.iter_mut().for_each(|t| *t = 0.0);
+        self.servo_damping.iter_mut().for_each(|d| *d = 0.0);
         for (a, (gains, &target)) in self.actuators.iter().zip(&self.targets_rad).enumerate() {
             let j = gains.joint;
-            let torque = (gains.kp * (target - self.q[j]) - gains.kd * self.qd[j])
-                .clamp(-gains.force_limit, gains.force_limit);
+            let stiffness = gains.kp * (target - self.q[j]);
+            let unclamped = stiffness - gains.kd * self.qd[j];
+            let torque = unclamped.clamp(-gains.force_limit, gains.force_limit);
             self.torques_nm[a] = torque;
-            self.tau[j] += torque;
+            if self.implicit_servo_damping && gains.kd > 0.0 && unclamped.abs() < gains.force_limit
+            {
+                self.tau[j] += stiffness;
+                self.servo_damping[j] += gains.kd;
+            } else {
+                self.tau[j] += torque;
+            }
         }
         for c in &self.couplings {
             let e = self.q[c.follower] - c.ratio * self.q[c.leader];
@@ -30,10 +44,22 @@ impl RapierSimulator {
     }
 
     /// Writes `self.tau` as torque pairs (revolute joints) or force pairs (prismatic joints) on
-    /// the link bodies, replacing last step's. Fixed parents (the world) take no reaction.
+    /// the link bodies, replacing last step's (Rapier keeps a body's forces until they are
+    /// reset: a floating base, the free root of a multibody, is reset too, or the reactions
+    /// of its joints would add up step after step). Fixed parents (the world) take no
+    /// reaction.
     pub(super) fn apply_joint_forces(&mut self) {
         for b in &self.map.bodies {
-            if b.kind == BodyKind::Link {
+            let carries_reactions = match b.kind {
+                BodyKind::Link => true,
+                BodyKind::Free => self
+                    .world
+                    .multibody_joints
+                    .rigid_body_link(b.handle)
+                    .is_some(),
+                BodyKind::Fixed => false,
+            };
+            if carries_reactions {
                 if let Some(rb) = self.world.bodies.get_mut(b.handle) {
                     rb.reset_torques(false);
                     rb.reset_forces(false);
@@ -69,6 +95,28 @@ impl RapierSimulator {
                     }
                 }
             }
+        }
+    }
+
+    /// Adds this step's servo damping to the joints' own damping in Rapier's per-DoF damping
+    /// (`on`), or puts the joints' own damping back (`!on`). Rapier integrates that damping
+    /// implicitly: `dt·d` on the mass-matrix diagonal, with the force `−d·q̇` (so `kd·dt/I`
+    /// may be any size, where an explicit `−kd·q̇` diverges beyond 2).
+    pub(super) fn write_servo_damping(&mut self, on: bool) {
+        for (j, joint) in self.map.joints.iter().enumerate() {
+            let extra = self.servo_damping[j];
+            if extra == 0.0 {
+                continue;
+            }
+            let Some(mb) = self
+                .world
+                .multibody_joints
+                .get_multibody_mut(joint.multibody)
+            else {
+                continue;
+            };
+            let own = self.dynamics.joint_damping[j];
+            mb.damping_mut()[joint.dof] = if on { (own + extra) as f32 } else { own as f32 };
         }
     }
 

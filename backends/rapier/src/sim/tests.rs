@@ -48,3 +48,75 @@ fn a_finite_blow_up_of_a_free_body_is_caught() {
     let err = sim.check_finite().expect_err("NaN");
     assert!(err.contains("not finite"), "{err}");
 }
+
+/// One hinge (about z) carrying a 0.1 kg point-like link 0.1 m out, under a servo with
+/// `kd·dt/I ≈ 7.4` at dt = 1/120 s (I = 0.1·0.1² + 1e-5 + armature 0 = 1.01e-3 kg·m²).
+fn heavily_damped_hinge() -> Scene {
+    use inhand_core::scene::{Actuator, RevoluteJoint};
+    let mut scene = Scene::new("hinge");
+    scene.options.gravity_m_s2 = DVec3::ZERO;
+    scene.options.substeps = 1;
+    scene.add_body(Body {
+        name: "arm".into(),
+        parent: None,
+        pose_in_parent: Pose::IDENTITY,
+        joint: Joint::Revolute(RevoluteJoint {
+            name: "hinge".into(),
+            axis: DVec3::Z,
+            range_rad: None,
+            damping_nm_s_per_rad: 0.0,
+            armature_kg_m2: 0.0,
+            friction_loss_nm: 0.0,
+        }),
+        geoms: Vec::new(),
+        inertial: Inertial {
+            mass_kg: 0.1,
+            com_m: DVec3::new(0.1, 0.0, 0.0),
+            principal_inertia_kg_m2: DVec3::splat(1e-5),
+            principal_axes: DQuat::IDENTITY,
+        },
+        sites: Vec::new(),
+    });
+    scene.actuators.push(Actuator {
+        name: "servo".into(),
+        joint: "hinge".into(),
+        kp_nm_per_rad: 0.5,
+        kd_nm_s_per_rad: 0.9,
+        force_limit_nm: 1e6,
+        target_range_rad: [-1.0, 1.0],
+    });
+    scene
+}
+
+#[test]
+fn servo_damping_is_implicit_and_an_explicit_one_diverges() {
+    let scene = heavily_damped_hinge();
+    let run = |tuning: &RapierTuning| -> Result<f64, SimError> {
+        let mut sim = RapierSimulator::with_tuning(&scene, tuning)?;
+        sim.set_actuator_targets(&[0.5])?;
+        let (mut q, mut qd, mut torque) = ([0.0], [0.0], [0.0]);
+        for _ in 0..240 {
+            sim.joint_positions(&mut q);
+            sim.joint_velocities(&mut qd);
+            sim.step()?;
+            // The reported torque is the whole servo law at the step's start, damping included.
+            sim.actuator_torques(&mut torque);
+            let law = (0.5 * (0.5 - q[0]) - 0.9 * qd[0]).clamp(-1e6, 1e6);
+            assert!((torque[0] - law).abs() < 1e-9, "{torque:?} vs {law}");
+        }
+        sim.joint_positions(&mut q);
+        Ok(q[0])
+    };
+    // Overdamped (ζ = 0.9 / (2·√(0.5·1e-3)) ≈ 20): after 2 s it creeps toward 0.5 rad as
+    // 0.5·(1 − exp(−t·kp/kd)) ≈ 0.33 rad.
+    let q = run(&RapierTuning::default()).expect("implicit damping is stable");
+    assert!(
+        (q - 0.5 * (1.0 - (-2.0f64 * 0.5 / 0.9).exp())).abs() < 0.02,
+        "{q}"
+    );
+    let explicit = RapierTuning {
+        implicit_servo_damping: false,
+        ..RapierTuning::default()
+    };
+    assert!(matches!(run(&explicit), Err(SimError::Unstable { .. })));
+}
