@@ -5,7 +5,7 @@
 
 mod cli_support;
 
-use cli_support::{inhand, ok, scratch};
+use cli_support::{fails, inhand, ok, scratch};
 
 #[test]
 fn pendulum_train_then_eval() {
@@ -41,6 +41,88 @@ fn pendulum_train_then_eval() {
         .expect("eval.csv next to the checkpoint");
     let rows = std::fs::read_to_string(csv).expect("csv").lines().count();
     assert!(rows > 4, "header + at least 4 episodes, got {rows} lines");
+}
+
+/// `train --init-from` starts a new run from another run's weights and normalizers: with a
+/// vanishing learning rate the new run's policy evaluates exactly as the one it started from,
+/// and a checkpoint of another network or observation space is refused with a message.
+#[test]
+fn a_new_run_starts_from_another_runs_weights() {
+    let dir = scratch("init-from");
+    let pendulum = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--task",
+            "pendulum",
+            "--num-envs",
+            "8",
+            "--total-steps",
+            "1024",
+            "--out",
+            out,
+            "--quiet",
+        ];
+        args.extend_from_slice(extra);
+        ok(&dir, &args)
+    };
+    pendulum("first", &[]);
+    let tiny_lr = ["--set", "actor_lr=1e-30", "--set", "critic_lr=1e-30"];
+    pendulum(
+        "warm",
+        &[&["--init-from", "first"][..], &tiny_lr[..]].concat(),
+    );
+    pendulum("cold", &tiny_lr);
+    let returns = |run: &str| {
+        let text = ok(
+            &dir,
+            &["eval", run, "--episodes-per-object", "4", "--seeds", "0"],
+        );
+        text.lines()
+            .find(|l| l.contains("return"))
+            .and_then(|l| l.split_once(": return"))
+            .unwrap_or_else(|| panic!("no return line in {text}"))
+            .1
+            .to_string()
+    };
+    assert_eq!(returns("first"), returns("warm"));
+    assert_ne!(returns("first"), returns("cold"));
+    let err = fails(
+        &dir,
+        &[
+            "train",
+            "--task",
+            "up@cube",
+            "--num-envs",
+            "2",
+            "--total-steps",
+            "32",
+            "--init-from",
+            "first",
+            "--out",
+            "hand",
+            "--quiet",
+        ],
+    );
+    assert!(
+        err.contains("--init-from") && err.contains("does not fit"),
+        "{err}"
+    );
+    let out = inhand(
+        &dir,
+        &[
+            "train",
+            "--resume",
+            "--init-from",
+            "first",
+            "--out",
+            "first",
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("cannot be used with"),
+        "{err}"
+    );
 }
 
 #[test]

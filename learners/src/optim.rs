@@ -81,6 +81,13 @@ impl Adam {
         }
     }
 
+    /// Re-reads every group's master copy from its variables: needed after weights are loaded
+    /// into the variables of an optimizer that already exists (a step would otherwise write the
+    /// old values back).
+    pub fn sync_from_vars(&mut self) -> Result<()> {
+        self.groups.iter_mut().try_for_each(ParamGroup::sync_from_vars)
+    }
+
     /// One step from the gradients of a backward pass; returns the gradient norm before
     /// clipping. Variables without a gradient get a zero gradient (Adam moments still decay).
     #[allow(clippy::needless_range_loop)] // parallel arrays indexed together

@@ -66,6 +66,11 @@ pub struct TrainArgs {
     /// many episodes per object (mean actions, seed 0; 0 skips it).
     #[arg(long, default_value_t = 16)]
     pub final_eval_episodes: usize,
+    /// Start a new run from this checkpoint's weights and observation/value normalizers (a
+    /// checkpoint or run directory of the same network and observation space, e.g. a cube-stage
+    /// teacher to fine-tune on more objects). Optimizer, counters and curricula start fresh.
+    #[arg(long, conflicts_with = "resume")]
+    pub init_from: Option<PathBuf>,
 }
 
 #[derive(Args, Clone, Debug)]
@@ -383,6 +388,15 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
             ckpt.display(),
             meta.counters.updates
         );
+    }
+    if let Some(init) = &args.init_from {
+        let ckpt = checkpoint::resolve(init)
+            .with_context(|| format!("--init-from: no checkpoint under {}", init.display()))?;
+        let meta = load_weights(&ckpt, &mut ppo.agent)
+            .with_context(|| format!("--init-from {}", ckpt.display()))?;
+        ppo.optim.sync_from_vars()?;
+        ppo.value_norm = meta.value_norm.clone();
+        log::info!("starting from the weights of {}", ckpt.display());
     }
     log::info!(
         "training on `{}` ({}), {} envs, run dir {}",
