@@ -144,8 +144,8 @@ pub struct BenchEnvArgs {
     pub envs: usize,
     #[arg(long, default_value_t = 200)]
     pub steps: usize,
-    /// Thread counts to measure.
-    #[arg(long, default_values_t = [1, 2])]
+    /// Thread counts to measure (`--threads 1,2`).
+    #[arg(long, value_delimiter = ',', default_values_t = [1, 2])]
     pub threads: Vec<usize>,
     /// State bank of the `down-air` task (default: a few states per object seeded with the
     /// scripted grasp, which is what the bench needs: resets from a bank, not good grasps).

@@ -83,6 +83,9 @@ pub struct Instance {
     raw: RawState,
     joint_buf: Vec<f64>,
     gravity_z_m_s2: f64,
+    /// Wall time spent inside `Simulator::step` since construction, s: what the task costs
+    /// beyond physics is measured on the very states it steps (`throughput.rs`).
+    physics_s: f64,
 }
 
 impl Instance {
@@ -120,6 +123,7 @@ impl Instance {
             episode_return: 0.0,
             goals_reached: 0,
             resets: 0,
+            physics_s: 0.0,
             lift_hold: 0,
             settle_left: 0,
             raw: RawState::default(),
@@ -265,7 +269,7 @@ impl Instance {
             self.settle_left = config.goals.settle_steps;
         } else {
             for _ in 0..config.goals.settle_steps {
-                self.sim.step()?;
+                self.timed_physics_step()?;
             }
         }
         self.read_raw();
@@ -309,7 +313,7 @@ impl Instance {
         let result = self
             .sim
             .set_actuator_targets(&self.targets_rad)
-            .and_then(|()| self.sim.step());
+            .and_then(|()| self.timed_physics_step());
         self.prev_action.copy_from_slice(&action[..NUM_ACTIONS]);
         self.steps += 1;
         if result.is_ok() {
@@ -448,15 +452,18 @@ impl Instance {
             .with_targets(self.targets_rad.clone())
     }
 
-    /// Steps the bare simulator (targets unchanged, no observations, rewards or resets); for
-    /// raw-rate benchmarks. A divergence restores the state the call started from.
-    pub fn step_physics_only(&mut self, steps: usize) {
-        let start = self.sim.state();
-        for _ in 0..steps {
-            if self.sim.step().is_err() {
-                let _ = self.sim.set_state(&start);
-            }
-        }
+    /// One `Simulator::step`, its wall time added to [`Instance::physics_s`].
+    fn timed_physics_step(&mut self) -> Result<(), SimError> {
+        let start = std::time::Instant::now();
+        let result = self.sim.step().map(|_| ());
+        self.physics_s += start.elapsed().as_secs_f64();
+        result
+    }
+
+    /// Wall time spent inside `Simulator::step` (episode steps and settling) since
+    /// construction, s.
+    pub fn physics_s(&self) -> f64 {
+        self.physics_s
     }
 
     /// Actuator torques of the last physics step, N·m.

@@ -1,10 +1,14 @@
 //! Throughput measurement: full environment steps per second (physics, observations, rewards
-//! and resets) against the backend's raw physics rate on the same simulators, same instance
-//! count and same thread pool. Used by `benches/env_step.rs` and `inhand bench-env`.
+//! and resets) against the physics inside them. Used by `benches/env_step.rs` and `inhand
+//! bench-env`.
 //!
-//! Both rates are measured on the env's own simulators, alternating raw and full blocks
-//! `rounds` times after the same reset and keeping the fastest block of each, so that load from
-//! other processes on a shared machine distorts the ratio as little as possible.
+//! The raw rate is measured on the very steps the env takes: every instance clocks its own
+//! `Simulator::step` calls, so physics and env time come from the same states, contacts and
+//! resets (a separate block of bare steps with fixed targets is a different workload: with
+//! still fingers the engine has fewer contacts and ran up to 1.5× faster than it does under a
+//! moving hand). With one thread, env/raw is the share of the time spent in physics; with more,
+//! it also counts workers waiting on each other. The fastest of `rounds` blocks after the same
+//! reset is kept, so load from other processes distorts the figures as little as possible.
 
 use std::time::Instant;
 
@@ -28,7 +32,8 @@ pub struct ThroughputReport {
     pub steps: usize,
     /// Instance-steps per second through `HandVecEnv::step_actions`.
     pub env_steps_per_s: f64,
-    /// Instance control steps per second of bare `Simulator::step` on the same simulators.
+    /// Instance control steps per second the env would reach if its workers did nothing but
+    /// the physics it ran (`min(threads, envs) × steps ÷ time inside Simulator::step`).
     pub raw_steps_per_s: f64,
     /// Simulated time per control step, s (rates at different control rates compare through
     /// [`ThroughputReport::simulated_s_per_s`]).
@@ -57,9 +62,9 @@ pub fn wave_actions(step: usize, num_envs: usize, out: &mut [f32]) {
     }
 }
 
-/// Measures env and raw rates: `warmup` untimed env steps, then `rounds` × (raw block, env
-/// block) of `steps` steps each, both starting from the same seeded reset. `bank` holds the
-/// initial states of the `DownAir` task (ignored by the others).
+/// Measures env and raw rates: `rounds` × (seeded reset, `warmup` untimed env steps, a timed
+/// block of `steps` env steps with the physics inside it clocked). `bank` holds the initial
+/// states of the `DownAir` task (ignored by the others).
 #[allow(clippy::too_many_arguments)] // one measurement's settings, all of them needed
 pub fn measure_throughput(
     config: &TaskConfig,
@@ -94,21 +99,17 @@ pub fn measure_throughput(
             wave_actions(s, num_envs, &mut actions);
             env.step_actions(&actions)?;
         }
-        let t0 = Instant::now();
-        env.step_physics_only(steps);
-        best_raw_s = best_raw_s.min(t0.elapsed().as_secs_f64());
-
-        env.reset_with_seed(round as u64)?;
-        for s in 0..warmup {
-            wave_actions(s, num_envs, &mut actions);
-            env.step_actions(&actions)?;
-        }
+        let physics_before_s = env.physics_s();
         let t0 = Instant::now();
         for s in 0..steps {
             wave_actions(warmup + s, num_envs, &mut actions);
             env.step_actions(&actions)?;
         }
-        best_env_s = best_env_s.min(t0.elapsed().as_secs_f64());
+        let env_s = t0.elapsed().as_secs_f64();
+        if env_s < best_env_s {
+            best_env_s = env_s;
+            best_raw_s = (env.physics_s() - physics_before_s) / threads.min(num_envs) as f64;
+        }
     }
     let total = (num_envs * steps) as f64;
     Ok(ThroughputReport {

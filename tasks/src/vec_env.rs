@@ -49,6 +49,19 @@ pub struct EnvStats {
 }
 
 /// What the parallel part of a step returns per instance.
+/// What one instance's step works on: the instance, its action and its four observation rows
+/// (current full and reduced, final full and reduced).
+type StepSlots<'a> = (
+    (
+        (
+            ((&'a mut Instance, &'a [f32]), &'a mut [f32]),
+            &'a mut [f32],
+        ),
+        &'a mut [f32],
+    ),
+    &'a mut [f32],
+);
+
 struct InstanceResult {
     outcome: StepOutcome,
     episode_return: f64,
@@ -342,16 +355,11 @@ impl HandVecEnv {
         Ok(())
     }
 
-    /// Benchmark baseline: steps every instance's bare simulator `steps` times in parallel on
-    /// the env's pool, bypassing the task. Episodes are left in an undefined place: call
-    /// `reset_with_seed` before using the env again.
-    pub fn step_physics_only(&mut self, steps: usize) {
-        let instances = &mut self.instances;
-        self.pool.install(|| {
-            instances
-                .par_iter_mut()
-                .for_each(|inst| inst.step_physics_only(steps))
-        });
+    /// Wall time all instances together spent inside `Simulator::step` (episode steps and
+    /// settling), s: with `threads` workers, `physics_s / (threads × wall)` is the share of the
+    /// workers' time that went to physics.
+    pub fn physics_s(&self) -> f64 {
+        self.instances.iter().map(Instance::physics_s).sum()
     }
 
     /// Record actuator torques (N·m, `[num_envs × 20]`) after every step.
@@ -418,54 +426,70 @@ impl HandVecEnv {
         let (record_torques, record_states) = (self.record_torques, self.record_final_states);
         let [full, reduced] = &mut self.obs;
         let [final_full, final_reduced] = &mut self.final_obs;
-        let results: Vec<InstanceResult> = self.pool.install(|| {
+        let step_one = |(((((inst, a), f), r), ff), fr): StepSlots<'_>| -> InstanceResult {
+            let outcome = inst.step(a, shared, objects);
+            let torques = record_torques.then(|| {
+                let mut t = [0.0f64; NUM_ACTIONS];
+                inst.actuator_torques(&mut t);
+                t.map(|v| v as f32)
+            });
+            let done = outcome.terminated || outcome.truncated;
+            let mut result = InstanceResult {
+                outcome,
+                episode_return: inst.episode_return,
+                length: inst.steps,
+                goals_reached: inst.goals_reached,
+                final_state: None,
+                torques,
+                reset_error: None,
+            };
+            if !done {
+                inst.write_observations(shared, f, r);
+                return result;
+            }
+            if outcome.unstable {
+                // The state after the step is not usable: the last finite observation
+                // (still in the current rows) is the final one.
+                ff.copy_from_slice(f);
+                fr.copy_from_slice(r);
+            } else {
+                inst.write_observations(shared, ff, fr);
+                if record_states && outcome.success {
+                    result.final_state = Some(inst.bank_state());
+                }
+            }
+            match inst.reset(shared, objects) {
+                Ok(()) => inst.write_observations(shared, f, r),
+                Err(e) => result.reset_error = Some(e),
+            }
+            result
+        };
+        // One worker: step on the calling thread. A hand-off to a pool thread per step costs a
+        // wake-up, which on a loaded machine waits for a time slice (measured: the env then
+        // spent 2 of 3 wall seconds outside physics and outside the task's own code).
+        let results: Vec<InstanceResult> = if self.pool.current_num_threads() == 1 {
             self.instances
-                .par_iter_mut()
-                .zip(self.action_buf.par_chunks(NUM_ACTIONS))
-                .zip(full.par_chunks_mut(FULL_OBS_DIM))
-                .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
-                .zip(final_full.par_chunks_mut(FULL_OBS_DIM))
-                .zip(final_reduced.par_chunks_mut(REDUCED_OBS_DIM))
-                .map(|(((((inst, a), f), r), ff), fr)| {
-                    let outcome = inst.step(a, shared, objects);
-                    let torques = record_torques.then(|| {
-                        let mut t = [0.0f64; NUM_ACTIONS];
-                        inst.actuator_torques(&mut t);
-                        t.map(|v| v as f32)
-                    });
-                    let done = outcome.terminated || outcome.truncated;
-                    let mut result = InstanceResult {
-                        outcome,
-                        episode_return: inst.episode_return,
-                        length: inst.steps,
-                        goals_reached: inst.goals_reached,
-                        final_state: None,
-                        torques,
-                        reset_error: None,
-                    };
-                    if !done {
-                        inst.write_observations(shared, f, r);
-                        return result;
-                    }
-                    if outcome.unstable {
-                        // The state after the step is not usable: the last finite observation
-                        // (still in the current rows) is the final one.
-                        ff.copy_from_slice(f);
-                        fr.copy_from_slice(r);
-                    } else {
-                        inst.write_observations(shared, ff, fr);
-                        if record_states && outcome.success {
-                            result.final_state = Some(inst.bank_state());
-                        }
-                    }
-                    match inst.reset(shared, objects) {
-                        Ok(()) => inst.write_observations(shared, f, r),
-                        Err(e) => result.reset_error = Some(e),
-                    }
-                    result
-                })
+                .iter_mut()
+                .zip(self.action_buf.chunks(NUM_ACTIONS))
+                .zip(full.chunks_mut(FULL_OBS_DIM))
+                .zip(reduced.chunks_mut(REDUCED_OBS_DIM))
+                .zip(final_full.chunks_mut(FULL_OBS_DIM))
+                .zip(final_reduced.chunks_mut(REDUCED_OBS_DIM))
+                .map(step_one)
                 .collect()
-        });
+        } else {
+            self.pool.install(|| {
+                self.instances
+                    .par_iter_mut()
+                    .zip(self.action_buf.par_chunks(NUM_ACTIONS))
+                    .zip(full.par_chunks_mut(FULL_OBS_DIM))
+                    .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
+                    .zip(final_full.par_chunks_mut(FULL_OBS_DIM))
+                    .zip(final_reduced.par_chunks_mut(REDUCED_OBS_DIM))
+                    .map(step_one)
+                    .collect()
+            })
+        };
 
         self.stats.steps += n as u64;
         let mut first_error = None;
