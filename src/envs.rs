@@ -59,6 +59,20 @@ impl ObjectSource {
             })
             .collect())
     }
+
+    /// The visual triangle mesh of each object (object frame, m), in the order of
+    /// [`ObjectSource::specs`]: what cameras should see instead of the collision hulls.
+    pub fn visual_meshes(&self) -> anyhow::Result<Vec<inhand_core::geometry::TriMesh>> {
+        let Some(kind) = self.set else {
+            return Ok(vec![inhand_core::geometry::TriMesh::cuboid(
+                inhand_core::glam::DVec3::splat(0.025),
+            )]);
+        };
+        let config = SetConfig::fast(kind, self.count, self.object_seed);
+        let set = ObjectSet::generate_with(&config, Some(self.cache.as_path()))
+            .context("building the object set")?;
+        Ok(set.objects.iter().map(|o| o.mesh()).collect())
+    }
 }
 
 /// Splits `TASK[@SET[:COUNT]]` into the task kind, its objects and the set's file label

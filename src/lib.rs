@@ -6,6 +6,7 @@
 pub mod backends;
 pub mod envs;
 pub mod fuzz;
+pub mod vision;
 
 pub use inhand_assets as assets;
 pub use inhand_core as core;

@@ -35,6 +35,9 @@ enum Command {
     Eval(cli::eval::EvalArgs),
     /// Draw a run's learning curve from its metrics.csv (also for runs still going or stopped).
     Plot(cli::learn::PlotArgs),
+    /// PNGs of a task's initial state as the paper's two RGBD cameras see it (RGB and depth),
+    /// and of the point cloud and voxels built from them, on any compiled backend.
+    Render(cli::render::RenderArgs),
     /// Fuzz every reader a user feeds (URDF, meshes, configs, checkpoints, banks, cache) with
     /// seeded mutations; counts inputs, errors, panics and data lost per target.
     Fuzz(cli::fuzz::FuzzArgs),
@@ -54,6 +57,7 @@ fn main() -> anyhow::Result<()> {
         Command::Distill(args) => cli::learn::distill(args),
         Command::Eval(args) => cli::eval::eval(args),
         Command::Plot(args) => cli::learn::plot(args),
+        Command::Render(args) => cli::render::render(args),
         Command::Fuzz(args) => cli::fuzz::run(args),
     }
 }

@@ -11,6 +11,7 @@ pub mod env;
 pub mod error;
 pub mod geometry;
 pub mod inertia;
+pub mod kinematics;
 pub mod layout;
 pub mod math;
 pub mod overrides;

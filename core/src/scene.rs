@@ -233,6 +233,10 @@ pub struct Geom {
     /// Collision filtering: two geoms collide when `(a.group & b.mask) != 0 && (b.group & a.mask) != 0`.
     pub collision_group: u32,
     pub collision_mask: u32,
+    /// Display colour for cameras, linear RGB in `[0, 1]`; `None` leaves it to the renderer's
+    /// default for the geom's role (see `geometry::camera::ColourScheme`). Physics ignores it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rgb: Option<[f32; 3]>,
 }
 
 impl Geom {
@@ -245,6 +249,7 @@ impl Geom {
             friction,
             collision_group: 1,
             collision_mask: u32::MAX,
+            rgb: None,
         }
     }
 }

@@ -6,5 +6,6 @@ pub mod fuzz;
 pub mod harvest;
 pub mod learn;
 pub mod objects;
+pub mod render;
 pub mod sim;
 pub mod tasks;

@@ -1,6 +1,9 @@
-//! Geometry: triangle meshes, surface sampling, Chamfer distance.
+//! Geometry: triangle meshes, surface sampling, Chamfer distance, RGBD cameras and point
+//! clouds.
 
+pub mod camera;
 pub mod chamfer;
+pub mod cloud;
 pub mod mesh;
 pub mod sampling;
 

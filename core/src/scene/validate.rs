@@ -210,6 +210,11 @@ fn check_geom(geom: &Geom, is_static: bool) -> Result<(), SceneError> {
     if !(geom.friction.is_finite() && geom.friction >= 0.0) {
         return Err(bad(format!("friction must be >= 0, got {}", geom.friction)));
     }
+    if let Some(rgb) = geom.rgb {
+        if !rgb.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return Err(bad(format!("colour must lie in [0, 1], got {rgb:?}")));
+        }
+    }
     let pos = |v: f64| v.is_finite() && v > 0.0;
     match &geom.shape {
         Shape::Sphere { radius_m } if !pos(*radius_m) => {

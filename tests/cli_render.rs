@@ -1,0 +1,66 @@
+//! `inhand render` writes the camera, cloud and voxel pictures on every compiled backend and
+//! refuses bad settings cleanly.
+
+mod cli_support;
+
+use cli_support::{fails, ok, scratch};
+use inhand::backends::compiled_backends;
+
+const PICTURES: [&str; 6] = [
+    "camera0_rgb.png",
+    "camera0_depth.png",
+    "camera1_rgb.png",
+    "camera1_depth.png",
+    "cloud.png",
+    "voxels.png",
+];
+
+#[test]
+fn render_writes_every_picture_on_every_backend() {
+    for backend in compiled_backends() {
+        let dir = scratch(&format!("render-{backend}"));
+        let text = ok(
+            &dir,
+            &[
+                "render",
+                "--task",
+                "up@cube",
+                "--backend",
+                backend,
+                "--seed",
+                "3",
+                "--width",
+                "96",
+                "--height",
+                "72",
+                "--out",
+                "pics",
+                "--augment",
+            ],
+        );
+        assert!(text.contains("voxels of 3 mm"), "{text}");
+        for name in PICTURES {
+            let img = image::open(dir.join("pics").join(name))
+                .unwrap_or_else(|e| panic!("{backend}: {name}: {e}"))
+                .to_rgb8();
+            assert_eq!(img.dimensions(), (96, 72), "{name}");
+            let lit = img.pixels().filter(|p| p.0 != [0, 0, 0]).count();
+            assert!(lit > 50, "{backend}: {name} is nearly empty ({lit} pixels)");
+        }
+    }
+}
+
+#[test]
+fn render_refuses_bad_settings() {
+    let dir = scratch("render-bad");
+    let err = fails(&dir, &["render", "--width", "0"]);
+    assert!(err.contains("width_px"), "{err}");
+    std::fs::write(dir.join("cloud.json"), r#"{"voxel_size": 0.003}"#).unwrap();
+    let err = fails(&dir, &["render", "--cloud-config", "cloud.json"]);
+    assert!(err.contains("unknown field"), "{err}");
+    std::fs::write(dir.join("cloud.json"), r#"{"voxel_m": -1.0}"#).unwrap();
+    let err = fails(&dir, &["render", "--cloud-config", "cloud.json"]);
+    assert!(err.contains("voxel_m"), "{err}");
+    let err = fails(&dir, &["render", "--backend", "bullet"]);
+    assert!(err.contains("unknown backend"), "{err}");
+}
