@@ -85,7 +85,9 @@ impl Adam {
     /// into the variables of an optimizer that already exists (a step would otherwise write the
     /// old values back).
     pub fn sync_from_vars(&mut self) -> Result<()> {
-        self.groups.iter_mut().try_for_each(ParamGroup::sync_from_vars)
+        self.groups
+            .iter_mut()
+            .try_for_each(ParamGroup::sync_from_vars)
     }
 
     /// One step from the gradients of a backward pass; returns the gradient norm before

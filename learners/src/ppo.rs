@@ -14,7 +14,7 @@ use crate::agent::{ActState, Agent};
 use crate::config::Config;
 use crate::distributions;
 use crate::error::{LearnError, Result};
-use crate::nets::{Hidden, NetSpec, StdKind};
+use crate::nets::{Hidden, NetSpec, PolicyOut, StdKind, TrainPass};
 use crate::normalizer::RunningNorm;
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::rollout::{
@@ -407,7 +407,9 @@ pub struct Batch {
     pub h0: Hidden,
 }
 
-/// Forward, clipped-surrogate + value + entropy loss, backward and one Adam step.
+/// Forward, clipped-surrogate + value + entropy loss, backward and one Adam step. On the CPU
+/// the forward pass is taped with hand-written backward passes, feed-forward or through time
+/// ([`crate::nets::ActorCritic::forward_train`]).
 pub fn ppo_step(
     net: &crate::nets::ActorCritic,
     optim: &mut Adam,
@@ -415,7 +417,61 @@ pub fn ppo_step(
     b: &Batch,
 ) -> Result<UpdateStats> {
     let pass = net.forward_train(&b.x, b.steps, b.batch, b.keep.as_ref(), &b.h0)?;
-    let out = &pass.out;
+    ppo_step_with(pass, optim, cfg, b)
+}
+
+/// [`ppo_step`] on a forward pass already made (taped, or candle's graph as a reference).
+pub fn ppo_step_with(
+    pass: TrainPass<'_>,
+    optim: &mut Adam,
+    cfg: &Config,
+    b: &Batch,
+) -> Result<UpdateStats> {
+    let loss = ppo_loss(&pass.out, cfg, b)?;
+    let grads = pass.backward(&loss.total)?;
+    let grad_norm = optim.step(&grads)?;
+    let clip = cfg.clip as f64;
+    let approx_kl = ((&loss.ratio - 1.0)? - &loss.log_ratio)?
+        .mean_all()?
+        .to_scalar::<f32>()?;
+    let clipped = (&loss.ratio - 1.0)?
+        .abs()?
+        .gt(clip)?
+        .to_dtype(candle_core::DType::F32)?
+        .mean_all()?;
+    let stats = UpdateStats {
+        policy_loss: loss.policy.to_scalar::<f32>()?,
+        value_loss: loss.value.to_scalar::<f32>()?,
+        entropy: loss.entropy.to_scalar::<f32>()?,
+        approx_kl,
+        clip_fraction: clipped.to_scalar::<f32>()?,
+        grad_norm,
+        sigma: loss.sigma,
+        explained_variance: f32::NAN,
+        actor_lr: f32::NAN,
+    };
+    if !stats.policy_loss.is_finite() || !stats.value_loss.is_finite() {
+        return Err(LearnError::NonFinite(format!("losses {stats:?}")));
+    }
+    Ok(stats)
+}
+
+/// The PPO loss of one minibatch and its parts (scalar tensors unless noted).
+pub struct PpoLoss {
+    /// `policy + value_coef · value − entropy_coef · entropy`, what is differentiated.
+    pub total: Tensor,
+    pub policy: Tensor,
+    pub value: Tensor,
+    pub entropy: Tensor,
+    /// Per row: `π(a) / π_old(a)` and its log.
+    pub ratio: Tensor,
+    pub log_ratio: Tensor,
+    /// Mean policy standard deviation.
+    pub sigma: f32,
+}
+
+/// Clipped surrogate + value + entropy loss of the network outputs `out` on minibatch `b`.
+pub fn ppo_loss(out: &PolicyOut, cfg: &Config, b: &Batch) -> Result<PpoLoss> {
     let value = out
         .value
         .as_ref()
@@ -426,35 +482,19 @@ pub fn ppo_step(
     let clip = cfg.clip as f64;
     let surr1 = (&ratio * &b.advantages)?;
     let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * &b.advantages)?;
-    let policy_loss = surr1.minimum(&surr2)?.mean_all()?.neg()?;
-    let value_loss = ((value - &b.returns)?.sqr()?.mean_all()? * 0.5)?;
+    let policy = surr1.minimum(&surr2)?.mean_all()?.neg()?;
+    let value = ((value - &b.returns)?.sqr()?.mean_all()? * 0.5)?;
     let entropy = distributions::entropy(&out.log_std)?.mean_all()?;
     let sigma = out.log_std.exp()?.mean_all()?.to_scalar::<f32>()?;
-    let loss = ((&policy_loss + (&value_loss * cfg.value_coef as f64)?)?
-        - (&entropy * cfg.entropy_coef as f64)?)?;
-    let grads = pass.backward(&loss)?;
-    let grad_norm = optim.step(&grads)?;
-    let approx_kl = ((&ratio - 1.0)? - &log_ratio)?
-        .mean_all()?
-        .to_scalar::<f32>()?;
-    let clipped = (&ratio - 1.0)?
-        .abs()?
-        .gt(clip)?
-        .to_dtype(candle_core::DType::F32)?
-        .mean_all()?;
-    let stats = UpdateStats {
-        policy_loss: policy_loss.to_scalar::<f32>()?,
-        value_loss: value_loss.to_scalar::<f32>()?,
-        entropy: entropy.to_scalar::<f32>()?,
-        approx_kl,
-        clip_fraction: clipped.to_scalar::<f32>()?,
-        grad_norm,
+    let total =
+        ((&policy + (&value * cfg.value_coef as f64)?)? - (&entropy * cfg.entropy_coef as f64)?)?;
+    Ok(PpoLoss {
+        total,
+        policy,
+        value,
+        entropy,
+        ratio,
+        log_ratio,
         sigma,
-        explained_variance: f32::NAN,
-        actor_lr: f32::NAN,
-    };
-    if !stats.policy_loss.is_finite() || !stats.value_loss.is_finite() {
-        return Err(LearnError::NonFinite(format!("losses {stats:?}")));
-    }
-    Ok(stats)
+    })
 }

@@ -36,6 +36,37 @@ pub fn exp_nonpositive(x: f32) -> f32 {
     p * scale
 }
 
+/// Logistic sigmoid through [`exp_nonpositive`] (vectorizes; relative error ≈ 3e-7).
+#[inline(always)]
+pub fn sigmoid(x: f32) -> f32 {
+    // exp(−|x|) never overflows; the negative half is e/(1 + e), the positive 1/(1 + e).
+    let e = exp_nonpositive(-x.abs());
+    let s = 1.0 / (1.0 + e);
+    if x >= 0.0 {
+        s
+    } else {
+        e * s
+    }
+}
+
+/// `tanh` through [`exp_nonpositive`] (vectorizes; relative error below 1e-6).
+#[inline(always)]
+pub fn tanh(x: f32) -> f32 {
+    let a = x.abs();
+    let e = exp_nonpositive(-2.0 * a);
+    let large = (1.0 - e) / (1.0 + e);
+    // Near 0, 1 − e cancels: the Taylor series to x⁹ is exact to f32 precision below 0.25.
+    let a2 = a * a;
+    let small = a
+        * (1.0
+            + a2 * (-1.0 / 3.0 + a2 * (2.0 / 15.0 + a2 * (-17.0 / 315.0 + a2 * (62.0 / 2835.0)))));
+    let t = if a < 0.25 { small } else { large };
+    t.copysign(x)
+}
+
+/// Defines `pub fn $name(args)` that runs `$body(args)` compiled for AVX2 + FMA when the CPU has
+/// them, else for the baseline target. `$body` should be `#[inline(always)]` so that each copy
+/// is compiled with its own target features.
 macro_rules! dispatch {
     ($(#[$doc:meta])* $name:ident, $body:ident, ($($arg:ident : $ty:ty),*)) => {
         $(#[$doc])*
@@ -46,7 +77,7 @@ macro_rules! dispatch {
                 unsafe fn avx2($($arg: $ty),*) {
                     $body($($arg),*)
                 }
-                if has_avx2_fma() {
+                if $crate::kernels::simd::has_avx2_fma() {
                     // SAFETY: the CPU supports AVX2 and FMA (checked at run time).
                     unsafe { avx2($($arg),*) };
                     return;
@@ -56,6 +87,7 @@ macro_rules! dispatch {
         }
     };
 }
+pub(crate) use dispatch;
 
 #[inline(always)]
 fn bias_act_rows_body(z: &[f32], bias: &[f32], out: &mut [f32], elu: bool) {
@@ -191,5 +223,26 @@ mod tests {
         assert!(worst < 1e-6, "worst relative error {worst}");
         assert_eq!(exp_nonpositive(-200.0), 0.0f32.max(exp_nonpositive(-200.0)));
         assert!(exp_nonpositive(-200.0) < 1e-37);
+    }
+
+    #[test]
+    fn fast_sigmoid_and_tanh_are_accurate() {
+        let (mut worst_s, mut worst_t) = (0.0f64, 0.0f64);
+        for i in -40000..=40000 {
+            // Fine steps near 0, out to ±60.
+            let x = i as f32 * 5e-4 * (1.0 + (i as f32).abs() * 5e-5);
+            let s = 1.0 / (1.0 + (-(x as f64)).exp());
+            worst_s = worst_s.max((sigmoid(x) as f64 - s).abs() / s);
+            let t = (x as f64).tanh();
+            if t != 0.0 {
+                worst_t = worst_t.max((tanh(x) as f64 - t).abs() / t.abs());
+            }
+        }
+        assert!(worst_s < 1e-6, "sigmoid: worst relative error {worst_s}");
+        assert!(worst_t < 1e-6, "tanh: worst relative error {worst_t}");
+        assert_eq!(tanh(0.0), 0.0);
+        assert_eq!(tanh(100.0), 1.0);
+        assert_eq!(tanh(-100.0), -1.0);
+        assert!(sigmoid(-200.0) < 1e-37);
     }
 }

@@ -7,8 +7,8 @@ use candle_nn::{VarBuilder, VarMap};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::gru::Trunk;
-use super::mlp::{Linear, MlpTape};
+use super::gru::{Trunk, TrunkTape};
+use super::mlp::Linear;
 use crate::config::NetworkKind;
 
 /// How the policy's standard deviation is parameterized.
@@ -178,8 +178,9 @@ impl ActorCritic {
     }
 
     /// A forward pass for training: the outputs, and [`TrainPass::backward`] to get the
-    /// parameter gradients of a loss built on them. Feed-forward trunks on the CPU run taped
-    /// (see [`super::mlp`]); everything else is one candle graph.
+    /// parameter gradients of a loss built on them. On the CPU both trunks run taped, with
+    /// hand-written backward passes (through time for recurrent trunks: see [`super::mlp`],
+    /// [`super::gru_bptt`]); elsewhere this is [`Self::forward_train_graph`].
     pub fn forward_train(
         &self,
         x: &Tensor,
@@ -188,45 +189,34 @@ impl ActorCritic {
         keep: Option<&Tensor>,
         h0: &Hidden,
     ) -> Result<TrainPass<'_>> {
-        let taped = x.device().is_cpu()
-            && self.actor.feed_forward().is_some()
-            && self
-                .critic
-                .as_ref()
-                .is_none_or(|(t, _)| t.feed_forward().is_some());
-        if !taped {
-            let (out, _) = self.forward(x, steps, batch, keep, h0)?;
-            return Ok(TrainPass {
-                out,
-                net: self,
-                tapes: Vec::new(),
-            });
+        if !x.device().is_cpu() || x.dtype() != DType::F32 {
+            return self.forward_train_graph(x, steps, batch, keep, h0);
         }
         // Actor and critic are independent until the loss: run them side by side.
-        let critic_mlp = self.critic.as_ref().and_then(|(t, _)| t.feed_forward());
+        let critic = self.critic.as_ref().map(|(trunk, _)| trunk);
         let (actor_run, critic_run) = rayon::join(
             || {
                 self.actor
-                    .feed_forward()
-                    .map(|m| m.forward_taped(x))
+                    .forward_taped(x, steps, batch, keep, h0.actor.as_ref())
+            },
+            || {
+                critic
+                    .map(|t| t.forward_taped(x, steps, batch, keep, h0.critic.as_ref()))
                     .transpose()
             },
-            || critic_mlp.map(|m| m.forward_taped(x)).transpose(),
         );
-        let mut tapes = Vec::with_capacity(2);
-        let mut leaf = |run: Option<(Var, MlpTape)>| -> Result<Option<Tensor>> {
-            let Some((features, tape)) = run else {
-                return Ok(None);
-            };
-            let t = features.as_tensor().clone();
-            tapes.push((tape, features));
-            Ok(Some(t))
+        let (features, actor_tape) = actor_run?;
+        let mut tapes = vec![(actor_tape, features.clone())];
+        let critic_features = match critic_run? {
+            Some((f, tape)) => {
+                tapes.push((tape, f.clone()));
+                Some(f)
+            }
+            None => None,
         };
-        let features = leaf(actor_run?)?.expect("the actor trunk is feed-forward");
-        let critic_features = leaf(critic_run?)?;
-        let (mean, log_std) = self.heads(&features)?;
+        let (mean, log_std) = self.heads(features.as_tensor())?;
         let value = match (&self.critic, critic_features) {
-            (Some((_, head)), Some(f)) => Some(head.forward(&f, false)?.squeeze(1)?),
+            (Some((_, head)), Some(f)) => Some(head.forward(f.as_tensor(), false)?.squeeze(1)?),
             _ => None,
         };
         Ok(TrainPass {
@@ -237,6 +227,24 @@ impl ActorCritic {
             },
             net: self,
             tapes,
+        })
+    }
+
+    /// [`Self::forward_train`] through candle's autograd graph on any device (the reference
+    /// the taped passes are tested against).
+    pub fn forward_train_graph(
+        &self,
+        x: &Tensor,
+        steps: usize,
+        batch: usize,
+        keep: Option<&Tensor>,
+        h0: &Hidden,
+    ) -> Result<TrainPass<'_>> {
+        let (out, _) = self.forward(x, steps, batch, keep, h0)?;
+        Ok(TrainPass {
+            out,
+            net: self,
+            tapes: Vec::new(),
         })
     }
 
@@ -269,8 +277,9 @@ impl ActorCritic {
 pub struct TrainPass<'a> {
     pub out: PolicyOut,
     net: &'a ActorCritic,
-    /// Taped trunks (actor first) with the leaf variable standing for their output features.
-    tapes: Vec<(MlpTape, Var)>,
+    /// Taped trunks (actor first) with the leaf variable standing for their output features;
+    /// empty for a pass through candle's graph.
+    tapes: Vec<(TrunkTape, Var)>,
 }
 
 impl TrainPass<'_> {
@@ -278,21 +287,21 @@ impl TrainPass<'_> {
     pub fn backward(self, loss: &Tensor) -> Result<GradStore> {
         let mut grads = loss.backward()?;
         let mut trunks = Vec::with_capacity(2);
-        let mlps = [
-            self.net.actor.feed_forward(),
-            self.net.critic.as_ref().and_then(|(t, _)| t.feed_forward()),
+        let nets = [
+            Some(&self.net.actor),
+            self.net.critic.as_ref().map(|(trunk, _)| trunk),
         ];
-        for ((tape, features), mlp) in self.tapes.into_iter().zip(mlps) {
-            let mlp = mlp.expect("only feed-forward trunks are taped");
+        for ((tape, features), trunk) in self.tapes.into_iter().zip(nets) {
+            let trunk = trunk.expect("a tape per trunk");
             // A loss that does not use a trunk gives it no gradient (Adam reads that as zero).
             if let Some(d_features) = grads.remove(features.as_tensor()) {
-                trunks.push((mlp, tape, d_features.flatten_all()?.to_vec1::<f32>()?));
+                trunks.push((trunk, tape, d_features.flatten_all()?.to_vec1::<f32>()?));
             }
         }
         let mut results = Vec::with_capacity(2);
         trunks
             .into_par_iter()
-            .map(|(mlp, tape, d)| mlp.backward(tape, d))
+            .map(|(trunk, tape, d)| trunk.backward(tape, d))
             .collect_into_vec(&mut results);
         for result in results {
             for (param, grad) in result? {

@@ -1,38 +1,62 @@
 //! The recurrent trunk: MLP → GRU → MLP, run one step (acting) or over stored sequences
 //! (training, backpropagation through time) with the hidden state reset at episode starts.
+//!
+//! Training on the CPU runs taped, with a hand-written backward pass through time
+//! ([`Trunk::forward_taped`], [`Trunk::backward`]; the GRU part is in [`super::gru_bptt`]);
+//! [`Trunk::forward`] is the candle graph, for acting, other devices and as the reference.
 
-use candle_core::{Result, Tensor};
+use candle_core::{Result, Tensor, Var};
 use candle_nn::{Init, VarBuilder};
 
-use super::mlp::Mlp;
+use super::gru_bptt::GruTape;
+use super::mlp::{Mlp, MlpTape, ParamGrads};
 use crate::kernels::gru_cell::gru_cell;
 use crate::kernels::ops::bias_act;
 
 /// GRU weights in PyTorch's layout and names (`weight_ih_l0: [3H × in]`, …, gates r, z, n).
 #[derive(Clone, Debug)]
 pub struct Gru {
-    w_ih_t: Tensor,
-    w_hh_t: Tensor,
-    b_ih: Tensor,
-    b_hh: Tensor,
-    width: usize,
+    /// `[3H × in]`, the variable itself (gradients are keyed by it).
+    pub(super) w_ih: Tensor,
+    /// `[3H × H]`.
+    pub(super) w_hh: Tensor,
+    pub(super) b_ih: Tensor,
+    pub(super) b_hh: Tensor,
+    pub(super) width: usize,
 }
 
 impl Gru {
+    /// Creates the four parameters under `vb` (values are set by [`super::init`]).
     pub fn new(in_dim: usize, width: usize, vb: VarBuilder) -> Result<Self> {
         let zero = Init::Const(0.0);
         Ok(Self {
-            w_ih_t: vb
-                .get_with_hints((3 * width, in_dim), "weight_ih_l0", zero)?
-                .t()?,
-            w_hh_t: vb
-                .get_with_hints((3 * width, width), "weight_hh_l0", zero)?
-                .t()?,
+            w_ih: vb.get_with_hints((3 * width, in_dim), "weight_ih_l0", zero)?,
+            w_hh: vb.get_with_hints((3 * width, width), "weight_hh_l0", zero)?,
             b_ih: vb.get_with_hints(3 * width, "bias_ih_l0", zero)?,
             b_hh: vb.get_with_hints(3 * width, "bias_hh_l0", zero)?,
             width,
         })
     }
+
+    /// Width of the input (the pre-MLP's output).
+    pub(super) fn in_dim(&self) -> usize {
+        self.w_ih.dims()[1]
+    }
+}
+
+/// What [`Trunk::backward`] needs from [`Trunk::forward_taped`].
+pub enum TrunkTape {
+    /// The tape of a feed-forward trunk's MLP.
+    FeedForward(MlpTape),
+    /// The tapes of pre-MLP, GRU and post-MLP (boxed: the enum stays small).
+    Recurrent(Box<RecurrentTape>),
+}
+
+/// Tapes of the three parts of a recurrent trunk.
+pub struct RecurrentTape {
+    pre: MlpTape,
+    gru: GruTape,
+    post: MlpTape,
 }
 
 /// Feed-forward or recurrent feature extractor.
@@ -44,6 +68,7 @@ pub struct Trunk {
 }
 
 impl Trunk {
+    /// A feed-forward trunk (`gru: None`) or MLP → GRU (width) → MLP (widths).
     pub fn new(
         in_dim: usize,
         hidden: &[usize],
@@ -67,6 +92,7 @@ impl Trunk {
         })
     }
 
+    /// Width of the output features.
     pub fn out_dim(&self) -> usize {
         match &self.recurrent {
             Some((_, post)) => post.out_dim(),
@@ -102,8 +128,9 @@ impl Trunk {
         let Some((cell, post)) = &self.recurrent else {
             return Ok((features, None));
         };
+        let (w_ih_t, w_hh_t) = (cell.w_ih.t()?, cell.w_hh.t()?);
         // Input projections of all steps in one matrix product.
-        let gi = bias_act(&features.matmul(&cell.w_ih_t)?, &cell.b_ih, false)?;
+        let gi = bias_act(&features.matmul(&w_ih_t)?, &cell.b_ih, false)?;
         let seq = gi.reshape((steps, batch, 3 * cell.width))?;
         let mut h = match h0 {
             Some(h) => h.clone(),
@@ -114,11 +141,75 @@ impl Trunk {
             if let Some(keep) = keep {
                 h = h.broadcast_mul(&keep.get(t)?)?;
             }
-            let gh = bias_act(&h.matmul(&cell.w_hh_t)?, &cell.b_hh, false)?;
+            let gh = bias_act(&h.matmul(&w_hh_t)?, &cell.b_hh, false)?;
             h = gru_cell(&seq.get(t)?, &gh, &h)?;
             outs.push(h.clone());
         }
         let stacked = Tensor::stack(&outs, 0)?.reshape((steps * batch, ()))?;
         Ok((post.forward(&stacked)?, Some(h)))
+    }
+
+    /// [`Self::forward`] on host memory (CPU, f32) for [`Self::backward`]: the features as a
+    /// leaf variable (the loss's gradient with respect to it is what [`Self::backward`]
+    /// takes) and the tape. Same arguments and semantics as [`Self::forward`]; the final
+    /// hidden state is not returned (training does not use it).
+    pub fn forward_taped(
+        &self,
+        x: &Tensor,
+        steps: usize,
+        batch: usize,
+        keep: Option<&Tensor>,
+        h0: Option<&Tensor>,
+    ) -> Result<(Var, TrunkTape)> {
+        let Some((cell, post)) = &self.recurrent else {
+            let (out, tape) = self.pre.forward_taped(x)?;
+            return Ok((out, TrunkTape::FeedForward(tape)));
+        };
+        let (rows, _) = x.dims2()?;
+        if rows != steps * batch {
+            candle_core::bail!("trunk: {rows} rows for {steps} steps × {batch} sequences");
+        }
+        let host = |t: Option<&Tensor>| t.map(|t| t.flatten_all()?.to_vec1::<f32>()).transpose();
+        let (keep, h0) = (host(keep)?, host(h0)?);
+        let pre = self
+            .pre
+            .forward_host(x.flatten_all()?.to_vec1::<f32>()?, rows)?;
+        let (gru, outputs) =
+            cell.forward_host(pre.output(), steps, batch, keep.as_deref(), h0.as_deref())?;
+        let post_tape = post.forward_host(outputs, rows)?;
+        let out = Var::from_vec(
+            post_tape.output().to_vec(),
+            (rows, post.out_dim()),
+            x.device(),
+        )?;
+        let tape = RecurrentTape {
+            pre,
+            gru,
+            post: post_tape,
+        };
+        Ok((out, TrunkTape::Recurrent(Box::new(tape))))
+    }
+
+    /// Backward pass of [`Self::forward_taped`] from `d_out` (the loss gradient of the
+    /// features, `[rows × out]` on the host): every parameter's gradient as (parameter,
+    /// gradient).
+    pub fn backward(&self, tape: TrunkTape, d_out: Vec<f32>) -> Result<ParamGrads> {
+        match (tape, &self.recurrent) {
+            (TrunkTape::FeedForward(tape), None) => self.pre.backward(tape, d_out),
+            (TrunkTape::Recurrent(tape), Some((cell, post))) => {
+                let RecurrentTape {
+                    pre,
+                    gru,
+                    post: post_tape,
+                } = *tape;
+                let (mut grads, d_outputs) = post.backward_host(post_tape, d_out, true)?;
+                let d_outputs = d_outputs.expect("asked for the input gradient");
+                let (gru_grads, d_features) = cell.backward_host(gru, pre.output(), &d_outputs)?;
+                grads.extend(gru_grads);
+                grads.extend(self.pre.backward(pre, d_features)?);
+                Ok(grads)
+            }
+            _ => candle_core::bail!("trunk backward: the tape is of another kind of trunk"),
+        }
     }
 }

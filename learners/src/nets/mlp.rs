@@ -1,10 +1,11 @@
 //! Dense layers and ELU MLPs on the fused bias + ELU kernel.
 //!
-//! Two ways to train an [`Mlp`]: inside candle's autograd graph ([`Mlp::forward`], used by the
-//! recurrent trunk and on GPUs), or — on the CPU — with a taped forward pass and a hand-written
-//! backward pass ([`Mlp::forward_taped`], [`Mlp::backward`]). The second skips candle's per-node
-//! bookkeeping (a zero tensor plus an add for every gradient, one thread for the graph walk),
-//! which was a third of a PPO minibatch update.
+//! Two ways to train an [`Mlp`]: inside candle's autograd graph ([`Mlp::forward`], also used
+//! for acting, on GPUs and as the reference in tests), or — on the CPU — with a taped forward
+//! pass and a hand-written backward pass ([`Mlp::forward_taped`], [`Mlp::backward`]; the
+//! recurrent trunk chains their host-level forms around its GRU). The second skips candle's
+//! per-node bookkeeping (a zero tensor plus an add for every gradient, one thread for the graph
+//! walk), which was a third of a PPO minibatch update.
 
 use candle_core::{Result, Tensor, Var};
 use candle_nn::{Init, VarBuilder};
@@ -43,6 +44,9 @@ impl Linear {
     }
 }
 
+/// Parameter gradients of a hand-written backward pass, as (parameter, gradient) pairs.
+pub type ParamGrads = Vec<(Tensor, Tensor)>;
+
 /// What [`Mlp::backward`] needs from a taped forward pass: the input and every layer's ELU
 /// output, plus host copies of the weights the pass used.
 pub struct MlpTape {
@@ -50,6 +54,13 @@ pub struct MlpTape {
     input: Vec<f32>,
     outputs: Vec<Vec<f32>>,
     weights: Vec<Vec<f32>>,
+}
+
+impl MlpTape {
+    /// The MLP's output `[rows × out]` (its input when it has no layers).
+    pub(crate) fn output(&self) -> &[f32] {
+        self.outputs.last().unwrap_or(&self.input)
+    }
 }
 
 /// A stack of ELU layers.
@@ -60,6 +71,7 @@ pub struct Mlp {
 }
 
 impl Mlp {
+    /// ELU layers of `widths` on `in_dim` inputs (no layers: the identity), under `vb`.
     pub fn new(in_dim: usize, widths: &[usize], vb: VarBuilder) -> Result<Self> {
         let mut layers = Vec::with_capacity(widths.len());
         let mut last = in_dim;
@@ -73,10 +85,12 @@ impl Mlp {
         })
     }
 
+    /// Width of the output.
     pub fn out_dim(&self) -> usize {
         self.out_dim
     }
 
+    /// `x: [rows × in]` → `[rows × out]` in candle's graph.
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
         let mut h = x.clone();
         for layer in &self.layers {
@@ -89,10 +103,22 @@ impl Mlp {
     /// `[rows × out]` as a leaf variable (the loss's gradient with respect to it is what
     /// [`Self::backward`] takes) and the tape.
     pub fn forward_taped(&self, x: &Tensor) -> Result<(Var, MlpTape)> {
-        let (rows, in_dim) = x.dims2()?;
+        let (rows, _) = x.dims2()?;
+        let tape = self.forward_host(x.flatten_all()?.to_vec1::<f32>()?, rows)?;
+        let out = Var::from_vec(tape.output().to_vec(), (rows, self.out_dim), x.device())?;
+        Ok((out, tape))
+    }
+
+    /// [`Self::forward_taped`] on a host matrix `input: [rows × in]` (row-major), for trunks
+    /// that chain an MLP with other taped layers; the output is [`MlpTape::output`].
+    pub(crate) fn forward_host(&self, input: Vec<f32>, rows: usize) -> Result<MlpTape> {
+        let in_dim = self.layers.first().map_or(self.out_dim, Linear::in_dim);
+        if input.len() != rows * in_dim {
+            candle_core::bail!("mlp: {} inputs for {rows} rows of {in_dim}", input.len());
+        }
         let mut tape = MlpTape {
             rows,
-            input: x.flatten_all()?.to_vec1::<f32>()?,
+            input,
             outputs: Vec::with_capacity(self.layers.len()),
             weights: Vec::with_capacity(self.layers.len()),
         };
@@ -117,16 +143,25 @@ impl Mlp {
             tape.weights.push(weight);
             width = out;
         }
-        let last = tape.outputs.last().unwrap_or(&tape.input).clone();
-        let out = Var::from_vec(last, (rows, width), x.device())?;
-        Ok((out, tape))
+        Ok(tape)
     }
 
     /// Backward pass of a taped forward pass: from `d_out` (the loss gradient of its output,
     /// `[rows × out]` on the host), the weight and bias gradients as (parameter, gradient).
-    pub fn backward(&self, tape: MlpTape, d_out: Vec<f32>) -> Result<Vec<(Tensor, Tensor)>> {
+    pub fn backward(&self, tape: MlpTape, d_out: Vec<f32>) -> Result<ParamGrads> {
+        Ok(self.backward_host(tape, d_out, false)?.0)
+    }
+
+    /// [`Self::backward`], plus the gradient of the input (`[rows × in]`) when `input_grad`:
+    /// a trunk that feeds this MLP from another taped layer continues the backward pass with
+    /// it. Without layers, the input gradient is `d_out` itself.
+    pub(crate) fn backward_host(
+        &self,
+        tape: MlpTape,
+        d_out: Vec<f32>,
+        input_grad: bool,
+    ) -> Result<(ParamGrads, Option<Vec<f32>>)> {
         let rows = tape.rows;
-        let device = self.layers[0].weight.device().clone();
         let mut grads = Vec::with_capacity(2 * self.layers.len());
         let mut d_y = d_out;
         if d_y.len() != rows * self.out_dim {
@@ -150,7 +185,7 @@ impl Mlp {
                 false,
             );
             let d_bias = column_sum(&d_z, out);
-            if l > 0 {
+            if l > 0 || input_grad {
                 d_y.resize(rows * in_dim, 0.0);
                 matmul(
                     &mut d_y,
@@ -159,13 +194,14 @@ impl Mlp {
                     false,
                 );
             }
+            let device = layer.weight.device();
             grads.push((
                 layer.weight.clone(),
-                Tensor::from_vec(d_weight, (in_dim, out), &device)?,
+                Tensor::from_vec(d_weight, (in_dim, out), device)?,
             ));
-            grads.push((layer.bias.clone(), Tensor::from_vec(d_bias, out, &device)?));
+            grads.push((layer.bias.clone(), Tensor::from_vec(d_bias, out, device)?));
         }
-        Ok(grads)
+        Ok((grads, input_grad.then_some(d_y)))
     }
 }
 

@@ -2,6 +2,7 @@
 
 pub mod actor_critic;
 pub mod gru;
+pub mod gru_bptt;
 pub mod init;
 pub mod mlp;
 
