@@ -8,4 +8,5 @@ pub mod shadow_hand;
 mod shadow_hand_figures;
 pub mod urdf;
 
+pub use mjcf::import::{scene_from_mjcf, scene_from_mjcf_file, MjcfError, MjcfImportOptions};
 pub use shadow_hand::{shadow_hand_scene, HandMount, HandOptions};

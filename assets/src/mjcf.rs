@@ -24,6 +24,8 @@
 //!   relative to each other.
 
 pub mod collision;
+/// MJCF → Scene import (the other direction).
+pub mod import;
 
 use std::fmt::Write as _;
 

@@ -11,6 +11,7 @@ use inhand::assets::shadow_hand::HandMount;
 use inhand::assets::urdf::{
     load_mesh_hulls, read_gains_file, scene_from_urdf_file, scene_to_urdf, UrdfImportOptions,
 };
+use inhand::assets::{scene_from_mjcf_file, MjcfImportOptions};
 use inhand::backends::{compiled_backends, factory};
 use inhand::core::glam::DVec3;
 use inhand::core::layout::ModelLayout;
@@ -34,22 +35,27 @@ pub enum BuiltinScene {
 /// Which scene a subcommand runs.
 #[derive(Args, Clone, Debug)]
 pub struct SceneArgs {
-    /// Built-in scene (ignored with --urdf).
+    /// Built-in scene (ignored with --urdf or --mjcf).
     #[arg(long, value_enum, default_value = "up")]
     pub scene: BuiltinScene,
     /// Any robot as URDF instead (fixed base at the origin, or the URDF's own `world` link; a
     /// position servo per revolute or prismatic joint, its gains derived from the joint's
     /// inertia unless --gains gives them).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "mjcf")]
     pub urdf: Option<PathBuf>,
+    /// Any robot as MJCF (MuJoCo XML) instead: its bodies, hinge/slide/free joints, geoms,
+    /// `<position>` servos (`<motor>`s become servos with derived gains), fixed-tendon
+    /// couplings and sites; unsupported elements are errors naming their line.
+    #[arg(long, value_name = "FILE")]
+    pub mjcf: Option<PathBuf>,
     /// With --urdf: servo gains per joint, a JSON object `{"JOINT": {"kp": N, "kd": N}, ...}`
     /// (N·m/rad and N·m·s/rad, or N/m and N·s/m on a slide; either may be left out and is
     /// then derived).
     #[arg(long, value_name = "FILE")]
     pub gains: Option<PathBuf>,
-    /// With --urdf: a directory searched for `package://PKG/...` meshes (holding `PKG/`, or
-    /// being `PKG` itself) and, after the URDF's own directory, for relative mesh paths.
-    /// Repeatable; searched in the order given.
+    /// With --urdf or --mjcf: a directory searched for `package://PKG/...` meshes (holding
+    /// `PKG/`, or being `PKG` itself) and, after the URDF's (MJCF's mesh) directory, for
+    /// relative mesh paths. Repeatable; searched in the order given.
     #[arg(long = "package-path", value_name = "DIR")]
     pub package_paths: Vec<PathBuf>,
 }
@@ -59,11 +65,14 @@ impl SceneArgs {
         if let Some(path) = &self.urdf {
             return urdf_scene(path, &self.package_paths, self.gains.as_deref());
         }
-        if !self.package_paths.is_empty() {
-            bail!("--package-path only applies to --urdf");
-        }
         if self.gains.is_some() {
             bail!("--gains only applies to --urdf");
+        }
+        if let Some(path) = &self.mjcf {
+            return mjcf_scene(path, &self.package_paths);
+        }
+        if !self.package_paths.is_empty() {
+            bail!("--package-path only applies to --urdf and --mjcf");
         }
         Ok(hand_scene(&builtin_config(self.scene)))
     }
@@ -92,6 +101,23 @@ pub fn urdf_scene(
         ..UrdfImportOptions::default()
     };
     scene_from_urdf_file(path, &options, Some(&load_mesh_hulls))
+        .with_context(|| format!("importing {}", path.display()))
+}
+
+/// The scene `--mjcf FILE [--package-path DIR]...` describes: the default import options,
+/// mesh files (relative to the file's `meshdir`, then the package paths) decomposed into
+/// convex pieces by V-HACD ([`load_mesh_hulls`]).
+pub fn mjcf_scene(path: &Path, package_paths: &[PathBuf]) -> anyhow::Result<Scene> {
+    for dir in package_paths {
+        if !dir.is_dir() {
+            bail!("--package-path {}: not a directory", dir.display());
+        }
+    }
+    let options = MjcfImportOptions {
+        package_paths: package_paths.to_vec(),
+        ..MjcfImportOptions::default()
+    };
+    scene_from_mjcf_file(path, &options, Some(&load_mesh_hulls))
         .with_context(|| format!("importing {}", path.display()))
 }
 

@@ -1,0 +1,290 @@
+//! `<actuator>` (position servos; motors as derived servos) and `<tendon><fixed>` couplings.
+//!
+//! A fixed tendon of two joints `L = c_f·q_f + c_l·q_l` with `stiffness k`, `damping d` and
+//! spring length 0 stores `½·k·L² = ½·(k·c_f²)·(q_f − r·q_l)²` with `r = −c_l/c_f`: the
+//! [`JointCoupling`] with follower `q_f` (the first joint), leader `q_l`, ratio `r`,
+//! stiffness `k·c_f²` and damping `d·c_f²`. `inhand export` writes couplings exactly so.
+
+use inhand_core::scene::{Actuator, JointCoupling, JointKind, Scene};
+
+use super::defaults::{Defaults, MAIN};
+use super::xml::{Attrs, Element, IGNORED_EVERYWHERE};
+use super::{Ctx, MjcfError, MjcfImportOptions};
+use crate::urdf::joint_inertia_ranges;
+
+/// Reads `<tendon>`: fixed tendons become couplings; spatial ones are errors.
+pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result<(), MjcfError> {
+    for t in &el.children {
+        if t.name != "fixed" {
+            return Err(MjcfError::UnsupportedElement {
+                element: t.name.clone(),
+                line: t.line,
+                hint: ": only fixed tendons (joint couplings) are supported".into(),
+            });
+        }
+        let class = Defaults::class_of(t, MAIN);
+        let a = Attrs::new(t, ctx.defaults.get(class, "tendon", t)?);
+        a.str("class");
+        let name = a.str("name").map_or_else(
+            || format!("tendon{}", scene.couplings.len()),
+            str::to_string,
+        );
+        let stiffness = a.non_negative("stiffness", 0.0)?;
+        let damping = a.non_negative("damping", 0.0)?;
+        if let Some(l) = a.list("springlength", 1, 2)? {
+            if l.iter().any(|v| *v != 0.0 && *v != -1.0) {
+                return Err(a.invalid("springlength", "only a rest length of 0 is supported"));
+            }
+        }
+        if a.tristate("limited")? == Some(true) || a.str("range").is_some() {
+            let key = if a.str("range").is_some() {
+                "range"
+            } else {
+                "limited"
+            };
+            return Err(a.invalid(key, "tendon limits are not supported"));
+        }
+        if a.float("frictionloss")?.is_some_and(|f| f != 0.0) {
+            return Err(a.invalid("frictionloss", "tendon friction is not supported"));
+        }
+        a.finish(&[IGNORED_EVERYWHERE, &["limited"]].concat())?;
+        let mut terms = Vec::new();
+        for j in &t.children {
+            if j.name != "joint" {
+                return Err(MjcfError::UnsupportedElement {
+                    element: j.name.clone(),
+                    line: j.line,
+                    hint: ": a fixed tendon holds <joint> terms".into(),
+                });
+            }
+            let ja = Attrs::new(j, None);
+            let joint = ja
+                .str("joint")
+                .ok_or_else(|| ja.invalid("joint", "a tendon term names a joint"))?
+                .to_string();
+            let coef = ja.float("coef")?.unwrap_or(1.0);
+            ja.finish(&[])?;
+            if !scene.scalar_joints().any(|(_, s)| s.name() == joint) {
+                return Err(MjcfError::UnknownReference {
+                    element: "joint".into(),
+                    kind: "hinge or slide joint",
+                    name: joint,
+                    line: j.line,
+                });
+            }
+            terms.push((joint, coef));
+        }
+        if stiffness == 0.0 && damping == 0.0 {
+            log::warn!(
+                "tendon `{name}` (line {}) has no stiffness or damping: it couples nothing, skipped",
+                t.line
+            );
+            continue;
+        }
+        let [(follower, cf), (leader, cl)] =
+            <[(String, f64); 2]>::try_from(terms).map_err(|_| MjcfError::Structure {
+                line: t.line,
+                message: format!(
+                    "tendon `{name}`: a coupling is a fixed tendon of exactly two joints"
+                ),
+            })?;
+        if cf == 0.0 || stiffness == 0.0 {
+            return Err(MjcfError::Structure {
+                line: t.line,
+                message: format!(
+                    "tendon `{name}`: a coupling needs a stiffness and a non-zero first coef"
+                ),
+            });
+        }
+        scene.couplings.push(JointCoupling {
+            name,
+            follower,
+            leader,
+            ratio: -cl / cf,
+            stiffness_nm_per_rad: stiffness * cf * cf,
+            damping_nm_s_per_rad: damping * cf * cf,
+        });
+    }
+    Ok(())
+}
+
+/// Reads `<actuator>` into scene actuators; returns the indices of those that were motors
+/// (their gains are derived once the whole tree is known).
+pub(super) fn read_actuators(
+    ctx: &Ctx,
+    el: &Element,
+    scene: &mut Scene,
+) -> Result<Vec<usize>, MjcfError> {
+    let mut motors = Vec::new();
+    for act in &el.children {
+        let motor = match act.name.as_str() {
+            "position" => false,
+            "motor" => true,
+            other => {
+                return Err(MjcfError::UnsupportedElement {
+                    element: other.to_string(),
+                    line: act.line,
+                    hint: ": position and motor actuators are supported".into(),
+                })
+            }
+        };
+        let class = Defaults::class_of(act, MAIN);
+        let a = Attrs::new(act, ctx.defaults.get(class, &act.name, act)?);
+        a.str("class");
+        let name = a.str("name").map_or_else(
+            || format!("actuator{}", scene.actuators.len()),
+            str::to_string,
+        );
+        for key in [
+            "tendon",
+            "site",
+            "body",
+            "jointinparent",
+            "cranksite",
+            "slidersite",
+        ] {
+            if a.str(key).is_some() {
+                return Err(a.invalid(key, "only joint transmissions are supported"));
+            }
+        }
+        let joint = a
+            .str("joint")
+            .ok_or_else(|| a.invalid("joint", "an actuator needs a joint"))?
+            .to_string();
+        let Some((kind, range)) = scene
+            .scalar_joints()
+            .find(|(_, j)| j.name() == joint)
+            .map(|(_, j)| (j.kind(), j.range()))
+        else {
+            return Err(MjcfError::UnknownReference {
+                element: act.name.clone(),
+                kind: "hinge or slide joint",
+                name: joint,
+                line: act.line,
+            });
+        };
+        if scene.actuators.iter().any(|x| x.joint == joint) {
+            return Err(a.invalid("joint", "a second actuator on this joint"));
+        }
+        let gear = match a.list("gear", 1, 6)? {
+            None => 1.0,
+            Some(g) if g[0] > 0.0 && g[1..].iter().all(|v| *v == 0.0) => g[0],
+            Some(_) => return Err(a.invalid("gear", "only a positive scalar gear is supported")),
+        };
+        let ctrl_range = a.array::<2>("ctrlrange")?;
+        let ctrl_limited = a
+            .tristate("ctrllimited")?
+            .unwrap_or(ctx.compiler.autolimits && ctrl_range.is_some());
+        let ctrl_range = match (ctrl_limited, ctrl_range) {
+            (true, Some([lo, hi])) if lo <= hi => Some([lo, hi]),
+            (true, Some(_)) => return Err(a.invalid("ctrlrange", "needs lower <= upper")),
+            (true, None) => return Err(a.invalid("ctrllimited", "needs a ctrlrange")),
+            (false, _) => None,
+        };
+        let force_range = a.array::<2>("forcerange")?;
+        let force_limited = a
+            .tristate("forcelimited")?
+            .unwrap_or(ctx.compiler.autolimits && force_range.is_some());
+        let force_limit = match (force_limited, force_range) {
+            (true, Some([lo, hi])) if lo < 0.0 && hi > 0.0 && lo == -hi => Some(hi * gear),
+            (true, Some(_)) => {
+                return Err(a.invalid("forcerange", "only a symmetric range -f..f is supported"))
+            }
+            (true, None) => return Err(a.invalid("forcelimited", "needs a forcerange")),
+            (false, _) => None,
+        };
+        let joint_limit = ctx.joint_force_limits.borrow().get(&joint).copied();
+        let unit = match kind {
+            JointKind::Revolute => std::f64::consts::TAU,
+            JointKind::Prismatic => 1.0,
+        };
+        let (kp, kd, force, targets) = if motor {
+            let from_ctrl = ctrl_range.map(|[lo, hi]| gear * lo.abs().max(hi.abs()));
+            let force = force_limit.or(from_ctrl).or(joint_limit);
+            log::warn!(
+                "<motor> `{name}` (line {}) drives `{joint}` with torque; scene actuators are \
+                 position servos: imported as one with derived gains",
+                act.line
+            );
+            (0.0, 0.0, force, range.unwrap_or([-unit, unit]))
+        } else {
+            let kp = a.float("kp")?.unwrap_or(1.0);
+            let kv = a.non_negative("kv", 0.0)?;
+            if kp <= 0.0 {
+                return Err(a.invalid("kp", "must be > 0"));
+            }
+            for key in ["dampratio", "timeconst", "inheritrange"] {
+                if a.float(key)?.is_some_and(|v| v != 0.0) {
+                    return Err(a.invalid(key, "not supported; give kv and ctrlrange"));
+                }
+            }
+            let targets = ctrl_range
+                .map(|r| r.map(|v| v / gear))
+                .or(range)
+                .unwrap_or([-unit, unit]);
+            (
+                kp * gear * gear,
+                kv * gear * gear,
+                force_limit.or(joint_limit),
+                targets,
+            )
+        };
+        a.finish(
+            &[
+                IGNORED_EVERYWHERE,
+                &["actlimited", "actrange", "actearly", "lengthrange"],
+            ]
+            .concat(),
+        )?;
+        if motor {
+            motors.push(scene.actuators.len());
+        }
+        scene.actuators.push(Actuator {
+            name,
+            joint,
+            kp_nm_per_rad: kp,
+            kd_nm_s_per_rad: kd,
+            force_limit_nm: force.unwrap_or(ctx.options.unlimited_force),
+            target_range_rad: targets,
+        });
+    }
+    Ok(motors)
+}
+
+/// Gives the servos that were motors the URDF importer's derived gains (see
+/// [`crate::urdf::gains`]): `kp = min(I_max·ω², I_min·ω_cap²)`, `kd = 2ζ·√(kp·I_max)`.
+pub(super) fn derive_motor_gains(
+    scene: &mut Scene,
+    motors: &[usize],
+    options: &MjcfImportOptions,
+) -> Result<(), MjcfError> {
+    if motors.is_empty() {
+        return Ok(());
+    }
+    for (what, v) in [
+        ("servo_bandwidth_rad_s", options.servo_bandwidth_rad_s),
+        ("max_servo_omega_dt", options.max_servo_omega_dt),
+        ("servo_damping_ratio", options.servo_damping_ratio),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(MjcfError::InvalidOption { what, value: v });
+        }
+    }
+    let inertias = joint_inertia_ranges(scene);
+    let names: Vec<String> = scene
+        .scalar_joints()
+        .map(|(_, j)| j.name().to_string())
+        .collect();
+    let omega_cap = options.max_servo_omega_dt / scene.options.timestep_s;
+    let omega = options.servo_bandwidth_rad_s.min(omega_cap);
+    for &m in motors {
+        let a = &mut scene.actuators[m];
+        let [lightest, heaviest] = names
+            .iter()
+            .position(|n| *n == a.joint)
+            .map_or([0.0, 0.0], |j| inertias[j]);
+        a.kp_nm_per_rad = (heaviest * omega * omega).min(lightest * omega_cap * omega_cap);
+        a.kd_nm_s_per_rad = 2.0 * options.servo_damping_ratio * (a.kp_nm_per_rad * heaviest).sqrt();
+    }
+    Ok(())
+}

@@ -1,0 +1,481 @@
+//! MJCF import: our own exports read back as the same scene (every built-in scene, plus an
+//! object with a convex hull), the hand-written fixtures `mjcf_classes.xml` and `mjcf_arm.xml`
+//! imported as their text says, and malformed input as errors that name the line.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use glam::{DQuat, DVec3};
+use inhand_assets::mjcf::scene_to_mjcf;
+use inhand_assets::scenes::{hand_scene, HandSceneConfig, ObjectSpec};
+use inhand_assets::urdf::{cylinder_hull, load_mesh_hulls};
+use inhand_assets::{
+    scene_from_mjcf, scene_from_mjcf_file, HandMount, MjcfError, MjcfImportOptions,
+};
+use inhand_core::math::Pose;
+use inhand_core::scene::{ConvexMesh, Geom, Joint, Scene, Shape};
+
+const TOL: f64 = 1e-9;
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+fn import_text(text: &str) -> Result<Scene, MjcfError> {
+    scene_from_mjcf(text, &MjcfImportOptions::default(), None)
+}
+
+fn import_fixture(name: &str) -> Scene {
+    scene_from_mjcf_file(
+        &fixture(name),
+        &MjcfImportOptions::default(),
+        Some(&load_mesh_hulls),
+    )
+    .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// The built-in scenes of `inhand --scene` (up, down-table, down-air, hand) and a scene with
+/// a convex-hull object.
+fn builtin_scenes() -> Vec<(&'static str, Scene)> {
+    let up = HandSceneConfig::palm_up_with_cube();
+    let mut hand = up.clone();
+    hand.object = None;
+    let down = |table: bool| {
+        let mut c = HandSceneConfig::palm_up_with_cube();
+        c.hand.mount = HandMount::PalmDown;
+        c.table = table;
+        c.object = Some(ObjectSpec::cube(
+            0.05,
+            0.1,
+            Pose::from_position(DVec3::new(0.075, 0.0, -0.06)),
+        ));
+        c
+    };
+    let mut hull = HandSceneConfig::palm_up_with_cube();
+    if let Some(o) = hull.object.as_mut() {
+        o.shapes = vec![(
+            Shape::ConvexHull(Arc::new(cylinder_hull(0.025, 0.06, 12))),
+            Pose::new(DVec3::new(0.0, 0.0, 0.01), DQuat::from_rotation_x(0.3)),
+        )];
+    }
+    vec![
+        ("up", hand_scene(&up)),
+        ("down-table", hand_scene(&down(true))),
+        ("down-air", hand_scene(&down(false))),
+        ("hand", hand_scene(&hand)),
+        ("hull-object", hand_scene(&hull)),
+    ]
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= TOL * (1.0 + a.abs().max(b.abs()))
+}
+
+fn close_vec(a: DVec3, b: DVec3) -> bool {
+    (0..3).all(|i| close(a[i], b[i]))
+}
+
+fn close_pose(a: &Pose, b: &Pose) -> bool {
+    close_vec(a.position_m, b.position_m) && a.rotation.dot(b.rotation).abs() > 1.0 - TOL
+}
+
+fn same_hull(a: &ConvexMesh, b: &ConvexMesh) -> bool {
+    // Same vertex set (the reader may reorder and re-triangulate).
+    a.vertices_m.len() == b.vertices_m.len()
+        && a.vertices_m
+            .iter()
+            .all(|v| b.vertices_m.iter().any(|w| close_vec(*v, *w)))
+}
+
+fn same_geom(a: &Geom, b: &Geom) -> Result<(), String> {
+    let shape = match (&a.shape, &b.shape) {
+        (Shape::Sphere { radius_m: x }, Shape::Sphere { radius_m: y }) => close(*x, *y),
+        (
+            Shape::Capsule {
+                radius_m: r1,
+                half_length_m: h1,
+            },
+            Shape::Capsule {
+                radius_m: r2,
+                half_length_m: h2,
+            },
+        ) => close(*r1, *r2) && close(*h1, *h2),
+        (Shape::Box { half_extents_m: x }, Shape::Box { half_extents_m: y }) => close_vec(*x, *y),
+        (Shape::ConvexHull(x), Shape::ConvexHull(y)) => same_hull(x, y),
+        (Shape::Plane, Shape::Plane) => true,
+        _ => false,
+    };
+    let ok = a.name == b.name
+        && shape
+        && close_pose(&a.pose, &b.pose)
+        && close(a.friction, b.friction)
+        && a.collision_group == b.collision_group
+        && a.collision_mask == b.collision_mask;
+    ok.then_some(())
+        .ok_or_else(|| format!("geom {a:?}\n  vs {b:?}"))
+}
+
+/// Everything the scene holds, within [`TOL`] (colours are not exported, so not compared).
+fn assert_same_scene(a: &Scene, b: &Scene) {
+    assert_eq!(a.name, b.name);
+    let (o, p) = (&a.options, &b.options);
+    assert!(close(o.timestep_s, p.timestep_s) && close_vec(o.gravity_m_s2, p.gravity_m_s2));
+    assert_eq!(
+        (o.substeps, o.solver_iterations),
+        (p.substeps, p.solver_iterations)
+    );
+    assert_eq!(a.bodies.len(), b.bodies.len());
+    for (x, y) in a.bodies.iter().zip(&b.bodies) {
+        let what = &x.name;
+        assert_eq!((&x.name, x.parent), (&y.name, y.parent));
+        assert!(close_pose(&x.pose_in_parent, &y.pose_in_parent), "{what}");
+        match (&x.joint, &y.joint) {
+            (Joint::Fixed, Joint::Fixed) => {}
+            (Joint::Free(f), Joint::Free(g)) => {
+                assert!(f.name == g.name && close(f.damping, g.damping), "{what}")
+            }
+            (j, k) => {
+                let (j, k) = (j.as_scalar().unwrap(), k.as_scalar().unwrap());
+                assert_eq!((j.name(), j.kind()), (k.name(), k.kind()), "{what}");
+                assert!(close_vec(j.axis(), k.axis()), "{what}");
+                match (j.range(), k.range()) {
+                    (None, None) => {}
+                    (Some(r), Some(s)) => assert!(close(r[0], s[0]) && close(r[1], s[1])),
+                    other => panic!("{what}: ranges {other:?}"),
+                }
+                assert!(close(j.damping(), k.damping()), "{what}");
+                assert!(close(j.armature(), k.armature()), "{what}");
+                assert!(close(j.friction_loss(), k.friction_loss()), "{what}");
+            }
+        }
+        let (i, k) = (&x.inertial, &y.inertial);
+        assert!(close(i.mass_kg, k.mass_kg), "{what}: {i:?} vs {k:?}");
+        assert!(close_vec(i.com_m, k.com_m), "{what}");
+        let tensor = |i: &inhand_core::scene::Inertial| {
+            inhand_core::inertia::inertia_tensor(i).to_cols_array()
+        };
+        let (t, u) = (tensor(i), tensor(k));
+        assert!((0..9).all(|n| close(t[n], u[n])), "{what}: {t:?} vs {u:?}");
+        assert_eq!(x.geoms.len(), y.geoms.len(), "{what}");
+        for (g, h) in x.geoms.iter().zip(&y.geoms) {
+            same_geom(g, h).unwrap();
+        }
+        assert_eq!(x.sites.len(), y.sites.len(), "{what}");
+        for (s, t) in x.sites.iter().zip(&y.sites) {
+            assert!(s.name == t.name && close_pose(&s.pose, &t.pose), "{what}");
+        }
+    }
+    assert_eq!(a.static_geoms.len(), b.static_geoms.len());
+    for (g, h) in a.static_geoms.iter().zip(&b.static_geoms) {
+        same_geom(g, h).unwrap();
+    }
+    assert_eq!(a.actuators.len(), b.actuators.len());
+    for (x, y) in a.actuators.iter().zip(&b.actuators) {
+        assert!(
+            x.name == y.name
+                && x.joint == y.joint
+                && close(x.kp_nm_per_rad, y.kp_nm_per_rad)
+                && close(x.kd_nm_s_per_rad, y.kd_nm_s_per_rad)
+                && close(x.force_limit_nm, y.force_limit_nm)
+                && close(x.target_range_rad[0], y.target_range_rad[0])
+                && close(x.target_range_rad[1], y.target_range_rad[1]),
+            "{x:?} vs {y:?}"
+        );
+    }
+    assert_eq!(a.couplings.len(), b.couplings.len());
+    for (x, y) in a.couplings.iter().zip(&b.couplings) {
+        assert!(
+            x.name == y.name
+                && x.follower == y.follower
+                && x.leader == y.leader
+                && close(x.ratio, y.ratio)
+                && close(x.stiffness_nm_per_rad, y.stiffness_nm_per_rad)
+                && close(x.damping_nm_s_per_rad, y.damping_nm_s_per_rad),
+            "{x:?} vs {y:?}"
+        );
+    }
+}
+
+#[test]
+fn every_builtin_scene_round_trips_through_our_mjcf() {
+    for (name, scene) in builtin_scenes() {
+        // MJCF has no control period: the substeps are the importer's choice.
+        let options = MjcfImportOptions {
+            substeps: scene.options.substeps,
+            ..MjcfImportOptions::default()
+        };
+        let import = |text: &str| scene_from_mjcf(text, &options, None);
+        let text = scene_to_mjcf(&scene).unwrap();
+        let back = import(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_same_scene(&scene, &back);
+        // And once more: export → import is a fixed point.
+        let again = import(&scene_to_mjcf(&back).unwrap()).unwrap();
+        assert_same_scene(&back, &again);
+        println!(
+            "{name}: {} bodies, {} actuators, {} couplings round-trip",
+            back.bodies.len(),
+            back.actuators.len(),
+            back.couplings.len()
+        );
+    }
+}
+
+#[test]
+fn classes_fixture_imports_as_written() {
+    let s = import_fixture("mjcf_classes.xml");
+    assert_eq!(s.name, "classes");
+    assert!(close(s.options.timestep_s, 0.002) && s.options.solver_iterations == 8);
+    let names: Vec<&str> = s.bodies.iter().map(|b| b.name.as_str()).collect();
+    assert_eq!(names, ["base", "pan", "palm", "left", "right"]);
+    assert_eq!(s.static_geoms.len(), 1);
+    assert!(matches!(s.static_geoms[0].shape, Shape::Plane));
+    // childclass="arm": a hinge about z, range ±90° in rad, damping and armature from main.
+    let Joint::Revolute(pan) = &s.bodies[1].joint else {
+        panic!("{:?}", s.bodies[1].joint)
+    };
+    assert!(close(
+        pan.range_rad.unwrap()[1],
+        std::f64::consts::FRAC_PI_2
+    ));
+    assert!(close(pan.damping_nm_s_per_rad, 0.5) && close(pan.armature_kg_m2, 0.01));
+    // childclass="finger" (inherits arm, main): a slide along x, damping overridden.
+    for b in [3, 4] {
+        let Joint::Prismatic(j) = &s.bodies[b].joint else {
+            panic!("{:?}", s.bodies[b].joint)
+        };
+        assert_eq!(j.axis, DVec3::X);
+        assert_eq!(j.range_m, Some([0.0, 0.03]));
+        assert!(close(j.damping_n_s_per_m, 2.0) && close(j.armature_kg, 0.01));
+        let jaw = &s.bodies[b].geoms[0];
+        assert!(matches!(jaw.shape, Shape::Box { .. }) && close(jaw.friction, 1.2));
+        assert!(close(s.bodies[b].inertial.mass_kg, 0.05));
+    }
+    // euler="0 0 90" in degrees about z; the right jaw turned by 180°.
+    let palm = &s.bodies[2].pose_in_parent;
+    assert!(close_pose(
+        palm,
+        &Pose::new(
+            DVec3::new(0.0, 0.0, 0.18),
+            DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2)
+        )
+    ));
+    let right = s.bodies[4].pose_in_parent.rotation;
+    assert!((right * DVec3::X + DVec3::X).length() < 1e-9);
+    // fromto capsule: radius from class arm, half-length 0.05, centred at 0.05.
+    let link = &s.bodies[1].geoms[0];
+    assert!(
+        matches!(link.shape, Shape::Capsule { radius_m, half_length_m }
+        if close(radius_m, 0.02) && close(half_length_m, 0.05))
+    );
+    assert!(close_vec(link.pose.position_m, DVec3::new(0.0, 0.0, 0.05)));
+    assert!(close(link.friction, 0.8));
+    // The visual geom adds no collision shape and (density 0) no mass.
+    assert_eq!(s.bodies[1].geoms.len(), 1);
+    assert!(close(s.bodies[1].inertial.mass_kg, 0.3));
+    // Sites, actuators from main and from class finger, the tendon as a coupling.
+    assert_eq!(s.bodies[1].sites[0].name, "wrist");
+    assert_eq!(s.bodies[4].sites[0].name, "right_tip");
+    let (pan_servo, grip) = (&s.actuators[0], &s.actuators[1]);
+    assert_eq!(pan_servo.joint, "pan_joint");
+    assert!(close(pan_servo.kp_nm_per_rad, 20.0) && close(pan_servo.kd_nm_s_per_rad, 1.0));
+    assert!(close(pan_servo.force_limit_nm, 5.0));
+    assert_eq!(pan_servo.target_range_rad, [-1.5, 1.5]);
+    assert!(close(grip.kp_nm_per_rad, 200.0) && close(grip.force_limit_nm, 20.0));
+    assert_eq!(grip.target_range_rad, [0.0, 0.03]);
+    let c = &s.couplings[0];
+    assert_eq!(
+        (c.follower.as_str(), c.leader.as_str()),
+        ("right_slide", "left_slide")
+    );
+    assert!(close(c.ratio, 1.0) && close(c.stiffness_nm_per_rad, 400.0));
+    // Parent filter: a bit per moving weld (the palm is welded to the pan), the parent's and
+    // children's bits masked out; siblings and the world-welded base still collide.
+    let (base, pan_g, palm_g) = (
+        &s.bodies[0].geoms[0],
+        &s.bodies[1].geoms[0],
+        &s.bodies[2].geoms[0],
+    );
+    let (left, right) = (&s.bodies[3].geoms[0], &s.bodies[4].geoms[0]);
+    assert_eq!(pan_g.collision_group, palm_g.collision_group);
+    for jaw in [left, right] {
+        assert_eq!(palm_g.collision_group & jaw.collision_mask, 0);
+        assert_eq!(jaw.collision_group & pan_g.collision_mask, 0);
+        assert_ne!(base.collision_group & jaw.collision_mask, 0);
+    }
+    assert_ne!(left.collision_group & right.collision_mask, 0);
+    assert_ne!(base.collision_group & pan_g.collision_mask, 0);
+}
+
+#[test]
+fn arm_fixture_has_its_masses_and_anchors() {
+    let s = import_fixture("mjcf_arm.xml");
+    let masses: Vec<f64> = s.bodies.iter().map(|b| b.inertial.mass_kg).collect();
+    // The forearm's mass comes from its capsule: r 0.035, 0.23 m long, 1030 kg/m³.
+    let r: f64 = 0.035;
+    let v = std::f64::consts::PI * r * r * 0.23 + 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    for (m, want) in masses.iter().zip([4.0, 3.0, 2.2, 1030.0 * v, 0.6]) {
+        assert!((m - want).abs() < 1e-9, "{masses:?}");
+    }
+    assert_eq!(s.scalar_joints().count(), 4);
+    // The elbow's anchor (pos="0 0 -0.02") is the forearm's origin now.
+    let forearm = &s.bodies[3];
+    assert!(close_vec(
+        forearm.pose_in_parent.position_m,
+        DVec3::new(0.0, 0.0, 0.33)
+    ));
+    assert!(close_vec(
+        forearm.geoms[0].pose.position_m,
+        DVec3::new(0.0, 0.0, 0.155)
+    ));
+    assert!(close_vec(
+        s.bodies[4].pose_in_parent.position_m,
+        DVec3::new(0.0, 0.0, 0.32)
+    ));
+    // Cylinder base as a hull; the motor became a servo with derived gains.
+    assert!(matches!(s.bodies[0].geoms[0].shape, Shape::ConvexHull(_)));
+    let wrist = &s.actuators[3];
+    assert!(wrist.kp_nm_per_rad > 0.0 && wrist.kd_nm_s_per_rad > 0.0);
+    assert!(close(wrist.force_limit_nm, 10.0));
+    assert!(
+        close(s.actuators[0].kd_nm_s_per_rad, 20.0) && close(s.actuators[2].kd_nm_s_per_rad, 12.0)
+    );
+    assert!(close(s.actuators[1].force_limit_nm, 80.0));
+}
+
+/// The error text of a document.
+fn error_of(text: &str) -> String {
+    match import_text(text) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn bad_references_and_unsupported_features_name_the_thing_and_the_line() {
+    let doc = |body: &str| format!("<mujoco>\n<worldbody>\n{body}\n</worldbody>\n</mujoco>");
+    let cases = [
+        (
+            doc("<body>\n<geom class=\"nope\" size=\"0.1\"/>\n</body>"),
+            vec!["unknown default class `nope`", "line 4"],
+        ),
+        (
+            doc("<body childclass=\"gone\"><geom size=\"0.1\"/></body>"),
+            vec!["`gone`", "line 3"],
+        ),
+        (
+            doc("<body><joint type=\"ball\"/><geom size=\"0.1\"/></body>"),
+            vec!["unsupported joint type ball at line 3"],
+        ),
+        (
+            doc("<body><geom type=\"mesh\" mesh=\"missing\"/></body>"),
+            vec!["unknown mesh `missing`", "line 3"],
+        ),
+        (
+            doc("<body><joint/><joint/><geom size=\"0.1\"/></body>"),
+            vec!["2 joints", "line 3"],
+        ),
+        (
+            doc("<body><geom size=\"0.1\" solimp=\"0.9\" bogus=\"1\"/></body>"),
+            vec!["`bogus`", "line 3"],
+        ),
+        (
+            doc("<body><geom size=\"abc\"/></body>"),
+            vec!["`abc` is not a finite number", "line 3"],
+        ),
+        (
+            doc("<body>\n<composite/>\n</body>"),
+            vec!["<composite> at line 4"],
+        ),
+        (
+            "<mujoco>\n<equality/>\n</mujoco>".to_string(),
+            vec!["<equality> at line 2"],
+        ),
+        (
+            "<mujoco>\n<include file=\"x.xml\"/>\n</mujoco>".to_string(),
+            vec!["<include> at line 2"],
+        ),
+        (
+            doc("<body><joint name=\"j\"/><geom size=\"0.1\"/></body>\n</worldbody>\n<actuator><position joint=\"k\"/></actuator><worldbody>"),
+            vec!["unknown hinge or slide joint `k`", "line 5"],
+        ),
+        (
+            "<mujoco><worldbody><body><geom size=\"0.1\"/>".to_string(),
+            vec!["malformed MJCF", "not closed"],
+        ),
+        ("<robot/>".to_string(), vec!["not <mujoco>"]),
+    ];
+    for (text, needles) in cases {
+        let err = error_of(&text);
+        for n in needles {
+            assert!(err.contains(n), "`{n}` not in: {err}\n{text}");
+        }
+    }
+}
+
+#[test]
+fn a_missing_mesh_file_is_named_with_its_line_and_the_directories_searched() {
+    let dir = std::env::temp_dir().join(format!("inhand-mjcf-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("robot.xml");
+    std::fs::write(
+        &file,
+        "<mujoco>\n<compiler meshdir=\"meshes\"/>\n<asset>\n<mesh name=\"hand\" file=\"hand.stl\"/>\n</asset>\n<worldbody><body><geom type=\"mesh\" mesh=\"hand\"/></body></worldbody>\n</mujoco>",
+    )
+    .unwrap();
+    let err = scene_from_mjcf_file(&file, &MjcfImportOptions::default(), Some(&load_mesh_hulls))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`hand.stl` not found") && err.contains("line 4") && err.contains("meshes"),
+        "{err}"
+    );
+    // With the file there (an OBJ tetrahedron), it loads.
+    std::fs::create_dir_all(dir.join("meshes")).unwrap();
+    std::fs::write(
+        dir.join("meshes/hand.obj"),
+        "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("hand.stl", "hand.obj");
+    std::fs::write(&file, text).unwrap();
+    let scene = scene_from_mjcf_file(&file, &MjcfImportOptions::default(), Some(&load_mesh_hulls))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(matches!(
+        scene.bodies[0].geoms[0].shape,
+        Shape::ConvexHull(_)
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every prefix of the fixtures and of an export (cut at many byte offsets, on char
+/// boundaries) is an error or a scene, never a panic; so are a few mangled copies.
+#[test]
+fn truncated_and_mangled_input_never_panics() {
+    let mut docs = vec![
+        std::fs::read_to_string(fixture("mjcf_classes.xml")).unwrap(),
+        std::fs::read_to_string(fixture("mjcf_arm.xml")).unwrap(),
+    ];
+    docs.push(scene_to_mjcf(&builtin_scenes()[0].1).unwrap());
+    let mut tried = 0;
+    for doc in &docs {
+        let step = (doc.len() / 400).max(1);
+        for cut in (0..doc.len()).step_by(step) {
+            if !doc.is_char_boundary(cut) {
+                continue;
+            }
+            let _ = import_text(&doc[..cut]);
+            tried += 1;
+        }
+        for (from, to) in [("\"", ""), ("0", "-"), (" ", ""), ("<", "</"), ("1", "nan")] {
+            let _ = import_text(&doc.replacen(from, to, 7));
+        }
+    }
+    let deep = "<body>".repeat(10_000);
+    let err = error_of(&format!("<mujoco><worldbody>{deep}"));
+    assert!(err.contains("nested"), "{err}");
+    println!("{tried} truncations, no panic");
+}
