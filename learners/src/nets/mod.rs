@@ -5,5 +5,6 @@ pub mod gru;
 pub mod gru_bptt;
 pub mod init;
 pub mod mlp;
+pub mod sparse_impala;
 
 pub use actor_critic::{ActorCritic, Hidden, NetSpec, PolicyOut, StdKind, TrainPass};
