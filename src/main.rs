@@ -26,6 +26,9 @@ enum Command {
     Bank(cli::tasks::BankArgs),
     /// Full environment steps/s per backend against raw physics on the same scenes.
     BenchEnv(cli::tasks::BenchEnvArgs),
+    /// The README's throughput table as Markdown: physics and full env steps/s per backend and
+    /// task, MuJoCo against bare mj_step, 1 → 2 thread scaling.
+    BenchTable(cli::bench_table::BenchTableArgs),
     /// Train a teacher with PPO (progress bar, metrics.csv, checkpoints, learning_curve.png).
     Train(cli::learn::TrainArgs),
     /// Distil a teacher checkpoint into a student with online DAgger.
@@ -53,6 +56,7 @@ fn main() -> anyhow::Result<()> {
         Command::Objects(args) => cli::objects::run(args),
         Command::Bank(args) => cli::tasks::bank(args),
         Command::BenchEnv(args) => cli::tasks::bench_env(args),
+        Command::BenchTable(args) => cli::bench_table::bench_table(args),
         Command::Train(args) => cli::learn::train(args),
         Command::Distill(args) => cli::learn::distill(args),
         Command::Eval(args) => cli::eval::eval(args),

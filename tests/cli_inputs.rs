@@ -198,3 +198,34 @@ fn bench_env_runs_every_task() {
         );
     }
 }
+
+/// `bench-table` prints the README's throughput table: a Markdown row per measurement, a
+/// column per compiled backend, every task, and ratios that are physically possible.
+#[test]
+fn bench_table_prints_every_row() {
+    let dir = scratch("bench-table");
+    let (out, text) = inhand(
+        &dir,
+        &[
+            "bench-table",
+            "--physics-steps",
+            "20",
+            "--env-steps",
+            "5",
+            "--envs",
+            "1",
+            "--scaling-envs",
+            "2",
+        ],
+    );
+    assert!(out.status.success(), "{text}");
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| ")).collect();
+    assert_eq!(rows.len(), 1 + 2 + 4 + 1, "{text}");
+    for task in ["`up`", "`down-table`", "`down-air`", "`lift`"] {
+        assert!(rows.iter().any(|r| r.contains(task)), "{task}: {text}");
+    }
+    for ratio in text.split("env/raw ").skip(1) {
+        let value: f64 = ratio[..4].parse().expect("env/raw value");
+        assert!(value > 0.0 && value <= 1.0, "env/raw {value}: {text}");
+    }
+}

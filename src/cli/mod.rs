@@ -1,5 +1,6 @@
 //! Subcommands of the `inhand` binary.
 
+pub mod bench_table;
 pub mod envs;
 pub mod eval;
 pub mod fuzz;

@@ -364,7 +364,11 @@ pub struct BenchArgs {
 
 /// The scripted open/close sweep of a bench: actuator targets per control step, computed
 /// before any timing so both sides of a comparison get the same inputs for free.
-fn scripted_targets(layout: &ModelLayout, control_period_s: f64, steps: usize) -> Vec<Vec<f64>> {
+pub(crate) fn scripted_targets(
+    layout: &ModelLayout,
+    control_period_s: f64,
+    steps: usize,
+) -> Vec<Vec<f64>> {
     (0..steps)
         .map(|step| open_close_targets(layout, step as f64 * control_period_s, 2.0, 0.6))
         .collect()
@@ -372,7 +376,7 @@ fn scripted_targets(layout: &ModelLayout, control_period_s: f64, steps: usize) -
 
 /// Runs `threads` independent simulators through `targets`; returns aggregate control steps
 /// per wall second.
-fn measure(
+pub(crate) fn measure(
     backend: &str,
     scene: &Scene,
     targets: &[Vec<f64>],
@@ -434,12 +438,25 @@ fn cpu_rate(steps: usize, run: impl FnOnce() -> anyhow::Result<()>) -> anyhow::R
 #[cfg(feature = "mujoco")]
 const RAW_ROUNDS: usize = 5;
 
+/// The MuJoCo backend against bare `mj_step` (see [`backend_against_raw`]).
+#[cfg(feature = "mujoco")]
+pub(crate) struct RawComparison {
+    /// Median over rounds of bare `mj_step` control steps per CPU second.
+    pub raw_steps_per_s: f64,
+    /// Median, lowest and highest backend/raw ratio over rounds.
+    pub ratio_median: f64,
+    pub ratio_range: [f64; 2],
+}
+
 /// The MuJoCo backend against bare `mj_step` on the same compiled model, from the same initial
 /// state, with the same controls; rounds alternate (fresh simulators each), one thread, CPU
 /// time. Prints the ratio's median and range, and fails when the backend beats the engine it
 /// calls in every round: the two sides would then not be measuring the same work.
 #[cfg(feature = "mujoco")]
-fn backend_against_raw(scene: &Scene, targets: &[Vec<f64>]) -> anyhow::Result<()> {
+pub(crate) fn backend_against_raw(
+    scene: &Scene,
+    targets: &[Vec<f64>],
+) -> anyhow::Result<RawComparison> {
     use inhand::mujoco::MujocoSimulator;
     let substeps = scene.options.substeps as usize;
     let (mut raw_rates, mut ratios) = (Vec::new(), Vec::new());
@@ -467,20 +484,17 @@ fn backend_against_raw(scene: &Scene, targets: &[Vec<f64>]) -> anyhow::Result<()
     };
     let (raw_rates, ratios) = (sorted(raw_rates), sorted(ratios));
     let median = |v: &[f64]| v[v.len() / 2];
-    println!(
-        "mujoco raw mj_step (same model, state and controls; {RAW_ROUNDS} alternating rounds, CPU time): {:.1} control steps/s; backend/raw = {:.3} (range {:.3}–{:.3})",
-        median(&raw_rates),
-        median(&ratios),
-        ratios[0],
-        ratios[ratios.len() - 1]
-    );
     if ratios[0] > 1.02 {
         bail!(
             "bench: the backend measured faster than the raw engine in every round (backend/raw ≥ {:.3}): a bench bug, the two sides are not doing the same work",
             ratios[0]
         );
     }
-    Ok(())
+    Ok(RawComparison {
+        raw_steps_per_s: median(&raw_rates),
+        ratio_median: median(&ratios),
+        ratio_range: [ratios[0], ratios[ratios.len() - 1]],
+    })
 }
 
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
@@ -526,7 +540,11 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         }
         #[cfg(feature = "mujoco")]
         if backend == "mujoco" {
-            backend_against_raw(&scene, &targets)?;
+            let raw = backend_against_raw(&scene, &targets)?;
+            println!(
+                "mujoco raw mj_step (same model, state and controls; {RAW_ROUNDS} alternating rounds, CPU time): {:.1} control steps/s; backend/raw = {:.3} (range {:.3}–{:.3})",
+                raw.raw_steps_per_s, raw.ratio_median, raw.ratio_range[0], raw.ratio_range[1]
+            );
         }
     }
     Ok(())

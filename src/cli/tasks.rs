@@ -156,9 +156,11 @@ pub struct BenchEnvArgs {
 /// States per object of the bank `bench-env` seeds for `down-air` when none is given.
 const BENCH_BANK_STATES: usize = 4;
 
-/// The bank a `down-air` bench resets from: `--bank`, else a small scripted-grasp bank.
-fn bench_bank(
-    args: &BenchEnvArgs,
+/// The bank a `down-air` bench resets from: `bank_file`, else a small scripted-grasp bank
+/// (seeded on `threads` threads).
+pub(crate) fn bench_bank(
+    bank_file: Option<&std::path::Path>,
+    threads: usize,
     kind: TaskKind,
     backend: &str,
     objects: &[ObjectSpec],
@@ -166,21 +168,20 @@ fn bench_bank(
     if kind != TaskKind::DownAir {
         return Ok(None);
     }
-    if let Some(path) = &args.bank {
+    if let Some(path) = bank_file {
         return Ok(Some(StateBank::load(path)?));
     }
     let config = ScriptedGraspConfig {
         states_per_object: BENCH_BANK_STATES,
         ..ScriptedGraspConfig::default()
     };
-    let threads = args.threads.iter().copied().max().unwrap_or(1);
     let (bank, _) = seed_bank_scripted(
         inhand::backends::factory(backend)?,
         objects,
         &config,
         threads,
     )?;
-    println!(
+    eprintln!(
         "(down-air on {backend}: seeded {} states with the scripted grasp; --bank FILE uses yours)",
         bank.total_states()
     );
@@ -207,7 +208,8 @@ pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
     println!("backend  task        envs threads  env_steps/s  sim_s/wall_s  raw_steps/s  env/raw");
     for backend in &backends {
         let factory = inhand::backends::factory(backend)?;
-        let bank = bench_bank(&args, kind, backend, &objects)?;
+        let threads = args.threads.iter().copied().max().unwrap_or(1);
+        let bank = bench_bank(args.bank.as_deref(), threads, kind, backend, &objects)?;
         for &threads in &args.threads {
             let r = measure_throughput(
                 &TaskConfig::new(kind),
