@@ -120,6 +120,9 @@ fn tiny_sparse_net_tells_spheres_from_cubes() {
         down: SparseConv3d::new(vb.pp("down"), 8, 16, 32, true).unwrap(),
         head: linear(32, 2, vb.pp("head")).unwrap(),
     };
+    // candle's own initialization draws from an unseeded generator: reinitialize from a seed so
+    // the test measures the same run every time.
+    inhand_learners::nets::init::initialize(&vm, 7, 0.0).unwrap();
     let params = ParamsAdamW {
         lr: 1e-2,
         weight_decay: 0.0,

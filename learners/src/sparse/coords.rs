@@ -83,6 +83,21 @@ impl Coords {
         })
     }
 
+    /// As [`Coords::new`] for a batch of `n_samples` samples, some of which may have no voxel
+    /// (trailing empty samples still count, so per-sample pooling keeps one row per sample).
+    /// Errors on a sample index `≥ n_samples`.
+    pub fn with_samples(coords: Vec<[i32; 4]>, n_samples: usize) -> Result<Self> {
+        if let Some(i) = coords.iter().position(|c| c[0] as usize >= n_samples) {
+            return Err(SparseError::Invalid(format!(
+                "voxel {i}: sample {} outside a batch of {n_samples}",
+                coords[i][0]
+            )));
+        }
+        let mut indexed = Self::new(coords)?;
+        indexed.n_samples = n_samples;
+        Ok(indexed)
+    }
+
     /// Voxelizes point clouds, one per sample (points in metres, `voxel_m` the voxel edge in
     /// metres): each occupied voxel appears once, in order of its first point. Errors on a
     /// non-positive or non-finite voxel size and on points outside the representable range.
@@ -188,6 +203,10 @@ mod tests {
             Coords::new(vec![[0, 0, 0, 0], [0, 0, 0, 0]]),
             Err(SparseError::Duplicate { index: 1, .. })
         ));
+        // Trailing empty samples count when the batch size is given.
+        let batch = Coords::with_samples(vec![[0, 1, 2, 3], [1, 1, 2, 3]], 4).unwrap();
+        assert_eq!(batch.n_samples(), 4);
+        assert!(Coords::with_samples(vec![[4, 0, 0, 0]], 4).is_err());
     }
 
     #[test]

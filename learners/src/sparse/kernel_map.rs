@@ -143,7 +143,7 @@ impl KernelMap {
             pairs.push((k, i as u32, o));
         }
         let offsets = (0..8).map(|k| [k >> 2 & 1, k >> 1 & 1, k & 1]).collect();
-        let out_coords = Coords::new(out)?;
+        let out_coords = Coords::with_samples(out, coords.n_samples())?;
         let n_out = out_coords.len();
         let map = Self::from_pairs(MapKind::Downsample, offsets, pairs, c.len(), n_out);
         Ok((map, out_coords))

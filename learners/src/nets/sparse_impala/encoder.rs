@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use candle_core::{DType, Device, Tensor};
+use candle_core::{Device, Tensor};
 use candle_nn::VarBuilder;
 
 use super::{Downsample, SparseImpalaConfig, SparseImpalaError};
@@ -78,7 +78,7 @@ impl VoxelInput {
         }
         let n = coords.len();
         let features = Tensor::from_vec(features, (n, voxel_features), &Device::Cpu)?;
-        let mut coords = Coords::new(coords)?;
+        let mut coords = Coords::with_samples(coords, n_samples)?;
         let mut levels = Vec::with_capacity(stages + 1);
         let mut downs = Vec::with_capacity(stages);
         for _ in 0..stages {
@@ -261,18 +261,6 @@ impl Encoder {
         let x = x.relu()?;
         let last = &input.levels[input.levels.len() - 1].coords;
         let pooled = Tensor::cat(&[global_max_pool(&x, last)?, global_avg_pool(&x, last)?], 1)?;
-        // Trailing samples without voxels are not counted by the coordinate set: pad them.
-        let rows = pooled.dims()[0];
-        let pooled = if rows < input.n_samples {
-            let pad = Tensor::zeros(
-                (input.n_samples - rows, pooled.dims()[1]),
-                DType::F32,
-                &Device::Cpu,
-            )?;
-            Tensor::cat(&[pooled, pad], 0)?
-        } else {
-            pooled
-        };
         Ok(self.embed.forward(&pooled, true)?)
     }
 
