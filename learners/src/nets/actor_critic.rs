@@ -90,24 +90,7 @@ impl ActorCritic {
         let actor = Trunk::new(spec.input_dim, &spec.hidden, gru, avb.clone())?;
         let features = actor.out_dim();
         let mu = Linear::new(features, spec.action_dim, avb.pp("mu"))?;
-        let (log_std, log_std_head) = match spec.std {
-            StdKind::StateIndependent => (
-                Some(avb.get_with_hints(
-                    (1, spec.action_dim),
-                    "log_std",
-                    candle_nn::Init::Const(0.0),
-                )?),
-                None,
-            ),
-            StdKind::StateDependent => (
-                None,
-                Some(Linear::new(
-                    features,
-                    spec.action_dim,
-                    avb.pp("log_std_head"),
-                )?),
-            ),
-        };
+        let (log_std, log_std_head) = std_parameters(spec.std, features, spec.action_dim, &avb)?;
         let critic = if spec.with_critic {
             let cvb = vb.pp("critic");
             let trunk = Trunk::new(spec.input_dim, &spec.hidden, gru, cvb.clone())?;
@@ -310,4 +293,23 @@ impl TrainPass<'_> {
         }
         Ok(grads)
     }
+}
+/// The policy's log-std: one free parameter per action (`VB/log_std`, starting at 0) or a
+/// linear head on the features (`VB/log_std_head`), as `std` says.
+pub(crate) fn std_parameters(
+    std: StdKind,
+    features: usize,
+    action_dim: usize,
+    vb: &VarBuilder,
+) -> Result<(Option<Tensor>, Option<Linear>)> {
+    Ok(match std {
+        StdKind::StateIndependent => (
+            Some(vb.get_with_hints((1, action_dim), "log_std", candle_nn::Init::Const(0.0))?),
+            None,
+        ),
+        StdKind::StateDependent => (
+            None,
+            Some(Linear::new(features, action_dim, vb.pp("log_std_head"))?),
+        ),
+    })
 }

@@ -50,7 +50,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::actor_critic::{PolicyOut, StdKind};
+use super::actor_critic::{std_parameters, PolicyOut, StdKind};
 use super::gru::Gru;
 use super::mlp::{Linear, Mlp};
 use crate::kernels::gru_cell::gru_cell;
@@ -320,24 +320,7 @@ impl SparseImpalaNet {
             vb.pp("gru"),
         )?;
         let mu = Linear::new(cfg.gru_width, cfg.action_dim, vb.pp("mu"))?;
-        let (log_std, log_std_head) = match cfg.std {
-            StdKind::StateIndependent => (
-                Some(vb.get_with_hints(
-                    (1, cfg.action_dim),
-                    "log_std",
-                    candle_nn::Init::Const(0.0),
-                )?),
-                None,
-            ),
-            StdKind::StateDependent => (
-                None,
-                Some(Linear::new(
-                    cfg.gru_width,
-                    cfg.action_dim,
-                    vb.pp("log_std_head"),
-                )?),
-            ),
-        };
+        let (log_std, log_std_head) = std_parameters(cfg.std, cfg.gru_width, cfg.action_dim, &vb)?;
         Ok(Self {
             cfg,
             encoder,
