@@ -160,6 +160,10 @@ pub struct RunOutput {
     /// The resolved task configuration, recorded in every checkpoint.
     pub task_config: serde_json::Value,
     pub show_progress: bool,
+    /// Stop after the first update that ends past this many seconds of this invocation's wall
+    /// time (the final checkpoint and curve are written as at `total_env_steps`): runs of equal
+    /// wall time, or "train for 30 minutes".
+    pub max_wall_s: Option<f64>,
 }
 
 /// Columns every run logs after the learner's own: the episodes' mean final error (rotation
@@ -187,7 +191,8 @@ fn save_context(out: &RunOutput, env: &dyn VecEnv) -> SaveContext {
     }
 }
 
-/// Trains until the learner's `total_env_steps`. The environment must be reset by the caller.
+/// Trains until the learner's `total_env_steps` (or [`RunOutput::max_wall_s`]). The environment
+/// must be reset by the caller.
 pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> Result<RunSummary> {
     let start = Instant::now();
     let start_env_steps = learner.counters().env_steps;
@@ -277,6 +282,17 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
             if every > 0 && c.updates % every == 0 {
                 last_checkpoint = Some(learner.save(dir, &save_context(out, env))?);
             }
+        }
+        if out
+            .max_wall_s
+            .is_some_and(|limit| start.elapsed().as_secs_f64() >= limit)
+        {
+            log::info!(
+                "wall-time limit reached after {:.0} s at {} env steps",
+                start.elapsed().as_secs_f64(),
+                c.env_steps
+            );
+            break;
         }
     }
     progress.finish();

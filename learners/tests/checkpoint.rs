@@ -32,6 +32,7 @@ fn save_resume_and_interrupted_write() {
         backend: None,
         task_config: serde_json::json!({"recorded": true}),
         show_progress: false,
+        max_wall_s: None,
     };
     let summary = run(&mut ppo, &mut env, &out).unwrap();
     assert_eq!(summary.counters.updates, 2);
@@ -241,4 +242,29 @@ fn shipped_policies_still_read() {
         }
     }
     assert!(seen >= 1, "no policies under {}", root.display());
+}
+
+/// A wall-time limit ends the run after the update that passes it, with the final checkpoint
+/// and curve written as at the step budget.
+#[test]
+fn a_wall_time_limit_stops_after_one_update_and_still_saves() {
+    let dir = std::env::temp_dir().join(format!("inhand-wall-limit-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let cfg = Config::default()
+        .with_overrides(&["num_envs=4", "rollout_steps=16", "total_env_steps=6400"])
+        .unwrap();
+    let mut env = PendulumVecEnv::new(4, 0).unwrap();
+    let mut ppo = Ppo::new(cfg, env.spec(), &Device::Cpu).unwrap();
+    let out = RunOutput {
+        dir: Some(dir.clone()),
+        task: "pendulum".into(),
+        max_wall_s: Some(0.0),
+        ..Default::default()
+    };
+    let summary = run(&mut ppo, &mut env, &out).unwrap();
+    assert_eq!(summary.counters.updates, 1, "one update, then the limit");
+    assert_eq!(summary.counters.env_steps, 64);
+    let ckpt = summary.last_checkpoint.expect("final checkpoint written");
+    assert!(ckpt.is_dir() && dir.join("learning_curve.png").is_file());
+    let _ = std::fs::remove_dir_all(&dir);
 }

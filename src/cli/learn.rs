@@ -53,6 +53,11 @@ pub struct RunArgs {
     /// Continue the run in `--out` from its latest checkpoint.
     #[arg(long)]
     pub resume: bool,
+    /// Stop after the update that passes this many minutes of wall time (this invocation's),
+    /// writing the final checkpoint and curve as at `--total-steps`: equal-time comparisons,
+    /// or a fixed budget on a shared machine.
+    #[arg(long, value_name = "MINUTES")]
+    pub max_wall_min: Option<f64>,
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -357,12 +362,18 @@ fn run_output(
     target: &RunTarget,
     task_config: &Option<TaskConfig>,
 ) -> anyhow::Result<RunOutput> {
+    if let Some(minutes) = args.max_wall_min {
+        if !(minutes.is_finite() && minutes > 0.0) {
+            anyhow::bail!("--max-wall-min must be a positive number of minutes, got {minutes}");
+        }
+    }
     Ok(RunOutput {
         dir: Some(target.dir.clone()),
         task: target.task.clone(),
         backend: task_config.as_ref().map(|_| target.backend.clone()),
         task_config: task_config_json(task_config)?,
         show_progress: !args.quiet,
+        max_wall_s: args.max_wall_min.map(|m| m * 60.0),
     })
 }
 
