@@ -54,6 +54,9 @@ impl VecEnv for PoisonActions {
     fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
         self.env.reset(seed)
     }
+    fn reset_masked(&mut self, seed: u64, mask: &[bool]) -> Result<(), EnvError> {
+        self.env.reset_masked(seed, mask)
+    }
     fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
         self.steps += 1;
         self.buf.clear();

@@ -71,6 +71,8 @@ pub enum EnvError {
         num_envs: usize,
         action_dim: usize,
     },
+    #[error("reset mask has {got} entries, expected one per env ({expected})")]
+    MaskSize { got: usize, expected: usize },
     #[error("unknown observation space `{name}` (known: {known:?})")]
     UnknownSpace { name: String, known: Vec<String> },
     #[error("environment setup failed: {0}")]
@@ -79,12 +81,30 @@ pub enum EnvError {
     Sim(#[from] crate::error::SimError),
 }
 
+/// The check every [`VecEnv::reset_masked`] starts with: one entry per instance.
+pub fn check_reset_mask(mask: &[bool], num_envs: usize) -> Result<(), EnvError> {
+    if mask.len() == num_envs {
+        Ok(())
+    } else {
+        Err(EnvError::MaskSize {
+            got: mask.len(),
+            expected: num_envs,
+        })
+    }
+}
+
 /// A vectorized environment with automatic resets.
 pub trait VecEnv: Send {
     fn spec(&self) -> &EnvSpec;
 
     /// Resets every instance with a base seed (instance `i` derives its own stream from it).
     fn reset(&mut self, seed: u64) -> Result<(), EnvError>;
+
+    /// Resets only the instances whose `mask` entry is true, each from stream `i` of `seed` as
+    /// [`reset`](Self::reset) would (so a masked row equals the same row after a full reset);
+    /// the others keep their episodes. The reset instances' rewards and done flags are
+    /// cleared; their episodes in progress are dropped, not reported as finished.
+    fn reset_masked(&mut self, seed: u64, mask: &[bool]) -> Result<(), EnvError>;
 
     /// Applies `actions` (`[num_envs × action_dim]`; non-finite values are replaced by zero and
     /// counted) and advances one control step. Finished instances are reset automatically.

@@ -162,15 +162,27 @@ class InhandVectorEnv(gym.vector.VectorEnv):
         seed: int | list[int] | None = None,
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Resets every instance. ``seed`` is one base seed (instance ``i`` draws from stream
-        ``i`` of it); a list must hold the same seed for every instance. Without a seed, the
-        first reset uses the constructor's seed and later ones draw a fresh base seed from
-        ``np_random``. No options are supported (``{}`` or ``None``)."""
+        """Resets every instance, or with ``options={"reset_mask": mask}`` (``bool
+        [num_envs]``, Gymnasium's partial reset) only those where ``mask`` is true; the others
+        keep their episodes and observations, and the info masks mark the reset rows. ``seed``
+        is one base seed (instance ``i`` draws from stream ``i`` of it, so a masked row equals
+        that row after a full reset with the same seed); a list must hold the same seed for
+        every instance. Without a seed, the first reset uses the constructor's seed and later
+        ones draw a fresh base seed from ``np_random``."""
+        options = dict(options or {})
+        reset_mask = options.pop("reset_mask", None)
         if options:
             raise ValueError(
-                f"unknown reset options {sorted(options)}; this environment takes none "
-                "(partial resets are done by the same-step autoreset)"
+                f"unknown reset options {sorted(options)}; this environment takes only "
+                "'reset_mask'"
             )
+        if reset_mask is not None:
+            reset_mask = np.asarray(reset_mask)
+            if reset_mask.dtype != np.bool_ or reset_mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f"reset_mask must be a bool array of shape ({self.num_envs},), got "
+                    f"{reset_mask.dtype} {reset_mask.shape}"
+                )
         if isinstance(seed, (list, tuple)):
             if len(seed) != self.num_envs or len({s for s in seed}) != 1 or seed[0] is None:
                 raise ValueError(
@@ -186,8 +198,11 @@ class InhandVectorEnv(gym.vector.VectorEnv):
         else:
             base = int(self.np_random.integers(0, _SEED_BOUND))
         self._first_reset = False
-        obs = self._env.reset(base)
-        return obs, {"object_id": self._object_ids.copy(), "_object_id": self._all.copy()}
+        if reset_mask is None:
+            obs = self._env.reset(base)
+            return obs, {"object_id": self._object_ids.copy(), "_object_id": self._all.copy()}
+        obs = self._env.reset_masked(base, [bool(m) for m in reset_mask])
+        return obs, {"object_id": self._object_ids.copy(), "_object_id": reset_mask.copy()}
 
     def step(
         self, actions: Any

@@ -380,6 +380,35 @@ impl HandEnv {
         })
     }
 
+    /// Resets the instances where `mask` (`bool [num_envs]`) is true, each from stream `i` of
+    /// `seed` as a full reset would; the others keep their episodes. Returns all observations.
+    fn reset_masked<'py>(
+        &self,
+        py: Python<'py>,
+        seed: u64,
+        mask: Vec<bool>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        guard("HandEnv.reset_masked", || {
+            if mask.len() != self.spec.num_envs {
+                return Err(value_error(anyhow::anyhow!(
+                    "reset_mask has {} entries, expected one per env ({})",
+                    mask.len(),
+                    self.spec.num_envs
+                )));
+            }
+            let space = self.space;
+            let obs = py.detach(|| -> PyResult<Vec<f32>> {
+                let mut inner = self.lock()?;
+                inner
+                    .env_mut()
+                    .reset_masked(seed, &mask)
+                    .map_err(runtime_error)?;
+                Ok(inner.env().observations(space).to_vec())
+            })?;
+            array2(py, obs, self.spec.num_envs, self.dim())
+        })
+    }
+
     /// One control step of every instance with `actions` (`float32 [num_envs × action_dim]`).
     /// Returns `(obs, rewards, terminated, truncated, final_obs, extras)`: `obs` after the
     /// same-step autoreset, `final_obs` the observation each finished episode ended on (other

@@ -58,7 +58,11 @@ def test_bad_step_and_reset_arguments() -> None:
     with pytest.raises(ValueError, match="shape"):
         envs._env.step(np.zeros((2, 19), dtype=np.float32))
     with pytest.raises(ValueError, match="reset_mask"):
-        envs.reset(options={"reset_mask": np.ones(2, bool)})
+        envs.reset(options={"reset_mask": np.ones(3, bool)})
+    with pytest.raises(ValueError, match="reset_mask"):
+        envs.reset(options={"reset_mask": np.ones(2, np.int64)})
+    with pytest.raises(ValueError, match="unknown reset options"):
+        envs.reset(options={"partial": True})
     with pytest.raises(ValueError, match="seed"):
         envs.reset(seed=[1, 2])
     # Still usable afterwards.

@@ -42,6 +42,22 @@ def test_spaces_are_float32_boxes(backend: str) -> None:
         check_masks(info, 2)
 
 
+def test_a_masked_reset_restarts_only_the_chosen_rows(backend: str) -> None:
+    n = 3
+    envs = inhand.make_vec("up@cube", backend=backend, num_envs=n, seed=1)
+    envs.reset(seed=1)
+    for actions in random_actions(8, n):
+        before, *_ = envs.step(actions)
+    mask = np.array([False, True, False])
+    obs, info = envs.reset(seed=5, options={"reset_mask": mask})
+    check_masks(info, n)
+    assert (info["_object_id"] == mask).all()
+    reference = inhand.make_vec("up@cube", backend=backend, num_envs=n, seed=1)
+    fresh, _ = reference.reset(seed=5)
+    np.testing.assert_array_equal(obs[1], fresh[1])
+    np.testing.assert_array_equal(obs[[0, 2]], before[[0, 2]])
+
+
 def test_same_step_autoreset_gives_final_obs_and_final_info(backend: str) -> None:
     n = 4
     envs = inhand.make_vec("up@cube", backend=backend, num_envs=n, seed=1, config=SHORT)

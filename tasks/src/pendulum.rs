@@ -13,7 +13,9 @@
 //!   cos/sin, 0.2 rad/s on θ̇), drawn from each instance's own seeded stream: a partial,
 //!   imperfect view, like the student's reduced state on the hand.
 
-use inhand_core::env::{EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv};
+use inhand_core::env::{
+    check_reset_mask, EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -192,6 +194,18 @@ impl VecEnv for PendulumVecEnv {
         self.terminated.fill(false);
         self.truncated.fill(false);
         self.finished.clear();
+        Ok(())
+    }
+
+    fn reset_masked(&mut self, seed: u64, mask: &[bool]) -> Result<(), EnvError> {
+        check_reset_mask(mask, self.spec.num_envs)?;
+        for i in (0..self.spec.num_envs).filter(|&i| mask[i]) {
+            self.instances[i] = Instance::new(seed, i);
+            self.write_observations(i, false);
+            self.rewards[i] = 0.0;
+            self.terminated[i] = false;
+            self.truncated[i] = false;
+        }
         Ok(())
     }
 

@@ -12,7 +12,9 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use inhand_assets::scenes::ObjectSpec;
-use inhand_core::env::{EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv};
+use inhand_core::env::{
+    check_reset_mask, EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv,
+};
 use inhand_core::simulator::SimulatorFactory;
 
 use crate::config::{TaskConfig, TaskKind};
@@ -408,6 +410,41 @@ impl HandVecEnv {
         Ok(())
     }
 
+    /// Resets the instances whose `mask` entry is true as [`reset_with_seed`](Self::reset_with_seed)
+    /// would (stream `i` of the base seed); the others keep their episodes.
+    pub fn reset_masked_with_seed(&mut self, seed: u64, mask: &[bool]) -> Result<(), TaskError> {
+        if mask.len() != self.instances.len() {
+            return Err(TaskError::WrongLength {
+                what: "reset mask",
+                expected: self.instances.len(),
+                got: mask.len(),
+            });
+        }
+        let shared = &self.shared;
+        let objects = &self.objects;
+        let [full, reduced] = &mut self.obs;
+        self.pool.install(|| {
+            self.instances
+                .par_iter_mut()
+                .zip(full.par_chunks_mut(FULL_OBS_DIM))
+                .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
+                .filter(|((inst, _), _)| mask[inst.index])
+                .try_for_each(|((inst, f), r)| {
+                    inst.rng = instance_rng(seed, inst.index);
+                    inst.reset(shared, objects)?;
+                    inst.write_observations(shared, f, r);
+                    Ok::<(), TaskError>(())
+                })
+        })?;
+        for (i, _) in mask.iter().enumerate().filter(|(_, &m)| m) {
+            self.rewards[i] = 0.0;
+            self.terminated[i] = false;
+            self.truncated[i] = false;
+            self.outcomes[i] = StepOutcome::default();
+        }
+        Ok(())
+    }
+
     /// One control step of every instance (see the module docs for the failure rules).
     pub fn step_actions(&mut self, actions: &[f32]) -> Result<(), TaskError> {
         let n = self.instances.len();
@@ -591,6 +628,12 @@ impl VecEnv for HandVecEnv {
 
     fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
         self.reset_with_seed(seed).map_err(EnvError::from)
+    }
+
+    fn reset_masked(&mut self, seed: u64, mask: &[bool]) -> Result<(), EnvError> {
+        check_reset_mask(mask, self.instances.len())?;
+        self.reset_masked_with_seed(seed, mask)
+            .map_err(EnvError::from)
     }
 
     fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {

@@ -288,6 +288,64 @@ fn truncation_keeps_the_final_observation_and_resets() {
 }
 
 #[test]
+fn a_masked_reset_restarts_only_the_chosen_instances_as_a_full_reset_would() {
+    for (name, factory) in common::backends() {
+        let make = || {
+            HandVecEnv::new(
+                TaskConfig::new(TaskKind::Up),
+                factory.clone(),
+                vec![common::cube()],
+                3,
+                1,
+            )
+            .unwrap()
+        };
+        let mut env = make();
+        let actions = zeros(&env);
+        for _ in 0..10 {
+            env.step(&actions).unwrap();
+        }
+        let before: Vec<Vec<f32>> = (0..2).map(|s| env.observations(s).to_vec()).collect();
+        env.reset_masked(7, &[false, true, false]).unwrap();
+        let mut reference = make();
+        reference.reset(7).unwrap();
+        for space in 0..2 {
+            let dim = env.spec().observation_spaces[space].dim;
+            let rows = |v: &[f32], i: usize| v[i * dim..(i + 1) * dim].to_vec();
+            let now = env.observations(space);
+            assert_eq!(
+                rows(now, 1),
+                rows(reference.observations(space), 1),
+                "{name}"
+            );
+            for i in [0, 2] {
+                assert_eq!(
+                    rows(now, i),
+                    rows(&before[space], i),
+                    "{name}: row {i} kept"
+                );
+            }
+        }
+        // The kept instances continue their episodes; the reset one starts over, and nothing
+        // is reported as finished.
+        for _ in 0..5 {
+            env.step(&actions).unwrap();
+            reference.step(&actions).unwrap();
+        }
+        let full = env.spec().space("full").unwrap();
+        let dim = env.spec().observation_spaces[full].dim;
+        assert_eq!(
+            env.observations(full)[dim..2 * dim],
+            reference.observations(full)[dim..2 * dim],
+            "{name}"
+        );
+        assert!(env.take_finished_episodes().is_empty(), "{name}");
+        let err = env.reset_masked(7, &[true, false]).unwrap_err();
+        assert!(err.to_string().contains("reset mask"), "{name}: {err}");
+    }
+}
+
+#[test]
 fn bad_input_is_an_error_or_counted_and_one_blow_up_spares_the_others() {
     for (name, factory) in common::backends() {
         let mut env = HandVecEnv::new(
