@@ -394,7 +394,11 @@ fn bad_references_and_unsupported_features_name_the_thing_and_the_line() {
         ),
         (
             "<mujoco>\n<include file=\"x.xml\"/>\n</mujoco>".to_string(),
-            vec!["<include> at line 2"],
+            vec!["line 2", "x.xml", "model's directory"],
+        ),
+        (
+            doc("<body name=\"a\"><geom size=\"0.1\"/></body>\n</worldbody>\n<contact><exclude body1=\"a\" body2=\"b\"/></contact><worldbody>"),
+            vec!["unknown body `b`", "line 5"],
         ),
         (
             doc("<body><joint name=\"j\"/><geom size=\"0.1\"/></body>\n</worldbody>\n<actuator><position joint=\"k\"/></actuator><worldbody>"),
@@ -478,4 +482,127 @@ fn truncated_and_mangled_input_never_panics() {
     let err = error_of(&format!("<mujoco><worldbody>{deep}"));
     assert!(err.contains("nested"), "{err}");
     println!("{tried} truncations, no panic");
+}
+
+/// A two-link arm written as one file, and the same split over `<include>`s (one nested in a
+/// body, one included from an included file).
+#[test]
+fn includes_are_pasted_in_place_and_their_errors_name_the_file() {
+    let dir = std::env::temp_dir().join(format!("inhand-mjcf-include-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("parts")).unwrap();
+    let link2 = r#"<body name="link2" pos="0 0 0.3"><joint name="j2" axis="0 1 0"/>
+        <geom type="capsule" size="0.03" fromto="0 0 0 0 0 0.25"/></body>"#;
+    let actuators =
+        r#"<actuator><position joint="j1" kp="50"/><position joint="j2" kp="20"/></actuator>"#;
+    let single = format!(
+        r#"<mujoco model="arm"><option timestep="0.002"/><worldbody>
+        <body name="link1" pos="0 0 0.1"><joint name="j1" axis="0 0 1"/>
+        <geom type="capsule" size="0.04" fromto="0 0 0 0 0 0.3"/>{link2}</body>
+        </worldbody>{actuators}</mujoco>"#
+    );
+    std::fs::write(
+        dir.join("parts/link2.xml"),
+        format!("<mujoco>{link2}</mujoco>"),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("parts/actuators.xml"),
+        format!("<mujoco>{actuators}</mujoco>"),
+    )
+    .unwrap();
+    // Paths are relative to the main model's directory, also inside included files.
+    std::fs::write(
+        dir.join("parts/tail.xml"),
+        r#"<mujoco><include file="parts/actuators.xml"/></mujoco>"#,
+    )
+    .unwrap();
+    let split = r#"<mujoco model="arm"><option timestep="0.002"/><worldbody>
+        <body name="link1" pos="0 0 0.1"><joint name="j1" axis="0 0 1"/>
+        <geom type="capsule" size="0.04" fromto="0 0 0 0 0 0.3"/>
+        <include file="parts/link2.xml"/></body>
+        </worldbody><include file="parts/tail.xml"/></mujoco>"#;
+    std::fs::write(dir.join("arm.xml"), split).unwrap();
+    let options = MjcfImportOptions::default();
+    let from_files = scene_from_mjcf_file(&dir.join("arm.xml"), &options, None).unwrap();
+    assert_eq!(from_files.bodies.len(), 2);
+    assert_eq!(from_files.actuators.len(), 2);
+    assert_same_scene(&from_files, &import_text(&single).unwrap());
+
+    let error = |text: &str| {
+        std::fs::write(dir.join("bad.xml"), text).unwrap();
+        scene_from_mjcf_file(&dir.join("bad.xml"), &options, None)
+            .unwrap_err()
+            .to_string()
+    };
+    let twice = error(
+        r#"<mujoco><include file="parts/actuators.xml"/><include file="parts/actuators.xml"/></mujoco>"#,
+    );
+    assert!(twice.contains("more than once"), "{twice}");
+    let missing = error(r#"<mujoco><include file="parts/none.xml"/></mujoco>"#);
+    assert!(missing.contains("none.xml"), "{missing}");
+    std::fs::write(
+        dir.join("parts/broken.xml"),
+        "<mujoco>\n<worldbody>\n<body>\n</worldbody></mujoco>",
+    )
+    .unwrap();
+    let inside = error(r#"<mujoco><include file="parts/broken.xml"/></mujoco>"#);
+    assert!(
+        inside.contains("broken.xml") && inside.contains("line 4"),
+        "{inside}"
+    );
+    // Later errors about included elements give the line in their own file.
+    std::fs::write(
+        dir.join("parts/bad_value.xml"),
+        "<mujoco>\n<worldbody>\n<geom size=\"x\"/>\n</worldbody></mujoco>",
+    )
+    .unwrap();
+    let value = error(r#"<mujoco><include file="parts/bad_value.xml"/></mujoco>"#);
+    assert!(value.contains("line 3") && value.contains("`x`"), "{value}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `<exclude>` removes exactly the named pair from contact, on top of the parent filter.
+#[test]
+fn contact_excludes_remove_the_named_body_pair() {
+    let text = |excludes: &str| {
+        format!(
+            r#"<mujoco><worldbody>
+            <body name="a"><joint axis="0 0 1"/><geom size="0.05"/>
+              <body name="b" pos="0 0 0.2"><joint axis="0 1 0"/><geom size="0.05"/>
+                <body name="c" pos="0 0 0.2"><joint axis="0 1 0"/><geom size="0.05"/></body>
+              </body>
+            </body></worldbody><contact>{excludes}</contact></mujoco>"#
+        )
+    };
+    let collide = |scene: &Scene, x: usize, y: usize| {
+        let (gx, gy) = (&scene.bodies[x].geoms[0], &scene.bodies[y].geoms[0]);
+        (gx.collision_group & gy.collision_mask) != 0
+            && (gy.collision_group & gx.collision_mask) != 0
+    };
+    let plain = import_text(&text("")).unwrap();
+    assert!(
+        !collide(&plain, 0, 1) && !collide(&plain, 1, 2),
+        "parent filter"
+    );
+    assert!(collide(&plain, 0, 2));
+    let excluded = import_text(&text(
+        r#"<exclude body1="a" body2="c"/><pair geom1="x" geom2="y"/>"#,
+    ))
+    .unwrap();
+    assert!(!collide(&excluded, 0, 2), "excluded pair");
+    assert!(!collide(&excluded, 0, 1) && !collide(&excluded, 1, 2));
+    let world = import_text(&text(r#"<exclude body1="world" body2="c"/>"#)).unwrap();
+    let floor = Geom {
+        collision_group: 1,
+        collision_mask: u32::MAX,
+        ..world.bodies[0].geoms[0].clone()
+    };
+    let c = &world.bodies[2].geoms[0];
+    assert_eq!(
+        c.collision_mask & floor.collision_group,
+        0,
+        "c no longer meets the world"
+    );
+    assert!(collide(&world, 0, 2));
 }

@@ -10,10 +10,65 @@
 
 use inhand_core::scene::Scene;
 
-use crate::mjcf::collision::weld_groups;
+use super::xml::{Attrs, Element};
+use super::MjcfError;
+use crate::mjcf::collision::{weld_groups, MjBody};
 
-/// Rewrites the collision bits of a scene read from MJCF with the parent filter on.
-pub fn rebuild_parent_filter(scene: &mut Scene) {
+/// The body pairs of `<contact><exclude>` (`None` is the world); `<pair>`s are skipped with a
+/// warning, anything else is an error.
+pub fn read_excludes(
+    sections: &[&Element],
+    scene: &Scene,
+) -> Result<Vec<(MjBody, MjBody)>, MjcfError> {
+    let body = |attrs: &Attrs, key: &str| -> Result<MjBody, MjcfError> {
+        let name = attrs
+            .str(key)
+            .ok_or_else(|| attrs.invalid(key, "required"))?;
+        if name == "world" {
+            return Ok(None);
+        }
+        scene
+            .bodies
+            .iter()
+            .position(|b| b.name == name)
+            .map(Some)
+            .ok_or_else(|| MjcfError::UnknownReference {
+                element: attrs.element.clone(),
+                kind: "body",
+                name: name.to_string(),
+                line: attrs.line,
+            })
+    };
+    let mut excludes = Vec::new();
+    for section in sections {
+        for el in &section.children {
+            match el.name.as_str() {
+                "exclude" => {
+                    let attrs = Attrs::new(el, None);
+                    excludes.push((body(&attrs, "body1")?, body(&attrs, "body2")?));
+                    attrs.finish(&["name"])?;
+                }
+                "pair" => log::warn!(
+                    "<contact><pair> at line {} skipped: explicit contact pairs are not part of \
+                     a scene (the geoms' bits decide which geoms collide)",
+                    el.line
+                ),
+                other => {
+                    return Err(MjcfError::UnsupportedElement {
+                        element: other.to_string(),
+                        line: el.line,
+                        hint: ": <contact> holds <exclude> and <pair>".into(),
+                    })
+                }
+            }
+        }
+    }
+    Ok(excludes)
+}
+
+/// Rewrites the collision bits of a scene read from MJCF with the parent filter on, and the
+/// `<exclude>`d body pairs on top.
+pub fn rebuild_parent_filter(scene: &mut Scene, excludes: &[(MjBody, MjBody)]) {
     let all_default = scene
         .bodies
         .iter()
@@ -44,7 +99,7 @@ pub fn rebuild_parent_filter(scene: &mut Scene) {
         Some(root) => 2u32 << welds.iter().position(|&x| x == root).unwrap_or(0),
     };
     let parent_weld = |root: usize| scene.bodies[root].parent.and_then(|p| weld[p]);
-    let masks: Vec<u32> = (0..scene.bodies.len())
+    let mut masks: Vec<u32> = (0..scene.bodies.len())
         .map(|b| match weld[b] {
             None => u32::MAX,
             Some(w) => {
@@ -61,6 +116,32 @@ pub fn rebuild_parent_filter(scene: &mut Scene) {
             }
         })
         .collect();
+    let weld_of = |b: MjBody| b.and_then(|b| weld[b]);
+    for &(a, b) in excludes {
+        let (wa, wb) = (weld_of(a), weld_of(b));
+        let shared = |w: Option<usize>, body: MjBody| {
+            (0..scene.bodies.len()).any(|o| Some(o) != body && weld[o] == w)
+        };
+        if wa == wb {
+            continue; // one rigid group: never in contact anyway
+        }
+        if wa.is_none() || wb.is_none() || shared(wa, a) || shared(wb, b) {
+            log::warn!(
+                "<exclude> of `{}` and `{}` also excludes the bodies welded to them (one \
+                 collision bit per rigid group)",
+                a.map_or("world", |i| scene.bodies[i].name.as_str()),
+                b.map_or("world", |i| scene.bodies[i].name.as_str())
+            );
+        }
+        for (body, other) in (0..scene.bodies.len()).map(|o| (o, weld[o])) {
+            if other == wa && wa.is_some() {
+                masks[body] &= !bit(wb);
+            }
+            if other == wb && wb.is_some() {
+                masks[body] &= !bit(wa);
+            }
+        }
+    }
     let groups: Vec<u32> = (0..scene.bodies.len()).map(|b| bit(weld[b])).collect();
     for (b, body) in scene.bodies.iter_mut().enumerate() {
         for g in &mut body.geoms {

@@ -42,8 +42,13 @@
 //! either way round) parent and child bodies never collide unless `<flag filterparent=
 //! "disable">`; when every geom keeps the default bits, that is rebuilt with one bit per body
 //! ([`filter`]). Geoms with `contype = conaffinity = 0` are visual: they add mass, not
-//! collision shapes. `<contact>` `exclude`/`pair` are skipped with a warning (for a file
-//! `inhand export` wrote, they are derived from those same bits).
+//! collision shapes. `<contact><exclude body1 body2>` clears the two bodies' bits from each
+//! other's masks in that rebuild (exact when each is a weld of its own; a warning otherwise);
+//! with custom bits the excludes are skipped with a warning (for a file `inhand export` wrote,
+//! they are derived from those same bits). `<pair>` is skipped with a warning.
+//!
+//! `<include file>` pastes the included `<mujoco>` file's children in place, at any depth,
+//! relative to the model's directory ([`include`]); errors inside name the file.
 //!
 //! # Mass
 //!
@@ -72,10 +77,10 @@
 //! # Skipped (documented) and rejected
 //!
 //! Skipped: `<size>`, `<statistic>`, `<visual>`, `<sensor>`, `<keyframe>`, `<custom>`,
-//! `<extension>`, `<contact>`; textures, materials and other non-mesh assets; `camera` and
+//! `<extension>`, `<contact><pair>`; textures, materials and other non-mesh assets; `camera` and
 //! `light`; visual and solver-tuning attributes (`rgba`, `material`, `group`, `solref`,
 //! `solimp`, `margin`, `condim`, …; see `xml::IGNORED_EVERYWHERE`). Everything else —
-//! `<include>`, `<equality>`, spatial tendons, ball joints, joint springs, heightfields,
+//! `<equality>`, spatial tendons, ball joints, joint springs, heightfields,
 //! `<composite>`, unknown attributes — is an [`MjcfError`] naming the element and its line.
 
 use std::collections::HashMap;
@@ -97,6 +102,7 @@ pub mod defaults;
 pub mod filter;
 mod frames;
 mod geoms;
+mod include;
 mod xml;
 
 pub use crate::urdf::MeshLoader;
@@ -167,6 +173,12 @@ pub enum MjcfError {
     },
     #[error("MJCF at line {line}: {message}")]
     Structure { line: usize, message: String },
+    /// An error inside a file read by `<include>` (its lines are that file's).
+    #[error("in included file {file}: {source}")]
+    Included {
+        file: PathBuf,
+        source: Box<MjcfError>,
+    },
     /// An import option outside its domain.
     #[error("import option {what} = {value} must be finite and > 0")]
     InvalidOption { what: &'static str, value: f64 },
@@ -258,13 +270,14 @@ pub fn scene_from_mjcf(
     options: &MjcfImportOptions,
     mesh_loader: Option<&MeshLoader>,
 ) -> Result<Scene, MjcfError> {
-    let root = xml::parse(text)?;
+    let mut root = xml::parse(text)?;
     if root.name != "mujoco" {
         return Err(MjcfError::Structure {
             line: root.line,
             message: format!("the root element is <{}>, not <mujoco>", root.name),
         });
     }
+    include::expand(&mut root, options.model_dir.as_deref())?;
     let top = xml::Attrs::new(&root, None);
     let name = top.str("model").unwrap_or("mjcf").to_string();
     top.finish(&[])?;
@@ -300,28 +313,20 @@ pub fn scene_from_mjcf(
         joint_force_limits: Default::default(),
     };
     let mut motors = Vec::new();
+    let mut contact_sections = Vec::new();
     for child in &root.children {
         match child.name.as_str() {
             "compiler" | "default" | "option" | "asset" => {}
             "worldbody" => bodies::read_worldbody(&ctx, child, &mut scene)?,
             "tendon" => actuators::read_tendons(&ctx, child, &mut scene)?,
             "actuator" => motors.extend(actuators::read_actuators(&ctx, child, &mut scene)?),
-            "contact" => {
-                if !child.children.is_empty() {
-                    log::warn!(
-                        "<contact> at line {}: exclude/pair skipped; the geoms' contype and \
-                         conaffinity bits decide which geoms collide",
-                        child.line
-                    );
-                }
-            }
+            "contact" => contact_sections.push(child),
             s if SKIPPED_SECTIONS.contains(&s) => {}
             other => {
                 return Err(MjcfError::UnsupportedElement {
                     element: other.to_string(),
                     line: child.line,
                     hint: match other {
-                        "include" => ": paste the included file in (includes are not read)".into(),
                         "equality" => ": the scene has no equality constraints".into(),
                         _ => String::new(),
                     },
@@ -329,8 +334,14 @@ pub fn scene_from_mjcf(
             }
         }
     }
+    let excludes = filter::read_excludes(&contact_sections, &scene)?;
     if filter_parent {
-        filter::rebuild_parent_filter(&mut scene);
+        filter::rebuild_parent_filter(&mut scene, &excludes);
+    } else if !excludes.is_empty() {
+        log::warn!(
+            "<contact><exclude> skipped with filterparent disabled: the geoms' contype and \
+             conaffinity bits decide which geoms collide"
+        );
     }
     actuators::derive_motor_gains(&mut scene, &motors, options)?;
     scene.validate()?;
