@@ -3,9 +3,14 @@
 # PyPI wheel (sha256-pinned), then runs every test of the workspace in release mode with the
 # MuJoCo backend compiled in next to the default Rapier one, then the Python package's tests
 # (scripts/test_python.sh: a venv under target/pyenv, the extension built with maturin).
+# INHAND_TEST_RLLIB=1 adds RLlib's PPO on the env (scripts/test_rllib.sh: torch + ray[rllib]
+# in a venv of their own, ≈ 6 GB from PyPI).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ./scripts/fetch_mujoco.sh
 cargo fmt --all -- --check
 cargo test --release --workspace --features "inhand/mujoco inhand-tasks/mujoco" "$@"
 ./scripts/test_python.sh
+if [[ "${INHAND_TEST_RLLIB:-0}" == "1" ]]; then
+  ./scripts/test_rllib.sh
+fi

@@ -309,7 +309,7 @@ fn a_masked_reset_restarts_only_the_chosen_instances_as_a_full_reset_would() {
         env.reset_masked(7, &[false, true, false]).unwrap();
         let mut reference = make();
         reference.reset(7).unwrap();
-        for space in 0..2 {
+        for (space, kept) in before.iter().enumerate() {
             let dim = env.spec().observation_spaces[space].dim;
             let rows = |v: &[f32], i: usize| v[i * dim..(i + 1) * dim].to_vec();
             let now = env.observations(space);
@@ -319,11 +319,7 @@ fn a_masked_reset_restarts_only_the_chosen_instances_as_a_full_reset_would() {
                 "{name}"
             );
             for i in [0, 2] {
-                assert_eq!(
-                    rows(now, i),
-                    rows(&before[space], i),
-                    "{name}: row {i} kept"
-                );
+                assert_eq!(rows(now, i), rows(kept, i), "{name}: row {i} kept");
             }
         }
         // The kept instances continue their episodes; the reset one starts over, and nothing

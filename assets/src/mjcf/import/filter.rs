@@ -16,7 +16,7 @@ use crate::mjcf::collision::{weld_groups, MjBody};
 
 /// The body pairs of `<contact><exclude>` (`None` is the world); `<pair>`s are skipped with a
 /// warning, anything else is an error.
-pub fn read_excludes(
+pub(super) fn read_excludes(
     sections: &[&Element],
     scene: &Scene,
 ) -> Result<Vec<(MjBody, MjBody)>, MjcfError> {
