@@ -15,6 +15,7 @@ fn scratch(name: &str) -> std::path::PathBuf {
 fn inputs(target: Target) -> u64 {
     match target {
         Target::Urdf => 2_000,
+        Target::Mjcf => 1_500,
         Target::Mesh => 50_000,
         Target::Config => 20_000,
         Target::Checkpoint => 300,

@@ -10,7 +10,7 @@ use inhand::fuzz::{fuzz_target, replay, Budget, FuzzOptions, Outcome, Target};
 
 #[derive(Args, Debug)]
 pub struct FuzzArgs {
-    /// Reader to fuzz: urdf, mesh, config, checkpoint, bank, cache or all.
+    /// Reader to fuzz: urdf, mjcf, mesh, config, checkpoint, bank, cache or all.
     #[arg(long, default_value = "all")]
     pub target: String,
     /// Wall time per target, s (with `all`, each target gets this much).

@@ -1,4 +1,4 @@
-//! Harnesses of the file readers: URDF, OBJ/STL meshes, the object cache.
+//! Harnesses of the file readers: URDF, MJCF, OBJ/STL meshes, the object cache.
 
 use super::*;
 
@@ -129,6 +129,108 @@ impl Harness for UrdfHarness {
         let _layout = ModelLayout::new(&scene);
         let _ = scene.rest_poses();
         let _ = scene_to_urdf(&scene);
+        Outcome::Ok
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// MJCF
+
+pub(super) struct MjcfHarness {
+    options: MjcfImportOptions,
+}
+
+impl MjcfHarness {
+    pub(super) fn new() -> Self {
+        Self {
+            // No model directory: `<include>` is refused with its typed error instead of
+            // reading files named by mutated input.
+            options: MjcfImportOptions::default(),
+        }
+    }
+}
+
+/// Small models that reach the parts of the importer the exports and fixtures do not.
+const MJCF_SNIPPETS: [&str; 2] = [
+    r#"<mujoco model="m"><compiler angle="radian" autolimits="true"/>
+<option timestep="0.001" gravity="0 0 -9.81"><flag filterparent="disable"/></option>
+<default><default class="f"><joint damping="0.1" armature="0.01"/><geom type="capsule" size="0.01 0.02"/></default></default>
+<worldbody><geom type="plane" size="1 1 0.1"/>
+<body name="a" pos="0 0 0.2" euler="0.1 0.2 0.3" childclass="f"><joint name="ja" axis="0 0 1" range="-1 1"/>
+<geom/><body name="b" pos="0 0 0.05" xyaxes="1 0 0 0 1 0"><joint name="jb" type="slide" axis="1 0 0" range="0 0.1"/>
+<geom type="ellipsoid" size="0.01 0.02 0.03"/><site name="tip"/></body></body>
+<body name="free" pos="0.3 0 0.1"><freejoint/><geom type="box" size="0.02 0.02 0.02" mass="0.1"/></body></worldbody>
+<tendon><fixed name="t" stiffness="10"><joint joint="ja" coef="1"/><joint joint="jb" coef="-1"/></fixed></tendon>
+<actuator><position joint="ja" kp="5" ctrlrange="-1 1" forcerange="-2 2"/><motor joint="jb" gear="2" ctrlrange="-1 1"/></actuator>
+<contact><exclude body1="a" body2="free"/><pair geom1="x" geom2="y"/></contact></mujoco>"#,
+    r#"<mujoco><asset><mesh name="tet" vertex="0 0 0 1 0 0 0 1 0 0 0 1" scale="0.05 0.05 0.05"/></asset>
+<worldbody><body name="m" pos="0 0 0.1"><joint axis="0 1 0"/><inertial pos="0 0 0" mass="0.2" diaginertia="1e-4 1e-4 1e-4"/>
+<geom type="mesh" mesh="tet"/><geom type="cylinder" size="0.01 0.02" contype="0" conaffinity="0"/></body></worldbody></mujoco>"#,
+];
+
+impl Harness for MjcfHarness {
+    fn seeds(&self) -> Vec<Vec<u8>> {
+        let mut seeds: Vec<Vec<u8>> = MJCF_SNIPPETS
+            .iter()
+            .map(|s| s.as_bytes().to_vec())
+            .collect();
+        seeds.push(include_bytes!("../../assets/tests/fixtures/mjcf_classes.xml").to_vec());
+        seeds.push(include_bytes!("../../assets/tests/fixtures/mjcf_arm.xml").to_vec());
+        // Our own exports: the hand with its couplings and servos, palm up and over the table.
+        let hand = HandSceneConfig::palm_up_with_cube();
+        let mut down = hand.clone();
+        down.hand.mount = inhand_assets::HandMount::PalmDown;
+        down.table = true;
+        for config in [hand, down] {
+            if let Ok(text) = scene_to_mjcf(&hand_scene(&config)) {
+                seeds.push(text.into_bytes());
+            }
+        }
+        seeds
+    }
+
+    fn tokens(&self) -> Vec<Vec<u8>> {
+        [
+            "<body name=\"a\">",
+            "</body>",
+            "<joint type=\"ball\"/>",
+            "<joint type=\"slide\" range=\"nan 1\"/>",
+            "<freejoint/>",
+            "<geom size=\"-1\"/>",
+            "<geom type=\"mesh\" mesh=\"tet\"/>",
+            "<geom fromto=\"0 0 0 0 0 0\"/>",
+            "<inertial mass=\"0\" diaginertia=\"-1 0 0\"/>",
+            "<default class=\"f\">",
+            "</default>",
+            "childclass=\"f\"",
+            "class=\"missing\"",
+            "<include file=\"x.xml\"/>",
+            "<exclude body1=\"a\" body2=\"world\"/>",
+            "<position joint=\"ja\" kp=\"1e300\"/>",
+            "<fixed><joint joint=\"ja\" coef=\"0\"/></fixed>",
+            "quat=\"0 0 0 0\"",
+            "euler=\"1e300 0 0\"",
+            "zaxis=\"0 0 0\"",
+            "<compiler angle=\"degree\" eulerseq=\"zyz\"/>",
+            "<option timestep=\"0\"/>",
+            "<mujoco>",
+            "</mujoco>",
+            "<!--",
+            "-->",
+            "&amp;",
+            "&bogus;",
+        ]
+        .iter()
+        .map(|s| s.as_bytes().to_vec())
+        .collect()
+    }
+
+    fn run(&mut self, input: &[u8]) -> Outcome {
+        let loader: &MeshLoader = &fake_mesh_loader;
+        let scene = attempt!(scene_from_mjcf(&text(input), &self.options, Some(loader)));
+        let _layout = ModelLayout::new(&scene);
+        let _ = scene.rest_poses();
+        let _ = scene_to_mjcf(&scene);
         Outcome::Ok
     }
 }

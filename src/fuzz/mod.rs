@@ -26,12 +26,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 use std::time::{Duration, Instant};
 
+use inhand_assets::mjcf::scene_to_mjcf;
 use inhand_assets::objects::cache::{Decoder, DiskCache, Encoder};
 use inhand_assets::objects::mesh_io::{parse_obj, parse_stl, write_obj, write_stl_binary};
 use inhand_assets::scenes::{hand_scene, HandSceneConfig};
 use inhand_assets::urdf::{
     cylinder_hull, scene_from_urdf, scene_to_urdf, MeshLoader, UrdfImportOptions,
 };
+use inhand_assets::{scene_from_mjcf, MjcfImportOptions};
 use inhand_core::env::VecEnv as _;
 use inhand_core::geometry::TriMesh;
 use inhand_core::layout::ModelLayout;
@@ -56,6 +58,7 @@ const MAX_CORPUS: usize = 512;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Target {
     Urdf,
+    Mjcf,
     Mesh,
     Config,
     Checkpoint,
@@ -64,8 +67,9 @@ pub enum Target {
 }
 
 impl Target {
-    pub const ALL: [Target; 6] = [
+    pub const ALL: [Target; 7] = [
         Target::Urdf,
+        Target::Mjcf,
         Target::Mesh,
         Target::Config,
         Target::Checkpoint,
@@ -76,6 +80,7 @@ impl Target {
     pub fn name(self) -> &'static str {
         match self {
             Target::Urdf => "urdf",
+            Target::Mjcf => "mjcf",
             Target::Mesh => "mesh",
             Target::Config => "config",
             Target::Checkpoint => "checkpoint",
@@ -468,6 +473,7 @@ fn error_class(message: &str) -> String {
 fn make_harness(target: Target, scratch: &Path) -> Result<Box<dyn Harness>, String> {
     Ok(match target {
         Target::Urdf => Box::new(UrdfHarness::new()),
+        Target::Mjcf => Box::new(MjcfHarness::new()),
         Target::Mesh => Box::new(MeshHarness),
         Target::Config => Box::new(ConfigHarness),
         Target::Checkpoint => Box::new(CheckpointHarness::new(scratch)?),
@@ -590,7 +596,7 @@ pub fn fuzz_target(target: Target, options: &FuzzOptions) -> Result<TargetReport
 
 mod files;
 mod state;
-use files::{CacheHarness, MeshHarness, UrdfHarness};
+use files::{CacheHarness, MeshHarness, MjcfHarness, UrdfHarness};
 use state::{BankHarness, CheckpointHarness, ConfigHarness};
 
 #[cfg(test)]
