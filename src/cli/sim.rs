@@ -437,6 +437,7 @@ fn run_targets(sim: &mut dyn Simulator, targets: &[Vec<f64>]) -> anyhow::Result<
 }
 
 /// CPU time of the calling thread, s (wall time where the platform has no per-thread clock).
+#[cfg(feature = "mujoco")]
 fn thread_cpu_time_s(wall_start: Instant) -> f64 {
     #[cfg(target_os = "linux")]
     {
@@ -453,6 +454,7 @@ fn thread_cpu_time_s(wall_start: Instant) -> f64 {
 }
 
 /// Control steps per CPU second of this thread for `run` (which steps `steps` control steps).
+#[cfg(feature = "mujoco")]
 fn cpu_rate(steps: usize, run: impl FnOnce() -> anyhow::Result<()>) -> anyhow::Result<f64> {
     let origin = Instant::now();
     let t0 = thread_cpu_time_s(origin);

@@ -307,7 +307,8 @@ impl TaskConfig {
     /// after the object settles, resampled on success, a curriculum from yaw goals within
     /// 1 rad at θ̄ = 0.4 to the paper's uniform SO(3) goals at θ̄ = 0.1, and an action
     /// penalty of −0.01 (the paper's −0.1 over 20 actions outweighs the rotation reward far
-    /// from the goal, so holding still wins). Evaluation with `--protocol paper` still
+    /// from the goal, so holding still wins); for the palm-up task also 30 Hz control and the
+    /// policy acting while the object settles. Evaluation with `--protocol paper` still
     /// measures the paper's task.
     pub fn recommended(kind: TaskKind) -> Self {
         let mut c = Self::new(kind);
@@ -322,6 +323,17 @@ impl TaskConfig {
                 ..GoalConfig::default()
             };
             c.goal_curriculum = Some(GoalCurriculumConfig::default());
+        }
+        if kind == TaskKind::Up {
+            // Measured on the cube stage at equal wall time (README "Ablation"): 30 Hz control
+            // with the policy acting while the dropped object settles doubled the success at
+            // θ̄ = 0.4 of the 60 Hz recipe (0.51 vs 0.26) and cut the drops from 54 % to 9 %.
+            // Episodes stay 5 s; each step may move a target 0.5 rad at 15 rad/s.
+            c.control.physics_substeps = Some(8);
+            c.control.action_speed_rad_s = 15.0;
+            c.control.max_target_change_rad = 0.5;
+            c.termination.max_episode_steps = 150;
+            c.goals.act_while_settling = true;
         }
         if kind == TaskKind::DownAir {
             c.gravity_curriculum = Some(GravityCurriculumConfig::default());
