@@ -14,7 +14,8 @@ Gymnasium's return values:
   cut the episode) are kept apart.
 * infos are dicts of per-instance numpy arrays, each with a boolean mask ``_key``:
   ``object_id`` (int64), ``success`` (the goal was reached / the lift held on this step),
-  ``fell``, ``rotation_error`` (Δθ in rad; ``height_error`` in m for ``lift``), and in
+  ``fell``, ``rotation_error`` (Δθ in rad; ``height_error`` in m for ``lift``; masked out
+  while the object settles and no goal is drawn yet), and in
   ``final_info`` also ``unstable`` and ``episode`` = ``{"r": return, "l": length,
   "success": any goal reached in the episode, "goals_reached": count}``.
 """
@@ -223,11 +224,12 @@ class InhandVectorEnv(gym.vector.VectorEnv):
             "_object_id": self._all.copy(),
         }
         step_info = self._step_info(extras)
-        if running.any():
-            # Gymnasium's layout: a key is present when some instance has it.
-            for key, values in step_info.items():
-                infos[key] = _masked(n, values, running)
-                infos[f"_{key}"] = running.copy()
+        # Gymnasium's layout: a key is present when some instance has it.
+        for key, (values, present) in step_info.items():
+            rows = running & present
+            if rows.any():
+                infos[key] = _masked(n, values, rows)
+                infos[f"_{key}"] = rows
         if done.any():
             final_obs_arr = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
@@ -236,9 +238,11 @@ class InhandVectorEnv(gym.vector.VectorEnv):
                 "object_id": _masked(n, self._object_ids, done),
                 "_object_id": done.copy(),
             }
-            for key, values in step_info.items():
-                final_info[key] = _masked(n, values, done)
-                final_info[f"_{key}"] = done.copy()
+            for key, (values, present) in step_info.items():
+                rows = done & present
+                if rows.any():
+                    final_info[key] = _masked(n, values, rows)
+                    final_info[f"_{key}"] = rows
             if "unstable" in extras:
                 final_info["unstable"] = _masked(n, extras["unstable"], done)
                 final_info["_unstable"] = done.copy()
@@ -256,13 +260,16 @@ class InhandVectorEnv(gym.vector.VectorEnv):
 
     # ----------------------------------------------------------------------------------
 
-    def _step_info(self, extras: dict[str, Any]) -> dict[str, np.ndarray]:
+    def _step_info(self, extras: dict[str, Any]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Per-step info values with the rows that have them: the error is undefined (NaN
+        from Rust) while the object settles before its goal is drawn."""
         if self._error_key is None:
             return {}
+        error = extras["error"].astype(np.float32)
         return {
-            "success": extras["success"],
-            "fell": extras["fell"],
-            self._error_key: extras["error"].astype(np.float32),
+            "success": (extras["success"], self._all),
+            "fell": (extras["fell"], self._all),
+            self._error_key: (error, np.isfinite(error)),
         }
 
     def _episode_info(self, episodes: dict[str, np.ndarray], done: np.ndarray) -> dict[str, Any]:

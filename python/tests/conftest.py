@@ -13,8 +13,9 @@ REPO = Path(__file__).resolve().parents[2]
 UP_CUBE_Z = REPO / "policies" / "up-cube-z"
 BACKENDS = inhand.compiled_backends()
 
-#: Short episodes so a few steps cross the autoreset (time limit 6 control steps).
-SHORT = {"termination.max_episode_steps": 6}
+#: Short episodes so a few steps cross the autoreset (time limit 6 control steps), the goal
+#: drawn before the first step (the object settles passively, as in the `paper` preset).
+SHORT = {"termination.max_episode_steps": 6, "goals.act_while_settling": False}
 
 needs_mujoco = pytest.mark.skipif(
     "mujoco" not in BACKENDS, reason="the package was built without the MuJoCo backend"

@@ -104,6 +104,31 @@ def test_same_step_autoreset_gives_final_obs_and_final_info(backend: str) -> Non
     assert ended >= n  # every instance crossed at least one time limit
 
 
+def test_the_rotation_error_is_masked_until_the_goal_is_drawn(backend: str) -> None:
+    """With the `default` preset the policy acts while the object settles (20 steps for `up`):
+    no goal, so no rotation error, until those steps of an episode are over."""
+    n = 4
+    envs = inhand.make_vec("up@cube", backend=backend, num_envs=n, seed=0)
+    settle = envs.task_config["goals"]["settle_steps"]
+    assert envs.task_config["goals"]["act_while_settling"] and settle > 0
+    envs.reset(seed=0)
+    zeros = np.zeros((n, 20), dtype=np.float32)
+    length = np.zeros(n, dtype=int)
+    seen = np.zeros(n, dtype=bool)
+    for _ in range(settle + 10):
+        _, _, terminated, truncated, info = envs.step(zeros)
+        length += 1
+        done = terminated | truncated
+        present = info.get("_rotation_error", np.zeros(n, bool))
+        assert not (present & (length < settle)).any(), length
+        later = ~done & (length > settle)
+        assert present[later].all(), length
+        assert np.isfinite(info.get("rotation_error", np.zeros(n))).all()
+        seen |= present
+        length[done] = 0
+    assert seen.any()
+
+
 def test_info_layout_matches_gymnasiums_sync_vector_env() -> None:
     """The same keys, dtypes and masks as Gymnasium's own SAME_STEP implementation."""
     ours = inhand.make_vec("up@cube", num_envs=2, config={"termination.max_episode_steps": 2})
