@@ -386,21 +386,7 @@ impl HandVecEnv {
 
     /// Resets every instance; instance `i` draws from stream `i` of the base seed.
     pub fn reset_with_seed(&mut self, seed: u64) -> Result<(), TaskError> {
-        let shared = &self.shared;
-        let objects = &self.objects;
-        let [full, reduced] = &mut self.obs;
-        self.pool.install(|| {
-            self.instances
-                .par_iter_mut()
-                .zip(full.par_chunks_mut(FULL_OBS_DIM))
-                .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
-                .try_for_each(|((inst, f), r)| {
-                    inst.rng = instance_rng(seed, inst.index);
-                    inst.reset(shared, objects)?;
-                    inst.write_observations(shared, f, r);
-                    Ok::<(), TaskError>(())
-                })
-        })?;
+        self.reset_instances(seed, |_| true)?;
         self.rewards.fill(0.0);
         self.terminated.fill(false);
         self.truncated.fill(false);
@@ -420,6 +406,23 @@ impl HandVecEnv {
                 got: mask.len(),
             });
         }
+        self.reset_instances(seed, |i| mask[i])?;
+        for (i, _) in mask.iter().enumerate().filter(|(_, &m)| m) {
+            self.rewards[i] = 0.0;
+            self.terminated[i] = false;
+            self.truncated[i] = false;
+            self.outcomes[i] = StepOutcome::default();
+        }
+        Ok(())
+    }
+
+    /// New episodes for the instances `chosen` picks (by index), instance `i` from stream `i`
+    /// of `seed`, with their observations rewritten.
+    fn reset_instances(
+        &mut self,
+        seed: u64,
+        chosen: impl Fn(usize) -> bool + Sync,
+    ) -> Result<(), TaskError> {
         let shared = &self.shared;
         let objects = &self.objects;
         let [full, reduced] = &mut self.obs;
@@ -428,21 +431,14 @@ impl HandVecEnv {
                 .par_iter_mut()
                 .zip(full.par_chunks_mut(FULL_OBS_DIM))
                 .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
-                .filter(|((inst, _), _)| mask[inst.index])
+                .filter(|((inst, _), _)| chosen(inst.index))
                 .try_for_each(|((inst, f), r)| {
                     inst.rng = instance_rng(seed, inst.index);
                     inst.reset(shared, objects)?;
                     inst.write_observations(shared, f, r);
                     Ok::<(), TaskError>(())
                 })
-        })?;
-        for (i, _) in mask.iter().enumerate().filter(|(_, &m)| m) {
-            self.rewards[i] = 0.0;
-            self.terminated[i] = false;
-            self.truncated[i] = false;
-            self.outcomes[i] = StepOutcome::default();
-        }
-        Ok(())
+        })
     }
 
     /// One control step of every instance (see the module docs for the failure rules).
