@@ -42,6 +42,34 @@ impl Gru {
     pub(super) fn in_dim(&self) -> usize {
         self.w_ih.dims()[1]
     }
+
+    /// Runs the cell over `x: [steps·batch × in]` (step-major) from `h`; `keep: [steps × batch
+    /// × 1]` zeroes the hidden state before the steps that start an episode. Returns every
+    /// step's hidden state `[steps·batch × H]` and the last one `[batch × H]`.
+    pub(super) fn unroll(
+        &self,
+        x: &Tensor,
+        steps: usize,
+        batch: usize,
+        keep: Option<&Tensor>,
+        mut h: Tensor,
+    ) -> Result<(Tensor, Tensor)> {
+        let (w_ih_t, w_hh_t) = (self.w_ih.t()?, self.w_hh.t()?);
+        // Input projections of all steps in one matrix product.
+        let gi = bias_act(&x.matmul(&w_ih_t)?, &self.b_ih, false)?;
+        let seq = gi.reshape((steps, batch, 3 * self.width))?;
+        let mut outs = Vec::with_capacity(steps);
+        for t in 0..steps {
+            if let Some(keep) = keep {
+                h = h.broadcast_mul(&keep.get(t)?)?;
+            }
+            let gh = bias_act(&h.matmul(&w_hh_t)?, &self.b_hh, false)?;
+            h = gru_cell(&seq.get(t)?, &gh, &h)?;
+            outs.push(h.clone());
+        }
+        let stacked = Tensor::stack(&outs, 0)?.reshape((steps * batch, self.width))?;
+        Ok((stacked, h))
+    }
 }
 
 /// What [`Trunk::backward`] needs from [`Trunk::forward_taped`].
@@ -128,24 +156,11 @@ impl Trunk {
         let Some((cell, post)) = &self.recurrent else {
             return Ok((features, None));
         };
-        let (w_ih_t, w_hh_t) = (cell.w_ih.t()?, cell.w_hh.t()?);
-        // Input projections of all steps in one matrix product.
-        let gi = bias_act(&features.matmul(&w_ih_t)?, &cell.b_ih, false)?;
-        let seq = gi.reshape((steps, batch, 3 * cell.width))?;
-        let mut h = match h0 {
+        let h = match h0 {
             Some(h) => h.clone(),
             None => Tensor::zeros((batch, cell.width), x.dtype(), x.device())?,
         };
-        let mut outs = Vec::with_capacity(steps);
-        for t in 0..steps {
-            if let Some(keep) = keep {
-                h = h.broadcast_mul(&keep.get(t)?)?;
-            }
-            let gh = bias_act(&h.matmul(&w_hh_t)?, &cell.b_hh, false)?;
-            h = gru_cell(&seq.get(t)?, &gh, &h)?;
-            outs.push(h.clone());
-        }
-        let stacked = Tensor::stack(&outs, 0)?.reshape((steps * batch, ()))?;
+        let (stacked, h) = cell.unroll(&features, steps, batch, keep, h)?;
         Ok((post.forward(&stacked)?, Some(h)))
     }
 

@@ -53,8 +53,6 @@ use thiserror::Error;
 use super::actor_critic::{std_parameters, PolicyOut, StdKind};
 use super::gru::Gru;
 use super::mlp::{Linear, Mlp};
-use crate::kernels::gru_cell::gru_cell;
-use crate::kernels::ops::bias_act;
 use crate::sparse::SparseError;
 use encoder::{ConvInit, Encoder};
 
@@ -473,7 +471,7 @@ impl SparseImpalaNet {
             }
         }
         let width = self.cfg.gru_width;
-        let mut h = match h0 {
+        let h = match h0 {
             Some(h) if h.dims() == [batch, width] => h.clone(),
             Some(h) => {
                 return Err(SparseImpalaError::Input(format!(
@@ -483,21 +481,7 @@ impl SparseImpalaNet {
             }
             None => self.zero_hidden(batch)?,
         };
-        let cell = &self.gru;
-        let (w_ih_t, w_hh_t) = (cell.w_ih.t()?, cell.w_hh.t()?);
-        // Input projections of every step in one matrix product.
-        let gi = bias_act(&x.matmul(&w_ih_t)?, &cell.b_ih, false)?;
-        let seq = gi.reshape((steps, batch, 3 * width))?;
-        let mut outs = Vec::with_capacity(steps);
-        for t in 0..steps {
-            if let Some(keep) = keep {
-                h = h.broadcast_mul(&keep.get(t)?)?;
-            }
-            let gh = bias_act(&h.matmul(&w_hh_t)?, &cell.b_hh, false)?;
-            h = gru_cell(&seq.get(t)?, &gh, &h)?;
-            outs.push(h.clone());
-        }
-        let features = Tensor::stack(&outs, 0)?.reshape((rows, width))?;
+        let (features, h) = self.gru.unroll(&x, steps, batch, keep, h)?;
         let mean = self.mu.forward(&features, false)?;
         let log_std = match (&self.log_std, &self.log_std_head) {
             (Some(p), _) => p.clone(),
