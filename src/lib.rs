@@ -4,8 +4,10 @@
 //! (cargo features `rapier`, the default, and `mujoco`).
 
 pub mod backends;
+pub mod compare;
 pub mod envs;
 pub mod fuzz;
+pub mod scenes;
 pub mod vision;
 
 pub use inhand_assets as assets;

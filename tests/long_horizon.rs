@@ -16,40 +16,24 @@ use std::time::Instant;
 
 use common::*;
 use inhand::assets::mjcf::scene_to_mjcf;
-use inhand::assets::scenes::{hand_scene, HandSceneConfig, ObjectSpec, OBJECT_BODY};
-use inhand::assets::HandMount;
+use inhand::assets::scenes::OBJECT_BODY;
 use inhand::core::glam::DVec3;
-use inhand::core::math::Pose;
 use inhand::core::trajectory::{hold_targets, open_close_targets};
 use inhand::core::{Scene, Simulator};
+use inhand::scenes::BuiltinScene;
 
 /// Simulated time of the rest runs, s: past the 45.7 s at which Rapier used to fail.
 const HORIZON_S: f64 = 60.0;
 /// The hand is mounted at the origin: no link of it is ever this far away.
 const HAND_REACH_M: f64 = 1.0;
 
-/// The built-in scenes by their CLI names, built as `src/cli/sim.rs::builtin_config` builds
-/// them (`builtin_scenes_are_the_clis` checks both the names and the scenes).
+/// The built-in scenes by their CLI names (`builtin_scenes_are_the_clis` checks that the
+/// library's names are the ones the CLI accepts, and that the CLI exports the same scenes).
 fn builtin_scenes() -> Vec<(&'static str, Scene)> {
-    let up = HandSceneConfig::palm_up_with_cube();
-    let mut hand = up.clone();
-    hand.object = None;
-    let mut down_table = up.clone();
-    down_table.hand.mount = HandMount::PalmDown;
-    down_table.table = true;
-    down_table.object = Some(ObjectSpec::cube(
-        0.05,
-        0.1,
-        Pose::from_position(DVec3::new(0.075, 0.0, -0.06)),
-    ));
-    let mut down_air = down_table.clone();
-    down_air.table = false;
-    vec![
-        ("up", hand_scene(&up)),
-        ("down-table", hand_scene(&down_table)),
-        ("down-air", hand_scene(&down_air)),
-        ("hand", hand_scene(&hand)),
-    ]
+    BuiltinScene::ALL
+        .iter()
+        .map(|(name, scene)| (*name, scene.scene()))
+        .collect()
 }
 
 fn scene(name: &str) -> Scene {

@@ -496,7 +496,9 @@ mod meshes;
 pub use checks::MAX_XML_DEPTH;
 use checks::{check_mimic_cycles, limits_of, non_negative, xml_depth_exceeds};
 pub use export::{scene_to_urdf, UrdfExport, UNLIMITED_PRISMATIC_RANGE_M};
-pub use gains::{joint_inertia_ranges, joint_inertias, read_gains_file, JointGains, ServoGains};
+pub use gains::{
+    gains_from_json, joint_inertia_ranges, joint_inertias, read_gains_file, JointGains, ServoGains,
+};
 use joints::{add_actuators_and_couplings, import_joint};
 pub use links::{balance_inertia, cylinder_hull};
 use links::{import_collisions, import_inertial};

@@ -224,13 +224,18 @@ class InhandVectorEnv(gym.vector.VectorEnv):
             "_object_id": self._all.copy(),
         }
         step_info = self._step_info(extras)
+        any_done = bool(done.any())
         # Gymnasium's layout: a key is present when some instance has it.
         for key, (values, present) in step_info.items():
-            rows = running & present
-            if rows.any():
+            rows = running & present if any_done else present.copy()
+            if rows.all():
+                # Every row has it: the fresh array from Rust is the info (the hot path).
+                infos[key] = values
+                infos[f"_{key}"] = rows
+            elif rows.any():
                 infos[key] = _masked(n, values, rows)
                 infos[f"_{key}"] = rows
-        if done.any():
+        if any_done:
             final_obs_arr = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs_arr[i] = final_obs[i].copy()
@@ -265,7 +270,7 @@ class InhandVectorEnv(gym.vector.VectorEnv):
         from Rust) while the object settles before its goal is drawn."""
         if self._error_key is None:
             return {}
-        error = extras["error"].astype(np.float32)
+        error = extras["error"]
         return {
             "success": (extras["success"], self._all),
             "fell": (extras["fell"], self._all),

@@ -187,13 +187,15 @@ struct Outcomes {
     success: Vec<bool>,
     fell: Vec<bool>,
     unstable: Vec<bool>,
-    /// Rotation distance to the goal (rad) or height gap (m) at the end of the step.
-    error: Vec<f64>,
+    /// Rotation distance to the goal (rad) or height gap (m) at the end of the step (float32,
+    /// as Gymnasium infos carry it).
+    error: Vec<f32>,
 }
 
 /// What one step hands back, copied out while the GIL is released.
 struct StepOut {
     obs: Vec<f32>,
+    /// Empty when no episode ended this step (nothing to hand out).
     final_obs: Vec<f32>,
     rewards: Vec<f32>,
     terminated: Vec<bool>,
@@ -433,16 +435,25 @@ impl HandEnv {
                             success: o.iter().map(|o| o.success).collect(),
                             fell: o.iter().map(|o| o.fell).collect(),
                             unstable: o.iter().map(|o| o.unstable).collect(),
-                            error: o.iter().map(|o| o.error).collect(),
+                            error: o.iter().map(|o| o.error as f32).collect(),
                         })
                     }
                     Inner::Plain(_) => None,
                 };
                 let env = inner.env_mut();
                 let episodes = env.take_finished_episodes();
+                let any_done = env
+                    .terminated()
+                    .iter()
+                    .zip(env.truncated())
+                    .any(|(t, u)| *t || *u);
                 Ok(StepOut {
                     obs: env.observations(space).to_vec(),
-                    final_obs: env.final_observations(space).to_vec(),
+                    final_obs: if any_done {
+                        env.final_observations(space).to_vec()
+                    } else {
+                        Vec::new()
+                    },
                     rewards: env.rewards().to_vec(),
                     terminated: env.terminated().to_vec(),
                     truncated: env.truncated().to_vec(),
@@ -457,38 +468,22 @@ impl HandEnv {
                 extras.set_item("unstable", PyArray1::from_vec(py, o.unstable))?;
                 extras.set_item("error", PyArray1::from_vec(py, o.error))?;
             }
-            let eps = &out.episodes;
-            let episodes = PyDict::new(py);
-            let col_i64 = |f: &dyn Fn(&inhand_core::env::EpisodeRecord) -> i64| {
-                PyArray1::from_vec(py, eps.iter().map(f).collect())
-            };
-            episodes.set_item("env_index", col_i64(&|e| e.env_index as i64))?;
-            episodes.set_item("length", col_i64(&|e| e.length as i64))?;
-            episodes.set_item("goals_reached", col_i64(&|e| i64::from(e.goals_reached)))?;
-            episodes.set_item(
-                "return",
-                PyArray1::from_vec(py, eps.iter().map(|e| e.episode_return).collect()),
-            )?;
-            episodes.set_item(
-                "success",
-                PyArray1::from_vec(py, eps.iter().map(|e| e.success).collect()),
-            )?;
-            episodes.set_item(
-                "final_error",
-                PyArray1::from_vec(
-                    py,
-                    eps.iter()
-                        .map(|e| e.final_error.unwrap_or(f64::NAN))
-                        .collect(),
-                ),
-            )?;
-            extras.set_item("episodes", episodes)?;
+            // The per-step hot path builds only what a step with no finished episode needs.
+            if out.episodes.is_empty() {
+                extras.set_item("episodes", py.None())?;
+            } else {
+                extras.set_item("episodes", episodes_dict(py, &out.episodes)?)?;
+            }
             let items: Vec<Bound<'py, PyAny>> = vec![
                 array2(py, out.obs, n, d)?.into_any(),
                 PyArray1::from_vec(py, out.rewards).into_any(),
                 PyArray1::from_vec(py, out.terminated).into_any(),
                 PyArray1::from_vec(py, out.truncated).into_any(),
-                array2(py, out.final_obs, n, d)?.into_any(),
+                if out.final_obs.is_empty() {
+                    py.None().into_bound(py)
+                } else {
+                    array2(py, out.final_obs, n, d)?.into_any()
+                },
                 extras.into_any(),
             ];
             pyo3::types::PyTuple::new(py, items)
@@ -512,4 +507,37 @@ impl HandEnv {
             Ok(d)
         })
     }
+}
+
+/// The episodes that ended this step, as a dict of columns (`env_index`, `length`,
+/// `goals_reached`, `return`, `success`, `final_error`).
+fn episodes_dict<'py>(
+    py: Python<'py>,
+    eps: &[inhand_core::env::EpisodeRecord],
+) -> PyResult<Bound<'py, PyDict>> {
+    let episodes = PyDict::new(py);
+    let col_i64 = |f: &dyn Fn(&inhand_core::env::EpisodeRecord) -> i64| {
+        PyArray1::from_vec(py, eps.iter().map(f).collect())
+    };
+    episodes.set_item("env_index", col_i64(&|e| e.env_index as i64))?;
+    episodes.set_item("length", col_i64(&|e| e.length as i64))?;
+    episodes.set_item("goals_reached", col_i64(&|e| i64::from(e.goals_reached)))?;
+    episodes.set_item(
+        "return",
+        PyArray1::from_vec(py, eps.iter().map(|e| e.episode_return).collect()),
+    )?;
+    episodes.set_item(
+        "success",
+        PyArray1::from_vec(py, eps.iter().map(|e| e.success).collect()),
+    )?;
+    episodes.set_item(
+        "final_error",
+        PyArray1::from_vec(
+            py,
+            eps.iter()
+                .map(|e| e.final_error.unwrap_or(f64::NAN))
+                .collect(),
+        ),
+    )?;
+    Ok(episodes)
 }

@@ -16,9 +16,11 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 mod bank;
+mod bench;
 mod env;
 mod policy;
 mod rollout;
+mod scene;
 
 /// Runs `f`, turning a panic into an `Err` with the panic's message (the caller converts it to
 /// a Python `RuntimeError`).
@@ -73,6 +75,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<policy::Policy>()?;
     m.add_function(wrap_pyfunction!(rollout::rust_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(bank::seed_state_bank, m)?)?;
+    m.add_function(wrap_pyfunction!(bench::bench_rust_env, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::export_scene, m)?)?;
+    m.add_function(wrap_pyfunction!(scene::compare_engines, m)?)?;
     m.add_function(wrap_pyfunction!(policy::write_untrained_checkpoint, m)?)?;
     Ok(())
 }

@@ -108,3 +108,15 @@ def test_a_rust_panic_is_a_runtime_error_not_a_crash() -> None:
         _native._panic_for_tests("boom")
     # The interpreter and the module are fine afterwards.
     assert inhand.make_vec("up@cube", num_envs=1).reset(seed=0)[0].shape == (1, 154)
+
+
+def test_the_rust_side_bench_measures_and_refuses_what_it_cannot_run():
+    from inhand import _native
+
+    assert _native.bench_rust_env(task="up", num_envs=2, steps=3, warmup=1) > 0.0
+    with pytest.raises(ValueError, match="down-air"):
+        _native.bench_rust_env(task="down-air")
+    with pytest.raises(ValueError, match="sideways"):
+        _native.bench_rust_env(task="sideways")
+    with pytest.raises(ValueError, match="num_threads"):
+        _native.bench_rust_env(num_threads=0)

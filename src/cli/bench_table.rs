@@ -4,13 +4,12 @@
 
 use anyhow::bail;
 use clap::Args;
-use inhand::assets::scenes::hand_scene;
 use inhand::backends::compiled_backends;
 use inhand::core::layout::ModelLayout;
 use inhand_tasks::throughput::{measure_throughput, ThroughputReport};
 use inhand_tasks::{TaskConfig, TaskKind};
 
-use super::sim::{builtin_config, measure, scripted_targets, BuiltinScene};
+use super::sim::{measure, scripted_targets, BuiltinScene};
 use super::tasks::{bench_bank, ObjectChoice};
 
 #[derive(Args)]
@@ -66,7 +65,7 @@ pub fn bench_table(args: BenchTableArgs) -> anyhow::Result<()> {
         bail!("--physics-steps, --env-steps, --envs and --scaling-envs must be ≥ 1");
     }
     let backends = compiled_backends();
-    let scene = hand_scene(&builtin_config(BuiltinScene::Up));
+    let scene = BuiltinScene::Up.scene();
     let period_s = scene.options.control_period_s();
     let targets = scripted_targets(&ModelLayout::new(&scene), period_s, args.physics_steps);
     println!(

@@ -1,36 +1,18 @@
 //! Simulation subcommands: `export`, `compare`, `bench`.
 
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use clap::{Args, ValueEnum};
-use inhand::assets::scenes::{hand_scene, HandSceneConfig, ObjectSpec};
-use inhand::assets::shadow_hand::HandMount;
-use inhand::assets::urdf::{
-    load_mesh_hulls, read_gains_file, scene_from_urdf_file, scene_to_urdf, UrdfImportOptions,
-};
-use inhand::assets::{scene_from_mjcf_file, MjcfImportOptions};
+use clap::Args;
+use inhand::assets::urdf::read_gains_file;
 use inhand::backends::{compiled_backends, factory};
-use inhand::core::glam::DVec3;
+use inhand::compare::{compare_engines, CompareSettings};
 use inhand::core::layout::ModelLayout;
-use inhand::core::math::{rotation_distance_rad, Pose};
 use inhand::core::trajectory::open_close_targets;
 use inhand::core::{Scene, Simulator};
-
-/// Built-in scenes.
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum BuiltinScene {
-    /// Palm up, a 5 cm cube above the palm.
-    Up,
-    /// Palm down over a table, a cube between hand and table.
-    DownTable,
-    /// Palm down, no table, a cube under the palm.
-    DownAir,
-    /// The palm-up hand alone.
-    Hand,
-}
+pub use inhand::scenes::BuiltinScene;
+use inhand::scenes::{export_scene, ExportFormat, SceneSource};
 
 /// Which scene a subcommand runs.
 #[derive(Args, Clone, Debug)]
@@ -61,89 +43,37 @@ pub struct SceneArgs {
 }
 
 impl SceneArgs {
-    pub fn build(&self) -> anyhow::Result<Scene> {
+    /// The scene these flags name.
+    pub fn source(&self) -> anyhow::Result<SceneSource> {
         if let Some(path) = &self.urdf {
-            return urdf_scene(path, &self.package_paths, self.gains.as_deref());
+            let joint_gains = match &self.gains {
+                Some(file) => read_gains_file(file).context("--gains")?,
+                None => Default::default(),
+            };
+            return Ok(SceneSource::Urdf {
+                path: path.clone(),
+                package_paths: self.package_paths.clone(),
+                joint_gains,
+            });
         }
         if self.gains.is_some() {
             bail!("--gains only applies to --urdf");
         }
         if let Some(path) = &self.mjcf {
-            return mjcf_scene(path, &self.package_paths);
+            return Ok(SceneSource::Mjcf {
+                path: path.clone(),
+                package_paths: self.package_paths.clone(),
+            });
         }
         if !self.package_paths.is_empty() {
             bail!("--package-path only applies to --urdf and --mjcf");
         }
-        Ok(hand_scene(&builtin_config(self.scene)))
+        Ok(SceneSource::Builtin(self.scene))
     }
-}
 
-/// The scene `--urdf FILE [--package-path DIR]... [--gains FILE]` describes: the default
-/// import options, those package paths and per-joint gains, and mesh geometry decomposed into
-/// convex pieces by V-HACD ([`load_mesh_hulls`]).
-pub fn urdf_scene(
-    path: &Path,
-    package_paths: &[PathBuf],
-    gains: Option<&Path>,
-) -> anyhow::Result<Scene> {
-    for dir in package_paths {
-        if !dir.is_dir() {
-            bail!("--package-path {}: not a directory", dir.display());
-        }
+    pub fn build(&self) -> anyhow::Result<Scene> {
+        self.source()?.build()
     }
-    let joint_gains = match gains {
-        Some(file) => read_gains_file(file).context("--gains")?,
-        None => Default::default(),
-    };
-    let options = UrdfImportOptions {
-        package_paths: package_paths.to_vec(),
-        joint_gains,
-        ..UrdfImportOptions::default()
-    };
-    scene_from_urdf_file(path, &options, Some(&load_mesh_hulls))
-        .with_context(|| format!("importing {}", path.display()))
-}
-
-/// The scene `--mjcf FILE [--package-path DIR]...` describes: the default import options,
-/// mesh files (relative to the file's `meshdir`, then the package paths) decomposed into
-/// convex pieces by V-HACD ([`load_mesh_hulls`]).
-pub fn mjcf_scene(path: &Path, package_paths: &[PathBuf]) -> anyhow::Result<Scene> {
-    for dir in package_paths {
-        if !dir.is_dir() {
-            bail!("--package-path {}: not a directory", dir.display());
-        }
-    }
-    let options = MjcfImportOptions {
-        package_paths: package_paths.to_vec(),
-        ..MjcfImportOptions::default()
-    };
-    scene_from_mjcf_file(path, &options, Some(&load_mesh_hulls))
-        .with_context(|| format!("importing {}", path.display()))
-}
-
-/// The hand-scene configuration of a built-in scene.
-pub fn builtin_config(scene: BuiltinScene) -> HandSceneConfig {
-    let mut config = HandSceneConfig::palm_up_with_cube();
-    match scene {
-        BuiltinScene::Up => {}
-        BuiltinScene::Hand => config.object = None,
-        BuiltinScene::DownTable | BuiltinScene::DownAir => {
-            config.hand.mount = HandMount::PalmDown;
-            config.table = matches!(scene, BuiltinScene::DownTable);
-            config.object = Some(ObjectSpec::cube(
-                0.05,
-                0.1,
-                Pose::from_position(DVec3::new(0.075, 0.0, -0.06)),
-            ));
-        }
-    }
-    config
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum ExportFormat {
-    Mjcf,
-    Urdf,
 }
 
 #[derive(Args)]
@@ -159,33 +89,17 @@ pub struct ExportArgs {
 }
 
 pub fn export(args: ExportArgs) -> anyhow::Result<()> {
-    let scene = args.scene.build()?;
-    let (text, side_files) = match args.format {
-        ExportFormat::Mjcf => (inhand::assets::mjcf::scene_to_mjcf(&scene)?, Vec::new()),
-        ExportFormat::Urdf => {
-            let export = scene_to_urdf(&scene)?;
-            (export.urdf, export.meshes)
-        }
-    };
+    let export = export_scene(&args.scene.build()?, args.format)?;
     match args.out {
         Some(path) => {
-            let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-            for (relative, obj) in side_files {
-                let file = dir.join(relative);
-                if let Some(parent) = file.parent() {
-                    std::fs::create_dir_all(parent)?;
-                }
-                std::fs::write(&file, obj)
-                    .with_context(|| format!("writing {}", file.display()))?;
-            }
-            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+            export.write(&path)?;
             eprintln!("wrote {}", path.display());
         }
         None => {
-            if !side_files.is_empty() {
+            if !export.side_files.is_empty() {
                 bail!("this scene has convex-hull meshes: give --out so they can be written beside it");
             }
-            print!("{text}");
+            print!("{}", export.text);
         }
     }
     Ok(())
@@ -209,167 +123,25 @@ pub struct CompareArgs {
     pub out: Option<PathBuf>,
 }
 
-/// Per-quantity deviation between two engines over a run.
-#[derive(Default, Clone)]
-struct Deviation {
-    max: f64,
-    sum_sq: f64,
-    count: usize,
-}
-
-impl Deviation {
-    fn add(&mut self, value: f64) {
-        self.max = self.max.max(value);
-        self.sum_sq += value * value;
-        self.count += 1;
-    }
-    fn rms(&self) -> f64 {
-        (self.sum_sq / self.count.max(1) as f64).sqrt()
-    }
-}
-
 pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
-    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 86_400.0) {
-        bail!(
-            "--seconds {}: the simulated duration must lie in (0, 86400] s",
-            args.seconds
-        );
-    }
-    if !(args.period.is_finite() && args.period > 0.0) {
-        bail!(
-            "--period {}: the sweep period must be finite and > 0 s",
-            args.period
-        );
-    }
-    if !(0.0..=1.0).contains(&args.closure) {
-        bail!(
-            "--closure {}: a fraction of the target range, in [0, 1]",
-            args.closure
-        );
-    }
-    let backends = compiled_backends();
-    if backends.len() < 2 {
-        bail!("compare needs two backends, but only {backends:?} is compiled in: rebuild with `--features mujoco`");
-    }
+    let settings = CompareSettings {
+        seconds: args.seconds,
+        sweep_period_s: args.period,
+        closure: args.closure,
+    };
     let scene = args.scene.build()?;
-    let mut sims: Vec<Box<dyn Simulator>> = Vec::new();
-    for name in &backends {
-        sims.push(factory(name)?(&scene).with_context(|| format!("building the scene on {name}"))?);
-    }
-    let layout = sims[0].layout().clone();
-    let period_s = scene.options.control_period_s();
-    let steps = (args.seconds / period_s).round().max(1.0) as usize;
     let mut csv = match &args.out {
-        Some(path) => {
-            let mut f = std::io::BufWriter::new(
-                std::fs::File::create(path)
-                    .with_context(|| format!("creating {}", path.display()))?,
-            );
-            writeln!(
-                f,
-                "time_s,kind,name,{},{},deviation",
-                backends[0], backends[1]
-            )?;
-            Some(f)
-        }
+        Some(path) => Some(std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        )),
         None => None,
     };
-    let n_joints = layout.num_joints();
-    let mut joint_dev = vec![Deviation::default(); n_joints];
-    let mut body_pos_dev = vec![Deviation::default(); layout.body_names.len()];
-    let mut body_rot_dev = vec![Deviation::default(); layout.body_names.len()];
-    let (mut qa, mut qb) = (vec![0.0; n_joints], vec![0.0; n_joints]);
-    for step in 0..steps {
-        let t = step as f64 * period_s;
-        let targets = open_close_targets(&layout, t, args.period, args.closure);
-        for sim in sims.iter_mut() {
-            sim.set_actuator_targets(&targets)?;
-            sim.step()
-                .with_context(|| format!("stepping {} at t = {t:.3} s", sim.backend_name()))?;
-        }
-        let t = t + period_s;
-        sims[0].joint_positions(&mut qa);
-        sims[1].joint_positions(&mut qb);
-        for j in 0..n_joints {
-            let d = (qa[j] - qb[j]).abs();
-            joint_dev[j].add(d);
-            if let Some(f) = csv.as_mut() {
-                // `joint_rad` for revolute joints, `joint_m` for prismatic ones.
-                writeln!(
-                    f,
-                    "{t:.5},joint_{},{},{},{},{d}",
-                    layout.joint_kinds[j].position_unit(),
-                    layout.joint_names[j],
-                    qa[j],
-                    qb[j]
-                )?;
-            }
-        }
-        for b in 0..layout.body_names.len() {
-            let (pa, pb) = (sims[0].body_pose(b), sims[1].body_pose(b));
-            let dp = (pa.position_m - pb.position_m).length();
-            let dr = rotation_distance_rad(pa.rotation, pb.rotation);
-            body_pos_dev[b].add(dp);
-            body_rot_dev[b].add(dr);
-            if let Some(f) = csv.as_mut() {
-                writeln!(f, "{t:.5},body_position_m,{},,,{dp}", layout.body_names[b])?;
-                writeln!(
-                    f,
-                    "{t:.5},body_rotation_rad,{},,,{dr}",
-                    layout.body_names[b]
-                )?;
-            }
-        }
-    }
-    if let Some(mut f) = csv {
-        f.flush()?;
-    }
-    println!(
-        "{} vs {} on `{}`: {steps} control steps ({:.2} s), scripted open/close sweep",
-        backends[0], backends[1], scene.name, args.seconds
-    );
-    let width = layout
-        .joint_names
-        .iter()
-        .chain(&layout.body_names)
-        .map(|n| n.chars().count())
-        .max()
-        .unwrap_or(0)
-        .max(16);
-    println!(
-        "{:<width$} {:>12} {:>12} {:>5} {:>11} {:>11}",
-        "joint", "max |Δq|", "rms", "unit", "servo kp", "servo kd"
-    );
-    for (j, d) in joint_dev.iter().enumerate() {
-        // The servo's gains (N·m/rad and N·m·s/rad, or N/m and N·s/m), "-" for unactuated joints.
-        let servo = scene
-            .actuators
-            .iter()
-            .find(|a| a.joint == layout.joint_names[j]);
-        let gain = |g: Option<f64>| g.map_or("-".to_string(), |g| format!("{g:.4}"));
-        println!(
-            "{:<width$} {:>12.5} {:>12.5} {:>5} {:>11} {:>11}",
-            layout.joint_names[j],
-            d.max,
-            d.rms(),
-            layout.joint_kinds[j].position_unit(),
-            gain(servo.map(|a| a.kp_nm_per_rad)),
-            gain(servo.map(|a| a.kd_nm_s_per_rad))
-        );
-    }
-    println!(
-        "{:<width$} {:>12} {:>12} {:>12}",
-        "body", "max |Δp| mm", "rms mm", "max Δθ rad"
-    );
-    for (b, d) in body_pos_dev.iter().enumerate() {
-        println!(
-            "{:<width$} {:>12.3} {:>12.3} {:>12.4}",
-            layout.body_names[b],
-            d.max * 1e3,
-            d.rms() * 1e3,
-            body_rot_dev[b].max
-        );
-    }
+    let report = compare_engines(
+        &scene,
+        &settings,
+        csv.as_mut().map(|f| f as &mut dyn std::io::Write),
+    )?;
+    print!("{report}");
     Ok(())
 }
 

@@ -88,12 +88,21 @@ pub type JointGains = BTreeMap<String, ServoGains>;
 /// `kp` must be finite and > 0, `kd` finite and ≥ 0. Joint names are checked against the
 /// robot at import ([`UrdfError::UnknownGainsJoint`]).
 pub fn read_gains_file(path: &Path) -> Result<JointGains, UrdfError> {
-    let error = |reason: String| UrdfError::GainsFile {
+    let text = std::fs::read_to_string(path).map_err(|e| UrdfError::GainsFile {
         path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    gains_from_json(&text, path)
+}
+
+/// Parses the text of a gains file (see [`read_gains_file`]); `origin` names where the text
+/// came from in errors (a file, or e.g. `<gains>` for a caller's own object).
+pub fn gains_from_json(text: &str, origin: &Path) -> Result<JointGains, UrdfError> {
+    let error = |reason: String| UrdfError::GainsFile {
+        path: origin.to_path_buf(),
         reason,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| error(e.to_string()))?;
-    let gains: JointGains = serde_json::from_str(&text).map_err(|e| {
+    let gains: JointGains = serde_json::from_str(text).map_err(|e| {
         error(format!(
             "{e} (expected a JSON object {{\"JOINT\": {{\"kp\": N, \"kd\": N}}, …}})"
         ))
