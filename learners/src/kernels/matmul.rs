@@ -2,6 +2,8 @@
 //! the hand-written backward pass of the feed-forward trunks. Operands are row-major matrices
 //! or transposed views of them, so no transpose is ever copied.
 
+use std::cell::Cell;
+
 use gemm::Parallelism;
 
 /// A row-major `[rows × cols]` matrix, or (when `transposed`) the transpose of a row-major
@@ -90,8 +92,36 @@ pub fn matmul(dst: &mut [f32], a: MatRef, b: MatRef, accumulate: bool) {
             false,
             false,
             false,
-            Parallelism::Rayon(rayon::current_num_threads()),
+            parallelism(),
         );
+    }
+}
+
+thread_local! {
+    static SERIAL_PRODUCTS: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Runs `f` with every [`matmul`] it makes on the calling thread alone. For work that already
+/// keeps the other cores busy: the actor's and critic's passes run side by side in
+/// `rayon::join`, and splitting each of their products across the pool too only adds
+/// hand-offs between two equally sized halves (measured: the recurrent PPO update 239–267 →
+/// 148–199 ms on 2 cores). Results are the same either way (the split is over outputs).
+pub fn serial_products<T>(f: impl FnOnce() -> T) -> T {
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            SERIAL_PRODUCTS.with(|s| s.set(self.0));
+        }
+    }
+    let _restore = Restore(SERIAL_PRODUCTS.with(|s| s.replace(true)));
+    f()
+}
+
+fn parallelism() -> Parallelism {
+    if SERIAL_PRODUCTS.with(Cell::get) {
+        Parallelism::None
+    } else {
+        Parallelism::Rayon(rayon::current_num_threads())
     }
 }
 

@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::gru::{Trunk, TrunkTape};
 use super::mlp::Linear;
 use crate::config::NetworkKind;
+use crate::kernels::matmul::serial_products;
 
 /// How the policy's standard deviation is parameterized.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -175,19 +176,25 @@ impl ActorCritic {
         if !x.device().is_cpu() || x.dtype() != DType::F32 {
             return self.forward_train_graph(x, steps, batch, keep, h0);
         }
-        // Actor and critic are independent until the loss: run them side by side.
+        // Actor and critic are independent until the loss: run them side by side, each on
+        // its own core (their products not split further).
         let critic = self.critic.as_ref().map(|(trunk, _)| trunk);
-        let (actor_run, critic_run) = rayon::join(
-            || {
-                self.actor
-                    .forward_taped(x, steps, batch, keep, h0.actor.as_ref())
-            },
-            || {
-                critic
-                    .map(|t| t.forward_taped(x, steps, batch, keep, h0.critic.as_ref()))
-                    .transpose()
-            },
-        );
+        let actor_pass = || {
+            self.actor
+                .forward_taped(x, steps, batch, keep, h0.actor.as_ref())
+        };
+        let (actor_run, critic_run) = match critic {
+            Some(t) => rayon::join(
+                || serial_products(actor_pass),
+                || {
+                    serial_products(|| {
+                        t.forward_taped(x, steps, batch, keep, h0.critic.as_ref())
+                            .map(Some)
+                    })
+                },
+            ),
+            None => (actor_pass(), Ok(None)),
+        };
         let (features, actor_tape) = actor_run?;
         let mut tapes = vec![(actor_tape, features.clone())];
         let critic_features = match critic_run? {
@@ -282,10 +289,18 @@ impl TrainPass<'_> {
             }
         }
         let mut results = Vec::with_capacity(2);
-        trunks
-            .into_par_iter()
-            .map(|(trunk, tape, d)| trunk.backward(tape, d))
-            .collect_into_vec(&mut results);
+        if trunks.len() > 1 {
+            trunks
+                .into_par_iter()
+                .map(|(trunk, tape, d)| serial_products(|| trunk.backward(tape, d)))
+                .collect_into_vec(&mut results);
+        } else {
+            results.extend(
+                trunks
+                    .into_iter()
+                    .map(|(trunk, tape, d)| trunk.backward(tape, d)),
+            );
+        }
         for result in results {
             for (param, grad) in result? {
                 grads.insert(&param, grad);
