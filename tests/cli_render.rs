@@ -64,3 +64,72 @@ fn render_refuses_bad_settings() {
     let err = fails(&dir, &["render", "--backend", "bullet"]);
     assert!(err.contains("unknown backend"), "{err}");
 }
+
+#[test]
+fn render_policy_writes_a_gif_of_the_rollout_with_the_goal_on_every_backend() {
+    let policy = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube-z-30hz");
+    for backend in compiled_backends() {
+        let dir = scratch(&format!("render-policy-{backend}"));
+        let text = ok(
+            &dir,
+            &[
+                "render",
+                "--policy",
+                policy.to_str().unwrap(),
+                "--backend",
+                backend,
+                "--episodes",
+                "1",
+                "--width",
+                "80",
+                "--height",
+                "60",
+                "--out",
+                "gif",
+            ],
+        );
+        assert!(text.contains("1 episodes"), "{text}");
+        let file = std::fs::File::open(dir.join("gif/rollout.gif")).expect("the GIF exists");
+        use image::AnimationDecoder as _;
+        let frames = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(file))
+            .expect("a GIF")
+            .into_frames()
+            .collect_frames()
+            .expect("frames decode");
+        assert!(frames.len() >= 3, "{} frames", frames.len());
+        let first = frames[0].buffer();
+        assert_eq!(first.dimensions(), (80, 60));
+        // The goal copy of the object is drawn green, the cube red.
+        let green = first
+            .pixels()
+            .filter(|p| p.0[1] > 120 && p.0[0] < 100 && p.0[2] < 120)
+            .count();
+        let red = first
+            .pixels()
+            .filter(|p| p.0[0] > 120 && p.0[1] < 80 && p.0[2] < 80)
+            .count();
+        assert!(
+            green > 10 && red > 10,
+            "{backend}: green {green}, red {red}"
+        );
+    }
+}
+
+#[test]
+fn render_policy_refuses_bad_settings() {
+    let dir = scratch("render-policy-bad");
+    let err = fails(&dir, &["render", "--policy", "no-such-run"]);
+    assert!(err.contains("no-such-run"), "{err}");
+    let policy = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube-z-30hz");
+    let err = fails(
+        &dir,
+        &[
+            "render",
+            "--policy",
+            policy.to_str().unwrap(),
+            "--episodes",
+            "0",
+        ],
+    );
+    assert!(err.contains("--episodes"), "{err}");
+}

@@ -145,7 +145,7 @@ pub fn summary_after_training(
 }
 
 /// The goal distribution a saved curriculum had reached (`env_state.goal_curriculum.goals`).
-fn reached_goals(env_state: &serde_json::Value) -> Option<GoalConfig> {
+pub(crate) fn reached_goals(env_state: &serde_json::Value) -> Option<GoalConfig> {
     let goals = env_state.get("goal_curriculum")?.get("goals")?;
     serde_json::from_value(goals.clone()).ok()
 }

@@ -8,5 +8,6 @@ pub mod harvest;
 pub mod learn;
 pub mod objects;
 pub mod render;
+pub mod render_policy;
 pub mod sim;
 pub mod tasks;

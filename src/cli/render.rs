@@ -1,5 +1,6 @@
 //! `inhand render`: PNGs of what the paper's two RGBD cameras see in a task's initial state,
-//! and of the point cloud and voxels built from them, on any compiled backend.
+//! and of the point cloud and voxels built from them, on any compiled backend; with
+//! `--policy CKPT`, an animated GIF of the checkpoint's rollouts (`super::render_policy`).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -25,15 +26,33 @@ pub struct RenderArgs {
     /// Hand task and objects (`up@cube`, `up@egad:8`, `down-table@daily:4`, ...).
     #[arg(long, default_value = "up@cube")]
     pub task: String,
-    /// Physics backend (default: the first compiled in).
-    #[arg(long, default_value_t = inhand::backends::default_backend().to_string())]
-    pub backend: String,
+    /// Physics backend (default: the checkpoint's with --policy, else the first compiled in).
+    #[arg(long)]
+    pub backend: Option<String>,
     /// Seed of the environment reset (object, pose, goal) and of the cloud sampling.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Output directory for the PNGs.
+    /// Output directory for the PNGs (or `rollout.gif`).
     #[arg(long, default_value = "render")]
     pub out: PathBuf,
+    /// Instead of the cameras' PNGs: `rollout.gif`, this checkpoint's mean actions from a
+    /// third-person camera on its own task settings (evaluation rules: success ends an
+    /// episode), the goal drawn as a green copy of the object beside the hand, the rotation
+    /// error as a bar (green within θ̄), a green frame on success.
+    #[arg(long, value_name = "CKPT")]
+    pub policy: Option<PathBuf>,
+    /// With --policy: episodes to record.
+    #[arg(long, default_value_t = 2)]
+    pub episodes: usize,
+    /// With --policy: one GIF frame every this many control steps.
+    #[arg(long, default_value_t = 2)]
+    pub frame_every: usize,
+    /// With --policy: which goals (as `inhand eval --protocol`).
+    #[arg(long, value_enum, default_value = "train")]
+    pub protocol: super::eval::Protocol,
+    /// With --policy: the success threshold θ̄, rad.
+    #[arg(long, default_value_t = 0.4)]
+    pub success_threshold_rad: f64,
     /// Camera image width and height, pixels.
     #[arg(long, default_value_t = 320)]
     pub width: u32,
@@ -53,6 +72,13 @@ pub struct RenderArgs {
 }
 
 pub fn render(args: RenderArgs) -> anyhow::Result<()> {
+    if let Some(policy) = &args.policy {
+        return super::render_policy::render_policy(&args, policy);
+    }
+    let backend = args
+        .backend
+        .clone()
+        .unwrap_or_else(|| inhand::backends::default_backend().to_string());
     let template = CameraConfig {
         width_px: args.width,
         height_px: args.height,
@@ -76,7 +102,7 @@ pub fn render(args: RenderArgs) -> anyhow::Result<()> {
 
     let (_, objects, _) = parse_hand_task(&args.task)?;
     let config = preset_task_config(&args.task, Preset::Default)?;
-    let env = make_hand_env(&args.task, &args.backend, 1, args.seed, config)?;
+    let env = make_hand_env(&args.task, &backend, 1, args.seed, config)?;
     let instance = &env.instances()[0];
     let sim = instance.simulator();
     let scene = sim.scene();
