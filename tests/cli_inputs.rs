@@ -161,9 +161,9 @@ fn folder_meshes_with_one_stem_get_one_mesh_file_each() {
 fn simulation_commands_refuse_meaningless_numbers() {
     let dir = scratch("sim-numbers");
     for (args, expected) in [
-        (vec!["compare", "--seconds", "NaN"], "--seconds NaN"),
-        (vec!["compare", "--seconds=-1"], "--seconds -1"),
-        (vec!["compare", "--closure", "2"], "--closure 2"),
+        (vec!["compare", "--seconds", "NaN"], "seconds = NaN"),
+        (vec!["compare", "--seconds=-1"], "seconds = -1"),
+        (vec!["compare", "--closure", "2"], "closure = 2"),
         (vec!["bench", "--steps", "0"], "--steps must be ≥ 1"),
         (vec!["bench", "--threads", "0"], "--threads 0"),
     ] {
