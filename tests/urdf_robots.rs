@@ -363,7 +363,7 @@ fn compare_cli_runs_both_fixtures() {
         ],
     );
     assert!(
-        err.contains("--package-path /nonexistent/inhand-pkgs"),
+        err.contains("package path /nonexistent/inhand-pkgs: not a directory"),
         "{err}"
     );
     let _ = std::fs::remove_dir_all(&dir);
