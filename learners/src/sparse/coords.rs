@@ -154,6 +154,11 @@ impl Coords {
         &self.coords
     }
 
+    /// Row of the voxel with a packed key ([`pack`]), if active.
+    pub(crate) fn find_key(&self, key: u64) -> Option<usize> {
+        self.index.get(&key).map(|&i| i as usize)
+    }
+
     /// Row of voxel `(sample, x, y, z)`, if active (out-of-range coordinates are never active).
     pub fn find(&self, c: [i64; 4]) -> Option<usize> {
         pack(c).and_then(|k| self.index.get(&k).map(|&i| i as usize))

@@ -32,27 +32,53 @@ impl Tiling {
     }
 
     /// Builds the tiling from `(k, src, dst)` triples; each `(k, dst)` appears at most once.
-    fn from_pairs(mut pairs: Vec<(u32, u32, u32)>, volume: usize, n_dst: usize) -> Self {
-        let key = |&(k, _, d): &(u32, u32, u32)| {
-            let bucket = (d as usize / TILE_ROWS) * volume + k as usize;
-            ((bucket as u64) << 32) | u64::from(d)
-        };
-        pairs.par_sort_unstable_by_key(key);
+    /// Two stable counting sorts (by destination, then by bucket `tile(dst) · K + k`) give
+    /// the order of a sort by `(bucket, dst)` in O(pairs).
+    fn from_pairs(pairs: &[(u32, u32, u32)], volume: usize, n_dst: usize) -> Self {
+        let by_dst = stable_counting_order(pairs.len(), n_dst, |p| pairs[p].2 as usize);
+        let bucket = |&(k, _, d): &(u32, u32, u32)| (d as usize / TILE_ROWS) * volume + k as usize;
         let n_buckets = n_dst.div_ceil(TILE_ROWS) * volume;
         let mut ptr = vec![0usize; n_buckets + 1];
-        for p in &pairs {
-            ptr[(key(p) >> 32) as usize + 1] += 1;
+        for p in pairs {
+            ptr[bucket(p) + 1] += 1;
         }
         for b in 0..n_buckets {
             ptr[b + 1] += ptr[b];
         }
+        let mut next = ptr.clone();
+        let (mut src, mut dst) = (vec![0u32; pairs.len()], vec![0u32; pairs.len()]);
+        for &p in &by_dst {
+            let pair = &pairs[p];
+            let slot = &mut next[bucket(pair)];
+            src[*slot] = pair.1;
+            dst[*slot] = pair.2;
+            *slot += 1;
+        }
         Self {
             n_dst,
             ptr,
-            src: pairs.iter().map(|p| p.1).collect(),
-            dst: pairs.iter().map(|p| p.2).collect(),
+            src,
+            dst,
         }
     }
+}
+
+/// The indices `0..n` ordered by `key(i) < n_keys`, ties in index order.
+fn stable_counting_order(n: usize, n_keys: usize, key: impl Fn(usize) -> usize) -> Vec<usize> {
+    let mut start = vec![0usize; n_keys + 1];
+    for i in 0..n {
+        start[key(i) + 1] += 1;
+    }
+    for k in 0..n_keys {
+        start[k + 1] += start[k];
+    }
+    let mut order = vec![0usize; n];
+    for i in 0..n {
+        let slot = &mut start[key(i)];
+        order[*slot] = i;
+        *slot += 1;
+    }
+    order
 }
 
 /// What a kernel map convolves.
@@ -95,18 +121,35 @@ impl KernelMap {
             })
             .collect();
         let c = coords.coords();
+        // Away from the coordinate limits a neighbour's packed key is the voxel's key plus the
+        // packed offset, so the 27 lookups skip the range checks of `pack`.
+        let packed: Vec<i64> = offsets
+            .iter()
+            .map(|d| (i64::from(d[0]) << 32) + (i64::from(d[1]) << 16) + i64::from(d[2]))
+            .collect();
+        let interior =
+            |v: i32| v - h >= super::coords::COORD_MIN && v + h <= super::coords::COORD_MAX;
         let pairs: Vec<(u32, u32, u32)> = (0..c.len())
             .into_par_iter()
             .flat_map_iter(|o| {
-                let [b, x, y, z] = c[o].map(i64::from);
-                offsets.iter().enumerate().filter_map(move |(k, d)| {
-                    let n = [
-                        b,
-                        x + i64::from(d[0]),
-                        y + i64::from(d[1]),
-                        z + i64::from(d[2]),
-                    ];
-                    coords.find(n).map(|i| (k as u32, i as u32, o as u32))
+                let v = c[o];
+                let fast = interior(v[1]) && interior(v[2]) && interior(v[3]);
+                let key = super::coords::pack(v.map(i64::from)).unwrap_or(0) as i64;
+                let [b, x, y, z] = v.map(i64::from);
+                let (offsets, packed) = (&offsets, &packed);
+                (0..offsets.len()).filter_map(move |k| {
+                    let found = if fast {
+                        coords.find_key((key + packed[k]) as u64)
+                    } else {
+                        let d = offsets[k];
+                        coords.find([
+                            b,
+                            x + i64::from(d[0]),
+                            y + i64::from(d[1]),
+                            z + i64::from(d[2]),
+                        ])
+                    };
+                    found.map(|i| (k as u32, i as u32, o as u32))
                 })
             })
             .collect();
@@ -157,13 +200,17 @@ impl KernelMap {
         n_out: usize,
     ) -> Self {
         let volume = offsets.len();
-        let swapped = pairs.iter().map(|&(k, i, o)| (k, o, i)).collect();
+        let swapped: Vec<_> = pairs.iter().map(|&(k, i, o)| (k, o, i)).collect();
+        let (by_out, by_in) = rayon::join(
+            || Tiling::from_pairs(&pairs, volume, n_out),
+            || Tiling::from_pairs(&swapped, volume, n_in),
+        );
         Self {
             kind,
             n_in,
             n_out,
-            by_out: Tiling::from_pairs(pairs, volume, n_out),
-            by_in: Tiling::from_pairs(swapped, volume, n_in),
+            by_out,
+            by_in,
             offsets,
         }
     }
