@@ -7,6 +7,7 @@ pub mod backends;
 pub mod compare;
 pub mod envs;
 pub mod fuzz;
+pub mod points_env;
 pub mod scenes;
 pub mod vision;
 

@@ -7,6 +7,8 @@
 
 use thiserror::Error;
 
+use crate::geometry::cloud::VoxelCloud;
+
 /// One named observation space of an environment (e.g. the 134-d teacher state and the 31-d
 /// student state are two spaces of the same environment).
 #[derive(Clone, Debug, PartialEq)]
@@ -77,6 +79,8 @@ pub enum EnvError {
     UnknownSpace { name: String, known: Vec<String> },
     #[error("environment setup failed: {0}")]
     Setup(String),
+    #[error("vision observation: {0}")]
+    Vision(String),
     #[error(transparent)]
     Sim(#[from] crate::error::SimError),
 }
@@ -147,5 +151,12 @@ pub trait VecEnv: Send {
     fn restore_training_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
         let _ = state;
         Ok(())
+    }
+
+    /// The voxel clouds the current observations see, one per instance, for environments
+    /// with a point-cloud space (`None` for the others). Cameras render on the first call
+    /// after a step or reset, so learners that never ask pay nothing.
+    fn voxel_clouds(&mut self) -> Result<Option<&[VoxelCloud]>, EnvError> {
+        Ok(None)
     }
 }

@@ -16,6 +16,7 @@ use sha2::{Digest, Sha256};
 use crate::agent::Agent;
 use crate::config::{Config, NetworkKind, MAX_LAYER_WIDTH};
 use crate::error::{LearnError, Result};
+use crate::nets::sparse_impala::SparseImpalaConfig;
 use crate::nets::NetSpec;
 use crate::normalizer::RunningNorm;
 use crate::optim::Adam;
@@ -83,6 +84,10 @@ pub struct CheckpointMeta {
     /// Training state of the environment (curricula) at the save.
     #[serde(default)]
     pub env_state: serde_json::Value,
+    /// The vision student's network (Sparse3D-IMPALA-Net; `net` then describes its dense part
+    /// only); `None` for vector policies.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vision: Option<SparseImpalaConfig>,
     /// SHA-256 (lowercase hex) of every weight file of the checkpoint, by file name
     /// (`model.safetensors`, `optimizer.safetensors`), filled in by [`save`] and checked before
     /// a file is loaded. Empty in checkpoints older than the field: those load with a warning.
@@ -201,13 +206,24 @@ fn chain_products(widths: &[u64]) -> u64 {
     widths.windows(2).map(|w| w[0].saturating_mul(w[1])).sum()
 }
 
-const MODEL: &str = "model.safetensors";
+/// The weights file of a checkpoint.
+pub const MODEL: &str = "model.safetensors";
 const META: &str = "config.json";
 const OPTIM: &str = "optimizer.safetensors";
 const LATEST: &str = "latest";
 
 /// Writes a checkpoint `dir/update_NNNNNNNN` and points `dir/latest` at it.
 pub fn save(dir: &Path, agent: &Agent, optim: &Adam, meta: &CheckpointMeta) -> Result<PathBuf> {
+    save_vars(dir, &agent.varmap, optim, meta)
+}
+
+/// [`save`] for any network's variables (the vision student has no [`Agent`]).
+pub fn save_vars(
+    dir: &Path,
+    varmap: &candle_nn::VarMap,
+    optim: &Adam,
+    meta: &CheckpointMeta,
+) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| LearnError::io(dir, e))?;
     let name = format!("update_{:08}", meta.counters.updates);
     let final_dir = dir.join(&name);
@@ -217,8 +233,7 @@ pub fn save(dir: &Path, agent: &Agent, optim: &Adam, meta: &CheckpointMeta) -> R
     }
     std::fs::create_dir_all(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
     let weights: std::collections::HashMap<String, candle_core::Tensor> = {
-        let data = agent
-            .varmap
+        let data = varmap
             .data()
             .lock()
             .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
@@ -362,6 +377,13 @@ pub fn load_agent(
     device: &Device,
 ) -> Result<(Agent, CheckpointMeta)> {
     let meta = read_meta(checkpoint)?;
+    if meta.vision.is_some() {
+        return Err(LearnError::Mismatch(format!(
+            "{} is a vision student: it reads the `{}` space's clouds (see vision_student::VisionStudent::load)",
+            checkpoint.display(),
+            meta.space_name
+        )));
+    }
     let mut agent = Agent::new(
         spec,
         Some(&meta.space_name),

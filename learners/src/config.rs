@@ -9,6 +9,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
+use crate::nets::sparse_impala::SparseImpalaConfig;
 
 /// Which actor-critic architecture to build.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -85,6 +86,9 @@ pub struct Config {
     pub student_state_dependent_std: bool,
     /// DAgger: act with the student's mean instead of sampling.
     pub student_deterministic: bool,
+    /// DAgger: Sparse3D-IMPALA-Net's sizes for a student on a point-cloud space
+    /// (`student_space = "points"`); its input and action widths come from the environment.
+    pub student_vision: SparseImpalaConfig,
     /// Save a checkpoint every this many updates (0 = only at the end).
     pub checkpoint_every: u64,
     /// Worker threads for kernels and matrix products (0 = all cores).
@@ -132,6 +136,7 @@ impl Default for Config {
             student_lr: 3e-4,
             student_state_dependent_std: true,
             student_deterministic: false,
+            student_vision: SparseImpalaConfig::default(),
             checkpoint_every: 50,
             threads: 0,
         }
@@ -325,6 +330,9 @@ impl Config {
         if self.rollout_steps == Some(0) {
             return bad("rollout_steps must be ≥ 1".into());
         }
+        self.student_vision
+            .validate()
+            .map_err(|e| LearnError::Config(format!("student_vision: {e}")))?;
         if self.hidden.is_empty() {
             return bad("hidden must list at least one layer width, e.g. [256, 256]".into());
         }

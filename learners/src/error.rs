@@ -29,6 +29,8 @@ pub enum LearnError {
     Mismatch(String),
     #[error("training diverged: {0}")]
     NonFinite(String),
+    #[error(transparent)]
+    Vision(#[from] crate::nets::sparse_impala::SparseImpalaError),
 }
 
 impl LearnError {

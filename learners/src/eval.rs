@@ -2,7 +2,7 @@
 
 use inhand_core::env::{EpisodeRecord, VecEnv};
 
-use crate::agent::Agent;
+use crate::agent::{ActState, Agent};
 use crate::error::Result;
 use crate::rollout::to_env_actions;
 
@@ -38,11 +38,41 @@ impl EvalReport {
     }
 }
 
-/// Resets `env` with `seed` and runs the agent's mean action until every instance finished its
-/// first `ceil(episodes / num_envs)` episodes (keeping a per-instance quota avoids favouring
-/// short episodes).
-pub fn evaluate(
-    agent: &Agent,
+/// A policy the harness can run with its mean actions.
+pub trait MeanPolicy {
+    /// Acting state across steps (recurrent state, episode starts).
+    type State;
+    /// Fresh state: every environment at an episode start.
+    fn start(&self, envs: usize) -> Result<Self::State>;
+    /// Mean normalized actions `[envs × action_dim]` for the current observations of `env`.
+    fn mean_actions(&self, env: &mut dyn VecEnv, state: &mut Self::State) -> Result<Vec<f32>>;
+    /// After an environment step with the `applied` actions.
+    fn advance(&self, state: &mut Self::State, applied: &[f32], dones: &[bool]);
+}
+
+impl MeanPolicy for Agent {
+    type State = ActState;
+
+    fn start(&self, envs: usize) -> Result<ActState> {
+        Agent::start(self, envs)
+    }
+
+    fn mean_actions(&self, env: &mut dyn VecEnv, state: &mut ActState) -> Result<Vec<f32>> {
+        let mut inputs = Vec::new();
+        self.env_inputs(env, state, &mut inputs);
+        Ok(self.act(&inputs, state)?.mean)
+    }
+
+    fn advance(&self, state: &mut ActState, applied: &[f32], dones: &[bool]) {
+        state.advance(applied, dones);
+    }
+}
+
+/// Resets `env` with `seed` and runs the policy's mean action until every instance finished
+/// its first `ceil(episodes / num_envs)` episodes (keeping a per-instance quota avoids
+/// favouring short episodes).
+pub fn evaluate<P: MeanPolicy + ?Sized>(
+    policy: &P,
     env: &mut dyn VecEnv,
     seed: u64,
     episodes: usize,
@@ -53,17 +83,15 @@ pub fn evaluate(
         env.spec().action_low.clone(),
         env.spec().action_high.clone(),
     );
-    let mut state = agent.start(n)?;
-    let mut inputs = Vec::new();
+    let mut state = policy.start(n)?;
     let mut env_actions = Vec::new();
     let mut done_episodes = Vec::new();
     let per_env = episodes.div_ceil(n).max(1);
     let mut counts = vec![0usize; n];
     let max_steps = (per_env + 1) * env.spec().max_episode_steps.max(1);
     for _ in 0..max_steps {
-        agent.env_inputs(env, &state, &mut inputs);
-        let out = agent.act(&inputs, &mut state)?;
-        let applied: Vec<f32> = out.mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
+        let mean = policy.mean_actions(env, &mut state)?;
+        let applied: Vec<f32> = mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
         to_env_actions(&applied, &low, &high, &mut env_actions);
         env.step(&env_actions)?;
         let dones: Vec<bool> = env
@@ -72,7 +100,7 @@ pub fn evaluate(
             .zip(env.truncated())
             .map(|(a, b)| *a || *b)
             .collect();
-        state.advance(&applied, &dones);
+        policy.advance(&mut state, &applied, &dones);
         for e in env.take_finished_episodes() {
             if counts[e.env_index] < per_env {
                 counts[e.env_index] += 1;

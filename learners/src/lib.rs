@@ -26,9 +26,13 @@ pub mod run_dir;
 pub mod runner;
 pub mod sparse;
 pub mod threads;
+pub mod vision_dagger;
+pub mod vision_student;
 
 pub use candle_core::Device;
 pub use config::{Config, NetworkKind};
 pub use dagger::Dagger;
 pub use error::{LearnError, Result};
 pub use ppo::Ppo;
+pub use vision_dagger::VisionDagger;
+pub use vision_student::VisionStudent;

@@ -100,6 +100,7 @@ impl Learner for Ppo {
             lr_scale: Some(self.lr_scale),
             task_config: ctx.task_config.clone(),
             env_state: ctx.env_state.clone(),
+            vision: None,
             checksums: Default::default(),
         };
         checkpoint::save(dir, &self.agent, &self.optim, &meta)
@@ -143,6 +144,7 @@ impl Learner for Dagger {
             lr_scale: None,
             task_config: ctx.task_config.clone(),
             env_state: ctx.env_state.clone(),
+            vision: None,
             checksums: Default::default(),
         };
         checkpoint::save(dir, &self.student, &self.optim, &meta)

@@ -321,7 +321,7 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             args.seeds[0],
             config,
         )?;
-        let report = run_harness(&args, &policy, &mut env)?;
+        let report = run_harness(&args, &policy, &task, &mut env)?;
         let overall = report.overall();
         let per_seed = |f: fn(&inhand_tasks::evaluation::SeedResult) -> f64| {
             MeanStd::of(&report.seeds.iter().map(f).collect::<Vec<_>>())
@@ -380,6 +380,7 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
 fn run_harness(
     args: &EvalArgs,
     policy: &Policy,
+    task: &str,
     env: &mut HandVecEnv,
 ) -> anyhow::Result<EvalReport> {
     use inhand::core::env::VecEnv as _;
@@ -403,6 +404,26 @@ fn run_harness(
                 actions.copy_from_slice(&env_actions);
             };
             Ok(evaluate(env, &mut act, &config)?)
+        }
+        Policy::Checkpoint { path, .. } if super::eval_vision::is_vision(&read_meta(path)?) => {
+            let (_, objects, _) = inhand::envs::parse_hand_task(task)?;
+            let meshes = objects.visual_meshes()?;
+            config.space = inhand_tasks::REDUCED_SPACE.to_string();
+            let mut failure = None;
+            let report = {
+                let mut act = super::eval_vision::VisionPolicy::new(
+                    path,
+                    env,
+                    &meshes,
+                    args.seeds[0],
+                    &mut failure,
+                )?;
+                evaluate(env, &mut act, &config)?
+            };
+            match failure {
+                Some(e) => Err(e.context(format!("policy {}", path.display()))),
+                None => Ok(report),
+            }
         }
         Policy::Checkpoint { path, .. } => {
             let device = inhand_learners::device::default_device()?;

@@ -5,14 +5,16 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::Args;
+use inhand::points_env::PointsEnv;
 use inhand_learners::checkpoint::{
     self, load_agent, load_optimizer, load_weights, read_meta, CheckpointMeta,
 };
 use inhand_learners::config::{read_config_file, TASK_TABLE};
 use inhand_learners::run_dir::{RunDir, RunMode};
 use inhand_learners::runner::{run, RunOutput};
-use inhand_learners::{Config, Dagger, Ppo};
+use inhand_learners::{Config, Dagger, Ppo, VisionDagger};
 use inhand_tasks::TaskConfig;
+use inhand_tasks::POINTS_SPACE;
 
 use super::envs::{hand_task_kind, make_env, preset_task_config, Preset};
 
@@ -346,14 +348,46 @@ fn prepare_run(
     let (cfg, task_config) = config_of(args, &target.task, resumed, task_base)?;
     write_run_config(target, &cfg, &task_config)?;
     let device = inhand_learners::device::default_device()?;
-    let env = make_env(
-        &target.task,
-        &target.backend,
-        cfg.num_envs,
-        cfg.seed,
-        task_config.as_ref(),
-    )?;
+    if cfg.observation_space.as_deref() == Some(POINTS_SPACE) {
+        anyhow::bail!(
+            "PPO does not train on the `{POINTS_SPACE}` space: train a teacher on `full` and distill a vision student with `inhand distill --set student_space=\"{POINTS_SPACE}\"`"
+        );
+    }
+    let env: Box<dyn inhand::core::env::VecEnv> = match &task_config {
+        Some(config) if reads_points(&cfg) => {
+            let threads = match cfg.threads {
+                0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+                n => n,
+            };
+            Box::new(PointsEnv::for_task(
+                &target.task,
+                &target.backend,
+                cfg.num_envs,
+                cfg.seed,
+                config.clone(),
+                threads,
+            )?)
+        }
+        None if reads_points(&cfg) => {
+            anyhow::bail!(
+                "task `{}` has no cameras: the `{POINTS_SPACE}` space is for the hand tasks",
+                target.task
+            )
+        }
+        _ => make_env(
+            &target.task,
+            &target.backend,
+            cfg.num_envs,
+            cfg.seed,
+            task_config.as_ref(),
+        )?,
+    };
     Ok((cfg, task_config, device, env))
+}
+
+/// Whether the run's student reads the vision space.
+fn reads_points(cfg: &Config) -> bool {
+    cfg.student_space.as_deref() == Some(POINTS_SPACE)
 }
 
 /// Where a run writes, with what its checkpoints record.
@@ -477,6 +511,18 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     }
     let (cfg, task_config, device, mut env) = prepare_run(a, &target, meta, Some(&teacher_task))?;
     let (teacher, _) = load_agent(&teacher_path, env.spec(), &device)?;
+    if reads_points(&cfg) {
+        return distill_vision(
+            a,
+            &target,
+            resumed,
+            cfg,
+            &task_config,
+            env,
+            teacher,
+            teacher_path,
+        );
+    }
     let mut dagger = Dagger::new(cfg.clone(), env.spec(), teacher, &device)?;
     dagger.teacher_path = Some(teacher_path);
     if let Some(Resumed { ckpt, meta }) = &resumed {
@@ -494,6 +540,55 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
         summary.counters.updates,
         summary.counters.env_steps,
         summary.wall_s,
+        summary
+            .last_checkpoint
+            .map(|p| p.display().to_string())
+            .unwrap_or_default()
+    );
+    Ok(())
+}
+
+/// `inhand distill --set student_space="points"`: the vision student (Sparse3D-IMPALA-Net).
+#[allow(clippy::too_many_arguments)] // the pieces `distill` already built
+fn distill_vision(
+    args: &RunArgs,
+    target: &RunTarget,
+    resumed: Option<Resumed>,
+    cfg: Config,
+    task_config: &Option<TaskConfig>,
+    mut env: Box<dyn inhand::core::env::VecEnv>,
+    teacher: inhand_learners::agent::Agent,
+    teacher_path: PathBuf,
+) -> anyhow::Result<()> {
+    let mut dagger = VisionDagger::new(cfg.clone(), env.spec(), teacher)?;
+    dagger.teacher_path = Some(teacher_path);
+    if let Some(Resumed { ckpt, meta }) = &resumed {
+        dagger
+            .resume_from(ckpt, meta)
+            .with_context(|| format!("--resume from {}", ckpt.display()))?;
+        env.restore_training_state(&meta.env_state)?;
+        env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
+    }
+    log::info!(
+        "distilling a vision student ({} parameters) on `{}` ({}), {} envs",
+        dagger.student.config().parameter_count(),
+        target.task,
+        target.backend,
+        cfg.num_envs
+    );
+    let out = run_output(args, target, task_config)?;
+    let summary = run(&mut dagger, env.as_mut(), &out)?;
+    let steps = summary.counters.env_steps - summary.start_env_steps;
+    let t = dagger.timing;
+    println!(
+        "distilled {} updates, {} env steps in {:.1} s ({:.1} env steps/s: environment and cameras {:.1} s, acting {:.1} s, updates {:.1} s); checkpoint {}",
+        summary.counters.updates,
+        summary.counters.env_steps,
+        summary.wall_s,
+        steps as f64 / summary.wall_s.max(1e-9),
+        t.env_s,
+        t.act_s,
+        t.update_s,
         summary
             .last_checkpoint
             .map(|p| p.display().to_string())

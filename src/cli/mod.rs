@@ -3,6 +3,7 @@
 pub mod bench_table;
 pub mod envs;
 pub mod eval;
+pub mod eval_vision;
 pub mod fuzz;
 pub mod harvest;
 pub mod learn;

@@ -5,6 +5,8 @@ use std::fmt;
 use std::path::PathBuf;
 use std::str::FromStr;
 
+use inhand_core::geometry::camera::CameraConfig;
+use inhand_core::geometry::cloud::CloudConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::curriculum::GravityCurriculumConfig;
@@ -176,6 +178,57 @@ pub struct StateBankSource {
     pub path: Option<PathBuf>,
 }
 
+/// What the `points` observation space sees (paper §3.3 and appendix "Camera setup"): the
+/// paper's two RGBD cameras around the hand with these intrinsics, and the cloud pipeline
+/// (crop, 15 000 + 5 000 points, augmentations, 3 mm voxels). Only a learner that reads the
+/// `points` space makes the cameras render.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PointsConfig {
+    /// Image width and height of both cameras, pixels.
+    pub width_px: u32,
+    pub height_px: u32,
+    /// Vertical field of view of both cameras, rad.
+    pub vertical_fov_rad: f64,
+    /// Cloud sampling, goal cloud, augmentations and voxel size.
+    pub cloud: CloudConfig,
+}
+
+impl Default for PointsConfig {
+    fn default() -> Self {
+        let camera = CameraConfig::default();
+        Self {
+            width_px: camera.width_px,
+            height_px: camera.height_px,
+            vertical_fov_rad: camera.vertical_fov_rad,
+            cloud: CloudConfig::default(),
+        }
+    }
+}
+
+impl PointsConfig {
+    /// The camera intrinsics as a template for `Camera::paper_pair` (its pose is replaced).
+    pub fn camera_template(&self) -> CameraConfig {
+        CameraConfig {
+            width_px: self.width_px,
+            height_px: self.height_px,
+            vertical_fov_rad: self.vertical_fov_rad,
+            ..CameraConfig::default()
+        }
+    }
+
+    /// Checks the image size, the field of view and the cloud settings.
+    pub fn validate(&self) -> Result<(), TaskError> {
+        let invalid =
+            |field: &'static str, reason: String| TaskError::InvalidConfig { field, reason };
+        inhand_core::geometry::camera::Camera::new(self.camera_template())
+            .map_err(|e| invalid("points (camera)", e.to_string()))?;
+        self.cloud
+            .validate()
+            .map_err(|e| invalid("points.cloud", e.to_string()))
+    }
+}
+
 /// Everything that defines one task setting (serde: the `[task]` table of a config file and
 /// `--set task.KEY=VALUE`; see [`TaskConfig::with_overrides`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -204,6 +257,9 @@ pub struct TaskConfig {
     pub spawn_height_up_m: f64,
     /// Initial states for `DownAir`.
     pub state_bank: StateBankSource,
+    /// Cameras and point clouds of the `points` observation space.
+    #[serde(default)]
+    pub points: PointsConfig,
 }
 
 impl TaskConfig {
@@ -223,6 +279,7 @@ impl TaskConfig {
             spawn_square_m: 0.09,
             spawn_height_up_m: 0.13,
             state_bank: StateBankSource::default(),
+            points: PointsConfig::default(),
         }
     }
 
@@ -295,7 +352,7 @@ impl TaskConfig {
                 reason: "must be at least 1".into(),
             });
         }
-        Ok(())
+        self.points.validate()
     }
 
     /// The paper's settings (the same as [`TaskConfig::new`]).

@@ -23,6 +23,20 @@ pub trait EvalPolicy {
     /// `episode_starts[i]` is true when row `i` begins a new episode (recurrent policies reset
     /// their state there).
     fn act(&mut self, observations: &[f32], episode_starts: &[bool], actions: &mut [f32]);
+
+    /// [`act`](Self::act) with the environment at hand, for policies that see more than one
+    /// observation space (a vision policy renders its cameras from the instances). The
+    /// harness calls this; the default ignores `env`.
+    fn act_in(
+        &mut self,
+        env: &HandVecEnv,
+        observations: &[f32],
+        episode_starts: &[bool],
+        actions: &mut [f32],
+    ) {
+        let _ = env;
+        self.act(observations, episode_starts, actions);
+    }
 }
 
 impl<F: FnMut(&[f32], &[bool], &mut [f32])> EvalPolicy for F {
@@ -299,7 +313,7 @@ pub fn evaluate(
                     reason: format!("episode budget of {step_budget} steps ran out"),
                 });
             }
-            policy.act(env.observations(space), &starts, &mut actions);
+            policy.act_in(env, env.observations(space), &starts, &mut actions);
             env.step_actions(&actions)?;
             steps += 1;
             if config.record_torques {

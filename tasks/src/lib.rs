@@ -22,7 +22,7 @@ pub mod state_bank;
 pub mod throughput;
 pub mod vec_env;
 
-pub use config::{TaskConfig, TaskKind};
+pub use config::{PointsConfig, TaskConfig, TaskKind};
 pub use error::TaskError;
 pub use inhand_core::simulator::SimulatorFactory;
-pub use vec_env::{EnvStats, HandVecEnv, FULL_SPACE, REDUCED_SPACE};
+pub use vec_env::{EnvStats, HandVecEnv, FULL_SPACE, POINTS_SPACE, REDUCED_SPACE};

@@ -35,6 +35,9 @@ use crate::state_bank::{BankState, StateBank};
 pub const FULL_SPACE: &str = "full";
 /// Name of the reduced (student) observation space.
 pub const REDUCED_SPACE: &str = "reduced";
+/// Name of the vision space (`inhand::points_env::PointsEnv`): joint positions and the previous
+/// action as a vector, the cameras' voxel cloud through [`VecEnv::voxel_clouds`].
+pub const POINTS_SPACE: &str = "points";
 
 /// Counters over the life of an environment.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

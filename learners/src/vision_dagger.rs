@@ -1,0 +1,336 @@
+//! Online DAgger for the vision student (paper §3.3): the student acts from voxel clouds and
+//! `(q, a_{t−1})`, the frozen teacher labels every visited state from its privileged space of
+//! the same environment, and the student minimizes KL(teacher ‖ student) on the latest rollout
+//! by backpropagation through time over whole rollout sequences (the GRU starts each sequence
+//! from the hidden state its environment had when the rollout began, zeroed at episode
+//! starts), exactly as [`crate::dagger::Dagger`] does for vector students.
+//!
+//! The rollout keeps every visited cloud (`rollout_steps × num_envs` of them; ≈ 7 000 voxels
+//! of 36 bytes each at the paper's settings), so memory grows with both.
+
+use std::path::{Path, PathBuf};
+
+use candle_core::{Device, Tensor};
+use inhand_core::env::{EnvSpec, EpisodeRecord, VecEnv};
+use inhand_core::geometry::cloud::VoxelCloud;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::agent::{ActState, Agent};
+use crate::checkpoint::{self, CheckpointMeta, RngState};
+use crate::config::Config;
+use crate::distributions;
+use crate::error::{LearnError, Result};
+use crate::optim::{vars_with_prefix, Adam, ParamGroup};
+use crate::ppo::Counters;
+use crate::rollout::{gather, minibatches, to_env_actions};
+use crate::runner::{Learner, SaveContext};
+use crate::vision_student::{VisionActState, VisionStudent};
+
+/// Wall time of the parts of a run, s (reported by the CLI next to env steps/s).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct VisionTiming {
+    /// Environment steps and rendering (inside `collect`).
+    pub env_s: f64,
+    /// Student and teacher forward passes while acting.
+    pub act_s: f64,
+    /// KL updates (forward + backward + Adam).
+    pub update_s: f64,
+}
+
+/// Vision student, frozen teacher, optimizer and the latest rollout.
+pub struct VisionDagger {
+    pub cfg: Config,
+    pub student: VisionStudent,
+    pub teacher: Agent,
+    pub optim: Adam,
+    pub counters: Counters,
+    pub timing: VisionTiming,
+    /// The teacher's checkpoint (recorded in the student's checkpoints).
+    pub teacher_path: Option<PathBuf>,
+    rng: ChaCha8Rng,
+    steps: usize,
+    envs: usize,
+    states: Option<(VisionActState, ActState)>,
+    clouds: Vec<VoxelCloud>,
+    vectors: Vec<f32>,
+    keep: Vec<f32>,
+    targets: Vec<f32>,
+    h0: Option<Tensor>,
+    low: Vec<f32>,
+    high: Vec<f32>,
+}
+
+impl VisionDagger {
+    /// `teacher` must read a space of `spec`; the student reads `cfg.student_space` (a space
+    /// whose clouds [`VecEnv::voxel_clouds`] renders) with the network `cfg.student_vision`.
+    pub fn new(cfg: Config, spec: &EnvSpec, teacher: Agent) -> Result<Self> {
+        cfg.validate()?;
+        crate::threads::configure(cfg.threads);
+        if teacher.action_dim() != spec.action_dim {
+            return Err(LearnError::Mismatch(format!(
+                "teacher has {} actions, environment {}",
+                teacher.action_dim(),
+                spec.action_dim
+            )));
+        }
+        let space = cfg.student_space.clone().ok_or_else(|| {
+            LearnError::Config("a vision student needs `student_space` (e.g. \"points\")".into())
+        })?;
+        let student = VisionStudent::new(
+            spec,
+            &space,
+            cfg.student_vision.clone(),
+            cfg.seed.wrapping_add(1),
+            cfg.init_log_std,
+        )?;
+        let optim = Adam::new(
+            vec![ParamGroup::new(
+                cfg.student_lr,
+                vars_with_prefix(&student.varmap, "")?,
+            )?],
+            cfg.adam_beta1,
+            cfg.adam_beta2,
+            cfg.adam_eps,
+            cfg.max_grad_norm,
+        );
+        let steps = cfg.rollout_steps_for(crate::config::NetworkKind::Gru);
+        let envs = spec.num_envs;
+        let (a, v) = (spec.action_dim, student.config().vector_dim);
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        rng.set_stream(3);
+        Ok(Self {
+            cfg,
+            student,
+            teacher,
+            optim,
+            counters: Counters::default(),
+            timing: VisionTiming::default(),
+            teacher_path: None,
+            rng,
+            steps,
+            envs,
+            states: None,
+            clouds: vec![VoxelCloud::default(); steps * envs],
+            vectors: vec![0.0; steps * envs * v],
+            keep: vec![0.0; steps * envs],
+            targets: vec![0.0; steps * envs * 2 * a],
+            h0: None,
+            low: spec.action_low.clone(),
+            high: spec.action_high.clone(),
+        })
+    }
+
+    /// The sampling stream (saved in checkpoints).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
+    /// Forgets the acting states (call after resetting the environment).
+    pub fn restart_episodes(&mut self) {
+        self.states = None;
+    }
+
+    /// Restores the student's weights and optimizer moments from one of its checkpoints.
+    pub fn resume_from(&mut self, ckpt: &Path, meta: &CheckpointMeta) -> Result<()> {
+        self.student.load_weights(ckpt, meta)?;
+        checkpoint::load_optimizer(ckpt, &mut self.optim, meta.optimizer_steps)?;
+        self.counters = meta.counters;
+        self.rng = meta.rng.restore();
+        self.states = None;
+        Ok(())
+    }
+
+    /// The student acts for one rollout from its clouds; the teacher labels every state.
+    pub fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
+        let n = self.envs;
+        if env.spec().num_envs != n {
+            return Err(LearnError::Mismatch(format!(
+                "built for {n} environments, got {}",
+                env.spec().num_envs
+            )));
+        }
+        let a = self.student.action_dim();
+        let v = self.student.config().vector_dim;
+        let (mut s_state, mut t_state) = match self.states.take() {
+            Some(s) => s,
+            None => (self.student.start(n)?, self.teacher.start(n)?),
+        };
+        self.h0 = Some(s_state.hidden.clone());
+        let mut finished = Vec::new();
+        let mut t_in = Vec::new();
+        let mut applied = vec![0.0f32; n * a];
+        let mut env_actions = Vec::new();
+        for t in 0..self.steps {
+            let base = t * n;
+            let clock = std::time::Instant::now();
+            // Rendering happens in the first `voxel_clouds` call of the step.
+            let clouds = env.voxel_clouds()?.ok_or_else(|| {
+                LearnError::Mismatch("the environment renders no point clouds".into())
+            })?;
+            self.clouds[base..base + n].clone_from_slice(clouds);
+            self.timing.env_s += clock.elapsed().as_secs_f64();
+            let clock = std::time::Instant::now();
+            self.vectors[base * v..(base + n) * v]
+                .copy_from_slice(env.observations(self.student.space));
+            self.keep[base..base + n].copy_from_slice(&s_state.keep);
+            let s_out = self.student.act(env, &mut s_state)?;
+            self.teacher.env_inputs(env, &t_state, &mut t_in);
+            let t_out = self.teacher.act(&t_in, &mut t_state)?;
+            for i in 0..n {
+                let dst = (base + i) * 2 * a;
+                for k in 0..a {
+                    let j = i * a + k;
+                    self.targets[dst + k] = t_out.mean[j];
+                    self.targets[dst + a + k] = t_out.log_std[j];
+                    let noise: f32 = if self.cfg.student_deterministic {
+                        0.0
+                    } else {
+                        StandardNormal.sample(&mut self.rng)
+                    };
+                    applied[j] = (s_out.mean[j] + s_out.log_std[j].exp() * noise).clamp(-1.0, 1.0);
+                }
+            }
+            self.timing.act_s += clock.elapsed().as_secs_f64();
+            let clock = std::time::Instant::now();
+            to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
+            env.step(&env_actions)?;
+            let dones: Vec<bool> = env
+                .terminated()
+                .iter()
+                .zip(env.truncated())
+                .map(|(a, b)| *a || *b)
+                .collect();
+            s_state.advance(&dones);
+            t_state.advance(&applied, &dones);
+            finished.extend(env.take_finished_episodes());
+            self.timing.env_s += clock.elapsed().as_secs_f64();
+        }
+        self.states = Some((s_state, t_state));
+        self.counters.env_steps += (self.steps * n) as u64;
+        Ok(finished)
+    }
+
+    /// Epochs of KL(teacher ‖ student) over the latest rollout's sequences; the mean KL.
+    pub fn update(&mut self) -> Result<f32> {
+        let clock = std::time::Instant::now();
+        let dev = Device::Cpu;
+        let a = self.student.action_dim();
+        let v = self.student.config().vector_dim;
+        let h0 = self
+            .h0
+            .clone()
+            .ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
+        let (mut total, mut count) = (0.0f32, 0usize);
+        self.optim.groups[0].lr =
+            self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
+        for _ in 0..self.cfg.epochs {
+            for mb in minibatches(
+                self.steps,
+                self.envs,
+                self.cfg.minibatches,
+                true,
+                &mut self.rng,
+            ) {
+                let Some((steps, batch, group)) = &mb.sequence else {
+                    continue;
+                };
+                let rows = mb.rows.len();
+                let refs: Vec<&VoxelCloud> = mb.rows.iter().map(|&r| &self.clouds[r]).collect();
+                let input = self.student.net.input_from_clouds(&refs)?;
+                let vector = Tensor::from_vec(gather(&self.vectors, v, &mb.rows), (rows, v), &dev)?;
+                let keep =
+                    Tensor::from_vec(gather(&self.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
+                let idx = Tensor::from_vec(
+                    group.iter().map(|&e| e as u32).collect::<Vec<_>>(),
+                    group.len(),
+                    &dev,
+                )?;
+                let start = h0.index_select(&idx, 0)?;
+                let targets =
+                    Tensor::from_vec(gather(&self.targets, 2 * a, &mb.rows), (rows, 2 * a), &dev)?;
+                let (t_mean, t_log_std) = (targets.narrow(1, 0, a)?, targets.narrow(1, a, a)?);
+                let (out, _) = self.student.net.forward(
+                    &input,
+                    Some(&vector),
+                    *steps,
+                    *batch,
+                    Some(&keep),
+                    Some(&start),
+                )?;
+                let kl =
+                    distributions::kl(&t_mean, &t_log_std, &out.mean, &out.log_std)?.mean_all()?;
+                let grads = kl.backward()?;
+                self.optim.step(&grads)?;
+                let value = kl.to_scalar::<f32>()?;
+                if !value.is_finite() {
+                    return Err(LearnError::NonFinite(format!("KL {value}")));
+                }
+                total += value;
+                count += 1;
+            }
+        }
+        self.counters.updates += 1;
+        self.timing.update_s += clock.elapsed().as_secs_f64();
+        Ok(total / count.max(1) as f32)
+    }
+
+    fn meta(&self, ctx: &SaveContext) -> CheckpointMeta {
+        CheckpointMeta {
+            role: "student".into(),
+            task: ctx.task.clone(),
+            backend: ctx.backend.clone(),
+            config: self.cfg.clone(),
+            net: self.student.dense_spec(),
+            space_name: self.student.space_name.clone(),
+            prev_action_input: false,
+            counters: self.counters,
+            rng: RngState::of(&self.rng),
+            optimizer_steps: self.optim.step_count,
+            teacher: self.teacher_path.clone(),
+            obs_norm: None,
+            value_norm: None,
+            lr_scale: None,
+            task_config: ctx.task_config.clone(),
+            env_state: ctx.env_state.clone(),
+            vision: Some(self.student.config().clone()),
+            checksums: Default::default(),
+        }
+    }
+}
+
+impl Learner for VisionDagger {
+    fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
+        VisionDagger::collect(self, env)
+    }
+    fn update(&mut self) -> Result<Vec<f64>> {
+        let kl = VisionDagger::update(self)? as f64;
+        let t = self.timing;
+        Ok(vec![kl, t.env_s, t.act_s, t.update_s])
+    }
+    fn extra_names(&self) -> &'static [&'static str] {
+        &[
+            "kl_teacher_student",
+            "env_s_total",
+            "act_s_total",
+            "update_s_total",
+        ]
+    }
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+    fn total_env_steps(&self) -> u64 {
+        self.cfg.total_env_steps
+    }
+    fn checkpoint_every(&self) -> u64 {
+        self.cfg.checkpoint_every
+    }
+    fn save(&self, dir: &Path, ctx: &SaveContext) -> Result<PathBuf> {
+        checkpoint::save_vars(dir, &self.student.varmap, &self.optim, &self.meta(ctx))
+    }
+}

@@ -1,0 +1,266 @@
+//! The vision student end to end: the `points` space of the hand tasks (cameras rendered from
+//! the instances, the same clouds for the same seed), online DAgger into Sparse3D-IMPALA-Net
+//! that really lowers KL(teacher ‖ student), and the CLI's `distill --set
+//! student_space="points"`, `--resume` and `eval` on its checkpoints. Small cameras, coarse
+//! voxels and a small network keep each test to seconds.
+
+mod cli_support;
+mod common;
+
+use cli_support::{fails, ok, scratch};
+use inhand::core::env::VecEnv;
+use inhand::envs::{preset_task_config, Preset};
+use inhand::points_env::{PointsEnv, POINTS_VECTOR_DIM};
+use inhand_learners::checkpoint::load_agent;
+use inhand_learners::nets::sparse_impala::SparseImpalaConfig;
+use inhand_learners::runner::{run, RunOutput};
+use inhand_learners::{Config, VisionDagger};
+use inhand_tasks::{TaskConfig, POINTS_SPACE, REDUCED_SPACE};
+
+fn teacher_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube-z-30hz")
+}
+
+/// The teacher's task with 80×60 cameras, 2 000 + 500 points and 6 mm voxels.
+fn small_task() -> TaskConfig {
+    let mut config = preset_task_config("up@cube", Preset::Default).expect("preset");
+    config.points.width_px = 80;
+    config.points.height_px = 60;
+    config.points.cloud.scene_points = 2000;
+    config.points.cloud.goal_points = 500;
+    config.points.cloud.voxel_m = 0.006;
+    config
+}
+
+/// The `--set` keys of [`small_task`] and a small network.
+const SMALL: &[&str] = &[
+    "--set",
+    "task.points.width_px=80",
+    "--set",
+    "task.points.height_px=60",
+    "--set",
+    "task.points.cloud.scene_points=2000",
+    "--set",
+    "task.points.cloud.goal_points=500",
+    "--set",
+    "task.points.cloud.voxel_m=0.006",
+    "--set",
+    "student_vision.stem_channels=8",
+    "--set",
+    "student_vision.stage_channels=[8,16]",
+    "--set",
+    "student_vision.cloud_embedding=32",
+    "--set",
+    "student_vision.gru_width=32",
+    "--set",
+    "student_vision.vector_hidden=[32]",
+    "--set",
+    "rollout_steps=16",
+    "--set",
+    "epochs=1",
+    "--set",
+    "minibatches=1",
+    "--set",
+    "threads=2",
+];
+
+fn small_net() -> SparseImpalaConfig {
+    SparseImpalaConfig {
+        stem_channels: 8,
+        stage_channels: vec![8, 16],
+        cloud_embedding: 32,
+        gru_width: 32,
+        vector_hidden: vec![32],
+        ..SparseImpalaConfig::default()
+    }
+}
+
+#[test]
+fn points_space_renders_the_same_clouds_for_the_same_seed() {
+    for backend in common::backends() {
+        let build = || PointsEnv::for_task("up@cube", backend, 2, 3, small_task(), 1).unwrap();
+        let mut env = build();
+        let spec = env.spec().clone();
+        let points = spec.space(POINTS_SPACE).unwrap();
+        let reduced = spec.space(REDUCED_SPACE).unwrap();
+        assert_eq!(spec.observation_spaces[points].dim, POINTS_VECTOR_DIM);
+        // (q, a_{t-1}): the reduced space's first 24 and last 20 columns.
+        let (v, r) = (env.observations(points), env.observations(reduced));
+        let rd = spec.observation_spaces[reduced].dim;
+        for i in 0..2 {
+            assert_eq!(&v[i * 44..i * 44 + 24], &r[i * rd..i * rd + 24]);
+            assert_eq!(
+                &v[i * 44 + 24..(i + 1) * 44],
+                &r[(i + 1) * rd - 20..(i + 1) * rd]
+            );
+        }
+        let first = env.voxel_clouds().unwrap().expect("clouds").to_vec();
+        assert_eq!(first.len(), 2);
+        for cloud in &first {
+            let goal = (0..cloud.len())
+                .filter(|&i| cloud.feature_row(i)[4] > 0.5)
+                .count();
+            assert!(
+                goal > 20 && cloud.len() > goal + 50,
+                "{backend}: {} voxels, {goal} goal",
+                cloud.len()
+            );
+        }
+        // Cached until the next step; another env from the same seed sees the same.
+        assert_eq!(env.voxel_clouds().unwrap().unwrap(), &first[..]);
+        assert_eq!(build().voxel_clouds().unwrap().unwrap(), &first[..]);
+        env.step(&vec![0.3; 2 * spec.action_dim]).unwrap();
+        assert_ne!(
+            env.voxel_clouds().unwrap().unwrap(),
+            &first[..],
+            "{backend}"
+        );
+        env.reset(3).unwrap();
+        assert_eq!(
+            env.voxel_clouds().unwrap().unwrap(),
+            &first[..],
+            "{backend}: reset"
+        );
+    }
+}
+
+#[test]
+fn vision_dagger_lowers_the_kl_to_its_teacher() {
+    let mut env = PointsEnv::for_task("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
+    let device = inhand_learners::device::default_device().unwrap();
+    let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
+    let cfg = Config {
+        num_envs: 2,
+        total_env_steps: 16 * 2 * 14,
+        rollout_steps: Some(16),
+        epochs: 2,
+        minibatches: 1,
+        student_space: Some(POINTS_SPACE.into()),
+        student_vision: small_net(),
+        student_lr: 3e-3,
+        init_log_std: -1.0,
+        threads: 2,
+        ..Config::default()
+    };
+    let mut dagger = VisionDagger::new(cfg, env.spec(), teacher).unwrap();
+    let summary = run(&mut dagger, &mut env, &RunOutput::default()).unwrap();
+    let kl: Vec<f64> = summary.rows.iter().map(|r| r.extra[0]).collect();
+    assert_eq!(kl.len(), 14);
+    assert!(kl.iter().all(|k| k.is_finite()), "{kl:?}");
+    let head = kl[..3].iter().sum::<f64>() / 3.0;
+    let tail = kl[kl.len() - 3..].iter().sum::<f64>() / 3.0;
+    assert!(tail < 0.7 * head, "KL {head:.2} -> {tail:.2}: {kl:?}");
+}
+
+#[test]
+fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
+    let dir = scratch("vision-student");
+    let teacher = teacher_path();
+    let teacher = teacher.to_str().unwrap();
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        teacher,
+        "--num-envs",
+        "2",
+        "--total-steps",
+        "64",
+        "--out",
+        "vs",
+        "--quiet",
+        "--set",
+        "student_space=\"points\"",
+    ];
+    args.extend_from_slice(SMALL);
+    let text = ok(&dir, &args);
+    assert!(
+        text.contains("env steps/s: environment and cameras"),
+        "{text}"
+    );
+    let config: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("vs/checkpoints/update_00000002/config.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        config["vision"]["stage_channels"],
+        serde_json::json!([8, 16])
+    );
+    assert_eq!(config["space_name"], "points");
+    assert_eq!(config["task_config"]["points"]["width_px"], 80);
+
+    ok(
+        &dir,
+        &[
+            "distill",
+            "--teacher",
+            teacher,
+            "--out",
+            "vs",
+            "--resume",
+            "--total-steps",
+            "128",
+            "--quiet",
+        ],
+    );
+    let metrics = std::fs::read_to_string(dir.join("vs/metrics.csv")).unwrap();
+    let updates: Vec<&str> = metrics
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(updates, ["1", "2", "3", "4"], "{metrics}");
+
+    let text = ok(
+        &dir,
+        &[
+            "eval",
+            "vs",
+            "--episodes-per-object",
+            "2",
+            "--seeds",
+            "0",
+            "--num-envs",
+            "2",
+            "--success-threshold-rad",
+            "0.4",
+        ],
+    );
+    assert!(
+        text.contains("(student) on up@cube") && text.contains("success"),
+        "{text}"
+    );
+
+    // A vision checkpoint is not a vector policy; PPO does not train on clouds.
+    let err = fails(
+        &dir,
+        &[
+            "render",
+            "--policy",
+            "vs",
+            "--episodes",
+            "1",
+            "--out",
+            "gif",
+        ],
+    );
+    assert!(err.contains("vision student"), "{err}");
+    let err = fails(
+        &dir,
+        &[
+            "train",
+            "--task",
+            "up@cube",
+            "--num-envs",
+            "2",
+            "--total-steps",
+            "64",
+            "--out",
+            "t",
+            "--set",
+            "rollout_steps=16",
+            "--set",
+            "observation_space=\"points\"",
+        ],
+    );
+    assert!(err.contains("distill a vision student"), "{err}");
+}
