@@ -126,6 +126,15 @@ pub trait VecEnv: Send {
     fn terminated(&self) -> &[bool];
     fn truncated(&self) -> &[bool];
 
+    /// `terminated || truncated` per instance: which episodes the last step ended.
+    fn dones(&self) -> Vec<bool> {
+        self.terminated()
+            .iter()
+            .zip(self.truncated())
+            .map(|(a, b)| *a || *b)
+            .collect()
+    }
+
     /// Episodes that finished since the last call.
     fn take_finished_episodes(&mut self) -> Vec<EpisodeRecord>;
 

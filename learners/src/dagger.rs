@@ -166,12 +166,7 @@ impl Dagger {
             self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&s_in);
             to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
             env.step(&env_actions)?;
-            let dones: Vec<bool> = env
-                .terminated()
-                .iter()
-                .zip(env.truncated())
-                .map(|(a, b)| *a || *b)
-                .collect();
+            let dones = env.dones();
             s_state.advance(&applied, &dones);
             t_state.advance(&applied, &dones);
             finished.extend(env.take_finished_episodes());

@@ -94,12 +94,7 @@ pub fn evaluate<P: MeanPolicy + ?Sized>(
         let applied: Vec<f32> = mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
         to_env_actions(&applied, &low, &high, &mut env_actions);
         env.step(&env_actions)?;
-        let dones: Vec<bool> = env
-            .terminated()
-            .iter()
-            .zip(env.truncated())
-            .map(|(a, b)| *a || *b)
-            .collect();
+        let dones = env.dones();
         policy.advance(&mut state, &applied, &dones);
         for e in env.take_finished_episodes() {
             if counts[e.env_index] < per_env {

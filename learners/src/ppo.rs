@@ -211,12 +211,7 @@ impl Ppo {
             self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&inputs);
             to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
             env.step(&env_actions)?;
-            let dones: Vec<bool> = env
-                .terminated()
-                .iter()
-                .zip(env.truncated())
-                .map(|(a, b)| *a || *b)
-                .collect();
+            let dones = env.dones();
             for i in 0..n {
                 self.buffer.rewards[base + i] = env.rewards()[i] * scale;
                 self.buffer.dones[base + i] = dones[i];

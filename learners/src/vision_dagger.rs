@@ -200,12 +200,7 @@ impl VisionDagger {
             let clock = std::time::Instant::now();
             to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
             env.step(&env_actions)?;
-            let dones: Vec<bool> = env
-                .terminated()
-                .iter()
-                .zip(env.truncated())
-                .map(|(a, b)| *a || *b)
-                .collect();
+            let dones = env.dones();
             s_state.advance(&dones);
             t_state.advance(&applied, &dones);
             finished.extend(env.take_finished_episodes());

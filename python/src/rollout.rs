@@ -131,12 +131,7 @@ pub fn rust_rollout<'py>(
                         env_actions.clone_from(&applied);
                     }
                     env.step(&env_actions)?;
-                    let dones: Vec<bool> = env
-                        .terminated()
-                        .iter()
-                        .zip(env.truncated())
-                        .map(|(a, b)| *a || *b)
-                        .collect();
+                    let dones = env.dones();
                     if let Some(st) = state.as_mut() {
                         st.advance(&applied, &dones);
                     }
