@@ -35,6 +35,33 @@ pub fn student_spec(cfg: &Config) -> NetSpec {
     }
 }
 
+/// One DAgger step's bookkeeping for `envs` rows of `action_dim` actions: the teacher's
+/// `(mean, log_std)` become the targets (`[envs × 2·action_dim]`: means, then log-stds), and the
+/// student's applied actions are its mean plus σ times standard-normal noise from `rng` (the
+/// mean alone without `rng`), clamped to `[−1, 1]`. Shared by the vector and vision students.
+pub(crate) fn label_and_act(
+    targets: &mut [f32],
+    (t_mean, t_log_std): (&[f32], &[f32]),
+    (s_mean, s_log_std): (&[f32], &[f32]),
+    action_dim: usize,
+    mut rng: Option<&mut ChaCha8Rng>,
+    applied: &mut [f32],
+) {
+    let a = action_dim;
+    for (i, row) in targets.chunks_exact_mut(2 * a).enumerate() {
+        for k in 0..a {
+            let j = i * a + k;
+            row[k] = t_mean[j];
+            row[a + k] = t_log_std[j];
+            let noise: f32 = match rng.as_deref_mut() {
+                Some(rng) => StandardNormal.sample(rng),
+                None => 0.0,
+            };
+            applied[j] = (s_mean[j] + s_log_std[j].exp() * noise).clamp(-1.0, 1.0);
+        }
+    }
+}
+
 /// Student, frozen teacher, optimizer and rollout storage.
 pub struct Dagger {
     pub cfg: Config,
@@ -149,20 +176,14 @@ impl Dagger {
             self.buffer.keep[base..base + n].copy_from_slice(&s_state.keep);
             let s_out = self.student.act(&s_in, &mut s_state)?;
             let t_out = self.teacher.act(&t_in, &mut t_state)?;
-            for i in 0..n {
-                let dst = (base + i) * 2 * a_dim;
-                for k in 0..a_dim {
-                    let j = i * a_dim + k;
-                    self.buffer.targets[dst + k] = t_out.mean[j];
-                    self.buffer.targets[dst + a_dim + k] = t_out.log_std[j];
-                    let noise: f32 = if self.cfg.student_deterministic {
-                        0.0
-                    } else {
-                        StandardNormal.sample(&mut self.rng)
-                    };
-                    applied[j] = (s_out.mean[j] + s_out.log_std[j].exp() * noise).clamp(-1.0, 1.0);
-                }
-            }
+            label_and_act(
+                &mut self.buffer.targets[base * 2 * a_dim..(base + n) * 2 * a_dim],
+                (&t_out.mean, &t_out.log_std),
+                (&s_out.mean, &s_out.log_std),
+                a_dim,
+                (!self.cfg.student_deterministic).then_some(&mut self.rng),
+                &mut applied,
+            );
             self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&s_in);
             to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
             env.step(&env_actions)?;

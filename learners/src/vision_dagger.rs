@@ -15,11 +15,11 @@ use inhand_core::env::{EnvSpec, EpisodeRecord, VecEnv};
 use inhand_core::geometry::cloud::VoxelCloud;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 
 use crate::agent::{ActState, Agent};
 use crate::checkpoint::{self, CheckpointMeta, RngState};
 use crate::config::Config;
+use crate::dagger::label_and_act;
 use crate::distributions;
 use crate::error::{LearnError, Result};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
@@ -182,20 +182,14 @@ impl VisionDagger {
             let s_out = self.student.act(env, &mut s_state)?;
             self.teacher.env_inputs(env, &t_state, &mut t_in);
             let t_out = self.teacher.act(&t_in, &mut t_state)?;
-            for i in 0..n {
-                let dst = (base + i) * 2 * a;
-                for k in 0..a {
-                    let j = i * a + k;
-                    self.targets[dst + k] = t_out.mean[j];
-                    self.targets[dst + a + k] = t_out.log_std[j];
-                    let noise: f32 = if self.cfg.student_deterministic {
-                        0.0
-                    } else {
-                        StandardNormal.sample(&mut self.rng)
-                    };
-                    applied[j] = (s_out.mean[j] + s_out.log_std[j].exp() * noise).clamp(-1.0, 1.0);
-                }
-            }
+            label_and_act(
+                &mut self.targets[base * 2 * a..(base + n) * 2 * a],
+                (&t_out.mean, &t_out.log_std),
+                (&s_out.mean, &s_out.log_std),
+                a,
+                (!self.cfg.student_deterministic).then_some(&mut self.rng),
+                &mut applied,
+            );
             self.timing.act_s += clock.elapsed().as_secs_f64();
             let clock = std::time::Instant::now();
             to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
