@@ -132,11 +132,11 @@ fn compare_and_export_take_mjcf() {
     let bad = dir.join("bad.xml");
     std::fs::write(
         &bad,
-        "<mujoco>\n<worldbody>\n<body><joint type=\"ball\"/></body>\n</worldbody>\n</mujoco>",
+        "<mujoco>\n<worldbody>\n<body><joint type=\"ball\" range=\"-1 1\"/></body>\n</worldbody>\n</mujoco>",
     )
     .unwrap();
     let err = cli_support::fails(&dir, &["export", "--mjcf", bad.to_str().unwrap()]);
-    assert!(err.contains("ball at line 3"), "{err}");
+    assert!(err.contains("range") && err.contains("line 3"), "{err}");
     if backends().len() == 2 {
         let out = cli_support::ok(&dir, &["compare", "--mjcf", arm, "--seconds", "0.5"]);
         assert!(

@@ -31,7 +31,7 @@ use std::fmt::Write as _;
 
 use inhand_core::error::SceneError;
 use inhand_core::math::Pose;
-use inhand_core::scene::{Body, Geom, Joint, JointKind, ScalarJoint, Scene, Shape};
+use inhand_core::scene::{BallJoint, Body, Geom, Joint, JointKind, ScalarJoint, Scene, Shape};
 
 use collision::{filter_fixups, MjBody};
 
@@ -165,6 +165,7 @@ fn write_body(w: &mut Writer, scene: &Scene, children: &[Vec<usize>], id: usize)
                 ],
             );
         }
+        Joint::Ball(j) => write_ball_joint(w, j),
     }
     for g in &body.geoms {
         write_geom(w, g);
@@ -204,6 +205,27 @@ fn write_scalar_joint(w: &mut Writer, j: ScalarJoint<'_>) {
     attrs.push(("damping", num(j.damping())));
     attrs.push(("armature", num(j.armature())));
     attrs.push(("frictionloss", num(j.friction_loss())));
+    w.empty("joint", &attrs);
+}
+
+/// A ball joint as `type="ball"` at the body origin; its limit is MuJoCo's `range="0 max"` on
+/// the rotation angle.
+fn write_ball_joint(w: &mut Writer, j: &BallJoint) {
+    let mut attrs = vec![
+        ("name", j.name.clone()),
+        ("type", "ball".to_string()),
+        ("pos", "0 0 0".to_string()),
+    ];
+    match j.max_angle_rad {
+        Some(max) => {
+            attrs.push(("limited", "true".into()));
+            attrs.push(("range", format!("0 {}", num(max))));
+        }
+        None => attrs.push(("limited", "false".into())),
+    }
+    attrs.push(("damping", num(j.damping_nm_s_per_rad)));
+    attrs.push(("armature", num(j.armature_kg_m2)));
+    attrs.push(("frictionloss", num(j.friction_loss_nm)));
     w.empty("joint", &attrs);
 }
 

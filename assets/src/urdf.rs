@@ -4,8 +4,9 @@
 //! revolute and continuous joints to revolute joints, prismatic joints to prismatic joints
 //! (positions in m), fixed joints to welds, `<mimic>` to a [`JointCoupling`], `<dynamics>` to
 //! damping and friction loss, and gives every actuated (non-mimic) joint a position servo
-//! (see *Joints* below). Planar, spherical and floating joints are rejected with a typed error
-//! naming the joint. Mesh collision geometry is found as [`resolve_mesh`] describes
+//! (see *Joints* below), `spherical` joints to passive [`BallJoint`]s and `floating` joints from
+//! the world to free bodies. Planar joints, and floating joints below a moving link, are
+//! rejected with a typed error naming the joint. Mesh collision geometry is found as [`resolve_mesh`] describes
 //! (`package://` URIs against [`UrdfImportOptions::package_paths`]), loaded by the
 //! caller-supplied [`MeshLoader`] and turned into convex hulls.
 //!
@@ -39,6 +40,8 @@
 //! | `continuous` | unlimited [`RevoluteJoint`] | rad | same |
 //! | `prismatic` | [`PrismaticJoint`] with its limits | m | `default_prismatic_kp_n_per_m`, `default_prismatic_kd_n_s_per_m` (200 N/m, 2 N·s/m) |
 //! | `fixed` | [`Joint::Fixed`] | — | — |
+//! | `spherical` (PyBullet/Drake extension) | passive [`BallJoint`], limited by `<limit lower="0" upper="MAX"/>` when given | quaternion (`SimState::ball_joints`) | none (passive) |
+//! | `floating` (from the world only) | [`Joint::Free`] | pose (`SimState::free_bodies`) | none |
 //!
 //! Gains per joint: [`UrdfImportOptions::joint_gains`] (a gains file, [`read_gains_file`])
 //! first, then the defaults of the table; a gain neither gives is derived from the joint's
@@ -61,8 +64,8 @@ use glam::{DMat3, DQuat, DVec3};
 use inhand_core::inertia::{inertial_from_geoms, symmetric_eigen};
 use inhand_core::math::Pose;
 use inhand_core::scene::{
-    Actuator, Body, ConvexMesh, FreeJoint, Geom, Inertial, Joint, JointCoupling, JointKind,
-    PrismaticJoint, RevoluteJoint, Scene, Shape,
+    Actuator, BallJoint, Body, ConvexMesh, FreeJoint, Geom, Inertial, Joint, JointCoupling,
+    JointKind, PrismaticJoint, RevoluteJoint, Scene, Shape,
 };
 use thiserror::Error;
 

@@ -136,6 +136,20 @@ fn assert_same_scene(a: &Scene, b: &Scene) {
             (Joint::Free(f), Joint::Free(g)) => {
                 assert!(f.name == g.name && close(f.damping, g.damping), "{what}")
             }
+            (Joint::Ball(f), Joint::Ball(g)) => {
+                assert_eq!(f.name, g.name, "{what}");
+                match (f.max_angle_rad, g.max_angle_rad) {
+                    (None, None) => {}
+                    (Some(a), Some(b)) => assert!(close(a, b), "{what}"),
+                    other => panic!("{what}: ball limits {other:?}"),
+                }
+                assert!(
+                    close(f.damping_nm_s_per_rad, g.damping_nm_s_per_rad),
+                    "{what}"
+                );
+                assert!(close(f.armature_kg_m2, g.armature_kg_m2), "{what}");
+                assert!(close(f.friction_loss_nm, g.friction_loss_nm), "{what}");
+            }
             (j, k) => {
                 let (j, k) = (j.as_scalar().unwrap(), k.as_scalar().unwrap());
                 assert_eq!((j.name(), j.kind()), (k.name(), k.kind()), "{what}");
@@ -220,6 +234,42 @@ fn every_builtin_scene_round_trips_through_our_mjcf() {
             back.couplings.len()
         );
     }
+}
+
+/// Ball joints: a default class gives damping and armature, `range` is in the compiler's
+/// angle unit (degrees by default), the joint's `pos` becomes the body origin; export →
+/// import keeps them, and an unlimited one by default.
+#[test]
+fn ball_joints_import_with_classes_limits_and_anchors() {
+    let text = r#"<mujoco model="balls">
+<default><default class="shoulder"><joint type="ball" damping="0.4" armature="0.02" frictionloss="0.01"/></default></default>
+<worldbody>
+<body name="torso" pos="0 0 1"><geom type="box" size="0.1 0.1 0.2" mass="10"/>
+<body name="arm" pos="0 0.2 0.1" childclass="shoulder"><joint name="shoulder" pos="0 0 0.05" range="0 90"/>
+<geom type="capsule" fromto="0 0 0 0 0 -0.3" size="0.04" mass="2"/>
+<body name="hand" pos="0 0 -0.3"><joint name="wrist" type="ball" damping="0.1"/><geom size="0.05" mass="0.5"/></body>
+</body></body></worldbody></mujoco>"#;
+    let scene = import_text(text).unwrap();
+    let balls: Vec<_> = scene.ball_joints().map(|(b, j)| (b, j.clone())).collect();
+    assert_eq!(balls.len(), 2);
+    let (arm, shoulder) = &balls[0];
+    assert_eq!(shoulder.name, "shoulder");
+    assert!(close(
+        shoulder.max_angle_rad.unwrap(),
+        std::f64::consts::FRAC_PI_2
+    ));
+    assert!(close(shoulder.damping_nm_s_per_rad, 0.4) && close(shoulder.armature_kg_m2, 0.02));
+    assert!(close(shoulder.friction_loss_nm, 0.01));
+    // The anchor is the arm's origin now: 5 cm above where the body was.
+    assert!(close_vec(
+        scene.bodies[*arm].pose_in_parent.position_m,
+        DVec3::new(0.0, 0.2, 0.15)
+    ));
+    let (_, wrist) = &balls[1];
+    assert!(wrist.max_angle_rad.is_none() && close(wrist.damping_nm_s_per_rad, 0.1));
+    assert!(scene.actuators.is_empty() && scene.scalar_joints().count() == 0);
+    let back = import_text(&scene_to_mjcf(&scene).unwrap()).unwrap();
+    assert_same_scene(&scene, &back);
 }
 
 #[test]
@@ -365,8 +415,12 @@ fn bad_references_and_unsupported_features_name_the_thing_and_the_line() {
             vec!["`gone`", "line 3"],
         ),
         (
-            doc("<body><joint type=\"ball\"/><geom size=\"0.1\"/></body>"),
-            vec!["unsupported joint type ball at line 3"],
+            doc("<body><joint name=\"b\" type=\"ball\"/><geom size=\"0.1\"/></body>\n</worldbody>\n<actuator><position joint=\"b\"/></actuator><worldbody>"),
+            vec!["unknown hinge or slide joint `b`", "line 5"],
+        ),
+        (
+            doc("<body><joint type=\"ball\" range=\"-10 30\"/><geom size=\"0.1\"/></body>"),
+            vec!["range", "0 MAX", "line 3"],
         ),
         (
             doc("<body><geom type=\"mesh\" mesh=\"missing\"/></body>"),

@@ -19,7 +19,8 @@ use crate::state::SimState;
 ///
 /// Conventions of [`crate::scene`]: a body sits at `parent ∘ pose_in_parent ∘ J(q)` where
 /// `J(q)` rotates by `q` rad about the revolute joint's axis, translates by `q·axis` m along a
-/// prismatic joint's axis, and is the identity for a fixed joint; a free body is at its
+/// prismatic joint's axis, is the ball joint's `state.ball_joints` rotation (normalized) and
+/// the identity for a fixed joint; a free body is at its
 /// `state.free_bodies` pose (orientation normalized). Only the lengths of
 /// `joint_positions_rad` and `free_bodies` are checked, and their values for finiteness.
 pub fn body_poses(scene: &Scene, state: &SimState) -> Result<Vec<Pose>, SimError> {
@@ -37,6 +38,15 @@ pub fn body_poses(scene: &Scene, state: &SimState) -> Result<Vec<Pose>, SimError
     let mut joint_index = vec![usize::MAX; scene.bodies.len()];
     for (j, &body) in layout.joint_bodies.iter().enumerate() {
         joint_index[body] = j;
+    }
+    SimError::check_length(
+        "ball joints",
+        layout.ball_joint_bodies.len(),
+        state.ball_joints.len(),
+    )?;
+    let mut ball_index = vec![usize::MAX; scene.bodies.len()];
+    for (k, &body) in layout.ball_joint_bodies.iter().enumerate() {
+        ball_index[body] = k;
     }
     let mut free_index = vec![usize::MAX; scene.bodies.len()];
     for (f, &body) in layout.free_bodies.iter().enumerate() {
@@ -68,6 +78,20 @@ pub fn body_poses(scene: &Scene, state: &SimState) -> Result<Vec<Pose>, SimError
             )),
             Joint::Prismatic(j) => {
                 rest.compose(&Pose::from_position(j.axis * q("joint position")?))
+            }
+            Joint::Ball(j) => {
+                let k = ball_index[i];
+                let r = state.ball_joints[k].rotation;
+                let len = r.length();
+                if !(len.is_finite() && len > 1e-12) {
+                    return Err(SimError::NotFinite {
+                        what: "ball-joint rotation",
+                        index: k,
+                        name: j.name.clone(),
+                        value: len,
+                    });
+                }
+                rest.compose(&Pose::new(Default::default(), r / len))
             }
             Joint::Free(_) => {
                 let f = free_index[i];
@@ -118,15 +142,9 @@ mod tests {
     use crate::scene::{Body, FreeJoint, Geom, Inertial, PrismaticJoint, RevoluteJoint, Shape};
     use glam::DVec3;
 
-    /// A hinge about z at (0, 0, 1), a slider along the hinged link's x, and a loose ball.
-    fn two_link_scene() -> Scene {
-        let inertial = Inertial {
-            mass_kg: 1.0,
-            com_m: DVec3::ZERO,
-            principal_inertia_kg_m2: DVec3::splat(0.01),
-            principal_axes: DQuat::IDENTITY,
-        };
-        let body = |name: &str, parent, at: DVec3, joint| Body {
+    /// A body with a 0.1 m sphere and 1 kg, at `at` in its parent.
+    fn body(name: &str, parent: Option<usize>, at: DVec3, joint: Joint) -> Body {
+        Body {
             name: name.into(),
             parent,
             pose_in_parent: Pose::from_position(at),
@@ -137,9 +155,18 @@ mod tests {
                 Pose::IDENTITY,
                 1.0,
             )],
-            inertial: inertial.clone(),
+            inertial: Inertial {
+                mass_kg: 1.0,
+                com_m: DVec3::ZERO,
+                principal_inertia_kg_m2: DVec3::splat(0.01),
+                principal_axes: DQuat::IDENTITY,
+            },
             sites: Vec::new(),
-        };
+        }
+    }
+
+    /// A hinge about z at (0, 0, 1), a slider along the hinged link's x, and a loose ball.
+    fn two_link_scene() -> Scene {
         let mut scene = Scene::new("two_link");
         scene.add_body(body(
             "hinge",
@@ -203,6 +230,61 @@ mod tests {
         assert!(matches!(
             body_poses(&scene, &state),
             Err(SimError::WrongLength { .. })
+        ));
+    }
+
+    #[test]
+    fn a_ball_joint_turns_its_body_about_its_origin() {
+        let mut scene = Scene::new("ball");
+        scene.add_body(body("base", None, DVec3::new(0.0, 0.0, 1.0), Joint::Fixed));
+        let mut arm = body(
+            "arm",
+            Some(0),
+            DVec3::new(0.1, 0.0, 0.0),
+            Joint::Ball(crate::scene::BallJoint {
+                name: "shoulder".into(),
+                max_angle_rad: None,
+                damping_nm_s_per_rad: 0.0,
+                armature_kg_m2: 0.0,
+                friction_loss_nm: 0.0,
+            }),
+        );
+        arm.pose_in_parent.rotation = DQuat::from_rotation_z(0.5);
+        scene.add_body(arm);
+        scene.add_body(body(
+            "hand",
+            Some(1),
+            DVec3::new(0.0, 0.0, -0.3),
+            Joint::Fixed,
+        ));
+        scene.validate().unwrap();
+        let turn = DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2);
+        let mut state = SimState {
+            ball_joints: vec![crate::state::BallJointState {
+                rotation: turn * 3.0,
+                angular_velocity_rad_s: DVec3::ZERO,
+            }],
+            ..Default::default()
+        };
+        let poses = body_poses(&scene, &state).unwrap();
+        // The shoulder stays put; the hand, 0.3 m down the arm, swings to the arm's −y (which
+        // the rest rotation turned by 0.5 rad about z); the rotation is normalized.
+        assert!((poses[1].position_m - DVec3::new(0.1, 0.0, 1.0)).length() < 1e-12);
+        let arm_y = DQuat::from_rotation_z(0.5) * DVec3::Y;
+        let want = DVec3::new(0.1, 0.0, 1.0) + arm_y * 0.3;
+        assert!(
+            (poses[2].position_m - want).length() < 1e-12,
+            "{:?}",
+            poses[2]
+        );
+        assert!((poses[1].rotation.length() - 1.0).abs() < 1e-12);
+        state.ball_joints.clear();
+        assert!(matches!(
+            body_poses(&scene, &state),
+            Err(SimError::WrongLength {
+                what: "ball joints",
+                ..
+            })
         ));
     }
 }

@@ -28,6 +28,10 @@ pub struct ModelLayout {
     pub body_names: Vec<String>,
     /// Bodies with a free joint, in body order; `SimState::free_bodies` uses this order.
     pub free_bodies: Vec<BodyId>,
+    /// Names of the ball joints in body order; `SimState::ball_joints` uses this order.
+    pub ball_joint_names: Vec<String>,
+    /// Body each ball joint turns, same order.
+    pub ball_joint_bodies: Vec<BodyId>,
     /// Global geom order: every body's geoms in body order, then the static geoms.
     pub geom_names: Vec<String>,
     /// Owning body of each geom (`None` for static geoms).
@@ -52,6 +56,8 @@ impl ModelLayout {
             actuator_target_ranges_rad: Vec::new(),
             body_names: scene.bodies.iter().map(|b| b.name.clone()).collect(),
             free_bodies: scene.free_bodies().collect(),
+            ball_joint_names: scene.ball_joints().map(|(_, j)| j.name.clone()).collect(),
+            ball_joint_bodies: scene.ball_joints().map(|(b, _)| b).collect(),
             geom_names: Vec::new(),
             geom_bodies: Vec::new(),
             site_names: Vec::new(),
@@ -83,6 +89,9 @@ impl ModelLayout {
         }
         for (i, name) in layout.joint_names.iter().enumerate() {
             layout.index.insert(("joint", name.clone()), i);
+        }
+        for (i, name) in layout.ball_joint_names.iter().enumerate() {
+            layout.index.insert(("ball joint", name.clone()), i);
         }
         for (i, name) in layout.body_names.iter().enumerate() {
             layout.index.insert(("body", name.clone()), i);
@@ -118,6 +127,10 @@ impl ModelLayout {
 
     pub fn joint(&self, name: &str) -> Result<usize, SimError> {
         self.find("joint", name)
+    }
+    /// Index of a ball joint in `ball_joint_names` (and `SimState::ball_joints`).
+    pub fn ball_joint(&self, name: &str) -> Result<usize, SimError> {
+        self.find("ball joint", name)
     }
     pub fn actuator(&self, name: &str) -> Result<usize, SimError> {
         self.find("actuator", name)

@@ -25,7 +25,7 @@ pub use layout::ModelLayout;
 pub use math::{Pose, Twist};
 pub use scene::Scene;
 pub use simulator::{Contact, DynamicsParams, Simulator, StepReport};
-pub use state::{FreeBodyState, SimState};
+pub use state::{BallJointState, FreeBodyState, SimState};
 
 /// Re-exported so downstream crates use the same glam version as the scene types.
 pub use glam;

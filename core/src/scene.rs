@@ -7,6 +7,10 @@
 //! rotates the body about `axis` through the body's origin, a prismatic joint translates it
 //! along `axis`. Capsules lie along their local z axis.
 //!
+//! Ball joints (three rotational coordinates) are outside joint space: their state is a
+//! rotation and an angular velocity per joint (`SimState::ball_joints`, in
+//! [`Scene::ball_joints`] order).
+//!
 //! Joint space: every one-coordinate joint (revolute or prismatic, see
 //! [`Scene::scalar_joints`]) has one position in the vectors of `SimState`, `ModelLayout` and
 //! `DynamicsParams`. Its unit follows its kind: rad (rad/s, N·m) for revolute joints, m
@@ -90,6 +94,8 @@ pub enum Joint {
     Prismatic(PrismaticJoint),
     /// Six degrees of freedom; only allowed on bodies whose parent is the world.
     Free(FreeJoint),
+    /// A passive spherical joint: three rotational degrees of freedom about the body origin.
+    Ball(BallJoint),
 }
 
 /// A hinge about `axis` (unit, body frame) through the body origin.
@@ -122,6 +128,27 @@ pub struct PrismaticJoint {
     pub armature_kg: f64,
     /// Coulomb friction force, N.
     pub friction_loss_n: f64,
+}
+
+/// A ball (spherical) joint: the body turns freely about its own origin, which stays fixed in
+/// the parent. Its state is not in joint space but in `SimState::ball_joints`: the rotation of
+/// the body relative to its rest frame (`parent ∘ pose_in_parent ∘ rotation`) and its angular
+/// velocity relative to the parent, in the body frame (MuJoCo's `qpos`/`qvel` convention).
+///
+/// Ball joints are passive: no actuator or coupling may name one. Damping, armature and
+/// friction act on each of the three rotational coordinates alike.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BallJoint {
+    pub name: String,
+    /// Largest rotation angle from the rest frame, rad (a cone-and-twist bound on the rotation
+    /// angle, MuJoCo's ball `range="0 max"`); `None` is unlimited.
+    pub max_angle_rad: Option<f64>,
+    /// Viscous damping per rotational coordinate, N·m·s/rad.
+    pub damping_nm_s_per_rad: f64,
+    /// Rotor inertia added to each rotational coordinate, kg·m².
+    pub armature_kg_m2: f64,
+    /// Coulomb friction torque per rotational coordinate, N·m.
+    pub friction_loss_nm: f64,
 }
 
 /// The kind of a one-coordinate joint, which fixes the unit of its coordinate.
@@ -207,7 +234,18 @@ impl Joint {
         match self {
             Joint::Revolute(j) => Some(ScalarJoint::Revolute(j)),
             Joint::Prismatic(j) => Some(ScalarJoint::Prismatic(j)),
-            Joint::Fixed | Joint::Free(_) => None,
+            Joint::Fixed | Joint::Free(_) | Joint::Ball(_) => None,
+        }
+    }
+
+    /// The joint's name, `None` for a weld.
+    pub fn name(&self) -> Option<&str> {
+        match self {
+            Joint::Fixed => None,
+            Joint::Revolute(j) => Some(&j.name),
+            Joint::Prismatic(j) => Some(&j.name),
+            Joint::Free(j) => Some(&j.name),
+            Joint::Ball(j) => Some(&j.name),
         }
     }
 }
@@ -392,6 +430,18 @@ impl Scene {
             .enumerate()
             .filter(|(_, b)| matches!(b.joint, Joint::Free(_)))
             .map(|(i, _)| i)
+    }
+
+    /// Bodies with a ball joint, in body order: `(body id, joint)`; `SimState::ball_joints`
+    /// uses this order.
+    pub fn ball_joints(&self) -> impl Iterator<Item = (BodyId, &BallJoint)> {
+        self.bodies
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| match &b.joint {
+                Joint::Ball(j) => Some((i, j)),
+                _ => None,
+            })
     }
 
     /// World pose of every body at zero joint positions (free bodies at their `pose_in_parent`).

@@ -1,6 +1,6 @@
 //! The full, restorable state of a simulation.
 
-use glam::DQuat;
+use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
@@ -13,6 +13,24 @@ use crate::math::{Pose, Twist};
 pub struct FreeBodyState {
     pub pose: Pose,
     pub twist: Twist,
+}
+
+/// Rotation and angular velocity of one ball joint (see [`crate::scene::BallJoint`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BallJointState {
+    /// Rotation of the body relative to its rest frame (unit quaternion).
+    pub rotation: DQuat,
+    /// Angular velocity of the body relative to its parent, in the body frame, rad/s.
+    pub angular_velocity_rad_s: DVec3,
+}
+
+impl Default for BallJointState {
+    fn default() -> Self {
+        Self {
+            rotation: DQuat::IDENTITY,
+            angular_velocity_rad_s: DVec3::ZERO,
+        }
+    }
 }
 
 /// Everything needed to put a simulator back exactly where it was.
@@ -30,6 +48,10 @@ pub struct SimState {
     pub joint_velocities_rad_s: Vec<f64>,
     /// In `ModelLayout::free_bodies` order.
     pub free_bodies: Vec<FreeBodyState>,
+    /// In `ModelLayout::ball_joint_names` order (absent in states saved before ball joints
+    /// existed, which had none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ball_joints: Vec<BallJointState>,
     /// In `ModelLayout::actuator_names` order; rad, or m on prismatic joints.
     pub actuator_targets_rad: Vec<f64>,
     /// Opaque, backend-specific warm-start data; empty means "cold start".
@@ -51,11 +73,12 @@ impl SimState {
     /// In this order, stopping at the first failure:
     /// 1. lengths: `joint_positions_rad` and `joint_velocities_rad_s` have one value per
     ///    layout joint, `free_bodies` one entry per layout free body, `actuator_targets_rad` one
-    ///    value per actuator ([`SimError::WrongLength`]);
+    ///    value per actuator, `ball_joints` one entry per layout ball joint
+    ///    ([`SimError::WrongLength`]);
     /// 2. every number is finite — time, joint positions and velocities, actuator targets,
-    ///    free-body positions, quaternions and twists, and the opaque `engine_cache`
-    ///    ([`SimError::NotFinite`]);
-    /// 3. every free-body quaternion satisfies `|‖q‖ − 1| ≤` [`QUATERNION_NORM_TOLERANCE`]
+    ///    free-body positions, quaternions and twists, ball-joint quaternions and angular
+    ///    velocities, and the opaque `engine_cache` ([`SimError::NotFinite`]);
+    /// 3. every free-body and ball-joint quaternion satisfies `|‖q‖ − 1| ≤` [`QUATERNION_NORM_TOLERANCE`]
     ///    ([`SimError::OutOfRange`] with `what = "free-body quaternion norm"`);
     /// 4. actuator targets pass [`ModelLayout::check_actuator_targets`] (inside each target
     ///    range, 1e-6 rad slack).
@@ -78,6 +101,11 @@ impl SimState {
             "actuator targets",
             layout.num_actuators(),
             self.actuator_targets_rad.len(),
+        )?;
+        len(
+            "ball joints",
+            layout.ball_joint_names.len(),
+            self.ball_joints.len(),
         )?;
 
         let not_finite = |what: &'static str, index: usize, name: &str, value: f64| {
@@ -130,6 +158,21 @@ impl SimState {
                 }
             }
         }
+        for (k, ball) in self.ball_joints.iter().enumerate() {
+            let q = ball.rotation;
+            let fields: [(&'static str, &[f64]); 2] = [
+                ("ball-joint quaternion", &[q.x, q.y, q.z, q.w]),
+                (
+                    "ball-joint angular velocity",
+                    &ball.angular_velocity_rad_s.to_array(),
+                ),
+            ];
+            for (what, values) in fields {
+                if let Some(&v) = values.iter().find(|v| !v.is_finite()) {
+                    return not_finite(what, k, &layout.ball_joint_names[k], v);
+                }
+            }
+        }
         if let Some((i, &v)) = self
             .engine_cache
             .iter()
@@ -146,6 +189,19 @@ impl SimState {
                     what: "free-body quaternion norm",
                     index: k,
                     name: layout.body_names[layout.free_bodies[k]].clone(),
+                    value: norm,
+                    min: 1.0 - QUATERNION_NORM_TOLERANCE,
+                    max: 1.0 + QUATERNION_NORM_TOLERANCE,
+                });
+            }
+        }
+        for (k, ball) in self.ball_joints.iter().enumerate() {
+            let norm = ball.rotation.length();
+            if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+                return Err(SimError::OutOfRange {
+                    what: "ball-joint quaternion norm",
+                    index: k,
+                    name: layout.ball_joint_names[k].clone(),
                     value: norm,
                     min: 1.0 - QUATERNION_NORM_TOLERANCE,
                     max: 1.0 + QUATERNION_NORM_TOLERANCE,
@@ -228,9 +284,79 @@ mod tests {
             joint_positions_rad: vec![0.1],
             joint_velocities_rad_s: vec![0.0],
             free_bodies: vec![FreeBodyState::default()],
+            ball_joints: Vec::new(),
             actuator_targets_rad: vec![0.2],
             engine_cache: Vec::new(),
         }
+    }
+
+    #[test]
+    fn ball_joint_states_are_checked_like_free_bodies() {
+        let mut scene = Scene::new("ball");
+        scene.add_body(Body {
+            name: "arm".into(),
+            parent: None,
+            pose_in_parent: Pose::IDENTITY,
+            joint: Joint::Ball(crate::scene::BallJoint {
+                name: "shoulder".into(),
+                max_angle_rad: Some(1.0),
+                damping_nm_s_per_rad: 0.0,
+                armature_kg_m2: 0.0,
+                friction_loss_nm: 0.0,
+            }),
+            geoms: Vec::new(),
+            inertial: Inertial {
+                mass_kg: 1.0,
+                com_m: DVec3::ZERO,
+                principal_inertia_kg_m2: DVec3::splat(1e-2),
+                principal_axes: DQuat::IDENTITY,
+            },
+            sites: Vec::new(),
+        });
+        let layout = ModelLayout::new(&scene);
+        assert_eq!(layout.ball_joint("shoulder"), Ok(0));
+        let good = SimState {
+            ball_joints: vec![BallJointState::default()],
+            ..Default::default()
+        };
+        assert_eq!(good.validate(&layout), Ok(()));
+        let mut s = good.clone();
+        s.ball_joints.clear();
+        assert!(matches!(
+            s.validate(&layout),
+            Err(SimError::WrongLength {
+                what: "ball joints",
+                ..
+            })
+        ));
+        let mut s = good.clone();
+        s.ball_joints[0].angular_velocity_rad_s.y = f64::NAN;
+        assert!(matches!(
+            s.validate(&layout),
+            Err(SimError::NotFinite {
+                what: "ball-joint angular velocity",
+                ..
+            })
+        ));
+        let mut s = good.clone();
+        s.ball_joints[0].rotation = DQuat::from_xyzw(0.0, 0.0, 0.0, 0.5);
+        assert!(matches!(
+            s.validate(&layout),
+            Err(SimError::OutOfRange {
+                what: "ball-joint quaternion norm",
+                ..
+            })
+        ));
+        // States saved before ball joints existed have no field: they read as none.
+        let json = serde_json::to_string(&SimState::default()).unwrap();
+        assert!(!json.contains("ball_joints"));
+        let back: SimState = serde_json::from_str(&json).unwrap();
+        assert!(back.ball_joints.is_empty());
+        // An out-of-range limit is a scene error.
+        if let Joint::Ball(ball) = &mut scene.bodies[0].joint {
+            ball.max_angle_rad = Some(4.0);
+        }
+        assert!(scene.validate().is_err());
     }
 
     #[test]

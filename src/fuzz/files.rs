@@ -65,11 +65,12 @@ impl Harness for UrdfHarness {
             .iter()
             .map(|s| s.as_bytes().to_vec())
             .collect();
-        // Our own exports (free objects export as `floating` joints, which import refuses, so
-        // the scenes here have none).
-        let mut hand = HandSceneConfig::palm_up_with_cube();
-        hand.object = None;
+        seeds.push(include_bytes!("../../assets/tests/fixtures/humanoid_ball.urdf").to_vec());
+        // Our own exports: the hand with its cube (a `floating` joint from the world) palm up,
+        // and without one over the table.
+        let hand = HandSceneConfig::palm_up_with_cube();
         let mut down = hand.clone();
+        down.object = None;
         down.hand.mount = inhand_assets::HandMount::PalmDown;
         down.table = true;
         for config in [hand, down] {
@@ -87,6 +88,8 @@ impl Harness for UrdfHarness {
             "<link name=\"\"/>",
             "<joint name=\"j\" type=\"revolute\"><parent link=\"a\"/><child link=\"b\"/></joint>",
             "<joint name=\"x\" type=\"fixed\"><parent link=\"b\"/><child link=\"a\"/></joint>",
+            "<joint name=\"s\" type=\"spherical\"><parent link=\"a\"/><child link=\"b\"/><limit lower=\"0\" upper=\"9\"/></joint>",
+            "<joint name=\"f\" type=\"floating\"><parent link=\"b\"/><child link=\"a\"/></joint>",
             "<mimic joint=\"j\"/>",
             "<mimic joint=\"k\" multiplier=\"nan\"/>",
             "<limit lower=\"nan\" upper=\"inf\"/>",
@@ -194,6 +197,9 @@ impl Harness for MjcfHarness {
             "<body name=\"a\">",
             "</body>",
             "<joint type=\"ball\"/>",
+            "<joint type=\"ball\" range=\"0 nan\" damping=\"-1\"/>",
+            "<joint type=\"ball\" limited=\"true\" range=\"0 500\"/>",
+            "<position joint=\"b\"/>",
             "<joint type=\"slide\" range=\"nan 1\"/>",
             "<freejoint/>",
             "<geom size=\"-1\"/>",

@@ -1,5 +1,6 @@
 //! URDF export of a scene: plain URDF 1.0 text, a `world` link welding the fixed roots,
-//! `floating` joints for free bodies, `revolute`/`continuous`/`prismatic` joints with their
+//! `floating` joints for free bodies, `spherical` joints for ball joints,
+//! `revolute`/`continuous`/`prismatic` joints with their
 //! limits, effort and dynamics, `<mimic>` for couplings, OBJ side files for hulls.
 
 use std::fmt::Write as _;
@@ -118,6 +119,24 @@ pub fn scene_to_urdf(scene: &Scene) -> Result<UrdfExport, UrdfError> {
                     out,
                     "  <joint name=\"{}\" type=\"floating\"><parent link=\"{parent}\"/><child link=\"{name}\"/>{origin}</joint>",
                     xml_escape(&j.name)
+                );
+            }
+            Joint::Ball(j) => {
+                let limit = j.max_angle_rad.map_or_else(String::new, |max| {
+                    format!("<limit lower=\"0\" upper=\"{max}\" effort=\"0\" velocity=\"0\"/>")
+                });
+                let _ = writeln!(
+                    out,
+                    "  <joint name=\"{}\" type=\"spherical\"><parent link=\"{parent}\"/><child link=\"{name}\"/>{origin}{limit}<dynamics damping=\"{}\" friction=\"{}\"/></joint>",
+                    xml_escape(&j.name),
+                    j.damping_nm_s_per_rad,
+                    j.friction_loss_nm
+                );
+                let _ = writeln!(
+                    out,
+                    "  <!-- {}: armature {} kg m^2 -->",
+                    xml_escape(&j.name),
+                    j.armature_kg_m2
                 );
             }
             Joint::Revolute(_) | Joint::Prismatic(_) => {

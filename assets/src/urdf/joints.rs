@@ -13,6 +13,14 @@ pub(super) fn import_joint(
     use urdf_rs::JointType as T;
     let prismatic = match j.joint_type {
         T::Fixed => return Ok(Joint::Fixed),
+        T::Floating => {
+            // Valid only from the world; `Scene::validate` names the joint otherwise.
+            return Ok(Joint::Free(FreeJoint {
+                name: j.name.clone(),
+                damping: 0.0,
+            }));
+        }
+        T::Spherical => return import_spherical(j, options),
         T::Revolute | T::Continuous => false,
         T::Prismatic => true,
         ref other => {
@@ -61,6 +69,41 @@ pub(super) fn import_joint(
             friction_loss_nm: friction,
         })
     })
+}
+
+/// A `spherical` joint (not in the URDF spec; PyBullet's and Drake's extension) as a passive
+/// [`BallJoint`]: `<dynamics>` damping and friction per rotational coordinate, the importer's
+/// revolute armature, and a rotation-angle limit when `<limit lower="0" upper="MAX"/>` gives one
+/// (what [`super::scene_to_urdf`] writes); otherwise unlimited.
+fn import_spherical(j: &urdf_rs::Joint, options: &UrdfImportOptions) -> Result<Joint, UrdfError> {
+    let (damping, friction) = match j.dynamics.as_ref() {
+        Some(d) => (
+            non_negative(j, "damping", d.damping, false)?,
+            non_negative(j, "friction", d.friction, false)?,
+        ),
+        None => (0.0, 0.0),
+    };
+    let upper = j.limit.upper;
+    let max_angle_rad = if j.limit.lower == 0.0 && upper > 0.0 && upper.is_finite() {
+        if upper > std::f64::consts::PI {
+            return Err(UrdfError::InvalidJointValue {
+                joint: j.name.clone(),
+                what: "spherical limit upper",
+                value: upper,
+                requirement: "must be at most π rad (a rotation angle)",
+            });
+        }
+        Some(upper)
+    } else {
+        None
+    };
+    Ok(Joint::Ball(BallJoint {
+        name: j.name.clone(),
+        max_angle_rad,
+        damping_nm_s_per_rad: damping,
+        armature_kg_m2: options.armature_kg_m2,
+        friction_loss_nm: friction,
+    }))
 }
 
 /// Adds a position servo for every actuated joint and a [`JointCoupling`] for every `<mimic>`

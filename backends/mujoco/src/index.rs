@@ -16,6 +16,9 @@ pub struct IndexMap {
     /// Per free body (layout order): qpos address (7 values), dof address (6 values).
     pub free_qpos: Vec<usize>,
     pub free_dof: Vec<usize>,
+    /// Per ball joint (layout order): qpos address (4 values, `[w x y z]`), dof address (3).
+    pub ball_qpos: Vec<usize>,
+    pub ball_dof: Vec<usize>,
     /// Per scene body: MuJoCo body id.
     pub body_id: Vec<usize>,
     /// Per global geom: MuJoCo geom id.
@@ -67,6 +70,14 @@ impl IndexMap {
             free_dof.push(dof_adr[j] as usize);
         }
 
+        let ball_id = ids(
+            MjtObjBase::mjOBJ_JOINT,
+            "ball joint",
+            &layout.ball_joint_names,
+        )?;
+        let ball_qpos = ball_id.iter().map(|&j| qpos_adr[j] as usize).collect();
+        let ball_dof = ball_id.iter().map(|&j| dof_adr[j] as usize).collect();
+
         let body_id = ids(MjtObjBase::mjOBJ_BODY, "body", &layout.body_names)?;
         let geom_id = ids(MjtObjBase::mjOBJ_GEOM, "geom", &layout.geom_names)?;
         let ngeom = model.ffi().ngeom as usize;
@@ -94,6 +105,8 @@ impl IndexMap {
             joint_dof,
             free_qpos,
             free_dof,
+            ball_qpos,
+            ball_dof,
             body_id,
             geom_id,
             geom_of_mj,

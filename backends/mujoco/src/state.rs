@@ -1,5 +1,8 @@
 //! Full state save/restore, mapping MuJoCo's `qpos`/`qvel` to the canonical layout.
 //!
+//! A ball joint's `qpos` is its quaternion `[w x y z]` and its `qvel` the angular velocity in
+//! the body frame, exactly [`BallJointState`]'s convention: both are copied untouched.
+//!
 //! MuJoCo's free joint stores the body origin's position and the orientation `[w x y z]` in
 //! `qpos`, and in `qvel` the origin's linear velocity in the world frame followed by the
 //! angular velocity in the BODY frame; [`SimState`] holds the angular velocity in the world
@@ -11,7 +14,7 @@
 use glam::{DQuat, DVec3};
 use inhand_core::math::{Pose, Twist};
 use inhand_core::state::unit_rotation;
-use inhand_core::{FreeBodyState, SimError, SimState, Simulator};
+use inhand_core::{BallJointState, FreeBodyState, SimError, SimState, Simulator};
 
 use crate::MujocoSimulator;
 
@@ -45,12 +48,23 @@ impl MujocoSimulator {
                 }
             })
             .collect();
+        let ball_joints = self
+            .map
+            .ball_qpos
+            .iter()
+            .zip(&self.map.ball_dof)
+            .map(|(&qa, &da)| BallJointState {
+                rotation: DQuat::from_xyzw(qpos[qa + 1], qpos[qa + 2], qpos[qa + 3], qpos[qa]),
+                angular_velocity_rad_s: DVec3::new(qvel[da], qvel[da + 1], qvel[da + 2]),
+            })
+            .collect();
         let ctrl = self.data.ctrl();
         SimState {
             time_s: self.data.time(),
             joint_positions_rad: self.map.joint_qpos.iter().map(|&a| qpos[a]).collect(),
             joint_velocities_rad_s: self.map.joint_dof.iter().map(|&a| qvel[a]).collect(),
             free_bodies,
+            ball_joints,
             actuator_targets_rad: self.map.actuator_id.iter().map(|&a| ctrl[a]).collect(),
             engine_cache,
         }
@@ -99,7 +113,15 @@ impl MujocoSimulator {
             });
         }
 
+        for (ball, &adr) in s.ball_joints.iter().zip(&map.ball_qpos) {
+            let rot = unit_rotation(ball.rotation, KEEP_UNIT_WITHIN);
+            qpos[adr..adr + 4].copy_from_slice(&[rot.w, rot.x, rot.y, rot.z]);
+        }
+
         let qvel = self.data.qvel_mut();
+        for (ball, &adr) in s.ball_joints.iter().zip(&map.ball_dof) {
+            qvel[adr..adr + 3].copy_from_slice(&ball.angular_velocity_rad_s.to_array());
+        }
         for (&adr, &v) in map.joint_dof.iter().zip(&s.joint_velocities_rad_s) {
             qvel[adr] = v;
         }

@@ -7,6 +7,9 @@
 //!   through the body origin; its parent is the parent body (or a fixed world anchor);
 //! - a `Joint::Prismatic` body → a multibody link with a prismatic joint along the scene axis
 //!   (the joint frame's x axis, coordinate `LinX`, in m), parented the same way;
+//! - a `Joint::Ball` body → a multibody link with a spherical joint at the body origin (frame 1
+//!   the body's rest frame in the parent, frame 2 the body frame), whose three velocity
+//!   coordinates are the angular velocity in the rest frame; limited ball joints are refused;
 //! - a `Joint::Fixed` body under a moving body → a multibody link with a fixed joint;
 //! - a `Joint::Free` body → an ordinary dynamic rigid body; when bodies hang from it (a
 //!   floating base), the free root of their multibody, whose first six generalized coordinates
@@ -78,11 +81,22 @@ impl JointMap {
     }
 }
 
+/// One ball joint (`ModelLayout::ball_joint_names` order) in the Rapier world.
+#[derive(Clone, Copy, Debug)]
+pub struct BallMap {
+    pub multibody: MultibodyIndex,
+    /// Link id inside the multibody.
+    pub link_id: usize,
+    /// Index of the first of its three angular velocity coordinates in the multibody.
+    pub dof: usize,
+}
+
 /// Index tables from scene items to Rapier handles.
 #[derive(Clone, Debug)]
 pub struct ModelMap {
     pub bodies: Vec<BodyMap>,
     pub joints: Vec<JointMap>,
+    pub balls: Vec<BallMap>,
     /// Per global geom (`ModelLayout::geom_names` order).
     pub colliders: Vec<ColliderHandle>,
 }
@@ -206,7 +220,7 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             // A body jointed (or welded) to a free body makes that body the free root of a
             // multibody (a floating base): its six coordinates come first in the multibody.
             (Joint::Fixed, Some(BodyKind::Link | BodyKind::Free))
-            | (Joint::Revolute(_) | Joint::Prismatic(_), _) => BodyKind::Link,
+            | (Joint::Revolute(_) | Joint::Prismatic(_) | Joint::Ball(_), _) => BodyKind::Link,
         };
         let handle = world
             .bodies
@@ -225,8 +239,27 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                 None => *world_anchor
                     .get_or_insert_with(|| world.bodies.insert(RigidBodyBuilder::fixed().build())),
             };
-            let (joint, axis) = match body.joint.as_scalar() {
-                Some(j) => {
+            let (joint, axis) = match (&body.joint, body.joint.as_scalar()) {
+                (Joint::Ball(ball), _) => {
+                    if ball.max_angle_rad.is_some() {
+                        return Err(SceneError::Unsupported {
+                            backend: BACKEND,
+                            reason: format!(
+                                "ball joint `{}` is limited; Rapier's spherical multibody \
+                                 joint has no rotation-angle limit (remove `max_angle_rad`, \
+                                 or run it on MuJoCo)",
+                                ball.name
+                            ),
+                        });
+                    }
+                    (
+                        GenericJointBuilder::new(JointAxesMask::LOCKED_SPHERICAL_AXES)
+                            .local_frame1(pose_to_rapier(&body.pose_in_parent))
+                            .build(),
+                        None,
+                    )
+                }
+                (_, Some(j)) => {
                     // Revolute joints turn about, prismatic joints slide along, the x axis of
                     // their frames; both frames coincide at q = 0.
                     let (mask, axis) = match j.kind() {
@@ -247,7 +280,7 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                     }
                     (builder.build(), Some(j.axis()))
                 }
-                None => (
+                (_, None) => (
                     GenericJointBuilder::new(JointAxesMask::LOCKED_FIXED_AXES)
                         .local_frame1(pose_to_rapier(&body.pose_in_parent))
                         // Welded geoms never collide (as in the MJCF export).
@@ -323,14 +356,53 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             axis_in_child: vec_to_rapier(joint.axis()),
         });
     }
+    let mut balls = Vec::new();
+    for (body_id, ball) in scene.ball_joints() {
+        let (multibody, link_id) = link_of(&world, bodies[body_id].handle, &ball.name)?;
+        let mb = world
+            .multibody_joints
+            .get_multibody_mut(multibody)
+            .ok_or_else(|| SceneError::Unsupported {
+                backend: BACKEND,
+                reason: "multibody vanished".into(),
+            })?;
+        let dof = mb.link(link_id).map(|l| l.assembly_id()).unwrap_or(0);
+        for k in dof..dof + 3 {
+            mb.damping_mut()[k] = ball.damping_nm_s_per_rad as f32;
+            mb.armature_mut()[k] = ball.armature_kg_m2 as f32;
+            mb.frictions_mut()[k] = ball.friction_loss_nm as f32;
+        }
+        balls.push(BallMap {
+            multibody,
+            link_id,
+            dof,
+        });
+    }
     Ok(BuiltWorld {
         world,
         map: ModelMap {
             bodies,
             joints,
+            balls,
             colliders,
         },
     })
+}
+
+/// The multibody and link id of a jointed body.
+fn link_of(
+    world: &PhysicsWorld,
+    handle: RigidBodyHandle,
+    joint: &str,
+) -> Result<(MultibodyIndex, usize), SceneError> {
+    world
+        .multibody_joints
+        .rigid_body_link(handle)
+        .map(|l| (l.multibody, l.id))
+        .ok_or_else(|| SceneError::Unsupported {
+            backend: BACKEND,
+            reason: format!("joint `{joint}` has no multibody link"),
+        })
 }
 
 /// Resolves every multibody's root type (fixed roots drop their six free DoFs) so that DoF

@@ -5,16 +5,18 @@
 //! body origin. Both directions convert with the same f64 lever arm `R·com_local`, so a state
 //! read and written back is bit-identical in f32.
 
-use inhand_core::glam::DVec3;
+use inhand_core::glam::{DQuat, DVec3};
 use inhand_core::math::{Pose, Twist};
 use inhand_core::scene::{BodyId, Scene};
 use inhand_core::state::unit_rotation;
-use inhand_core::{Contact, FreeBodyState, ModelLayout};
+use inhand_core::{BallJointState, Contact, FreeBodyState, ModelLayout};
 use rapier3d::geometry::NEW_CONTACT_BIT;
 use rapier3d::na::{DVector, Vector6};
 use rapier3d::prelude::*;
 
-use crate::convert::{pose_from_rapier, quat_to_rapier_exact, vec_from_rapier, vec_to_rapier};
+use crate::convert::{
+    pose_from_rapier, quat_from_rapier, quat_to_rapier_exact, vec_from_rapier, vec_to_rapier,
+};
 use crate::model::{BodyKind, ModelMap};
 
 /// Quaternions closer to unit norm than this (about 8 f32 ulps of 1) are already as unit as f32
@@ -39,12 +41,51 @@ pub fn joint_state(world: &PhysicsWorld, map: &ModelMap, q: &mut [f64], qd: &mut
     }
 }
 
-/// Writes joint positions and velocities exactly (f64 → f32) and updates the link poses.
-pub fn write_joint_state(world: &mut PhysicsWorld, map: &ModelMap, q: &[f64], qd: &[f64]) {
+/// Ball-joint rotations and body-frame angular velocities (`ModelLayout::ball_joint_names`
+/// order). Rapier holds the rotation as the joint's `joint_rot` and the angular velocity in
+/// the rest frame (frame 1); the body-frame value is `R⁻¹·u`, in f64.
+pub fn ball_joint_states(world: &PhysicsWorld, map: &ModelMap) -> Vec<BallJointState> {
+    map.balls
+        .iter()
+        .map(|ball| {
+            let Some(mb) = world.multibody_joints.get_multibody(ball.multibody) else {
+                return BallJointState::default();
+            };
+            let rotation = mb
+                .link(ball.link_id)
+                .map_or(DQuat::IDENTITY, |l| quat_from_rapier(l.joint().joint_rot()));
+            let v = mb.generalized_velocity();
+            let u = DVec3::new(
+                v[ball.dof] as f64,
+                v[ball.dof + 1] as f64,
+                v[ball.dof + 2] as f64,
+            );
+            BallJointState {
+                rotation,
+                angular_velocity_rad_s: rotation.conjugate() * u,
+            }
+        })
+        .collect()
+}
+
+/// Writes joint positions and velocities exactly (f64 → f32), ball joints to f32 round-off,
+/// and updates the link poses.
+pub fn write_joint_state(
+    world: &mut PhysicsWorld,
+    map: &ModelMap,
+    q: &[f64],
+    qd: &[f64],
+    balls: &[BallJointState],
+) {
     let mut touched: Vec<MultibodyIndex> = Vec::new();
-    for joint in &map.joints {
-        if !touched.contains(&joint.multibody) {
-            touched.push(joint.multibody);
+    for multibody in map
+        .joints
+        .iter()
+        .map(|j| j.multibody)
+        .chain(map.balls.iter().map(|b| b.multibody))
+    {
+        if !touched.contains(&multibody) {
+            touched.push(multibody);
         }
     }
     for index in touched {
@@ -64,12 +105,37 @@ pub fn write_joint_state(world: &mut PhysicsWorld, map: &ModelMap, q: &[f64], qd
             }
             to[joint.dof] = q[j] as f32;
         }
+        // A spherical joint integrates `R ← exp(d)·R`: one displacement `d = log(R*·R⁻¹)`,
+        // computed in f64, takes it to the wanted rotation `R*`.
+        for (ball, state) in map.balls.iter().zip(balls) {
+            if ball.multibody != index {
+                continue;
+            }
+            if let Some(link) = mb.link(ball.link_id) {
+                let current = quat_from_rapier(link.joint().joint_rot());
+                let wanted = unit_rotation(state.rotation, KEEP_UNIT_WITHIN);
+                let delta = wanted * current.conjugate();
+                // The short way round (q and −q are one rotation).
+                let delta = if delta.w < 0.0 { -delta } else { delta };
+                let d = delta.to_scaled_axis();
+                to[ball.dof..ball.dof + 3].copy_from_slice(&[d.x as f32, d.y as f32, d.z as f32]);
+            }
+        }
         mb.apply_displacements(&back);
         mb.apply_displacements(&to);
         let mut v = mb.generalized_velocity_mut();
         for (j, joint) in map.joints.iter().enumerate() {
             if joint.multibody == index {
                 v[joint.dof] = qd[j] as f32;
+            }
+        }
+        for (ball, state) in map.balls.iter().zip(balls) {
+            if ball.multibody == index {
+                let u =
+                    unit_rotation(state.rotation, KEEP_UNIT_WITHIN) * state.angular_velocity_rad_s;
+                for (k, value) in u.to_array().into_iter().enumerate() {
+                    v[ball.dof + k] = value as f32;
+                }
             }
         }
         mb.forward_kinematics(&world.bodies, false);

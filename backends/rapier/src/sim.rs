@@ -5,7 +5,8 @@ use inhand_core::math::{is_finite_vec, Pose, Twist};
 use inhand_core::scene::{BodyId, JointKind, Scene};
 use inhand_core::simulator::point_twist;
 use inhand_core::{
-    Contact, DynamicsParams, FreeBodyState, ModelLayout, SimError, SimState, Simulator, StepReport,
+    BallJointState, Contact, DynamicsParams, FreeBodyState, ModelLayout, SimError, SimState,
+    Simulator, StepReport,
 };
 use rapier3d::prelude::*;
 
@@ -48,6 +49,10 @@ pub(crate) struct CouplingTerms {
     pub stiffness: f64,
     pub damping: f64,
 }
+
+/// Joint positions and velocities, free bodies and ball joints: what `state()` shows besides
+/// the time, the targets and the engine cache.
+type VisibleState = (Vec<f64>, Vec<f64>, Vec<FreeBodyState>, Vec<BallJointState>);
 
 /// A scene running on Rapier (reduced-coordinate multibodies, f32).
 ///
@@ -189,6 +194,7 @@ impl RapierSimulator {
                     twist: Twist::default(),
                 })
                 .collect(),
+            ball_joints: vec![Default::default(); self.layout.ball_joint_names.len()],
             actuator_targets_rad: self.targets_rad.clone(),
             engine_cache: Vec::new(),
         }
@@ -210,6 +216,7 @@ impl RapierSimulator {
             &self.map,
             &state.joint_positions_rad,
             &state.joint_velocities_rad_s,
+            &state.ball_joints,
         );
         for (&body, fb) in self.layout.free_bodies.iter().zip(&state.free_bodies) {
             readout::write_free_body(&mut self.world, &self.map, &self.scene, body, fb);
@@ -225,7 +232,7 @@ impl RapierSimulator {
     }
 
     /// The visible (non-cache) part of the state of a world.
-    fn visible_state(&self, world: &PhysicsWorld) -> (Vec<f64>, Vec<f64>, Vec<FreeBodyState>) {
+    fn visible_state(&self, world: &PhysicsWorld) -> VisibleState {
         let mut q = vec![0.0; self.layout.num_joints()];
         let mut qd = vec![0.0; self.layout.num_joints()];
         readout::joint_state(world, &self.map, &mut q, &mut qd);
@@ -235,7 +242,7 @@ impl RapierSimulator {
             .iter()
             .map(|&b| readout::free_body_state(world, &self.map, &self.scene, b))
             .collect();
-        (q, qd, free)
+        (q, qd, free, readout::ball_joint_states(world, &self.map))
     }
 
     /// Takes every body's current mechanical energy as the baseline of the blow-up check.
@@ -329,7 +336,7 @@ impl Simulator for RapierSimulator {
     }
 
     fn state(&self) -> SimState {
-        let (q, qd, free) = self.visible_state(&self.world);
+        let (q, qd, free, balls) = self.visible_state(&self.world);
         let engine_cache = match snapshot::encode(&self.world) {
             Ok(cache) => cache,
             Err(e) => {
@@ -342,6 +349,7 @@ impl Simulator for RapierSimulator {
             joint_positions_rad: q,
             joint_velocities_rad_s: qd,
             free_bodies: free,
+            ball_joints: balls,
             actuator_targets_rad: self.targets_rad.clone(),
             engine_cache,
         }
@@ -358,6 +366,7 @@ impl Simulator for RapierSimulator {
                         state.joint_positions_rad.clone(),
                         state.joint_velocities_rad_s.clone(),
                         state.free_bodies.clone(),
+                        state.ball_joints.clone(),
                     )
                     && world.bodies.len() == self.template.bodies.len())
                 .then_some(world)

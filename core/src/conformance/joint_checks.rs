@@ -132,3 +132,195 @@ pub fn prismatic_joints_follow_the_scene(factory: Factory) {
         first_difference(&a, &b)
     );
 }
+
+/// Signed swing angle about the rest frame's y axis of a ball-joint rotation, rad.
+fn swing_about_y(rotation: DQuat) -> f64 {
+    let q = if rotation.w < 0.0 {
+        -rotation
+    } else {
+        rotation
+    };
+    q.to_scaled_axis().y
+}
+
+/// The ball pendulum's swing for `seconds` from `swing_rad` about the rest frame's y axis, at
+/// rest: the times (s) at which the swing angle crosses zero, the largest off-plane rotation
+/// (x and z components of the rotation vector, rad) and the largest swing angle over the last
+/// `window_s` seconds.
+fn ball_swing(
+    factory: Factory,
+    damping: f64,
+    swing_rad: f64,
+    seconds: f64,
+    window_s: f64,
+) -> (Vec<f64>, f64, f64) {
+    let scene = ball_pendulum_scene(damping);
+    let mut sim = build(factory, &scene);
+    let mut state = sim.state();
+    state.engine_cache.clear();
+    state.ball_joints[0].rotation = DQuat::from_rotation_y(swing_rad);
+    set_state_ok(sim.as_mut(), &state, "a swung ball pendulum");
+    let period = scene.options.control_period_s();
+    let (mut crossings, mut off_plane, mut amplitude) = (Vec::new(), 0.0f64, 0.0f64);
+    let mut last = swing_rad;
+    let steps = steps_for(sim.as_ref(), seconds);
+    let window_from = steps.saturating_sub((window_s / period).ceil() as usize);
+    for k in 0..steps {
+        step_ok(sim.as_mut(), "the ball pendulum");
+        let rotation = sim.state().ball_joints[0].rotation;
+        let angle = swing_about_y(rotation);
+        let v = rotation.to_scaled_axis();
+        off_plane = off_plane.max(v.x.abs()).max(v.z.abs());
+        if angle.signum() != last.signum() {
+            // Linear interpolation between the two control steps.
+            let t0 = k as f64 * period;
+            crossings.push(t0 + period * last.abs() / (last.abs() + angle.abs()));
+        }
+        if k >= window_from {
+            amplitude = amplitude.max(angle.abs());
+        }
+        last = angle;
+    }
+    (crossings, off_plane, amplitude)
+}
+
+/// A ball joint (see [`ball_pendulum_scene`]): its state is the rotation of the body from its
+/// rest frame and the body-frame angular velocity, read back as set (and reflected in the
+/// body poses and twists); a swing in a vertical plane stays in it at the small-angle period
+/// `2π·√(I_pivot / (m·g·l))` of the pendulum; its damping takes energy out; its state replays
+/// bit for bit and restores cold deterministically.
+pub fn ball_joints_follow_the_scene(factory: Factory) {
+    let scene = ball_pendulum_scene(0.0);
+    let mut sim = build(factory, &scene);
+    let name = sim.backend_name().to_string();
+    assert_eq!(
+        sim.layout().ball_joint_names,
+        ["pivot"],
+        "{name}: ball joints in the layout"
+    );
+    assert_eq!(
+        sim.layout().joint_names,
+        ["paddle_hinge"],
+        "{name}: joint space"
+    );
+    let rest = sim.state();
+    assert_eq!(
+        rest.ball_joints.len(),
+        1,
+        "{name}: ball joints in the state"
+    );
+    assert!(
+        rotation_distance_rad(rest.ball_joints[0].rotation, DQuat::IDENTITY) < 1e-6,
+        "{name}: a ball joint starts at its rest frame"
+    );
+
+    // Kinematics of a turned, spinning joint (cold restore).
+    let rotation = DQuat::from_axis_angle(DVec3::new(1.0, 1.0, 0.5).normalize(), 0.6);
+    let omega_body = DVec3::new(0.3, -0.2, 0.5);
+    let mut state = rest.clone();
+    state.engine_cache.clear();
+    state.ball_joints[0].rotation = rotation;
+    state.ball_joints[0].angular_velocity_rad_s = omega_body;
+    state.joint_positions_rad = vec![0.2];
+    set_state_ok(sim.as_mut(), &state, "a turned ball joint");
+    let read = sim.state().ball_joints[0];
+    assert!(
+        rotation_distance_rad(read.rotation, rotation) < 1e-6
+            && (read.angular_velocity_rad_s - omega_body).length() < 1e-5,
+        "{name}: ball joint read back as {read:?}, set {rotation:?} at {omega_body:?} rad/s"
+    );
+    let bob = scene.body_id("bob").expect("bob");
+    let paddle = scene.body_id("paddle").expect("paddle");
+    let bob_rest = scene.bodies[0]
+        .pose_in_parent
+        .compose(&scene.bodies[bob].pose_in_parent);
+    let bob_pose = sim.body_pose(bob);
+    let want_rotation = bob_rest.rotation * rotation;
+    assert!(
+        rotation_distance_rad(bob_pose.rotation, want_rotation) < 1e-5
+            && (bob_pose.position_m - bob_rest.position_m).length() < 1e-5,
+        "{name}: bob at {bob_pose:?}, want rotation {want_rotation:?} about the fixed pivot"
+    );
+    let paddle_want = bob_pose
+        .compose(&scene.bodies[paddle].pose_in_parent)
+        .compose(&Pose::new(DVec3::ZERO, DQuat::from_rotation_x(0.2)));
+    let paddle_pose = sim.body_pose(paddle);
+    assert!(
+        (paddle_pose.position_m - paddle_want.position_m).length() < 1e-5
+            && rotation_distance_rad(paddle_pose.rotation, paddle_want.rotation) < 1e-5,
+        "{name}: paddle at {paddle_pose:?}, want {paddle_want:?}"
+    );
+    let twist = sim.body_twist(bob);
+    let omega_world = want_rotation * omega_body;
+    assert!(
+        (twist.angular_rad_s - omega_world).length() < 1e-4 && twist.linear_m_s.length() < 1e-4,
+        "{name}: bob twist {twist:?}, want {omega_world:?} rad/s about a still pivot"
+    );
+
+    // Dynamics: the small-angle period of the compound pendulum (paddle held rigid by its
+    // servo; its hinge is perpendicular to the swing plane), swinging about the rest y axis.
+    let g = scene.options.gravity_m_s2.length();
+    let (mut i_pivot, mut moment) = (0.0, 0.0);
+    for (body, depth) in [(bob, 0.0), (paddle, BALL_PENDULUM_ARM_M)] {
+        let inertial = &scene.bodies[body].inertial;
+        let d = depth - inertial.com_m.z;
+        i_pivot += inertial.principal_inertia_kg_m2.y + inertial.mass_kg * d * d;
+        moment += inertial.mass_kg * d;
+    }
+    let expected_period = std::f64::consts::TAU * (i_pivot / (moment * g)).sqrt();
+    let (crossings, off_plane, amplitude) = ball_swing(factory, 0.0, 0.1, 2.5, expected_period);
+    assert!(
+        crossings.len() >= 4,
+        "{name}: the pendulum crossed its rest only {} times in 2.5 s",
+        crossings.len()
+    );
+    let measured_period = crossings[3] - crossings[1];
+    let (_, _, damped_amplitude) = ball_swing(factory, 0.05, 0.1, 2.5, expected_period);
+    println!(
+        "{name}: ball pendulum period {measured_period:.4} s (small-angle {expected_period:.4} \
+         s), off-plane up to {off_plane:.2e} rad, amplitude over the last period {amplitude:.4} \
+         rad undamped, {damped_amplitude:.4} rad with 0.05 N m s/rad"
+    );
+    assert!(
+        (measured_period / expected_period - 1.0).abs() < 0.02,
+        "{name}: ball pendulum period {measured_period} s, small-angle theory {expected_period} s"
+    );
+    assert!(
+        off_plane < 1e-3,
+        "{name}: a planar swing left its plane by {off_plane} rad"
+    );
+    assert!(
+        amplitude > 0.09,
+        "{name}: the undamped swing decayed from 0.1 to {amplitude} rad"
+    );
+    assert!(
+        damped_amplitude < 0.5 * amplitude,
+        "{name}: ball damping 0.05 N m s/rad left {damped_amplitude} rad (undamped {amplitude})"
+    );
+
+    // Replays: warm (from `state()`) bit for bit, and cold restores alike on any instance.
+    for _ in 0..10 {
+        step_ok(sim.as_mut(), "the ball pendulum");
+    }
+    let s = sim.state();
+    let a = wiggle_run(sim.as_mut(), 0, 20);
+    set_state_ok(sim.as_mut(), &s, "a ball pendulum state");
+    let b = wiggle_run(sim.as_mut(), 0, 20);
+    assert!(
+        first_difference(&a, &b).is_none(),
+        "{name}: the ball pendulum does not replay bit for bit after set_state: {:?}",
+        first_difference(&a, &b)
+    );
+    let mut cold = s.clone();
+    cold.engine_cache.clear();
+    let mut other = build(factory, &scene);
+    set_state_ok(sim.as_mut(), &cold, "a cold ball pendulum state");
+    set_state_ok(other.as_mut(), &cold, "a cold ball pendulum state");
+    let a = wiggle_run(sim.as_mut(), 0, 20);
+    let b = wiggle_run(other.as_mut(), 0, 20);
+    assert!(
+        first_difference(&a, &b).is_none(),
+        "{name}: cold restores of a ball pendulum differ: {:?}",
+        first_difference(&a, &b)
+    );
+}

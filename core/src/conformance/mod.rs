@@ -44,6 +44,10 @@
 //! - [`prismatic_joints_follow_the_scene`]: a slide is a coordinate in metres (body origin
 //!   at `q·axis`, velocity `q̇·axis`), its servo force moves it alone and tracks the target,
 //!   and its state replays bit for bit.
+//! - [`ball_joints_follow_the_scene`]: a ball joint's state (rotation from the rest frame,
+//!   body-frame angular velocity) reads back as set and moves the bodies accordingly; a
+//!   spherical pendulum keeps its swing plane and its small-angle period (2 %), its damping
+//!   removes energy, and its states replay bit for bit (warm) and deterministically (cold).
 //! - [`simulators_are_send`]: a simulator moves to another thread and keeps stepping there
 //!   (plus the compile-time bound, [`assert_send`]).
 
@@ -91,6 +95,7 @@ pub const CHECKS: &[(&str, Check)] = &[
         "prismatic_joints_follow_the_scene",
         prismatic_joints_follow_the_scene,
     ),
+    ("ball_joints_follow_the_scene", ball_joints_follow_the_scene),
     ("simulators_are_send", simulators_are_send),
 ];
 
@@ -122,11 +127,12 @@ macro_rules! conformance_tests {
             resting_box_reports_contacts,
             blow_ups_are_unstable,
             prismatic_joints_follow_the_scene,
+            ball_joints_follow_the_scene,
             simulators_are_send
         );
         #[test]
         fn every_conformance_check_has_a_test() {
-            assert_eq!($crate::conformance::CHECKS.len(), 11);
+            assert_eq!($crate::conformance::CHECKS.len(), 12);
         }
     };
     (@each $factory:path; $($check:ident),+) => {

@@ -327,3 +327,55 @@ pub fn slider_scene() -> Scene {
     ));
     scene
 }
+
+/// Distance of the pendulum bob's centre of mass below its ball joint, m.
+pub const BALL_PENDULUM_ARM_M: f64 = 0.2;
+
+/// A spherical pendulum: a 0.5 kg bob (inertia 2e-4 kg·m² about its centre) whose centre of
+/// mass hangs [`BALL_PENDULUM_ARM_M`] below a ball joint on a fixed base 1 m up, its rest
+/// frame turned by 0.3 rad about z (so the joint's frames are not the world's); under it a
+/// 0.1 kg paddle on a hinge about the bob's x axis with a servo (kp 0.2 N·m/rad, kd 0.01), so
+/// that ball and scalar coordinates share one multibody. No collisions, `damping_nm_s_per_rad`
+/// on the ball.
+pub fn ball_pendulum_scene(damping_nm_s_per_rad: f64) -> Scene {
+    let mut scene = Scene::new("conformance_ball_pendulum");
+    scene.options = options();
+    scene.add_body(fixed_base("pendulum_base", DVec3::new(0.0, 0.0, 1.0)));
+    let mut bob_inertial = inertial(0.5, 2e-4);
+    bob_inertial.com_m = DVec3::new(0.0, 0.0, -BALL_PENDULUM_ARM_M);
+    scene.add_body(Body {
+        name: "bob".into(),
+        parent: Some(0),
+        pose_in_parent: Pose::new(DVec3::ZERO, DQuat::from_rotation_z(0.3)),
+        joint: Joint::Ball(crate::scene::BallJoint {
+            name: "pivot".into(),
+            max_angle_rad: None,
+            damping_nm_s_per_rad,
+            armature_kg_m2: 0.0,
+            friction_loss_nm: 0.0,
+        }),
+        geoms: Vec::new(),
+        inertial: bob_inertial,
+        sites: Vec::new(),
+    });
+    let mut paddle_inertial = inertial(0.1, 1e-5);
+    paddle_inertial.com_m = DVec3::new(0.0, 0.0, -0.02);
+    scene.add_body(Body {
+        name: "paddle".into(),
+        parent: Some(1),
+        pose_in_parent: Pose::from_position(DVec3::new(0.0, 0.0, -BALL_PENDULUM_ARM_M)),
+        joint: hinge("paddle_hinge", DVec3::X, Some([-1.0, 1.0]), 0.0),
+        geoms: Vec::new(),
+        inertial: paddle_inertial,
+        sites: Vec::new(),
+    });
+    scene.actuators.push(servo(
+        "paddle_servo",
+        "paddle_hinge",
+        0.2,
+        0.01,
+        5.0,
+        [-1.0, 1.0],
+    ));
+    scene
+}

@@ -62,6 +62,11 @@ pub fn state_bits(s: &SimState) -> Vec<u64> {
         push_vec(&mut out, fb.twist.linear_m_s);
         push_vec(&mut out, fb.twist.angular_rad_s);
     }
+    out.push(s.ball_joints.len() as u64);
+    for ball in &s.ball_joints {
+        push_quat(&mut out, ball.rotation);
+        push_vec(&mut out, ball.angular_velocity_rad_s);
+    }
     out
 }
 
@@ -114,6 +119,18 @@ pub fn state_difference(a: &SimState, b: &SimState) -> Option<String> {
             &one(a),
             &one(b),
         )
+    })
+    .or_else(|| {
+        let one = |s: &SimState| {
+            let mut out = Vec::new();
+            for ball in &s.ball_joints {
+                let q = ball.rotation;
+                out.extend([q.x, q.y, q.z, q.w]);
+                out.extend(ball.angular_velocity_rad_s.to_array());
+            }
+            out
+        };
+        field("ball joints (xyzw, angular per joint)", &one(a), &one(b))
     })
     .or_else(|| field("engine_cache", &a.engine_cache, &b.engine_cache))
 }
@@ -193,7 +210,13 @@ pub(super) fn all_finite(s: &SimState) -> bool {
             && crate::math::is_finite_vec(f.twist.linear_m_s)
             && crate::math::is_finite_vec(f.twist.angular_rad_s)
     });
-    fb && s.time_s.is_finite()
+    let balls = s.ball_joints.iter().all(|b| {
+        let q = b.rotation;
+        [q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite())
+            && crate::math::is_finite_vec(b.angular_velocity_rad_s)
+    });
+    fb && balls
+        && s.time_s.is_finite()
         && s.joint_positions_rad.iter().all(|v| v.is_finite())
         && s.joint_velocities_rad_s.iter().all(|v| v.is_finite())
         && s.actuator_targets_rad.iter().all(|v| v.is_finite())

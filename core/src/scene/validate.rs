@@ -76,6 +76,21 @@ impl Scene {
                     }
                     non_negative("free-joint damping", &j.name, j.damping)?;
                 }
+                Joint::Ball(j) => {
+                    names.insert("joint", &j.name)?;
+                    non_negative("ball-joint damping", &j.name, j.damping_nm_s_per_rad)?;
+                    non_negative("ball-joint armature", &j.name, j.armature_kg_m2)?;
+                    non_negative("ball-joint friction loss", &j.name, j.friction_loss_nm)?;
+                    if let Some(max) = j.max_angle_rad {
+                        if !(max.is_finite() && max > 0.0 && max <= std::f64::consts::PI) {
+                            return Err(SceneError::InvalidValue {
+                                what: "ball-joint max angle",
+                                name: j.name.clone(),
+                                reason: format!("must be in (0, π] rad, got {max}"),
+                            });
+                        }
+                    }
+                }
             }
             for geom in &body.geoms {
                 names.insert("geom", &geom.name)?;

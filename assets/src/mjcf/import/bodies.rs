@@ -4,7 +4,8 @@ use glam::{DMat3, DVec3};
 use inhand_core::inertia::{inertial_from_geoms, symmetric_eigen};
 use inhand_core::math::Pose;
 use inhand_core::scene::{
-    Body, BodyId, FreeJoint, Geom, Inertial, Joint, PrismaticJoint, RevoluteJoint, Scene, Site,
+    BallJoint, Body, BodyId, FreeJoint, Geom, Inertial, Joint, PrismaticJoint, RevoluteJoint,
+    Scene, Site,
 };
 
 use super::defaults::{Defaults, MAIN};
@@ -216,13 +217,7 @@ fn read_joint(
         .unwrap_or_else(|| "hinge".into());
     let damping = a.non_negative("damping", 0.0)?;
     match kind.as_str() {
-        "ball" => {
-            return Err(MjcfError::UnsupportedJoint {
-                joint: name,
-                kind,
-                line: el.line,
-            })
-        }
+        "ball" => return read_ball_joint(ctx, &a, name, damping),
         "free" => {
             a.finish(IGNORED_EVERYWHERE)?;
             return Ok((Joint::Free(FreeJoint { name, damping }), DVec3::ZERO));
@@ -233,27 +228,15 @@ fn read_joint(
     let axis = a.array::<3>("axis")?.map_or(DVec3::Z, DVec3::from_array);
     let axis = super::frames::unit(&a, "axis", axis)?;
     let anchor = a.array::<3>("pos")?.map_or(DVec3::ZERO, DVec3::from_array);
-    let range = a.array::<2>("range")?;
-    let limited = a
-        .tristate("limited")?
-        .unwrap_or(ctx.compiler.autolimits && range.is_some());
-    let range = match (limited, range) {
-        (false, _) => None,
-        (true, None) => return Err(a.invalid("limited", "a limited joint needs a range")),
-        (true, Some([lo, hi])) if lo >= hi => return Err(a.invalid("range", "needs lower < upper")),
-        (true, Some(r)) if hinge => Some(r.map(|v| ctx.compiler.angle_rad(v))),
-        (true, Some(r)) => Some(r),
+    let range = match limited_range(ctx, &a)? {
+        None => None,
+        Some([lo, hi]) if lo >= hi => return Err(a.invalid("range", "needs lower < upper")),
+        Some(r) if hinge => Some(r.map(|v| ctx.compiler.angle_rad(v))),
+        Some(r) => Some(r),
     };
     let armature = a.non_negative("armature", 0.0)?;
     let friction = a.non_negative("frictionloss", 0.0)?;
-    for key in ["stiffness", "springref", "ref"] {
-        if a.float(key)?.is_some_and(|v| v != 0.0) {
-            return Err(a.invalid(key, "joint springs and reference offsets are not supported"));
-        }
-    }
-    if a.str("springdamper").is_some() {
-        return Err(a.invalid("springdamper", "joint springs are not supported"));
-    }
+    reject_springs(&a)?;
     let force_range = a.array::<2>("actuatorfrcrange")?;
     let force_limited = a
         .tristate("actuatorfrclimited")?
@@ -287,6 +270,72 @@ fn read_joint(
         })
     };
     Ok((joint, if hinge { anchor } else { DVec3::ZERO }))
+}
+
+/// A `type="ball"` joint: a passive [`BallJoint`] about its `pos` (the anchor the body frame
+/// moves to), limited by `range="0 MAX"` (compiler angle units) when limited.
+fn read_ball_joint(
+    ctx: &Ctx,
+    a: &Attrs,
+    name: String,
+    damping: f64,
+) -> Result<(Joint, DVec3), MjcfError> {
+    let anchor = a.array::<3>("pos")?.map_or(DVec3::ZERO, DVec3::from_array);
+    // A ball joint has no axis; MuJoCo ignores one set by a default class.
+    a.str("axis");
+    let max_angle_rad = match limited_range(ctx, a)? {
+        None => None,
+        Some([lo, hi]) => {
+            let max = ctx.compiler.angle_rad(hi);
+            if lo != 0.0 || !(max > 0.0 && max <= std::f64::consts::PI) {
+                return Err(a.invalid(
+                    "range",
+                    "a ball joint's range is \"0 MAX\" with 0 < MAX <= π rad",
+                ));
+            }
+            Some(max)
+        }
+    };
+    let armature = a.non_negative("armature", 0.0)?;
+    let friction = a.non_negative("frictionloss", 0.0)?;
+    reject_springs(a)?;
+    a.finish(&[IGNORED_EVERYWHERE, &["actuatorgravcomp"]].concat())?;
+    Ok((
+        Joint::Ball(BallJoint {
+            name,
+            max_angle_rad,
+            damping_nm_s_per_rad: damping,
+            armature_kg_m2: armature,
+            friction_loss_nm: friction,
+        }),
+        anchor,
+    ))
+}
+
+/// A joint's `range` when it is limited (`limited`, or `autolimits` and a range), as written.
+fn limited_range(ctx: &Ctx, a: &Attrs) -> Result<Option<[f64; 2]>, MjcfError> {
+    let range = a.array::<2>("range")?;
+    let limited = a
+        .tristate("limited")?
+        .unwrap_or(ctx.compiler.autolimits && range.is_some());
+    match (limited, range) {
+        (false, _) => Ok(None),
+        (true, None) => Err(a.invalid("limited", "a limited joint needs a range")),
+        (true, range) => Ok(range),
+    }
+}
+
+/// Joint springs and reference offsets would silently change the robot: refused.
+fn reject_springs(a: &Attrs) -> Result<(), MjcfError> {
+    for key in ["stiffness", "springref", "ref"] {
+        if a.float(key)?.is_some_and(|v| v != 0.0) {
+            return Err(a.invalid(key, "joint springs and reference offsets are not supported"));
+        }
+    }
+    if a.str("springdamper").is_some() {
+        return Err(a.invalid("springdamper", "joint springs are not supported"));
+    }
+    Ok(())
 }
 
 /// An `<inertial>` in the body frame.

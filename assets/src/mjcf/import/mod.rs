@@ -21,6 +21,7 @@
 //! | `<default>` classes, nested, `class` / `childclass` | values per element kind ([`defaults`]) |
 //! | `<body pos quat/axisangle/euler/xyaxes/zaxis childclass>` | [`Body`]; no joint = welded |
 //! | `<joint type="hinge">` / `type="slide"` | [`RevoluteJoint`] / [`PrismaticJoint`] (`range`, `limited`, `damping`, `armature`, `frictionloss`) |
+//! | `<joint type="ball">` | passive [`BallJoint`] (`range="0 MAX"` when limited, `damping`, `armature`, `frictionloss`); no actuator may drive it |
 //! | `<freejoint>`, `type="free"` | [`Joint::Free`] (bodies directly in `<worldbody>` only) |
 //! | `<geom>` sphere, capsule, box, cylinder, ellipsoid, mesh, plane (world only) | [`Shape`]s; cylinders and ellipsoids as convex hulls, meshes as convex pieces |
 //! | `<inertial>` or the geoms' mass properties | [`Inertial`] (see *Mass* below) |
@@ -29,7 +30,7 @@
 //! | `<actuator><motor>` | a position servo with derived gains (with a warning, see below) |
 //! | `<tendon><fixed>` of two joints with `stiffness` | [`JointCoupling`] |
 //!
-//! Frames: a hinge's `pos` (its anchor) becomes the body's origin (the body frame is moved
+//! Frames: a hinge's or ball joint's `pos` (its anchor) becomes the body's origin (the body frame is moved
 //! there and everything in it shifted back), since a scene hinge turns about the body origin.
 //! A slide's `pos` does not matter. A body may have at most one joint.
 //!
@@ -80,7 +81,7 @@
 //! `<extension>`, `<contact><pair>`; textures, materials and other non-mesh assets; `camera` and
 //! `light`; visual and solver-tuning attributes (`rgba`, `material`, `group`, `solref`,
 //! `solimp`, `margin`, `condim`, …; see `xml::IGNORED_EVERYWHERE`). Everything else —
-//! `<equality>`, spatial tendons, ball joints, joint springs, heightfields,
+//! `<equality>`, spatial tendons, actuators on ball joints, joint springs, heightfields,
 //! `<composite>`, unknown attributes — is an [`MjcfError`] naming the element and its line.
 
 use std::collections::HashMap;
@@ -93,7 +94,8 @@ use thiserror::Error;
 use crate::urdf::balance_inertia;
 #[cfg(doc)]
 use inhand_core::scene::{
-    Actuator, Body, Inertial, Joint, JointCoupling, PrismaticJoint, RevoluteJoint, Shape, Site,
+    Actuator, BallJoint, Body, Inertial, Joint, JointCoupling, PrismaticJoint, RevoluteJoint,
+    Shape, Site,
 };
 
 mod actuators;
@@ -129,12 +131,6 @@ pub enum MjcfError {
     UnsupportedAttribute {
         element: String,
         attribute: String,
-        line: usize,
-    },
-    #[error("unsupported joint type {kind} at line {line} (joint `{joint}`): inhand scenes have hinge, slide and free joints")]
-    UnsupportedJoint {
-        joint: String,
-        kind: String,
         line: usize,
     },
     #[error("<{element} {attribute}=\"{value}\"> at line {line}: {reason}")]
