@@ -103,6 +103,11 @@ class InhandEnv(gym.Env):
         self._pending = None
         return obs[0], float(reward[0]), term, trunc, _row(infos)
 
+    def voxel_cloud(self) -> dict[str, Any]:
+        """What the cameras see now (``observation_space="points"``), as
+        :meth:`InhandVectorEnv.voxel_clouds` gives it for the one instance."""
+        return self._vec.voxel_clouds()[0]
+
     def close(self) -> None:
         """Drops the Rust environment."""
         self._vec.close()

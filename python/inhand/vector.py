@@ -131,8 +131,17 @@ class InhandVectorEnv(gym.vector.VectorEnv):
 
     @property
     def observation_space_name(self) -> str:
-        """The observation space the env returns (``full`` or ``reduced`` for hand tasks)."""
+        """The observation space the env returns (``full``, ``reduced`` or ``points`` for hand
+        tasks)."""
         return self._env.observation_space
+
+    def voxel_clouds(self) -> list[dict[str, Any]]:
+        """What the two cameras see now, per instance, for ``observation_space="points"``
+        (whose observation vector is the 24 joint positions and the previous action): one dict
+        per instance with ``coords`` (``int32 [voxels, 3]``), ``features`` (``float32
+        [voxels, 5]``: ``r, g, b, occupancy, goal``; the goal cloud's voxels have ``goal`` 1)
+        and ``voxel_m``. Rendered on first use after each step or reset."""
+        return self._env.voxel_clouds()
 
     @property
     def max_episode_steps(self) -> int:

@@ -7,9 +7,11 @@ use std::sync::Mutex;
 
 use anyhow::{bail, Context};
 use inhand::envs::{make_hand_env_threads, preset_task_config, Preset};
+use inhand::points_env::PointsEnv;
 use inhand_core::env::{EnvSpec, VecEnv};
+use inhand_core::geometry::cloud::VOXEL_FEATURE_NAMES;
 use inhand_tasks::pendulum::PendulumVecEnv;
-use inhand_tasks::HandVecEnv;
+use inhand_tasks::{HandVecEnv, POINTS_SPACE};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -38,6 +40,8 @@ pub(crate) struct EnvArgs<'a> {
 /// The environment behind a [`HandEnv`].
 pub(crate) enum Inner {
     Hand(Box<HandVecEnv>),
+    /// A hand task with its cameras: the `points` space.
+    Points(Box<PointsEnv>),
     Plain(Box<dyn VecEnv>),
 }
 
@@ -45,6 +49,7 @@ impl Inner {
     pub(crate) fn env(&self) -> &dyn VecEnv {
         match self {
             Inner::Hand(e) => e.as_ref(),
+            Inner::Points(e) => e.as_ref(),
             Inner::Plain(e) => e.as_ref(),
         }
     }
@@ -52,7 +57,17 @@ impl Inner {
     pub(crate) fn env_mut(&mut self) -> &mut dyn VecEnv {
         match self {
             Inner::Hand(e) => e.as_mut(),
+            Inner::Points(e) => e.as_mut(),
             Inner::Plain(e) => e.as_mut(),
+        }
+    }
+
+    /// The hand task's environment, with or without cameras; `None` for the pendulum.
+    pub(crate) fn hand(&self) -> Option<&HandVecEnv> {
+        match self {
+            Inner::Hand(e) => Some(e),
+            Inner::Points(e) => Some(e.inner()),
+            Inner::Plain(_) => None,
         }
     }
 }
@@ -117,23 +132,36 @@ pub(crate) fn build(args: &EnvArgs<'_>) -> anyhow::Result<Built> {
         let config = base
             .with_overrides::<&str>(table.as_ref(), &[])
             .with_context(|| format!("task configuration {}", args.config_json))?;
-        let env = make_hand_env_threads(
-            args.task,
-            args.backend,
-            args.num_envs,
-            args.seed,
-            config,
-            threads,
-        )?;
-        let json = serde_json::to_value(env.config())?;
-        (Inner::Hand(Box::new(env)), json)
+        if args.observation_space == Some(POINTS_SPACE) {
+            let env = PointsEnv::for_task(
+                args.task,
+                args.backend,
+                args.num_envs,
+                args.seed,
+                config,
+                threads,
+            )?;
+            let json = serde_json::to_value(env.inner().config())?;
+            (Inner::Points(Box::new(env)), json)
+        } else {
+            let env = make_hand_env_threads(
+                args.task,
+                args.backend,
+                args.num_envs,
+                args.seed,
+                config,
+                threads,
+            )?;
+            let json = serde_json::to_value(env.config())?;
+            (Inner::Hand(Box::new(env)), json)
+        }
     };
     let space = match args.observation_space {
         Some(name) => inner.env().spec().space(name)?,
         None => 0,
     };
-    let (object_labels, object_ids, reorientation) = match &inner {
-        Inner::Hand(env) => (
+    let (object_labels, object_ids, reorientation) = match inner.hand() {
+        Some(env) => (
             (0..env.num_objects())
                 .map(|o| env.object_label(o).to_string())
                 .collect(),
@@ -142,7 +170,7 @@ pub(crate) fn build(args: &EnvArgs<'_>) -> anyhow::Result<Built> {
                 .collect(),
             Some(env.config().kind.is_reorientation()),
         ),
-        Inner::Plain(_) => (Vec::new(), vec![0; args.num_envs], None),
+        None => (Vec::new(), vec![0; args.num_envs], None),
     };
     Ok(Built {
         inner,
@@ -428,8 +456,8 @@ impl HandEnv {
             let out = py.detach(|| -> PyResult<StepOut> {
                 let mut inner = self.lock()?;
                 inner.env_mut().step(&actions).map_err(runtime_error)?;
-                let outcomes = match &*inner {
-                    Inner::Hand(env) => {
+                let outcomes = match inner.hand() {
+                    Some(env) => {
                         let o = env.outcomes();
                         Some(Outcomes {
                             success: o.iter().map(|o| o.success).collect(),
@@ -438,7 +466,7 @@ impl HandEnv {
                             error: o.iter().map(|o| o.error as f32).collect(),
                         })
                     }
-                    Inner::Plain(_) => None,
+                    None => None,
                 };
                 let env = inner.env_mut();
                 let episodes = env.take_finished_episodes();
@@ -490,11 +518,57 @@ impl HandEnv {
         })
     }
 
+    /// What the cameras see now, per instance (`observation_space="points"` only): a list of
+    /// `num_envs` dicts with `coords` (`int32 [voxels × 3]`, integer voxel coordinates),
+    /// `features` (`float32 [voxels × 5]`: `r, g, b, occupancy, goal`) and `voxel_m` (the
+    /// voxel edge, m). The scene cloud and the goal cloud are one set, told apart by `goal`.
+    /// Rendered lazily after each step or reset, on the environment's threads.
+    fn voxel_clouds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyList>> {
+        guard("HandEnv.voxel_clouds", || {
+            let clouds = py.detach(|| -> PyResult<Vec<(Vec<i32>, Vec<f32>, f64)>> {
+                let mut inner = self.lock()?;
+                let clouds = inner
+                    .env_mut()
+                    .voxel_clouds()
+                    .map_err(runtime_error)?
+                    .ok_or_else(|| {
+                        value_error(anyhow::anyhow!(
+                            "voxel clouds need observation_space=\"{POINTS_SPACE}\" (this \
+                             environment was built with `{}`)",
+                            self.spec.observation_spaces[self.space].name
+                        ))
+                    })?;
+                Ok(clouds
+                    .iter()
+                    .map(|c| {
+                        let coords = c.coords.iter().flatten().copied().collect();
+                        (coords, c.features.clone(), c.voxel_m)
+                    })
+                    .collect())
+            })?;
+            let features = VOXEL_FEATURE_NAMES.len();
+            let list = pyo3::types::PyList::empty(py);
+            for (coords, values, voxel_m) in clouds {
+                let voxels = coords.len() / 3;
+                let d = PyDict::new(py);
+                let coords = Array2::from_shape_vec((voxels, 3), coords)
+                    .map_err(|e| runtime_error(anyhow::anyhow!(e)))?;
+                let values = Array2::from_shape_vec((voxels, features), values)
+                    .map_err(|e| runtime_error(anyhow::anyhow!(e)))?;
+                d.set_item("coords", coords.into_pyarray(py))?;
+                d.set_item("features", values.into_pyarray(py))?;
+                d.set_item("voxel_m", voxel_m)?;
+                list.append(d)?;
+            }
+            Ok(list)
+        })
+    }
+
     /// Counters over the life of the environment (hand tasks; empty for the pendulum).
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         guard("HandEnv.stats", || {
             let d = PyDict::new(py);
-            if let Inner::Hand(env) = &*self.lock()? {
+            if let Some(env) = self.lock()?.hand() {
                 let s = env.stats();
                 d.set_item("steps", s.steps)?;
                 d.set_item("episodes", s.episodes)?;

@@ -42,6 +42,46 @@ def test_spaces_are_float32_boxes(backend: str) -> None:
         check_masks(info, 2)
 
 
+SMALL_CAMERAS = {
+    "points": {
+        "width_px": 80,
+        "height_px": 60,
+        "cloud": {"scene_points": 2000, "goal_points": 500, "voxel_m": 0.006},
+    }
+}
+
+
+def test_the_points_space_gives_the_vector_and_the_voxel_clouds(backend: str) -> None:
+    def make() -> inhand.InhandVectorEnv:
+        return inhand.make_vec(
+            "up@cube", backend=backend, num_envs=2, observation_space="points", config=SMALL_CAMERAS
+        )
+
+    envs = make()
+    assert envs.observation_space_name == "points"
+    assert envs.single_observation_space.shape == (44,)
+    obs, _ = envs.reset(seed=3)
+    assert obs.shape == (2, 44)
+    clouds = envs.voxel_clouds()
+    assert len(clouds) == 2
+    for cloud in clouds:
+        coords, features = cloud["coords"], cloud["features"]
+        assert coords.dtype == np.int32 and coords.shape[1] == 3 and len(coords) > 100
+        assert features.dtype == np.float32 and features.shape == (len(coords), 5)
+        goal = features[:, 4]
+        assert 0 < goal.sum() < len(goal), "scene and goal voxels are both there"
+        assert cloud["voxel_m"] == pytest.approx(0.006)
+    # Same seed, same clouds; a step changes what the cameras see.
+    again = make()
+    again.reset(seed=3)
+    np.testing.assert_array_equal(again.voxel_clouds()[0]["coords"], clouds[0]["coords"])
+    envs.step(np.ones((2, 20), dtype=np.float32))
+    after = envs.voxel_clouds()[0]["coords"]
+    assert after.shape != clouds[0]["coords"].shape or (after != clouds[0]["coords"]).any()
+    with pytest.raises(ValueError, match="observation_space=\"points\""):
+        inhand.make_vec("up@cube", backend=backend, num_envs=1).voxel_clouds()
+
+
 def test_a_masked_reset_restarts_only_the_chosen_rows(backend: str) -> None:
     n = 3
     envs = inhand.make_vec("up@cube", backend=backend, num_envs=n, seed=1)
