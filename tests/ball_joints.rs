@@ -32,7 +32,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{backends, build};
+use common::{backends, build, record_sweep, SweepSample as Sample};
 use inhand::assets::mjcf::scene_to_mjcf;
 use inhand::assets::urdf::{
     load_mesh_hulls, scene_from_urdf, scene_from_urdf_file, scene_to_urdf, UrdfImportOptions,
@@ -40,9 +40,8 @@ use inhand::assets::urdf::{
 use inhand::assets::{scene_from_mjcf, MjcfImportOptions};
 use inhand::core::conformance::state_difference;
 use inhand::core::glam::DVec3;
-use inhand::core::math::{rotation_distance_rad, Pose};
+use inhand::core::math::rotation_distance_rad;
 use inhand::core::scene::Joint;
-use inhand::core::trajectory::open_close_targets;
 use inhand::core::{Scene, Simulator};
 
 const JOINT_TOLERANCE_RAD: f64 = 0.01;
@@ -69,42 +68,9 @@ fn import(floating_base: bool) -> Scene {
         .unwrap_or_else(|e| panic!("{FIXTURE}: {e}"))
 }
 
-/// One control step of the sweep, after the step.
-struct Sample {
-    q: Vec<f64>,
-    balls: Vec<inhand::core::BallJointState>,
-    poses: Vec<Pose>,
-    /// Contacts with positive depth or force (Rapier also lists speculative ones).
-    touching: usize,
-}
-
 fn sweep(sim: &mut dyn Simulator, seconds: f64) -> Vec<Sample> {
-    let layout = sim.layout().clone();
-    let period_s = sim.scene().options.control_period_s();
-    let mut contacts = Vec::new();
-    (0..(seconds / period_s).round() as usize)
-        .map(|step| {
-            let targets = open_close_targets(&layout, step as f64 * period_s, 2.0, 0.6);
-            sim.set_actuator_targets(&targets).unwrap();
-            if let Err(e) = sim.step() {
-                panic!("{} at t = {:.3} s: {e}", sim.backend_name(), sim.time_s());
-            }
-            let mut q = vec![0.0; layout.num_joints()];
-            sim.joint_positions(&mut q);
-            sim.contacts(&mut contacts);
-            Sample {
-                q,
-                balls: sim.state().ball_joints,
-                poses: (0..layout.body_names.len())
-                    .map(|b| sim.body_pose(b))
-                    .collect(),
-                touching: contacts
-                    .iter()
-                    .filter(|c| c.depth_m > 0.0 || c.normal_force_n > 0.0)
-                    .count(),
-            }
-        })
-        .collect()
+    record_sweep(sim, seconds)
+        .unwrap_or_else(|e| panic!("{} at t = {:.3} s: {e}", sim.backend_name(), sim.time_s()))
 }
 
 #[test]

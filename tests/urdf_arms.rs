@@ -36,7 +36,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{backends, build};
+use common::{backends, build, record_sweep, SweepSample as Sample};
 use inhand::assets::urdf::{
     load_mesh_hulls, read_gains_file, scene_from_urdf_file, ServoGains, UrdfImportOptions,
 };
@@ -97,42 +97,9 @@ fn light_finger_with_given_gains() -> Scene {
     )
 }
 
-/// Per control step of `compare`'s sweep (period 2 s, closure 0.6), after the step.
-struct Sample {
-    time_s: f64,
-    q: Vec<f64>,
-    poses: Vec<inhand::core::math::Pose>,
-    /// Contacts with positive depth or force (Rapier also lists speculative ones).
-    touching: usize,
-}
-
-/// Runs 4 s of the sweep; the first error ends the run.
+/// 4 s of `compare`'s sweep; the first error ends the run.
 fn sweep(sim: &mut dyn Simulator) -> Result<Vec<Sample>, SimError> {
-    let layout = sim.layout().clone();
-    let period_s = sim.scene().options.control_period_s();
-    let steps = (4.0 / period_s).round() as usize;
-    let mut samples = Vec::with_capacity(steps);
-    let mut contacts = Vec::new();
-    for step in 0..steps {
-        let targets = open_close_targets(&layout, step as f64 * period_s, 2.0, 0.6);
-        sim.set_actuator_targets(&targets)?;
-        sim.step()?;
-        let mut q = vec![0.0; layout.num_joints()];
-        sim.joint_positions(&mut q);
-        sim.contacts(&mut contacts);
-        samples.push(Sample {
-            time_s: sim.time_s(),
-            q,
-            poses: (0..layout.body_names.len())
-                .map(|b| sim.body_pose(b))
-                .collect(),
-            touching: contacts
-                .iter()
-                .filter(|c| c.depth_m > 0.0 || c.normal_force_n > 0.0)
-                .count(),
-        });
-    }
-    Ok(samples)
+    record_sweep(sim, 4.0)
 }
 
 /// The sweep on every engine: stable, contact-free, every joint in range (plus

@@ -70,3 +70,53 @@ pub fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max)
 }
+
+/// One control step of `compare`'s scripted sweep (open/close, period 2 s, closure 0.6), read
+/// after the step.
+pub struct SweepSample {
+    pub time_s: f64,
+    pub q: Vec<f64>,
+    pub balls: Vec<inhand::core::BallJointState>,
+    pub poses: Vec<Pose>,
+    /// Contacts with positive depth or force (Rapier also lists speculative ones).
+    pub touching: usize,
+}
+
+/// Runs `seconds` of `compare`'s sweep, recording every control step; the first error ends
+/// the run.
+pub fn record_sweep(
+    sim: &mut dyn Simulator,
+    seconds: f64,
+) -> Result<Vec<SweepSample>, inhand::core::SimError> {
+    let layout = sim.layout().clone();
+    let period_s = sim.scene().options.control_period_s();
+    let steps = (seconds / period_s).round() as usize;
+    let mut samples = Vec::with_capacity(steps);
+    let mut contacts = Vec::new();
+    for step in 0..steps {
+        let targets =
+            inhand::core::trajectory::open_close_targets(&layout, step as f64 * period_s, 2.0, 0.6);
+        sim.set_actuator_targets(&targets)?;
+        sim.step()?;
+        let mut q = vec![0.0; layout.num_joints()];
+        sim.joint_positions(&mut q);
+        sim.contacts(&mut contacts);
+        samples.push(SweepSample {
+            time_s: sim.time_s(),
+            q,
+            balls: if layout.ball_joint_names.is_empty() {
+                Vec::new()
+            } else {
+                sim.state().ball_joints
+            },
+            poses: (0..layout.body_names.len())
+                .map(|b| sim.body_pose(b))
+                .collect(),
+            touching: contacts
+                .iter()
+                .filter(|c| c.depth_m > 0.0 || c.normal_force_n > 0.0)
+                .count(),
+        });
+    }
+    Ok(samples)
+}
