@@ -146,6 +146,20 @@ fn panels(rows: &[MetricsRow], names: &[String]) -> Vec<Panel> {
         series: success,
         reference: None,
     });
+    // Distillation runs: how far the student's action distribution is from the teacher's.
+    if let Some(v) = column(rows, names, "kl_teacher_student") {
+        out.push(Panel {
+            title: "KL(teacher ‖ student) on the student's own rollouts",
+            y_label: "nats (sum over action dims)",
+            series: vec![Series {
+                label: "mean over the update's samples",
+                color: RGBColor(120, 40, 160),
+                values: v,
+                show_raw: true,
+            }],
+            reference: None,
+        });
+    }
     if let Some(v) = column(rows, names, "final_error") {
         out.push(Panel {
             title: "Orientation error at episode end",
