@@ -22,10 +22,10 @@ pub struct SceneArgs {
     pub scene: BuiltinScene,
     /// Any robot as URDF instead (fixed base at the origin, or the URDF's own `world` link; a
     /// position servo per revolute or prismatic joint, its gains derived from the joint's
-    /// inertia unless --gains gives them).
+    /// inertia unless --gains gives them; `spherical` joints passive ball joints).
     #[arg(long, conflicts_with = "mjcf")]
     pub urdf: Option<PathBuf>,
-    /// Any robot as MJCF (MuJoCo XML) instead: its bodies, hinge/slide/free joints, geoms,
+    /// Any robot as MJCF (MuJoCo XML) instead: its bodies, hinge/slide/ball/free joints, geoms,
     /// `<position>` servos (`<motor>`s become servos with derived gains), fixed-tendon
     /// couplings and sites; unsupported elements are errors naming their line.
     #[arg(long, value_name = "FILE")]
