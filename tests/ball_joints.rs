@@ -48,6 +48,10 @@ const JOINT_TOLERANCE_RAD: f64 = 0.01;
 const BALL_TOLERANCE_RAD: f64 = 0.05;
 const BALL_DIRECTION_TOLERANCE_RAD: f64 = 0.03;
 const FLOATING_BALL_TOLERANCE_RAD: f64 = 0.15;
+/// How far past a 0.15 rad limit a ball joint may swing during the sweep, rad.
+const BALL_LIMIT_OVERSHOOT_RAD: f64 = 0.15;
+/// Largest difference of the engines' peak angles at a limit, rad.
+const BALL_LIMIT_AGREEMENT_RAD: f64 = 0.03;
 /// Orientation (rad) and position (m) of the floating pelvis after 4 s.
 const FLOATING_BASE_TOLERANCE: (f64, f64) = (0.05, 0.1);
 
@@ -269,16 +273,46 @@ fn ball_joints_round_trip_through_urdf_and_mjcf() {
     assert!(text.contains("type=\"ball\""));
     let from_mjcf = scene_from_mjcf(&text, &options, None).unwrap();
     assert_eq!(balls(&from_mjcf), balls(&scene));
-    // Rapier refuses the limited ball joint by name; MuJoCo runs it.
+}
+
+/// Rotation-angle limits hold on both engines (MuJoCo's soft limit; Rapier's one-sided
+/// spring-damper): every ball joint of the humanoid limited to 0.15 rad, where the sweep swings
+/// them up to 0.62 rad, stays within [`BALL_LIMIT_OVERSHOOT_RAD`] of it (the servos' start-up
+/// jump throws the shoulders past it: measured peaks 0.273 / 0.175 / 0.156 / 0.156 rad on
+/// Rapier, 0.283 / 0.167 / 0.156 / 0.156 on MuJoCo, settling at the limit), and the engines'
+/// peaks agree within [`BALL_LIMIT_AGREEMENT_RAD`].
+#[test]
+fn limited_ball_joints_hold_on_both_engines() {
+    let mut scene = import(false);
+    for body in scene.bodies.iter_mut() {
+        if let Joint::Ball(ball) = &mut body.joint {
+            ball.max_angle_rad = Some(0.15);
+        }
+    }
+    let mut peaks = Vec::new();
     for backend in backends() {
-        let built = inhand::backends::factory(backend).unwrap()(&from_mjcf);
-        match (backend, built) {
-            ("rapier", Err(e)) => assert!(e.to_string().contains("left_shoulder"), "{e}"),
-            ("rapier", Ok(_)) => panic!("rapier accepted a limited ball joint"),
-            (_, Ok(mut sim)) => {
-                sweep(sim.as_mut(), 0.5);
-            }
-            (b, Err(e)) => panic!("{b}: {e}"),
+        let run = sweep(build(backend, &scene).as_mut(), 4.0);
+        let peak: Vec<f64> = (0..4)
+            .map(|k| {
+                run.iter()
+                    .map(|s| rotation_distance_rad(s.balls[k].rotation, Default::default()))
+                    .fold(0.0f64, f64::max)
+            })
+            .collect();
+        println!("{backend}: ball joints limited to 0.15 rad peak at {peak:.3?} rad");
+        assert!(
+            peak.iter().all(|&p| p < 0.15 + BALL_LIMIT_OVERSHOOT_RAD),
+            "{backend}: {peak:?}"
+        );
+        assert!(
+            peak.iter().any(|&p| p > 0.15),
+            "{backend}: no limit was reached"
+        );
+        peaks.push(peak);
+    }
+    if let [a, b] = &peaks[..] {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x - y).abs() < BALL_LIMIT_AGREEMENT_RAD, "{a:?} vs {b:?}");
         }
     }
 }

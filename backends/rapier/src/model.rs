@@ -9,14 +9,16 @@
 //!   (the joint frame's x axis, coordinate `LinX`, in m), parented the same way;
 //! - a `Joint::Ball` body → a multibody link with a spherical joint at the body origin (frame 1
 //!   the body's rest frame in the parent, frame 2 the body frame), whose three velocity
-//!   coordinates are the angular velocity in the rest frame; limited ball joints are refused;
+//!   coordinates are the angular velocity in the rest frame; its rotation-angle limit, which
+//!   the spherical multibody joint lacks, is a one-sided spring-damper (`sim::ball_limits`);
 //! - a `Joint::Fixed` body under a moving body → a multibody link with a fixed joint;
 //! - a `Joint::Free` body → an ordinary dynamic rigid body; when bodies hang from it (a
 //!   floating base), the free root of their multibody, whose first six generalized coordinates
 //!   are the root's pose (origin position and rotation, world frame) and whose first six
 //!   velocities are the origin's linear and the angular velocity, world frame.
 
-use inhand_core::glam::DVec3;
+use inhand_core::glam::{DMat3, DQuat, DVec3};
+use inhand_core::inertia::inertia_tensor;
 use inhand_core::math::Pose;
 use inhand_core::scene::{Body, Geom, Inertial, Joint, JointKind, Scene, Shape};
 use inhand_core::SceneError;
@@ -89,6 +91,16 @@ pub struct BallMap {
     pub link_id: usize,
     /// Index of the first of its three angular velocity coordinates in the multibody.
     pub dof: usize,
+    /// The body it turns and its parent (a fixed body, the world anchor, or another link).
+    pub child: RigidBodyHandle,
+    pub parent: RigidBodyHandle,
+    /// The rest frame's orientation in the parent frame (frame 1 of the Rapier joint).
+    pub rest_in_parent: DQuat,
+    /// The rotation-angle limit, if any, and the inertia tensor (kg·m², rest frame, about the
+    /// joint) of everything the joint turns, at the rest pose: the limit's spring is sized by
+    /// its moment about the limit's axis (see `sim::ball_limits`).
+    pub max_angle_rad: Option<f64>,
+    pub subtree_inertia_kg_m2: DMat3,
 }
 
 /// Index tables from scene items to Rapier handles.
@@ -240,25 +252,12 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
                     .get_or_insert_with(|| world.bodies.insert(RigidBodyBuilder::fixed().build())),
             };
             let (joint, axis) = match (&body.joint, body.joint.as_scalar()) {
-                (Joint::Ball(ball), _) => {
-                    if ball.max_angle_rad.is_some() {
-                        return Err(SceneError::Unsupported {
-                            backend: BACKEND,
-                            reason: format!(
-                                "ball joint `{}` is limited; Rapier's spherical multibody \
-                                 joint has no rotation-angle limit (remove `max_angle_rad`, \
-                                 or run it on MuJoCo)",
-                                ball.name
-                            ),
-                        });
-                    }
-                    (
-                        GenericJointBuilder::new(JointAxesMask::LOCKED_SPHERICAL_AXES)
-                            .local_frame1(pose_to_rapier(&body.pose_in_parent))
-                            .build(),
-                        None,
-                    )
-                }
+                (Joint::Ball(_), _) => (
+                    GenericJointBuilder::new(JointAxesMask::LOCKED_SPHERICAL_AXES)
+                        .local_frame1(pose_to_rapier(&body.pose_in_parent))
+                        .build(),
+                    None,
+                ),
                 (_, Some(j)) => {
                     // Revolute joints turn about, prismatic joints slide along, the x axis of
                     // their frames; both frames coincide at q = 0.
@@ -372,10 +371,22 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             mb.armature_mut()[k] = ball.armature_kg_m2 as f32;
             mb.frictions_mut()[k] = ball.friction_loss_nm as f32;
         }
+        let child = bodies[body_id].handle;
+        let Some((_, parent, _, _)) = pending.iter().find(|(c, ..)| *c == child) else {
+            return Err(SceneError::Unsupported {
+                backend: BACKEND,
+                reason: format!("ball joint `{}` was not built", ball.name),
+            });
+        };
         balls.push(BallMap {
             multibody,
             link_id,
             dof,
+            child,
+            parent: *parent,
+            rest_in_parent: scene.bodies[body_id].pose_in_parent.rotation,
+            max_angle_rad: ball.max_angle_rad,
+            subtree_inertia_kg_m2: subtree_inertia(scene, &rest, body_id),
         });
     }
     Ok(BuiltWorld {
@@ -387,6 +398,32 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             colliders,
         },
     })
+}
+
+/// The inertia tensor, kg·m², of body `root` and everything hanging from it about `root`'s
+/// origin, in `root`'s frame, at the rest poses `rest`.
+fn subtree_inertia(scene: &Scene, rest: &[Pose], root: usize) -> DMat3 {
+    let mut inside = vec![false; scene.bodies.len()];
+    inside[root] = true;
+    let pivot = rest[root];
+    let mut tensor = DMat3::ZERO;
+    for (i, body) in scene.bodies.iter().enumerate().skip(root) {
+        if i != root {
+            inside[i] = body.parent.is_some_and(|p| inside[p]);
+        }
+        if !inside[i] {
+            continue;
+        }
+        let inertial = &body.inertial;
+        let r = DMat3::from_quat(rest[i].rotation);
+        let d = rest[i].transform_point(inertial.com_m) - pivot.position_m;
+        // Parallel axes: I + m·(|d|²·1 − d·dᵀ).
+        let shift = DMat3::from_diagonal(DVec3::splat(d.length_squared()))
+            - DMat3::from_cols(d * d.x, d * d.y, d * d.z);
+        tensor += r * inertia_tensor(inertial) * r.transpose() + shift * inertial.mass_kg;
+    }
+    let to_root = DMat3::from_quat(pivot.rotation);
+    to_root.transpose() * tensor * to_root
 }
 
 /// The multibody and link id of a jointed body.

@@ -17,6 +17,7 @@ use crate::readout;
 use crate::snapshot::{self, WorldParts};
 use crate::tuning::{IterationMapping, RapierTuning};
 
+mod ball_limits;
 mod joints;
 
 /// Joint speeds above this (about 95 000 rpm, or 10 km/s on a prismatic joint) are a numerical
@@ -62,6 +63,7 @@ type VisibleState = (Vec<f64>, Vec<f64>, Vec<FreeBodyState>, Vec<BallJointState>
 ///   limit, the damping term implicit (`dt·kd` on the mass-matrix diagonal) — what MuJoCo's
 ///   position actuators do under the `implicitfast` integrator the MJCF export selects;
 /// - couplings apply `τ_f = −(k·e + c·ė)`, `τ_l = +ratio·(k·e + c·ė)` (explicit);
+/// - a ball joint's rotation-angle limit is a one-sided spring-damper (`sim::ball_limits`);
 /// - joint damping, armature and friction loss are Rapier's native multibody terms: damping
 ///   is implicit (`dt·d` on the mass-matrix diagonal, like MuJoCo's Euler integrator),
 ///   armature adds to the joint's own diagonal, friction loss is a bounded velocity
@@ -419,6 +421,7 @@ impl Simulator for RapierSimulator {
         for _ in 0..substeps {
             self.compute_joint_forces();
             self.apply_joint_forces();
+            self.apply_ball_limits();
             self.update_active_limits();
             self.write_servo_damping(true);
             self.world.step();

@@ -154,7 +154,7 @@ fn ball_swing(
     seconds: f64,
     window_s: f64,
 ) -> (Vec<f64>, f64, f64) {
-    let scene = ball_pendulum_scene(damping);
+    let scene = ball_pendulum_scene(damping, None);
     let mut sim = build(factory, &scene);
     let mut state = sim.state();
     state.engine_cache.clear();
@@ -187,10 +187,11 @@ fn ball_swing(
 /// A ball joint (see [`ball_pendulum_scene`]): its state is the rotation of the body from its
 /// rest frame and the body-frame angular velocity, read back as set (and reflected in the
 /// body poses and twists); a swing in a vertical plane stays in it at the small-angle period
-/// `2π·√(I_pivot / (m·g·l))` of the pendulum; its damping takes energy out; its state replays
-/// bit for bit and restores cold deterministically.
+/// `2π·√(I_pivot / (m·g·l))` of the pendulum; its damping takes energy out; its rotation-angle
+/// limit catches a throw (overshooting by no more than a soft limit); its state replays bit for
+/// bit and restores cold deterministically.
 pub fn ball_joints_follow_the_scene(factory: Factory) {
-    let scene = ball_pendulum_scene(0.0);
+    let scene = ball_pendulum_scene(0.0, None);
     let mut sim = build(factory, &scene);
     let name = sim.backend_name().to_string();
     assert_eq!(
@@ -296,6 +297,27 @@ pub fn ball_joints_follow_the_scene(factory: Factory) {
     assert!(
         damped_amplitude < 0.5 * amplitude,
         "{name}: ball damping 0.05 N m s/rad left {damped_amplitude} rad (undamped {amplitude})"
+    );
+
+    // The rotation-angle limit: thrown outwards at 3 rad/s (enough to swing to 0.43 rad), the
+    // pendulum is caught at 0.2 rad, past it by no more than a soft limit lets it (MuJoCo's
+    // default soft limit: to 0.240 rad).
+    let limited = ball_pendulum_scene(0.0, Some(0.2));
+    let mut caught = build(factory, &limited);
+    let mut thrown = caught.state();
+    thrown.engine_cache.clear();
+    thrown.ball_joints[0].angular_velocity_rad_s = DVec3::new(0.0, 3.0, 0.0);
+    set_state_ok(caught.as_mut(), &thrown, "a thrown ball pendulum");
+    let mut peak = 0.0f64;
+    for _ in 0..steps_for(caught.as_ref(), 0.5) {
+        step_ok(caught.as_mut(), "the limited ball pendulum");
+        let r = caught.state().ball_joints[0].rotation;
+        peak = peak.max(rotation_distance_rad(r, DQuat::IDENTITY));
+    }
+    println!("{name}: limited ball joint (0.2 rad) peaked at {peak:.4} rad");
+    assert!(
+        (0.2..0.26).contains(&peak),
+        "{name}: a ball joint limited to 0.2 rad, thrown to swing to 0.43 rad, peaked at {peak}"
     );
 
     // Replays: warm (from `state()`) bit for bit, and cold restores alike on any instance.

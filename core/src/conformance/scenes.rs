@@ -335,9 +335,9 @@ pub const BALL_PENDULUM_ARM_M: f64 = 0.2;
 /// mass hangs [`BALL_PENDULUM_ARM_M`] below a ball joint on a fixed base 1 m up, its rest
 /// frame turned by 0.3 rad about z (so the joint's frames are not the world's); under it a
 /// 0.1 kg paddle on a hinge about the bob's x axis with a servo (kp 0.2 N·m/rad, kd 0.01), so
-/// that ball and scalar coordinates share one multibody. No collisions, `damping_nm_s_per_rad`
-/// on the ball.
-pub fn ball_pendulum_scene(damping_nm_s_per_rad: f64) -> Scene {
+/// that ball and scalar coordinates share one multibody. No collisions; the ball has
+/// `damping_nm_s_per_rad` and the rotation-angle limit `max_angle_rad`.
+pub fn ball_pendulum_scene(damping_nm_s_per_rad: f64, max_angle_rad: Option<f64>) -> Scene {
     let mut scene = Scene::new("conformance_ball_pendulum");
     scene.options = options();
     scene.add_body(fixed_base("pendulum_base", DVec3::new(0.0, 0.0, 1.0)));
@@ -349,7 +349,7 @@ pub fn ball_pendulum_scene(damping_nm_s_per_rad: f64) -> Scene {
         pose_in_parent: Pose::new(DVec3::ZERO, DQuat::from_rotation_z(0.3)),
         joint: Joint::Ball(crate::scene::BallJoint {
             name: "pivot".into(),
-            max_angle_rad: None,
+            max_angle_rad,
             damping_nm_s_per_rad,
             armature_kg_m2: 0.0,
             friction_loss_nm: 0.0,
