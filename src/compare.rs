@@ -58,7 +58,8 @@ impl CompareSettings {
     }
 }
 
-/// One joint's deviation between the engines, in the joint's unit.
+/// One joint's deviation between the engines, in the joint's unit (for a ball joint, after
+/// the scalar joints: the angle between the two engines' rotations, rad).
 #[derive(Clone, Debug)]
 pub struct JointDeviation {
     pub name: String,
@@ -112,7 +113,8 @@ impl Deviation {
 
 /// Runs `scene` on the first two compiled backends under the scripted open/close sweep and
 /// measures how far they drift apart. With `series`, every joint and body value of every
-/// control step is written there as long-format CSV (`time_s,kind,name,A,B,deviation`).
+/// control step is written there as long-format CSV (`time_s,kind,name,A,B,deviation`; ball
+/// joints as `ball_rotation_rad` rows with the angle between the engines' rotations).
 pub fn compare_engines(
     scene: &Scene,
     settings: &CompareSettings,
@@ -142,6 +144,8 @@ pub fn compare_engines(
     let mut body_pos_dev = vec![Deviation::default(); layout.body_names.len()];
     let mut body_rot_dev = vec![Deviation::default(); layout.body_names.len()];
     let (mut qa, mut qb) = (vec![0.0; n_joints], vec![0.0; n_joints]);
+    let mut ball_dev = vec![Deviation::default(); layout.ball_joint_names.len()];
+    let (mut balls_a, mut balls_b) = (Vec::new(), Vec::new());
     for step in 0..steps {
         let t = step as f64 * period_s;
         let targets = open_close_targets(&layout, t, settings.sweep_period_s, settings.closure);
@@ -168,6 +172,19 @@ pub fn compare_engines(
                 )?;
             }
         }
+        sims[0].ball_joints(&mut balls_a);
+        sims[1].ball_joints(&mut balls_b);
+        for (k, (a, b)) in balls_a.iter().zip(&balls_b).enumerate() {
+            let d = rotation_distance_rad(a.rotation, b.rotation);
+            ball_dev[k].add(d);
+            if let Some(f) = series.as_mut() {
+                writeln!(
+                    f,
+                    "{t:.5},ball_rotation_rad,{},,,{d}",
+                    layout.ball_joint_names[k]
+                )?;
+            }
+        }
         for b in 0..layout.body_names.len() {
             let (pa, pb) = (sims[0].body_pose(b), sims[1].body_pose(b));
             let dp = (pa.position_m - pb.position_m).length();
@@ -187,7 +204,7 @@ pub fn compare_engines(
     if let Some(f) = series {
         f.flush()?;
     }
-    let joints = joint_dev
+    let mut joints: Vec<JointDeviation> = joint_dev
         .iter()
         .enumerate()
         .map(|(j, d)| {
@@ -205,6 +222,15 @@ pub fn compare_engines(
             }
         })
         .collect();
+    // Ball joints: the angle between the engines' rotations (passive, so no servo).
+    joints.extend(ball_dev.iter().enumerate().map(|(k, d)| JointDeviation {
+        name: layout.ball_joint_names[k].clone(),
+        unit: "rad",
+        max: d.max,
+        rms: d.rms(),
+        servo_kp: None,
+        servo_kd: None,
+    }));
     let bodies = (0..layout.body_names.len())
         .map(|b| BodyDeviation {
             name: layout.body_names[b].clone(),

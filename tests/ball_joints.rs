@@ -337,8 +337,15 @@ fn compare_cli_runs_the_humanoid() {
             "dev.csv",
         ],
     );
-    assert!(out.contains("left_knee"), "{out}");
+    assert!(
+        out.contains("left_knee") && out.contains("left_hip"),
+        "{out}"
+    );
     let csv = std::fs::read_to_string(dir.join("dev.csv")).unwrap();
+    assert!(
+        csv.contains(",ball_rotation_rad,left_hip,"),
+        "no rows for the ball joints"
+    );
     assert!(
         csv.contains(",body_rotation_rad,left_thigh,"),
         "no rows for the bodies on ball joints"

@@ -10,7 +10,7 @@ use crate::error::SimError;
 use crate::layout::ModelLayout;
 use crate::math::{Pose, Twist};
 use crate::scene::{BodyId, Scene};
-use crate::state::SimState;
+use crate::state::{BallJointState, SimState};
 
 /// A contact point between two geoms.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -259,6 +259,13 @@ pub trait Simulator: Send {
     /// Torque each actuator applied during the last physics step, N·m (force, N, on a
     /// prismatic joint).
     fn actuator_torques(&self, out_nm: &mut [f64]);
+
+    /// Every ball joint's rotation and body-frame angular velocity
+    /// (`ModelLayout::ball_joint_names` order), as `state().ball_joints` holds them, without
+    /// building the rest of the state.
+    fn ball_joints(&self, out: &mut Vec<BallJointState>) {
+        *out = self.state().ball_joints;
+    }
 
     /// World pose of a body frame.
     fn body_pose(&self, body: BodyId) -> Pose;

@@ -104,10 +104,10 @@ pub fn record_sweep(
         samples.push(SweepSample {
             time_s: sim.time_s(),
             q,
-            balls: if layout.ball_joint_names.is_empty() {
-                Vec::new()
-            } else {
-                sim.state().ball_joints
+            balls: {
+                let mut balls = Vec::new();
+                sim.ball_joints(&mut balls);
+                balls
             },
             poses: (0..layout.body_names.len())
                 .map(|b| sim.body_pose(b))

@@ -273,6 +273,10 @@ impl Simulator for MujocoSimulator {
         }
     }
 
+    fn ball_joints(&self, out: &mut Vec<inhand_core::BallJointState>) {
+        *out = self.read_ball_joints();
+    }
+
     /// # Panics
     /// If `body` is not a body id of the scene.
     fn body_pose(&self, body: BodyId) -> Pose {

@@ -26,6 +26,20 @@ impl MujocoSimulator {
         DQuat::from_xyzw(qpos[adr + 4], qpos[adr + 5], qpos[adr + 6], qpos[adr + 3])
     }
 
+    /// The ball joints' `qpos` quaternions and `qvel` body-frame angular velocities.
+    pub(crate) fn read_ball_joints(&self) -> Vec<BallJointState> {
+        let (qpos, qvel) = (self.data.qpos(), self.data.qvel());
+        self.map
+            .ball_qpos
+            .iter()
+            .zip(&self.map.ball_dof)
+            .map(|(&qa, &da)| BallJointState {
+                rotation: DQuat::from_xyzw(qpos[qa + 1], qpos[qa + 2], qpos[qa + 3], qpos[qa]),
+                angular_velocity_rad_s: DVec3::new(qvel[da], qvel[da + 1], qvel[da + 2]),
+            })
+            .collect()
+    }
+
     pub(crate) fn read_state(&self) -> SimState {
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
@@ -48,16 +62,7 @@ impl MujocoSimulator {
                 }
             })
             .collect();
-        let ball_joints = self
-            .map
-            .ball_qpos
-            .iter()
-            .zip(&self.map.ball_dof)
-            .map(|(&qa, &da)| BallJointState {
-                rotation: DQuat::from_xyzw(qpos[qa + 1], qpos[qa + 2], qpos[qa + 3], qpos[qa]),
-                angular_velocity_rad_s: DVec3::new(qvel[da], qvel[da + 1], qvel[da + 2]),
-            })
-            .collect();
+        let ball_joints = self.read_ball_joints();
         let ctrl = self.data.ctrl();
         SimState {
             time_s: self.data.time(),

@@ -457,6 +457,10 @@ impl Simulator for RapierSimulator {
         }
     }
 
+    fn ball_joints(&self, out: &mut Vec<BallJointState>) {
+        *out = readout::ball_joint_states(&self.world, &self.map);
+    }
+
     fn body_pose(&self, body: BodyId) -> Pose {
         readout::body_pose(&self.world, &self.map, body)
     }

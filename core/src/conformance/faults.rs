@@ -113,6 +113,9 @@ impl Simulator for FaultySimulator {
     fn actuator_torques(&self, out: &mut [f64]) {
         self.inner.actuator_torques(out)
     }
+    fn ball_joints(&self, out: &mut Vec<crate::state::BallJointState>) {
+        self.inner.ball_joints(out)
+    }
     fn body_pose(&self, body: usize) -> Pose {
         self.inner.body_pose(body)
     }

@@ -185,8 +185,8 @@ fn ball_swing(
 }
 
 /// A ball joint (see [`ball_pendulum_scene`]): its state is the rotation of the body from its
-/// rest frame and the body-frame angular velocity, read back as set (and reflected in the
-/// body poses and twists); a swing in a vertical plane stays in it at the small-angle period
+/// rest frame and the body-frame angular velocity, read back as set (by `state()` and,
+/// identically, by `Simulator::ball_joints`) and reflected in the body poses and twists; a swing in a vertical plane stays in it at the small-angle period
 /// `2π·√(I_pivot / (m·g·l))` of the pendulum; its damping takes energy out; its rotation-angle
 /// limit catches a throw (overshooting by no more than a soft limit); its state replays bit for
 /// bit and restores cold deterministically.
@@ -225,6 +225,13 @@ pub fn ball_joints_follow_the_scene(factory: Factory) {
     state.joint_positions_rad = vec![0.2];
     set_state_ok(sim.as_mut(), &state, "a turned ball joint");
     let read = sim.state().ball_joints[0];
+    let mut quick = Vec::new();
+    sim.ball_joints(&mut quick);
+    assert_eq!(
+        quick,
+        sim.state().ball_joints,
+        "{name}: Simulator::ball_joints differs from state().ball_joints"
+    );
     assert!(
         rotation_distance_rad(read.rotation, rotation) < 1e-6
             && (read.angular_velocity_rad_s - omega_body).length() < 1e-5,
