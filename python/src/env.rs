@@ -37,6 +37,9 @@ pub(crate) struct EnvArgs<'a> {
     pub preset: &'a str,
 }
 
+/// One instance's voxel cloud as flat rows: coordinates (3 per voxel), features, voxel edge.
+type CloudRows = (Vec<i32>, Vec<f32>, f64);
+
 /// The environment behind a [`HandEnv`].
 pub(crate) enum Inner {
     Hand(Box<HandVecEnv>),
@@ -525,7 +528,7 @@ impl HandEnv {
     /// Rendered lazily after each step or reset, on the environment's threads.
     fn voxel_clouds<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyList>> {
         guard("HandEnv.voxel_clouds", || {
-            let clouds = py.detach(|| -> PyResult<Vec<(Vec<i32>, Vec<f32>, f64)>> {
+            let clouds = py.detach(|| -> PyResult<Vec<CloudRows>> {
                 let mut inner = self.lock()?;
                 let clouds = inner
                     .env_mut()
