@@ -120,3 +120,58 @@ fn servo_damping_is_implicit_and_an_explicit_one_diverges() {
     };
     assert!(matches!(run(&explicit), Err(SimError::Unstable { .. })));
 }
+
+/// The patched rapier3d (patches/rapier3d-0.36.1) solves with the multibody mass matrix through a
+/// tree-sparse `LᵀDL` factorization; it must agree with the dense LU that Rapier also keeps, on
+/// the 24-DoF hand while its fingers sweep and touch the cube.
+#[test]
+fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
+    use inhand_assets::scenes::{hand_scene, HandSceneConfig};
+    use rapier3d::na::DVector;
+    let scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
+    let mut sim = RapierSimulator::new(&scene).expect("hand builds");
+    let ranges = sim.layout().actuator_target_ranges_rad.clone();
+    let mut random = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut next = move || {
+        random ^= random << 13;
+        random ^= random >> 7;
+        random ^= random << 17;
+        (random >> 11) as f32 / (1u64 << 53) as f32 * 2.0 - 1.0
+    };
+    let mut worst = 0.0f32;
+    let mut checked = 0;
+    for step in 0..60 {
+        let phase = step as f64 * 0.1;
+        let targets: Vec<f64> = ranges
+            .iter()
+            .enumerate()
+            .map(|(a, [lo, hi])| lo + (hi - lo) * 0.5 * (1.0 + (phase + a as f64).sin()))
+            .collect();
+        sim.set_actuator_targets(&targets).expect("targets");
+        sim.step().expect("stable");
+        if step % 10 != 9 {
+            continue;
+        }
+        for multibody in sim.world.multibody_joints.multibodies() {
+            let n = multibody.ndofs();
+            if n == 0 {
+                continue;
+            }
+            for _ in 0..4 {
+                let b = DVector::<f32>::from_fn(n, |_, _| next());
+                let mut tree = b.clone();
+                assert!(multibody.solve_augmented_mass_mut(&mut tree), "solvable");
+                let dense = multibody
+                    .inv_augmented_mass()
+                    .solve(&b)
+                    .expect("invertible");
+                let scale = dense.amax().max(1e-6);
+                worst = worst.max((tree - &dense).amax() / scale);
+                checked += 1;
+            }
+        }
+    }
+    println!("{checked} solves, worst relative difference {worst:.2e}");
+    assert!(checked >= 24, "the hand has a multibody with DoFs");
+    assert!(worst < 1e-3, "tree solve and LU differ by {worst:.2e}");
+}
