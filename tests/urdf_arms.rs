@@ -350,19 +350,25 @@ fn explicit_servo_damping_diverges_where_implicit_runs() {
         implicit_servo_damping: false,
         ..RapierTuning::default()
     };
-    // The arm under the gains file, its effort limits lifted (as a URDF without `effort` read
-    // by an importer that leaves it unlimited): with limits the explicit servos only chatter.
-    let mut arm = import_with(
+    // The arm under the gains file and the light finger, their effort limits lifted (as a URDF
+    // without `effort` read by an importer that leaves it unlimited): with limits the explicit
+    // servos only chatter, bang-bang between the limits, and whether that chaos crosses the
+    // divergence checks within the sweep depends on round-off.
+    let unlimited = |mut scene: Scene| {
+        for a in &mut scene.actuators {
+            a.force_limit_nm = 1e6;
+        }
+        scene
+    };
+    let arm = unlimited(import_with(
         "arm7.urdf",
         UrdfImportOptions {
             joint_gains: read_gains_file(&fixtures().join("arm7_gains.json")).unwrap(),
             ..UrdfImportOptions::default()
         },
-    );
-    for a in &mut arm.actuators {
-        a.force_limit_nm = 1e6;
-    }
-    for (scene, within_s) in [(arm, 0.1), (light_finger_with_given_gains(), 4.0)] {
+    ));
+    let finger = unlimited(light_finger_with_given_gains());
+    for (scene, within_s) in [(arm, 0.1), (finger, 0.1)] {
         let mut old = RapierSimulator::with_tuning(&scene, &explicit).unwrap();
         match sweep(&mut old) {
             Err(SimError::Unstable { time_s, reason }) => {

@@ -147,8 +147,12 @@ fn vision_dagger_lowers_the_kl_to_its_teacher() {
     let kl: Vec<f64> = summary.rows.iter().map(|r| r.extra[0]).collect();
     assert_eq!(kl.len(), 14);
     assert!(kl.iter().all(|k| k.is_finite()), "{kl:?}");
+    // Each update's KL is measured on its own 32 rollout samples, so one episode that drops the
+    // cube shows as a spike: the second half's median, not its last few, is the robust tail.
     let head = kl[..3].iter().sum::<f64>() / 3.0;
-    let tail = kl[kl.len() - 3..].iter().sum::<f64>() / 3.0;
+    let mut second_half = kl[kl.len() / 2..].to_vec();
+    second_half.sort_by(f64::total_cmp);
+    let tail = second_half[second_half.len() / 2];
     assert!(tail < 0.7 * head, "KL {head:.2} -> {tail:.2}: {kl:?}");
 }
 
