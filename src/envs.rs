@@ -4,7 +4,8 @@
 //!
 //! Task names: a hand task `up | down-table | down-air | lift`, optionally with an object set:
 //! `TASK@cube`, `TASK@egad:N`, `TASK@daily:N` (N objects, generated once and cached under
-//! `.inhand-cache/objects`). A bare hand task uses `egad:8`. `down-air` reads its state bank from
+//! `.inhand-cache/objects`), and `TASK@egad:N#I` for object I (0-based) of that set alone (the
+//! paper trains one vision policy per object). A bare hand task uses `egad:8`. `down-air` reads its state bank from
 //! `.inhand-cache/banks/<set>.bank` (write one with `inhand bank seed`). `pendulum` (classic
 //! control, no physics engine) is built by the CLI's `make_env`.
 
@@ -32,6 +33,8 @@ pub struct ObjectSource {
     pub set: Option<SetKind>,
     /// Number of objects of a generated set.
     pub count: usize,
+    /// Only this object (0-based index into the set), if set.
+    pub pick: Option<usize>,
     /// Seed of a generated set.
     pub object_seed: u64,
     /// Cache directory of generated sets.
@@ -46,11 +49,9 @@ impl ObjectSource {
             cube.name = "cube".into();
             return Ok(vec![cube]);
         };
-        let config = SetConfig::fast(kind, self.count, self.object_seed);
-        let set = ObjectSet::generate_with(&config, Some(self.cache.as_path()))
-            .context("building the object set")?;
-        Ok(set
-            .objects
+        let set = self.generate(kind)?;
+        Ok(self
+            .picked(&set.objects)
             .iter()
             .map(|o| {
                 let mut spec = o.to_object_spec(Pose::IDENTITY);
@@ -68,15 +69,27 @@ impl ObjectSource {
                 inhand_core::glam::DVec3::splat(0.025),
             )]);
         };
+        let set = self.generate(kind)?;
+        Ok(self.picked(&set.objects).iter().map(|o| o.mesh()).collect())
+    }
+
+    fn generate(&self, kind: SetKind) -> anyhow::Result<ObjectSet> {
         let config = SetConfig::fast(kind, self.count, self.object_seed);
-        let set = ObjectSet::generate_with(&config, Some(self.cache.as_path()))
-            .context("building the object set")?;
-        Ok(set.objects.iter().map(|o| o.mesh()).collect())
+        ObjectSet::generate_with(&config, Some(self.cache.as_path()))
+            .context("building the object set")
+    }
+
+    /// The picked object alone, or all of them (`parse_hand_task` checked the index).
+    fn picked<'a, T>(&self, objects: &'a [T]) -> &'a [T] {
+        match self.pick {
+            Some(i) if i < objects.len() => &objects[i..=i],
+            _ => objects,
+        }
     }
 }
 
-/// Splits `TASK[@SET[:COUNT]]` into the task kind, its objects and the set's file label
-/// (`egad-8`).
+/// Splits `TASK[@SET[:COUNT][#INDEX]]` into the task kind, its objects and the set's file label
+/// (`egad-8`, `egad-8-1` for `egad:8#1`).
 ///
 /// `cube` takes no count. `egad:N` and `daily:N` need `1 <= N <=` the paper's set size
 /// ([`SetKind::paper_count`]: 11410 EGAD objects, 2282 shapes x 5 variants; 390 daily objects,
@@ -86,6 +99,17 @@ impl ObjectSource {
 pub fn parse_hand_task(task: &str) -> anyhow::Result<(TaskKind, ObjectSource, String)> {
     let (name, set) = task.split_once('@').unwrap_or((task, DEFAULT_OBJECTS));
     let kind = TaskKind::from_str(name)?;
+    let (set, pick) = match set.split_once('#') {
+        Some((s, i)) => (
+            s,
+            Some(i.parse::<usize>().with_context(|| {
+                format!(
+                    "object index `{i}` in task `{task}` is not a number (write `{name}@{s}#0`)"
+                )
+            })?),
+        ),
+        None => (set, None),
+    };
     let (set_name, count) =
         match set.split_once(':') {
             Some((s, n)) => (
@@ -130,13 +154,25 @@ pub fn parse_hand_task(task: &str) -> anyhow::Result<(TaskKind, ObjectSource, St
             n
         }
     };
+    let label = match pick {
+        Some(i) if set_kind.is_none() => {
+            bail!("object set `cube` has one object; drop `#{i}` from task `{task}`")
+        }
+        Some(i) if i >= count => bail!(
+            "object index {i} in task `{task}` is outside its {count} objects (0..={})",
+            count - 1
+        ),
+        Some(i) => format!("{}-{i}", set.replace(':', "-")),
+        None => set.replace(':', "-"),
+    };
     let source = ObjectSource {
         set: set_kind,
         count,
+        pick,
         object_seed: 0,
         cache: PathBuf::from(".inhand-cache/objects"),
     };
-    Ok((kind, source, set.replace(':', "-")))
+    Ok((kind, source, label))
 }
 
 /// [`parse_hand_task`] with the list of known tasks in the error.
@@ -231,4 +267,30 @@ pub fn make_hand_env_threads(
         })?;
     env.reset(seed)?;
     Ok(env)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_picked_object_is_that_object_of_the_set_alone() {
+        let cache = std::env::temp_dir().join(format!("inhand-pick-{}", std::process::id()));
+        let with_cache = |task: &str| {
+            let (_, mut source, label) = parse_hand_task(task).unwrap();
+            source.cache = cache.clone();
+            (source, label)
+        };
+        let (all, label) = with_cache("up@egad:3");
+        assert_eq!(label, "egad-3");
+        let (one, label) = with_cache("up@egad:3#1");
+        assert_eq!(label, "egad-3-1");
+        let all_specs = all.specs().unwrap();
+        let one_specs = one.specs().unwrap();
+        assert_eq!(all_specs.len(), 3);
+        assert_eq!(one_specs.len(), 1);
+        assert_eq!(one_specs[0].name, all_specs[1].name);
+        assert_eq!(one.visual_meshes().unwrap().len(), 1);
+        let _ = std::fs::remove_dir_all(&cache);
+    }
 }

@@ -99,6 +99,15 @@ fn task_object_counts_are_checked() {
     assert!(text.contains("at most 390 `daily` objects"), "{text}");
     let text = train("up@egad:0");
     assert!(text.contains("must be at least 1"), "{text}");
+    let text = train("up@egad:8#8");
+    assert!(
+        text.contains("object index 8 in task `up@egad:8#8` is outside its 8 objects (0..=7)"),
+        "{text}"
+    );
+    let text = train("up@egad:8#one");
+    assert!(text.contains("object index `one`"), "{text}");
+    let text = train("up@cube#0");
+    assert!(text.contains("object set `cube` has one object"), "{text}");
     // Refused before anything was generated.
     assert!(!dir.join(".inhand-cache").exists());
     std::fs::remove_dir_all(&dir).unwrap();

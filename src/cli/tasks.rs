@@ -47,6 +47,7 @@ impl ObjectChoice {
                 ObjectsArg::Daily => Some(SetKind::Daily),
             },
             count: self.count,
+            pick: None,
             object_seed: self.object_seed,
             cache: self.cache.clone(),
         }
