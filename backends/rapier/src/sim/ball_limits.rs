@@ -89,15 +89,16 @@ impl RapierSimulator {
 /// solver would count them. `None` while the multibody has no factorization.
 fn effective_inertia(mb: &Multibody, dof: usize, axis: DVec3) -> Option<f64> {
     let n = mb.ndofs();
-    let lu = mb.inv_augmented_mass();
-    if lu.l().nrows() != n || dof + 3 > n {
+    if dof + 3 > n {
         return None;
     }
-    let mut e = DVector::<f32>::zeros(n);
+    let mut x = DVector::<f32>::zeros(n);
     for (k, v) in axis.to_array().into_iter().enumerate() {
-        e[dof + k] = v as f32;
+        x[dof + k] = v as f32;
     }
-    let x = lu.solve(&e)?;
+    if !mb.solve_augmented_mass_mut(&mut x) {
+        return None;
+    }
     let compliance: f64 = (0..3).map(|k| axis[k] * x[dof + k] as f64).sum();
     (compliance.is_finite() && compliance > 0.0).then(|| 1.0 / compliance)
 }

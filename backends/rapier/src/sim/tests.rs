@@ -122,8 +122,9 @@ fn servo_damping_is_implicit_and_an_explicit_one_diverges() {
 }
 
 /// The patched rapier3d (patches/rapier3d-0.36.1) solves with the multibody mass matrix through a
-/// tree-sparse `LᵀDL` factorization; it must agree with the dense LU that Rapier also keeps, on
-/// the 24-DoF hand while its fingers sweep and touch the cube.
+/// tree-sparse `LᵀDL` factorization; it must agree with a dense LU of the same matrix
+/// (`inv_augmented_mass()`, built on demand), on the 24-DoF hand while its fingers sweep and
+/// touch the cube, and refuse a right-hand side of the wrong size.
 #[test]
 fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
     use inhand_assets::scenes::{hand_scene, HandSceneConfig};
@@ -158,6 +159,8 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
                 continue;
             }
             for _ in 0..4 {
+                let mut wrong_size = DVector::<f32>::zeros(n + 1);
+                assert!(!multibody.solve_augmented_mass_mut(&mut wrong_size));
                 let b = DVector::<f32>::from_fn(n, |_, _| next());
                 let mut tree = b.clone();
                 assert!(multibody.solve_augmented_mass_mut(&mut tree), "solvable");
