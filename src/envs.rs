@@ -5,8 +5,8 @@
 //! Task names: a hand task `up | down-table | down-air | lift`, optionally with an object set:
 //! `TASK@cube`, `TASK@egad:N`, `TASK@daily:N` (N objects, generated once and cached under
 //! `.inhand-cache/objects`), and `TASK@egad:N#I` for object I (0-based) of that set alone (the
-//! paper trains one vision policy per object). A bare hand task uses `egad:8`. `down-air` reads its state bank from
-//! `.inhand-cache/banks/<set>.bank` (write one with `inhand bank seed`). `pendulum` (classic
+//! paper trains one vision policy per object). A bare hand task uses `egad:8`. `down-air` reads
+//! its state bank from `.inhand-cache/banks/<set>.bank` (write one with `inhand bank seed`). `pendulum` (classic
 //! control, no physics engine) is built by the CLI's `make_env`.
 
 use std::path::PathBuf;
@@ -51,7 +51,7 @@ impl ObjectSource {
         };
         let set = self.generate(kind)?;
         Ok(self
-            .picked(&set.objects)
+            .picked(&set.objects)?
             .iter()
             .map(|o| {
                 let mut spec = o.to_object_spec(Pose::IDENTITY);
@@ -70,7 +70,11 @@ impl ObjectSource {
             )]);
         };
         let set = self.generate(kind)?;
-        Ok(self.picked(&set.objects).iter().map(|o| o.mesh()).collect())
+        Ok(self
+            .picked(&set.objects)?
+            .iter()
+            .map(|o| o.mesh())
+            .collect())
     }
 
     fn generate(&self, kind: SetKind) -> anyhow::Result<ObjectSet> {
@@ -79,11 +83,16 @@ impl ObjectSource {
             .context("building the object set")
     }
 
-    /// The picked object alone, or all of them (`parse_hand_task` checked the index).
-    fn picked<'a, T>(&self, objects: &'a [T]) -> &'a [T] {
+    /// The picked object alone, or all of them.
+    fn picked<'a, T>(&self, objects: &'a [T]) -> anyhow::Result<&'a [T]> {
         match self.pick {
-            Some(i) if i < objects.len() => &objects[i..=i],
-            _ => objects,
+            None => Ok(objects),
+            Some(i) => objects.get(i..=i).with_context(|| {
+                format!(
+                    "object index {i} is outside the set's {} objects",
+                    objects.len()
+                )
+            }),
         }
     }
 }
@@ -291,6 +300,11 @@ mod tests {
         assert_eq!(one_specs.len(), 1);
         assert_eq!(one_specs[0].name, all_specs[1].name);
         assert_eq!(one.visual_meshes().unwrap().len(), 1);
+        let outside = ObjectSource {
+            pick: Some(3),
+            ..one.clone()
+        };
+        assert!(outside.specs().is_err(), "an index outside the set is an error");
         let _ = std::fs::remove_dir_all(&cache);
     }
 }

@@ -23,8 +23,8 @@ use super::envs::{hand_task_kind, make_env, preset_task_config, Preset};
 pub struct RunArgs {
     /// Task: `up`, `down-table`, `down-air`, `lift` (optionally `TASK@egad:N`,
     /// `TASK@daily:N`, `TASK@cube`, `TASK@egad:N#I` for object I of the set alone; a bare task
-    /// uses `@egad:8`) or `pendulum`; see `src/envs.rs`. The default is the cube stage of the palm-up task (`up@cube`); a
-    /// resumed run continues its own task.
+    /// uses `@egad:8`) or `pendulum`; see `src/envs.rs`. The default is the cube stage of the
+    /// palm-up task (`up@cube`); a resumed run continues its own task.
     #[arg(long)]
     pub task: Option<String>,
     /// Physics backend (tasks without physics ignore it). Default: the first compiled in
