@@ -304,7 +304,10 @@ mod tests {
             pick: Some(3),
             ..one.clone()
         };
-        assert!(outside.specs().is_err(), "an index outside the set is an error");
+        assert!(
+            outside.specs().is_err(),
+            "an index outside the set is an error"
+        );
         let _ = std::fs::remove_dir_all(&cache);
     }
 }
