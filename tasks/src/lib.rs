@@ -21,6 +21,7 @@ pub mod spawn;
 pub mod state_bank;
 pub mod throughput;
 pub mod vec_env;
+pub mod worker_pool;
 
 pub use config::{PointsConfig, TaskConfig, TaskKind};
 pub use error::TaskError;

@@ -1,5 +1,5 @@
 //! The batched hand environment: `N` instances (objects assigned round-robin), stepped in
-//! parallel on a private rayon pool, exposing contiguous `f32` buffers with Gymnasium
+//! parallel on a private [`WorkerPool`], exposing contiguous `f32` buffers with Gymnasium
 //! semantics (see `inhand_core::env::VecEnv`).
 //!
 //! Bad input and failures: a wrong-sized action buffer is an error; non-finite actions are
@@ -9,7 +9,6 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 
 use inhand_assets::scenes::ObjectSpec;
 use inhand_core::env::{
@@ -30,6 +29,7 @@ use crate::object_points::sample_shapes_surface;
 use crate::observation::NUM_ACTIONS;
 use crate::scene_setup::task_scene;
 use crate::state_bank::{BankState, StateBank};
+use crate::worker_pool::WorkerPool;
 
 /// Name of the full (teacher) observation space.
 pub const FULL_SPACE: &str = "full";
@@ -53,7 +53,6 @@ pub struct EnvStats {
     pub nan_actions: u64,
 }
 
-/// What the parallel part of a step returns per instance.
 /// What one instance's step works on: the instance, its action and its four observation rows
 /// (current full and reduced, final full and reduced).
 type StepSlots<'a> = (
@@ -67,6 +66,7 @@ type StepSlots<'a> = (
     &'a mut [f32],
 );
 
+/// What the parallel part of a step returns per instance.
 struct InstanceResult {
     outcome: StepOutcome,
     episode_return: f64,
@@ -83,7 +83,7 @@ pub struct HandVecEnv {
     shared: SharedTask,
     objects: Vec<ObjectInfo>,
     instances: Vec<Instance>,
-    pool: rayon::ThreadPool,
+    pool: WorkerPool,
     obs: [Vec<f32>; 2],
     final_obs: [Vec<f32>; 2],
     rewards: Vec<f32>,
@@ -167,16 +167,7 @@ impl HandVecEnv {
                 what: "environment instance",
             });
         }
-        if threads == 0 {
-            return Err(TaskError::Empty {
-                what: "worker thread",
-            });
-        }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("inhand-env-{i}"))
-            .build()
-            .map_err(|e| TaskError::ThreadPool(e.to_string()))?;
+        let mut pool = WorkerPool::new(threads)?;
 
         let labels = unique_labels(&objects);
         let scenes: Vec<_> = objects
@@ -233,12 +224,12 @@ impl HandVecEnv {
             config.gravity_z_m_s2 = g.gravity_z_m_s2();
         }
         let gravity = config.gravity_z_m_s2;
-        let sims = pool.install(|| {
-            (0..num_envs)
-                .into_par_iter()
-                .map(|i| factory(&scenes[i % scenes.len()]))
-                .collect::<Result<Vec<_>, _>>()
-        })?;
+        let sims = pool
+            .map((0..num_envs).collect(), |i| {
+                factory(&scenes[i % scenes.len()])
+            })
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
         let instances = sims
             .into_iter()
             .enumerate()
@@ -429,19 +420,22 @@ impl HandVecEnv {
         let shared = &self.shared;
         let objects = &self.objects;
         let [full, reduced] = &mut self.obs;
-        self.pool.install(|| {
-            self.instances
-                .par_iter_mut()
-                .zip(full.par_chunks_mut(FULL_OBS_DIM))
-                .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
-                .filter(|((inst, _), _)| chosen(inst.index))
-                .try_for_each(|((inst, f), r)| {
-                    inst.rng = instance_rng(seed, inst.index);
-                    inst.reset(shared, objects)?;
-                    inst.write_observations(shared, f, r);
-                    Ok::<(), TaskError>(())
-                })
-        })
+        let slots: Vec<_> = self
+            .instances
+            .iter_mut()
+            .zip(full.chunks_mut(FULL_OBS_DIM))
+            .zip(reduced.chunks_mut(REDUCED_OBS_DIM))
+            .filter(|((inst, _), _)| chosen(inst.index))
+            .collect();
+        self.pool
+            .map(slots, |((inst, f), r)| {
+                inst.rng = instance_rng(seed, inst.index);
+                inst.reset(shared, objects)?;
+                inst.write_observations(shared, f, r);
+                Ok::<(), TaskError>(())
+            })
+            .into_iter()
+            .collect()
     }
 
     /// One control step of every instance (see the module docs for the failure rules).
@@ -500,32 +494,17 @@ impl HandVecEnv {
             }
             result
         };
-        // One worker: step on the calling thread. A hand-off to a pool thread per step costs a
-        // wake-up, which on a loaded machine waits for a time slice (measured: the env then
-        // spent 2 of 3 wall seconds outside physics and outside the task's own code).
-        let results: Vec<InstanceResult> = if self.pool.current_num_threads() == 1 {
-            self.instances
-                .iter_mut()
-                .zip(self.action_buf.chunks(NUM_ACTIONS))
-                .zip(full.chunks_mut(FULL_OBS_DIM))
-                .zip(reduced.chunks_mut(REDUCED_OBS_DIM))
-                .zip(final_full.chunks_mut(FULL_OBS_DIM))
-                .zip(final_reduced.chunks_mut(REDUCED_OBS_DIM))
-                .map(step_one)
-                .collect()
-        } else {
-            self.pool.install(|| {
-                self.instances
-                    .par_iter_mut()
-                    .zip(self.action_buf.par_chunks(NUM_ACTIONS))
-                    .zip(full.par_chunks_mut(FULL_OBS_DIM))
-                    .zip(reduced.par_chunks_mut(REDUCED_OBS_DIM))
-                    .zip(final_full.par_chunks_mut(FULL_OBS_DIM))
-                    .zip(final_reduced.par_chunks_mut(REDUCED_OBS_DIM))
-                    .map(step_one)
-                    .collect()
-            })
-        };
+        // With one thread the pool steps on the calling thread: no hand-off at all.
+        let slots: Vec<StepSlots<'_>> = self
+            .instances
+            .iter_mut()
+            .zip(self.action_buf.chunks(NUM_ACTIONS))
+            .zip(full.chunks_mut(FULL_OBS_DIM))
+            .zip(reduced.chunks_mut(REDUCED_OBS_DIM))
+            .zip(final_full.chunks_mut(FULL_OBS_DIM))
+            .zip(final_reduced.chunks_mut(REDUCED_OBS_DIM))
+            .collect();
+        let results: Vec<InstanceResult> = self.pool.map(slots, step_one);
 
         self.stats.steps += n as u64;
         let mut first_error = None;
