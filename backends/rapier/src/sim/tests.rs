@@ -124,7 +124,8 @@ fn servo_damping_is_implicit_and_an_explicit_one_diverges() {
 /// The patched rapier3d (patches/rapier3d-0.36.1) solves with the multibody mass matrix through a
 /// tree-sparse `LᵀDL` factorization; it must agree with a dense LU of the same matrix
 /// (`inv_augmented_mass()`, built on demand), on the 24-DoF hand while its fingers sweep and
-/// touch the cube, and refuse a right-hand side of the wrong size.
+/// touch the cube, and refuse a right-hand side of the wrong size. The dense inverse built with
+/// that factorization (constraint rows take `M⁻¹·J` from it) must agree too.
 #[test]
 fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
     use inhand_assets::scenes::{hand_scene, HandSceneConfig};
@@ -140,6 +141,7 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
         (random >> 11) as f32 / (1u64 << 53) as f32 * 2.0 - 1.0
     };
     let mut worst = 0.0f32;
+    let mut worst_inverse = 0.0f32;
     let mut checked = 0;
     for step in 0..60 {
         let phase = step as f64 * 0.1;
@@ -170,11 +172,21 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
                     .expect("invertible");
                 let scale = dense.amax().max(1e-6);
                 worst = worst.max((tree - &dense).amax() / scale);
+                let inverse = multibody
+                    .augmented_mass_inverse()
+                    .expect("the hand's mass matrix factorizes along its tree");
+                worst_inverse = worst_inverse.max((inverse * &b - &dense).amax() / scale);
                 checked += 1;
             }
         }
     }
-    println!("{checked} solves, worst relative difference {worst:.2e}");
+    println!(
+        "{checked} solves, worst relative difference {worst:.2e} (tree), {worst_inverse:.2e} (inverse)"
+    );
     assert!(checked >= 24, "the hand has a multibody with DoFs");
     assert!(worst < 1e-3, "tree solve and LU differ by {worst:.2e}");
+    assert!(
+        worst_inverse < 1e-3,
+        "dense inverse and LU differ by {worst_inverse:.2e}"
+    );
 }
