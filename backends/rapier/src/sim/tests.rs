@@ -125,7 +125,8 @@ fn servo_damping_is_implicit_and_an_explicit_one_diverges() {
 /// tree-sparse `LᵀDL` factorization; it must agree with a dense LU of the same matrix
 /// (`inv_augmented_mass()`, built on demand), on the 24-DoF hand while its fingers sweep and
 /// touch the cube, and refuse a right-hand side of the wrong size. The dense inverse built with
-/// that factorization (constraint rows take `M⁻¹·J` from it) must agree too.
+/// that factorization (constraint rows take `M⁻¹·J` from it) must agree too, and so must the
+/// tree elimination of the (non-symmetric) Coriolis-augmented matrix of the free accelerations.
 #[test]
 fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
     use inhand_assets::scenes::{hand_scene, HandSceneConfig};
@@ -142,6 +143,7 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
     };
     let mut worst = 0.0f32;
     let mut worst_inverse = 0.0f32;
+    let mut worst_coriolis = 0.0f32;
     let mut checked = 0;
     for step in 0..60 {
         let phase = step as f64 * 0.1;
@@ -176,17 +178,30 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
                     .augmented_mass_inverse()
                     .expect("the hand's mass matrix factorizes along its tree");
                 worst_inverse = worst_inverse.max((inverse * &b - &dense).amax() / scale);
+
+                let coriolis = multibody.coriolis_augmented_mass().into_owned();
+                assert!(coriolis.nrows() == n, "factorized");
+                let mut tree = b.clone();
+                assert!(multibody.solve_coriolis_augmented_mass_mut(&mut tree));
+                let dense = coriolis.lu().solve(&b).expect("invertible");
+                let scale = dense.amax().max(1e-6);
+                worst_coriolis = worst_coriolis.max((tree - &dense).amax() / scale);
                 checked += 1;
             }
         }
     }
     println!(
-        "{checked} solves, worst relative difference {worst:.2e} (tree), {worst_inverse:.2e} (inverse)"
+        "{checked} solves, worst relative difference {worst:.2e} (tree), {worst_inverse:.2e} \
+         (inverse), {worst_coriolis:.2e} (Coriolis-augmented)"
     );
     assert!(checked >= 24, "the hand has a multibody with DoFs");
     assert!(worst < 1e-3, "tree solve and LU differ by {worst:.2e}");
     assert!(
         worst_inverse < 1e-3,
         "dense inverse and LU differ by {worst_inverse:.2e}"
+    );
+    assert!(
+        worst_coriolis < 1e-3,
+        "Coriolis-augmented tree solve and LU differ by {worst_coriolis:.2e}"
     );
 }
