@@ -171,6 +171,10 @@ impl WorkerPool {
 
     /// `f` applied to every item on the pool's threads, results in item order.
     pub fn map<T: Send, R: Send>(&mut self, items: Vec<T>, f: impl Fn(T) -> R + Sync) -> Vec<R> {
+        if self.workers.is_empty() {
+            // One thread (the common training setting here): no slots to hand items across.
+            return items.into_iter().map(f).collect();
+        }
         let len = items.len();
         let inputs: Vec<Mutex<Option<T>>> =
             items.into_iter().map(|t| Mutex::new(Some(t))).collect();
