@@ -78,6 +78,10 @@ pub struct Config {
     pub adaptive_lr_bounds: [f64; 2],
     /// Floor of the state-independent log-std, applied after every optimizer step.
     pub min_log_std: Option<f32>,
+    /// Ceiling of the state-independent log-std, applied the same way: a fine-tuning stage
+    /// can lower the exploration noise at once, where the KL-adaptive rate would move log-std
+    /// by ≈ lr per Adam step (≈ 3e-4 per update at the rates trained hand policies adapt to).
+    pub max_log_std: Option<f32>,
     /// DAgger: the student's observation space (`None` = same as the teacher's).
     pub student_space: Option<String>,
     pub student_network: NetworkKind,
@@ -131,6 +135,7 @@ impl Default for Config {
             kl_target: 0.0,
             adaptive_lr_bounds: [1e-6, 1e-2],
             min_log_std: None,
+            max_log_std: None,
             student_space: None,
             student_network: NetworkKind::Mlp,
             student_lr: 3e-4,
@@ -297,6 +302,7 @@ impl Config {
             rollout_steps: Some(1),
             student_space: Some(String::new()),
             min_log_std: Some(0.0),
+            max_log_std: Some(0.0),
             ..Self::default()
         };
         serde_json::to_value(full).unwrap_or(serde_json::Value::Null)
@@ -422,6 +428,22 @@ impl Config {
                 self.min_log_std, LOG_STD_RANGE.0, LOG_STD_RANGE.1
             ));
         }
+        if self
+            .max_log_std
+            .is_some_and(|v| !(LOG_STD_RANGE.0..=LOG_STD_RANGE.1).contains(&v))
+        {
+            return bad(format!(
+                "max_log_std = {:?} must lie in [{}, {}]",
+                self.max_log_std, LOG_STD_RANGE.0, LOG_STD_RANGE.1
+            ));
+        }
+        if let (Some(floor), Some(ceiling)) = (self.min_log_std, self.max_log_std) {
+            if floor > ceiling {
+                return bad(format!(
+                    "min_log_std = {floor} is above max_log_std = {ceiling}"
+                ));
+            }
+        }
         if !(self.kl_target.is_finite() && self.kl_target >= 0.0) {
             return bad(format!(
                 "kl_target = {} must be ≥ 0 (0 = fixed learning rates)",
@@ -450,7 +472,7 @@ pub const MAX_NUM_ENVS: usize = 65_536;
 pub const MAX_THREADS: usize = 1024;
 /// Widest layer a config may ask for.
 pub const MAX_LAYER_WIDTH: usize = 16_384;
-/// Range of `init_log_std` and `min_log_std` (σ from 2e-9 to 7.4 on actions in [-1, 1]).
+/// Range of `init_log_std`, `min_log_std` and `max_log_std` (σ from 2e-9 to 7.4 on actions in [-1, 1]).
 pub const LOG_STD_RANGE: (f32, f32) = (-20.0, 2.0);
 
 #[cfg(test)]
@@ -514,6 +536,9 @@ mod tests {
         assert!(err(&["total_env_steps=0"]).contains("total_env_steps = 0"));
         assert!(err(&["adam_beta1=1.5"]).contains("adam_beta1"));
         assert!(err(&["init_log_std=1e30"]).contains("init_log_std"));
+        assert!(err(&["max_log_std=5.0"]).contains("max_log_std"));
+        let crossed = err(&["min_log_std=-1.0", "max_log_std=-2.0"]);
+        assert!(crossed.contains("is above max_log_std"), "{crossed}");
         assert!(err(&["actor_lr=-1"]).contains("actor_lr"));
         let dir = std::env::temp_dir().join(format!("inhand-config-inf-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();

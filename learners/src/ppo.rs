@@ -143,6 +143,32 @@ impl Ppo {
         })
     }
 
+    /// Holds the state-independent log-std within `min_log_std..=max_log_std` (after every
+    /// optimizer step, and once after weights are loaded so a warm start acts within them).
+    pub fn clamp_log_std(&mut self) -> Result<()> {
+        if self.cfg.min_log_std.is_some() || self.cfg.max_log_std.is_some() {
+            let floor = self.cfg.min_log_std.unwrap_or(f32::MIN);
+            let ceiling = self.cfg.max_log_std.unwrap_or(f32::MAX);
+            self.optim.clamp_parameter(LOG_STD_PARAM, floor, ceiling)?;
+        }
+        Ok(())
+    }
+
+    /// Starts a KL-adaptive run at the actor learning rate another run had adapted to
+    /// (`source_actor_lr · source_scale`, within `adaptive_lr_bounds`). A trained network's
+    /// policy moves far more per Adam step than a fresh one's (measured on the 30 Hz cube
+    /// teacher: 1e-5 gives an approx. KL of 0.011 per update where a fresh network gives 3e-5),
+    /// so a warm start at scale 1 would leave the trust region by orders of magnitude in its
+    /// first update. Fixed learning rates (`kl_target = 0`) are left as configured.
+    pub fn adopt_adapted_lr(&mut self, source_actor_lr: f64, source_scale: f64) {
+        if self.cfg.kl_target <= 0.0 || !(source_actor_lr * source_scale).is_finite() {
+            return;
+        }
+        let [lo, hi] = self.cfg.adaptive_lr_bounds;
+        let actor_lr = (source_actor_lr * source_scale).clamp(lo, hi);
+        self.lr_scale = actor_lr / self.cfg.actor_lr;
+    }
+
     /// The sampling stream (saved in checkpoints so a resumed run continues it).
     pub fn rng(&self) -> &ChaCha8Rng {
         &self.rng
@@ -277,9 +303,7 @@ impl Ppo {
                 self.optim.groups[0].lr = self.cfg.actor_lr * frac * self.lr_scale;
                 self.optim.groups[1].lr = self.cfg.critic_lr * frac * self.lr_scale;
                 let s = self.minibatch_step(mb)?;
-                if let Some(floor) = self.cfg.min_log_std {
-                    self.optim.clamp_parameter(LOG_STD_PARAM, floor, f32::MAX)?;
-                }
+                self.clamp_log_std()?;
                 self.adapt_lr(s.approx_kl);
                 sum.sigma += s.sigma;
                 sum.policy_loss += s.policy_loss;
@@ -492,4 +516,37 @@ pub fn ppo_loss(out: &PolicyOut, cfg: &Config, b: &Batch) -> Result<PpoLoss> {
         log_ratio,
         sigma,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use inhand_tasks::pendulum::PendulumVecEnv;
+
+    fn ppo(overrides: &[&str]) -> Ppo {
+        let cfg = Config::default()
+            .with_overrides(&[&["num_envs=2", "hidden=[8]"], overrides].concat())
+            .expect("valid test config");
+        let env = PendulumVecEnv::new(2, 0).expect("pendulum");
+        Ppo::new(cfg, env.spec(), &Device::Cpu).expect("ppo")
+    }
+
+    #[test]
+    fn a_warm_start_adopts_the_adapted_learning_rate_within_the_bounds() {
+        let mut adaptive = ppo(&[
+            "kl_target=0.016",
+            "actor_lr=1e-3",
+            "adaptive_lr_bounds=[1e-6, 1e-2]",
+        ]);
+        // The source ran at 3e-4 and had adapted down to ×0.02: 6e-6.
+        adaptive.adopt_adapted_lr(3e-4, 0.02);
+        assert!((adaptive.cfg.actor_lr * adaptive.lr_scale - 6e-6).abs() < 1e-12);
+        adaptive.adopt_adapted_lr(3e-4, 1e-6);
+        assert!((adaptive.cfg.actor_lr * adaptive.lr_scale - 1e-6).abs() < 1e-12);
+        adaptive.adopt_adapted_lr(3e-4, f64::NAN);
+        assert!((adaptive.cfg.actor_lr * adaptive.lr_scale - 1e-6).abs() < 1e-12);
+        let mut fixed = ppo(&["kl_target=0.0"]);
+        fixed.adopt_adapted_lr(3e-4, 0.02);
+        assert_eq!(fixed.lr_scale, 1.0);
+    }
 }

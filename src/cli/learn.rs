@@ -75,7 +75,8 @@ pub struct TrainArgs {
     pub final_eval_episodes: usize,
     /// Start a new run from this checkpoint's weights and observation/value normalizers (a
     /// checkpoint or run directory of the same network and observation space, e.g. a cube-stage
-    /// teacher to fine-tune on more objects). Optimizer, counters and curricula start fresh.
+    /// teacher to fine-tune on more objects). Optimizer, counters and curricula start fresh; a
+    /// KL-adaptive run starts at the learning rate the source had adapted to.
     #[arg(long, conflicts_with = "resume")]
     pub init_from: Option<PathBuf>,
 }
@@ -440,8 +441,16 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         let meta = load_weights(&ckpt, &mut ppo.agent)
             .with_context(|| format!("--init-from {}", ckpt.display()))?;
         ppo.optim.sync_from_vars()?;
+        ppo.clamp_log_std()?;
         ppo.value_norm = meta.value_norm.clone();
-        log::info!("starting from the weights of {}", ckpt.display());
+        if let Some(scale) = meta.lr_scale {
+            ppo.adopt_adapted_lr(meta.config.actor_lr, scale);
+        }
+        log::info!(
+            "starting from the weights of {} (actor learning rate {:.2e})",
+            ckpt.display(),
+            ppo.cfg.actor_lr * ppo.lr_scale
+        );
     }
     log::info!(
         "training on `{}` ({}), {} envs, run dir {}",
