@@ -11,17 +11,14 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use inhand_assets::scenes::ObjectSpec;
-use inhand_core::env::{
-    check_reset_mask, EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv,
-};
+use inhand_core::env::{EnvSpec, EpisodeRecord, ObservationSpace};
 use inhand_core::simulator::SimulatorFactory;
 
 use crate::config::{TaskConfig, TaskKind};
 use crate::control::sanitize_actions;
-use crate::curriculum::{CurriculumStep, GravityCurriculum};
+use crate::curriculum::GravityCurriculum;
 use crate::error::TaskError;
 use crate::goal_curriculum::{GoalCurriculum, GoalCurriculumState};
-use crate::goals::GoalDistribution;
 use crate::instance::{
     Instance, ObjectInfo, SharedTask, StepOutcome, FULL_OBS_DIM, REDUCED_OBS_DIM,
 };
@@ -31,12 +28,14 @@ use crate::scene_setup::task_scene;
 use crate::state_bank::{BankState, StateBank};
 use crate::worker_pool::WorkerPool;
 
+mod interface;
+
 /// Name of the full (teacher) observation space.
 pub const FULL_SPACE: &str = "full";
 /// Name of the reduced (student) observation space.
 pub const REDUCED_SPACE: &str = "reduced";
 /// Name of the vision space (`inhand::points_env::PointsEnv`): joint positions and the previous
-/// action as a vector, the cameras' voxel cloud through [`VecEnv::voxel_clouds`].
+/// action as a vector, the cameras' voxel cloud through [`inhand_core::env::VecEnv::voxel_clouds`].
 pub const POINTS_SPACE: &str = "points";
 
 /// Counters over the life of an environment.
@@ -597,141 +596,4 @@ pub(crate) fn unique_labels(objects: &[ObjectSpec]) -> Vec<String> {
             }
         })
         .collect()
-}
-
-impl VecEnv for HandVecEnv {
-    fn spec(&self) -> &EnvSpec {
-        &self.spec
-    }
-
-    fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
-        self.reset_with_seed(seed).map_err(EnvError::from)
-    }
-
-    fn reset_masked(&mut self, seed: u64, mask: &[bool]) -> Result<(), EnvError> {
-        check_reset_mask(mask, self.instances.len())?;
-        self.reset_masked_with_seed(seed, mask)
-            .map_err(EnvError::from)
-    }
-
-    fn step(&mut self, actions: &[f32]) -> Result<(), EnvError> {
-        let n = self.instances.len();
-        if actions.len() != n * NUM_ACTIONS {
-            return Err(EnvError::ActionSize {
-                got: actions.len(),
-                expected: n * NUM_ACTIONS,
-                num_envs: n,
-                action_dim: NUM_ACTIONS,
-            });
-        }
-        self.step_actions(actions).map_err(EnvError::from)
-    }
-
-    fn observations(&self, space: usize) -> &[f32] {
-        self.obs.get(space).map_or(&[], Vec::as_slice)
-    }
-
-    fn final_observations(&self, space: usize) -> &[f32] {
-        self.final_obs.get(space).map_or(&[], Vec::as_slice)
-    }
-
-    fn rewards(&self) -> &[f32] {
-        &self.rewards
-    }
-
-    fn terminated(&self) -> &[bool] {
-        &self.terminated
-    }
-
-    fn truncated(&self) -> &[bool] {
-        &self.truncated
-    }
-
-    fn take_finished_episodes(&mut self) -> Vec<EpisodeRecord> {
-        std::mem::take(&mut self.finished)
-    }
-
-    fn iteration_metric_names(&self) -> Vec<String> {
-        ITERATION_METRICS.iter().map(|s| s.to_string()).collect()
-    }
-
-    /// Runs the gravity curriculum (Algorithm 1) once per update. Its evaluation success `w`
-    /// is the success rate of the training episodes that ended since its last evaluation (the
-    /// paper runs a separate evaluation; the training episodes are the same policy with
-    /// exploration noise, so `w` is a slight underestimate).
-    fn end_iteration(&mut self) -> Result<Vec<f64>, EnvError> {
-        let mut new_gravity = None;
-        if let Some(g) = self.gravity_curriculum.as_mut() {
-            if g.end_iteration() == CurriculumStep::Evaluate {
-                let (wins, all) = std::mem::take(&mut self.gravity_window);
-                let rate = if all == 0 {
-                    f64::NAN
-                } else {
-                    wins as f64 / all as f64
-                };
-                new_gravity = g.report_evaluation(rate);
-            }
-        }
-        if let Some(gz) = new_gravity {
-            log::info!("gravity curriculum: g_z = {gz} m/s²");
-            self.set_gravity_z(gz).map_err(EnvError::from)?;
-        }
-        let c = &self.shared.config;
-        let (level, rolling) = match &self.goal_curriculum {
-            Some(gc) => (f64::from(gc.state().level), gc.rolling_success()),
-            None => (f64::NAN, f64::NAN),
-        };
-        let relative = c.goals.distribution != GoalDistribution::Uniform;
-        Ok(vec![
-            level,
-            if relative {
-                c.goals.max_angle_rad
-            } else {
-                f64::NAN
-            },
-            match c.goals.distribution {
-                GoalDistribution::PalmNormal => 0.0,
-                GoalDistribution::Tilted => c.goals.max_axis_tilt_rad,
-                GoalDistribution::Uniform => f64::NAN,
-            },
-            c.termination.success_threshold_rad,
-            rolling,
-            c.gravity_z_m_s2,
-            self.stats.falls as f64,
-            self.stats.instabilities as f64,
-            self.stats.nan_actions as f64,
-        ])
-    }
-
-    fn training_state(&self) -> serde_json::Value {
-        serde_json::json!({
-            "goal_curriculum": self.goal_curriculum.as_ref().map(|c| c.state()),
-            "gravity_curriculum": self.gravity_curriculum,
-        })
-    }
-
-    fn restore_training_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
-        let bad = |what: &str, e: String| EnvError::Setup(format!("saved {what} state: {e}"));
-        if let (Some(c), Some(saved)) = (
-            self.goal_curriculum.as_mut(),
-            state.get("goal_curriculum").filter(|v| !v.is_null()),
-        ) {
-            let saved: GoalCurriculumState = serde_json::from_value(saved.clone())
-                .map_err(|e| bad("goal curriculum", e.to_string()))?;
-            c.restore(saved)
-                .map_err(|e| bad("goal curriculum", e.to_string()))?;
-            let s = c.state().clone();
-            apply_goal_level(&mut self.shared.config, &s);
-        }
-        if let Some(saved) = state.get("gravity_curriculum").filter(|v| !v.is_null()) {
-            if self.gravity_curriculum.is_some() {
-                let g: GravityCurriculum = serde_json::from_value(saved.clone())
-                    .map_err(|e| bad("gravity curriculum", e.to_string()))?;
-                let gz = g.gravity_z_m_s2();
-                self.gravity_curriculum = Some(g);
-                self.set_gravity_z(gz).map_err(EnvError::from)?;
-            }
-        }
-        Ok(())
-    }
 }
