@@ -32,7 +32,7 @@ enum Command {
     /// Train a teacher with PPO (progress bar, metrics.csv, checkpoints, learning_curve.png).
     Train(cli::learn::TrainArgs),
     /// Distil a teacher checkpoint into a student with online DAgger.
-    Distill(cli::learn::DistillArgs),
+    Distill(cli::distill::DistillArgs),
     /// Evaluate a checkpoint (mean actions) or a random baseline: success mean ± std over seeds,
     /// overall and per object (CSV), at one or more success thresholds.
     Eval(cli::eval::EvalArgs),
@@ -58,7 +58,7 @@ fn main() -> anyhow::Result<()> {
         Command::BenchEnv(args) => cli::tasks::bench_env(args),
         Command::BenchTable(args) => cli::bench_table::bench_table(args),
         Command::Train(args) => cli::learn::train(args),
-        Command::Distill(args) => cli::learn::distill(args),
+        Command::Distill(args) => cli::distill::distill(args),
         Command::Eval(args) => cli::eval::eval(args),
         Command::Plot(args) => cli::learn::plot(args),
         Command::Render(args) => cli::render::render(args),

@@ -1,18 +1,16 @@
-//! Learning subcommands: `train` (PPO teacher) and `distill` (DAgger student); `eval` is in
-//! `cli/eval.rs`.
+//! `inhand train` (PPO teacher) and the run machinery it shares with `distill`
+//! (`cli/distill.rs`): run directories, resolved configs, resume; `eval` is in `cli/eval.rs`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
 use inhand::points_env::PointsEnv;
-use inhand_learners::checkpoint::{
-    self, load_agent, load_optimizer, load_weights, read_meta, CheckpointMeta,
-};
+use inhand_learners::checkpoint::{self, load_optimizer, load_weights, read_meta, CheckpointMeta};
 use inhand_learners::config::{read_config_file, TASK_TABLE};
 use inhand_learners::run_dir::{RunDir, RunMode};
 use inhand_learners::runner::{run, RunOutput};
-use inhand_learners::{Config, Dagger, Ppo, VisionDagger};
+use inhand_learners::{Config, Ppo};
 use inhand_tasks::TaskConfig;
 use inhand_tasks::POINTS_SPACE;
 
@@ -79,15 +77,6 @@ pub struct TrainArgs {
     /// KL-adaptive run starts at the learning rate the source had adapted to.
     #[arg(long, conflicts_with = "resume")]
     pub init_from: Option<PathBuf>,
-}
-
-#[derive(Args, Clone, Debug)]
-pub struct DistillArgs {
-    /// Teacher checkpoint (a checkpoint directory or a run directory).
-    #[arg(long)]
-    pub teacher: PathBuf,
-    #[command(flatten)]
-    pub run: RunArgs,
 }
 
 /// The task of a run when `--task` is not given.
@@ -177,10 +166,10 @@ pub fn resolve_task_config(
 }
 
 /// What a run is: its task and backend (see [`run_identity`]) and its directory.
-struct RunTarget {
-    task: String,
-    backend: String,
-    dir: PathBuf,
+pub(super) struct RunTarget {
+    pub(super) task: String,
+    pub(super) backend: String,
+    pub(super) dir: PathBuf,
 }
 
 /// Learner and task settings of a run. A resumed run continues with its checkpoint's settings
@@ -299,7 +288,10 @@ fn write_run_config(
 
 /// Locks the run directory (`--out`, or `runs/KIND-TASK-BACKEND`) and reads the checkpoint a
 /// `--resume` continues: task and backend of a resumed run are its own.
-fn open_run(args: &RunArgs, kind: &str) -> anyhow::Result<(RunTarget, RunDir, Option<Resumed>)> {
+pub(super) fn open_run(
+    args: &RunArgs,
+    kind: &str,
+) -> anyhow::Result<(RunTarget, RunDir, Option<Resumed>)> {
     let dir = match &args.out {
         Some(dir) => dir.clone(),
         None => {
@@ -326,9 +318,9 @@ fn open_run(args: &RunArgs, kind: &str) -> anyhow::Result<(RunTarget, RunDir, Op
 }
 
 /// The checkpoint a `--resume` continues.
-struct Resumed {
-    ckpt: PathBuf,
-    meta: CheckpointMeta,
+pub(super) struct Resumed {
+    pub(super) ckpt: PathBuf,
+    pub(super) meta: CheckpointMeta,
 }
 
 /// What a run starts from: learner and task settings, device, environment.
@@ -340,7 +332,7 @@ type PreparedRun = (
 );
 
 /// Settings, recorded `run_config.json`, device and environment of a run.
-fn prepare_run(
+pub(super) fn prepare_run(
     args: &RunArgs,
     target: &RunTarget,
     resumed: Option<&CheckpointMeta>,
@@ -387,12 +379,12 @@ fn prepare_run(
 }
 
 /// Whether the run's student reads the vision space.
-fn reads_points(cfg: &Config) -> bool {
+pub(super) fn reads_points(cfg: &Config) -> bool {
     cfg.student_space.as_deref() == Some(POINTS_SPACE)
 }
 
 /// Where a run writes, with what its checkpoints record.
-fn run_output(
+pub(super) fn run_output(
     args: &RunArgs,
     target: &RunTarget,
     task_config: &Option<TaskConfig>,
@@ -484,125 +476,6 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
             cfg.num_envs.min(16),
         )?;
     }
-    Ok(())
-}
-
-/// Refuses a run directory that holds the teacher (its checkpoints would be overwritten).
-fn check_not_teacher_dir(out: &Path, teacher: &Path) -> anyhow::Result<()> {
-    let (Ok(out), Ok(teacher)) = (out.canonicalize(), teacher.canonicalize()) else {
-        return Ok(());
-    };
-    if teacher.starts_with(&out) {
-        anyhow::bail!(
-            "--out {} holds the teacher {}: the student's checkpoints would replace it; choose another --out",
-            out.display(),
-            teacher.display()
-        );
-    }
-    Ok(())
-}
-
-/// `inhand distill`: DAgger student from a teacher checkpoint.
-pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
-    let a = &args.run;
-    let teacher_path = checkpoint::resolve(&args.teacher)?;
-    if let Some(out) = &a.out {
-        check_not_teacher_dir(out, &teacher_path)?;
-    }
-    let (target, _lock, resumed) = open_run(a, "distill")?;
-    let meta = resumed.as_ref().map(|r| &r.meta);
-    let teacher_meta = read_meta(&teacher_path)?;
-    // A student learns its teacher's task unless told otherwise: start from its settings, on
-    // the curriculum's target directly (a teacher that finished its curriculum shows the way).
-    let mut teacher_task = teacher_meta.task_config.clone();
-    if let Some(map) = teacher_task.as_object_mut() {
-        map.insert("goal_curriculum".into(), serde_json::Value::Null);
-    }
-    let (cfg, task_config, device, mut env) = prepare_run(a, &target, meta, Some(&teacher_task))?;
-    let (teacher, _) = load_agent(&teacher_path, env.spec(), &device)?;
-    if reads_points(&cfg) {
-        return distill_vision(
-            a,
-            &target,
-            resumed,
-            cfg,
-            &task_config,
-            env,
-            teacher,
-            teacher_path,
-        );
-    }
-    let mut dagger = Dagger::new(cfg.clone(), env.spec(), teacher, &device)?;
-    dagger.teacher_path = Some(teacher_path);
-    if let Some(Resumed { ckpt, meta }) = &resumed {
-        load_weights(ckpt, &mut dagger.student)?;
-        load_optimizer(ckpt, &mut dagger.optim, meta.optimizer_steps)?;
-        dagger.counters = meta.counters;
-        dagger.set_rng(meta.rng.restore());
-        env.restore_training_state(&meta.env_state)?;
-        env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
-    }
-    let out = run_output(a, &target, &task_config)?;
-    let summary = run(&mut dagger, env.as_mut(), &out)?;
-    println!(
-        "distilled {} updates, {} env steps in {:.1} s; checkpoint {}",
-        summary.counters.updates,
-        summary.counters.env_steps,
-        summary.wall_s,
-        summary
-            .last_checkpoint
-            .map(|p| p.display().to_string())
-            .unwrap_or_default()
-    );
-    Ok(())
-}
-
-/// `inhand distill --set student_space="points"`: the vision student (Sparse3D-IMPALA-Net).
-#[allow(clippy::too_many_arguments)] // the pieces `distill` already built
-fn distill_vision(
-    args: &RunArgs,
-    target: &RunTarget,
-    resumed: Option<Resumed>,
-    cfg: Config,
-    task_config: &Option<TaskConfig>,
-    mut env: Box<dyn inhand::core::env::VecEnv>,
-    teacher: inhand_learners::agent::Agent,
-    teacher_path: PathBuf,
-) -> anyhow::Result<()> {
-    let mut dagger = VisionDagger::new(cfg.clone(), env.spec(), teacher)?;
-    dagger.teacher_path = Some(teacher_path);
-    if let Some(Resumed { ckpt, meta }) = &resumed {
-        dagger
-            .resume_from(ckpt, meta)
-            .with_context(|| format!("--resume from {}", ckpt.display()))?;
-        env.restore_training_state(&meta.env_state)?;
-        env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
-    }
-    log::info!(
-        "distilling a vision student ({} parameters) on `{}` ({}), {} envs",
-        dagger.student.config().parameter_count(),
-        target.task,
-        target.backend,
-        cfg.num_envs
-    );
-    let out = run_output(args, target, task_config)?;
-    let summary = run(&mut dagger, env.as_mut(), &out)?;
-    let steps = summary.counters.env_steps - summary.start_env_steps;
-    let t = dagger.timing;
-    println!(
-        "distilled {} updates, {} env steps in {:.1} s ({:.1} env steps/s: environment and cameras {:.1} s, acting {:.1} s, updates {:.1} s); checkpoint {}",
-        summary.counters.updates,
-        summary.counters.env_steps,
-        summary.wall_s,
-        steps as f64 / summary.wall_s.max(1e-9),
-        t.env_s,
-        t.act_s,
-        t.update_s,
-        summary
-            .last_checkpoint
-            .map(|p| p.display().to_string())
-            .unwrap_or_default()
-    );
     Ok(())
 }
 

@@ -1,6 +1,7 @@
 //! Subcommands of the `inhand` binary.
 
 pub mod bench_table;
+pub mod distill;
 pub mod envs;
 pub mod eval;
 pub mod eval_vision;
