@@ -205,3 +205,93 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
         "Coriolis-augmented tree solve and LU differ by {worst_coriolis:.2e}"
     );
 }
+
+/// The patches rewrite how the multibody mass matrix is assembled (on each link's DoF support,
+/// one triangle, block-diagonal inertia products): its off-diagonal entries must still be
+/// `Σ_links Jᵀ·diag(m, I)·J` from the public body Jacobians and world inertias, computed here
+/// in f64 (the diagonal also holds armature and implicit damping, so it may only be larger).
+#[test]
+fn the_mass_matrix_is_the_sum_of_the_links_jacobian_quadratic_forms() {
+    use inhand_assets::scenes::{hand_scene, HandSceneConfig};
+    use rapier3d::na::{DMatrix, Matrix6};
+    let mut scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
+    // One physics step per `step()`: the matrix read after it is the one of the state before.
+    scene.options.substeps = 1;
+    let mut sim = RapierSimulator::new(&scene).expect("hand builds");
+    let ranges = sim.layout().actuator_target_ranges_rad.clone();
+    let (mut checked, mut worst, mut worst_diagonal) = (0, 0.0f64, 0.0f64);
+    for step in 0..80 {
+        let phase = step as f64 * 0.05;
+        let targets: Vec<f64> = ranges
+            .iter()
+            .enumerate()
+            .map(|(a, [lo, hi])| lo + (hi - lo) * 0.5 * (1.0 + (phase + a as f64).sin()))
+            .collect();
+        sim.set_actuator_targets(&targets).expect("targets");
+        let references: Vec<DMatrix<f64>> = if step % 20 == 19 {
+            sim.world
+                .multibody_joints
+                .multibodies()
+                .map(|multibody| {
+                    let n = multibody.ndofs();
+                    let mut reference = DMatrix::<f64>::zeros(n, n);
+                    for (id, link) in multibody.links().enumerate() {
+                        let props = sim.world.bodies[link.rigid_body_handle()].mass_properties();
+                        let (mass, inertia) =
+                            (props.effective_mass(), props.effective_angular_inertia());
+                        let mut spatial = Matrix6::<f64>::zeros();
+                        for (k, m) in [mass.x, mass.y, mass.z].into_iter().enumerate() {
+                            spatial[(k, k)] = f64::from(m);
+                        }
+                        let rows = [
+                            [inertia.m11, inertia.m12, inertia.m13],
+                            [inertia.m12, inertia.m22, inertia.m23],
+                            [inertia.m13, inertia.m23, inertia.m33],
+                        ];
+                        for (r, row) in rows.iter().enumerate() {
+                            for (c, value) in row.iter().enumerate() {
+                                spatial[(3 + r, 3 + c)] = f64::from(*value);
+                            }
+                        }
+                        let jacobian = multibody.body_jacobian(id).map(f64::from);
+                        reference += jacobian.transpose() * spatial * &jacobian;
+                    }
+                    reference
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        sim.step().expect("stable");
+        for (multibody, reference) in sim.world.multibody_joints.multibodies().zip(&references) {
+            let lu = multibody.inv_augmented_mass();
+            let mut matrix = (lu.l() * lu.u()).map(f64::from);
+            lu.p().inv_permute_rows(&mut matrix);
+            let scale = reference.amax();
+            for r in 0..reference.nrows() {
+                for c in 0..reference.ncols() {
+                    let difference = (matrix[(r, c)] - reference[(r, c)]) / scale;
+                    if r == c {
+                        worst_diagonal = worst_diagonal.min(difference);
+                    } else {
+                        worst = worst.max(difference.abs());
+                    }
+                }
+            }
+            checked += 1;
+        }
+    }
+    println!(
+        "{checked} mass matrices, worst off-diagonal difference {worst:.2e} of the largest entry"
+    );
+    assert!(checked >= 4, "the hand has a multibody with DoFs");
+    assert!(
+        worst < 1e-4,
+        "off-diagonal entries differ from Σ JᵀMJ by {worst:.2e}"
+    );
+    assert!(
+        worst_diagonal > -1e-4,
+        "a diagonal entry is below Σ JᵀMJ by {:.2e}",
+        -worst_diagonal
+    );
+}
