@@ -121,6 +121,15 @@ fn servo_damping_is_implicit_and_an_explicit_one_diverges() {
     assert!(matches!(run(&explicit), Err(SimError::Unstable { .. })));
 }
 
+/// Actuator targets of a sine sweep through each range, phase-shifted per actuator.
+fn sweep_targets(ranges: &[[f64; 2]], phase: f64) -> Vec<f64> {
+    ranges
+        .iter()
+        .enumerate()
+        .map(|(a, [lo, hi])| lo + (hi - lo) * 0.5 * (1.0 + (phase + a as f64).sin()))
+        .collect()
+}
+
 /// The patched rapier3d (patches/rapier3d-0.36.1) solves with the multibody mass matrix through a
 /// tree-sparse `LᵀDL` factorization; it must agree with a dense LU of the same matrix
 /// (`inv_augmented_mass()`, built on demand), on the 24-DoF hand while its fingers sweep and
@@ -146,13 +155,8 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
     let mut worst_coriolis = 0.0f32;
     let mut checked = 0;
     for step in 0..60 {
-        let phase = step as f64 * 0.1;
-        let targets: Vec<f64> = ranges
-            .iter()
-            .enumerate()
-            .map(|(a, [lo, hi])| lo + (hi - lo) * 0.5 * (1.0 + (phase + a as f64).sin()))
-            .collect();
-        sim.set_actuator_targets(&targets).expect("targets");
+        sim.set_actuator_targets(&sweep_targets(&ranges, step as f64 * 0.1))
+            .expect("targets");
         sim.step().expect("stable");
         if step % 10 != 9 {
             continue;
@@ -221,13 +225,8 @@ fn the_mass_matrix_is_the_sum_of_the_links_jacobian_quadratic_forms() {
     let ranges = sim.layout().actuator_target_ranges_rad.clone();
     let (mut checked, mut worst, mut worst_diagonal) = (0, 0.0f64, 0.0f64);
     for step in 0..80 {
-        let phase = step as f64 * 0.05;
-        let targets: Vec<f64> = ranges
-            .iter()
-            .enumerate()
-            .map(|(a, [lo, hi])| lo + (hi - lo) * 0.5 * (1.0 + (phase + a as f64).sin()))
-            .collect();
-        sim.set_actuator_targets(&targets).expect("targets");
+        sim.set_actuator_targets(&sweep_targets(&ranges, step as f64 * 0.05))
+            .expect("targets");
         let references: Vec<DMatrix<f64>> = if step % 20 == 19 {
             sim.world
                 .multibody_joints
