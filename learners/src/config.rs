@@ -419,23 +419,16 @@ impl Config {
                 self.init_log_std, LOG_STD_RANGE.0, LOG_STD_RANGE.1
             ));
         }
-        if self
-            .min_log_std
-            .is_some_and(|v| !(LOG_STD_RANGE.0..=LOG_STD_RANGE.1).contains(&v))
-        {
-            return bad(format!(
-                "min_log_std = {:?} must lie in [{}, {}]",
-                self.min_log_std, LOG_STD_RANGE.0, LOG_STD_RANGE.1
-            ));
-        }
-        if self
-            .max_log_std
-            .is_some_and(|v| !(LOG_STD_RANGE.0..=LOG_STD_RANGE.1).contains(&v))
-        {
-            return bad(format!(
-                "max_log_std = {:?} must lie in [{}, {}]",
-                self.max_log_std, LOG_STD_RANGE.0, LOG_STD_RANGE.1
-            ));
+        for (key, bound) in [
+            ("min_log_std", self.min_log_std),
+            ("max_log_std", self.max_log_std),
+        ] {
+            if bound.is_some_and(|v| !(LOG_STD_RANGE.0..=LOG_STD_RANGE.1).contains(&v)) {
+                return bad(format!(
+                    "{key} = {bound:?} must lie in [{}, {}]",
+                    LOG_STD_RANGE.0, LOG_STD_RANGE.1
+                ));
+            }
         }
         if let (Some(floor), Some(ceiling)) = (self.min_log_std, self.max_log_std) {
             if floor > ceiling {

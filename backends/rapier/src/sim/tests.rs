@@ -217,7 +217,6 @@ fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
 #[test]
 fn the_mass_matrix_is_the_sum_of_the_links_jacobian_quadratic_forms() {
     use inhand_assets::scenes::{hand_scene, HandSceneConfig};
-    use rapier3d::na::{DMatrix, Matrix6};
     let mut scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
     // One physics step per `step()`: the matrix read after it is the one of the state before.
     scene.options.substeps = 1;
@@ -227,37 +226,8 @@ fn the_mass_matrix_is_the_sum_of_the_links_jacobian_quadratic_forms() {
     for step in 0..80 {
         sim.set_actuator_targets(&sweep_targets(&ranges, step as f64 * 0.05))
             .expect("targets");
-        let references: Vec<DMatrix<f64>> = if step % 20 == 19 {
-            sim.world
-                .multibody_joints
-                .multibodies()
-                .map(|multibody| {
-                    let n = multibody.ndofs();
-                    let mut reference = DMatrix::<f64>::zeros(n, n);
-                    for (id, link) in multibody.links().enumerate() {
-                        let props = sim.world.bodies[link.rigid_body_handle()].mass_properties();
-                        let (mass, inertia) =
-                            (props.effective_mass(), props.effective_angular_inertia());
-                        let mut spatial = Matrix6::<f64>::zeros();
-                        for (k, m) in [mass.x, mass.y, mass.z].into_iter().enumerate() {
-                            spatial[(k, k)] = f64::from(m);
-                        }
-                        let rows = [
-                            [inertia.m11, inertia.m12, inertia.m13],
-                            [inertia.m12, inertia.m22, inertia.m23],
-                            [inertia.m13, inertia.m23, inertia.m33],
-                        ];
-                        for (r, row) in rows.iter().enumerate() {
-                            for (c, value) in row.iter().enumerate() {
-                                spatial[(3 + r, 3 + c)] = f64::from(*value);
-                            }
-                        }
-                        let jacobian = multibody.body_jacobian(id).map(f64::from);
-                        reference += jacobian.transpose() * spatial * &jacobian;
-                    }
-                    reference
-                })
-                .collect()
+        let references = if step % 20 == 19 {
+            mass_matrix_references(&sim.world)
         } else {
             Vec::new()
         };
@@ -293,4 +263,39 @@ fn the_mass_matrix_is_the_sum_of_the_links_jacobian_quadratic_forms() {
         "a diagonal entry is below Σ JᵀMJ by {:.2e}",
         -worst_diagonal
     );
+}
+
+/// `Σ_links Jᵀ·diag(m, I)·J` of every multibody of `world` in f64, from the public body
+/// Jacobians and world-frame inertias.
+fn mass_matrix_references(world: &PhysicsWorld) -> Vec<rapier3d::na::DMatrix<f64>> {
+    use rapier3d::na::{DMatrix, Matrix6};
+    world
+        .multibody_joints
+        .multibodies()
+        .map(|multibody| {
+            let n = multibody.ndofs();
+            let mut reference = DMatrix::<f64>::zeros(n, n);
+            for (id, link) in multibody.links().enumerate() {
+                let props = world.bodies[link.rigid_body_handle()].mass_properties();
+                let (mass, inertia) = (props.effective_mass(), props.effective_angular_inertia());
+                let mut spatial = Matrix6::<f64>::zeros();
+                for (k, m) in [mass.x, mass.y, mass.z].into_iter().enumerate() {
+                    spatial[(k, k)] = f64::from(m);
+                }
+                let rows = [
+                    [inertia.m11, inertia.m12, inertia.m13],
+                    [inertia.m12, inertia.m22, inertia.m23],
+                    [inertia.m13, inertia.m23, inertia.m33],
+                ];
+                for (r, row) in rows.iter().enumerate() {
+                    for (c, value) in row.iter().enumerate() {
+                        spatial[(3 + r, 3 + c)] = f64::from(*value);
+                    }
+                }
+                let jacobian = multibody.body_jacobian(id).map(f64::from);
+                reference += jacobian.transpose() * spatial * &jacobian;
+            }
+            reference
+        })
+        .collect()
 }
