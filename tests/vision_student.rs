@@ -157,6 +157,40 @@ fn vision_dagger_lowers_the_kl_to_its_teacher() {
 }
 
 #[test]
+fn the_auxiliary_head_learns_the_teachers_observation() {
+    let mut env = PointsEnv::for_task("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
+    let device = inhand_learners::device::default_device().unwrap();
+    let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
+    let cfg = Config {
+        num_envs: 2,
+        rollout_steps: Some(16),
+        epochs: 1,
+        minibatches: 1,
+        student_space: Some(POINTS_SPACE.into()),
+        student_vision: small_net(),
+        student_lr: 3e-3,
+        student_aux_coef: 1.0,
+        init_log_std: -1.0,
+        threads: 2,
+        ..Config::default()
+    };
+    let mut dagger = VisionDagger::new(cfg, env.spec(), teacher).unwrap();
+    assert_eq!(dagger.student.config().aux_outputs, 154);
+    // Fitting one rollout: every update revisits the same 32 states, so both losses must fall
+    // (each update's errors are measured before its own step).
+    dagger.collect(&mut env).unwrap();
+    let losses: Vec<(f32, f32)> = (0..12).map(|_| dagger.update().unwrap()).collect();
+    let (kl0, aux0) = losses[0];
+    let (kl1, aux1) = losses[losses.len() - 1];
+    assert!(aux0.is_finite() && aux0 > 0.0, "{losses:?}");
+    assert!(
+        aux1 < 0.8 * aux0,
+        "aux error {aux0:.3} -> {aux1:.3}: {losses:?}"
+    );
+    assert!(kl1 < kl0, "KL {kl0:.3} -> {kl1:.3}: {losses:?}");
+}
+
+#[test]
 fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
     let dir = scratch("vision-student");
     let teacher = teacher_path();
@@ -174,6 +208,8 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
         "--quiet",
         "--set",
         "student_space=\"points\"",
+        "--set",
+        "student_aux_coef=1.0",
     ];
     args.extend_from_slice(SMALL);
     let text = ok(&dir, &args);
@@ -190,6 +226,8 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
         serde_json::json!([8, 16])
     );
     assert_eq!(config["space_name"], "points");
+    // The auxiliary head predicts the teacher's 154-float observation.
+    assert_eq!(config["vision"]["aux_outputs"], 154);
     assert_eq!(config["task_config"]["points"]["width_px"], 80);
 
     ok(
@@ -213,6 +251,22 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
         .map(|l| l.split(',').next().unwrap())
         .collect();
     assert_eq!(updates, ["1", "2", "3", "4"], "{metrics}");
+    let column = metrics
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|name| name == "aux_mse")
+        .unwrap_or_else(|| panic!("no aux_mse column: {metrics}"));
+    let aux_errors: Vec<f64> = metrics
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(column).unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        aux_errors.iter().all(|e| e.is_finite() && *e > 0.0),
+        "{metrics}"
+    );
 
     let text = ok(
         &dir,

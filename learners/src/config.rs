@@ -90,6 +90,10 @@ pub struct Config {
     pub student_state_dependent_std: bool,
     /// DAgger: act with the student's mean instead of sampling.
     pub student_deterministic: bool,
+    /// Vision DAgger: weight of an auxiliary loss, the mean squared error of a linear head on
+    /// the student's GRU output predicting the teacher's normalized observation (its privileged
+    /// state), added to KL(teacher ‖ student); 0 = off (the paper's loss alone).
+    pub student_aux_coef: f32,
     /// DAgger: Sparse3D-IMPALA-Net's sizes for a student on a point-cloud space
     /// (`student_space = "points"`); its input and action widths come from the environment.
     pub student_vision: SparseImpalaConfig,
@@ -141,6 +145,7 @@ impl Default for Config {
             student_lr: 3e-4,
             student_state_dependent_std: true,
             student_deterministic: false,
+            student_aux_coef: 0.0,
             student_vision: SparseImpalaConfig::default(),
             checkpoint_every: 50,
             threads: 0,
@@ -402,6 +407,7 @@ impl Config {
             ("value_coef", self.value_coef),
             ("entropy_coef", self.entropy_coef),
             ("max_grad_norm", self.max_grad_norm),
+            ("student_aux_coef", self.student_aux_coef),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("{key} = {v} must be finite and ≥ 0"));
@@ -530,6 +536,7 @@ mod tests {
         assert!(err(&["adam_beta1=1.5"]).contains("adam_beta1"));
         assert!(err(&["init_log_std=1e30"]).contains("init_log_std"));
         assert!(err(&["max_log_std=5.0"]).contains("max_log_std"));
+        assert!(err(&["student_aux_coef=-1.0"]).contains("student_aux_coef"));
         let crossed = err(&["min_log_std=-1.0", "max_log_std=-2.0"]);
         assert!(crossed.contains("is above max_log_std"), "{crossed}");
         assert!(err(&["actor_lr=-1"]).contains("actor_lr"));

@@ -5,6 +5,13 @@
 //! from the hidden state its environment had when the rollout began, zeroed at episode
 //! starts), exactly as [`crate::dagger::Dagger`] does for vector students.
 //!
+//! With `student_aux_coef > 0` the student also learns to predict, from its GRU output, the
+//! teacher's normalized observation of each visited state (a linear head of
+//! `aux_outputs = teacher's observation width`): a dense, direct signal for what the clouds
+//! must be read for (object pose, velocities), beside the KL that reaches the encoder only
+//! through the action head. `aux_mse` in `metrics.csv` is that error (≈ 1 for a head that has
+//! learned nothing, since the teacher's observations are normalized to unit variance).
+//!
 //! The rollout keeps every visited cloud (`rollout_steps × num_envs` of them; ≈ 7 000 voxels
 //! of 36 bytes each at the paper's settings), so memory grows with both.
 
@@ -57,6 +64,8 @@ pub struct VisionDagger {
     vectors: Vec<f32>,
     keep: Vec<f32>,
     targets: Vec<f32>,
+    /// The teacher's normalized observations, `[steps·envs × aux width]` (empty when off).
+    aux_targets: Vec<f32>,
     h0: Option<Tensor>,
     low: Vec<f32>,
     high: Vec<f32>,
@@ -78,10 +87,16 @@ impl VisionDagger {
         let space = cfg.student_space.clone().ok_or_else(|| {
             LearnError::Config("a vision student needs `student_space` (e.g. \"points\")".into())
         })?;
+        let mut vision = cfg.student_vision.clone();
+        vision.aux_outputs = if cfg.student_aux_coef > 0.0 {
+            teacher.obs_dim
+        } else {
+            0
+        };
         let student = VisionStudent::new(
             spec,
             &space,
-            cfg.student_vision.clone(),
+            vision,
             cfg.seed.wrapping_add(1),
             cfg.init_log_std,
         )?;
@@ -98,6 +113,7 @@ impl VisionDagger {
         let steps = cfg.rollout_steps_for(crate::config::NetworkKind::Gru);
         let envs = spec.num_envs;
         let (a, v) = (spec.action_dim, student.config().vector_dim);
+        let aux = student.config().aux_outputs;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(3);
         Ok(Self {
@@ -116,6 +132,7 @@ impl VisionDagger {
             vectors: vec![0.0; steps * envs * v],
             keep: vec![0.0; steps * envs],
             targets: vec![0.0; steps * envs * 2 * a],
+            aux_targets: vec![0.0; steps * envs * aux],
             h0: None,
             low: spec.action_low.clone(),
             high: spec.action_high.clone(),
@@ -182,6 +199,15 @@ impl VisionDagger {
             let s_out = self.student.act(env, &mut s_state)?;
             self.teacher.env_inputs(env, &t_state, &mut t_in);
             let t_out = self.teacher.act(&t_in, &mut t_state)?;
+            let aux = self.student.config().aux_outputs;
+            if aux > 0 {
+                // The first `aux` values of each teacher input row are its normalized observation.
+                let stride = self.teacher.input_dim();
+                for (i, row) in t_in.chunks_exact(stride).enumerate() {
+                    let at = (base + i) * aux;
+                    self.aux_targets[at..at + aux].copy_from_slice(&row[..aux]);
+                }
+            }
             label_and_act(
                 &mut self.targets[base * 2 * a..(base + n) * 2 * a],
                 (&t_out.mean, &t_out.log_std),
@@ -205,8 +231,9 @@ impl VisionDagger {
         Ok(finished)
     }
 
-    /// Epochs of KL(teacher ‖ student) over the latest rollout's sequences; the mean KL.
-    pub fn update(&mut self) -> Result<f32> {
+    /// Epochs of KL(teacher ‖ student) (+ the auxiliary loss) over the latest rollout's
+    /// sequences; the mean KL and the mean auxiliary error (NaN when off).
+    pub fn update(&mut self) -> Result<(f32, f32)> {
         let clock = std::time::Instant::now();
         let dev = Device::Cpu;
         let a = self.student.action_dim();
@@ -215,7 +242,8 @@ impl VisionDagger {
             .h0
             .clone()
             .ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
-        let (mut total, mut count) = (0.0f32, 0usize);
+        let aux = self.student.config().aux_outputs;
+        let (mut total, mut aux_total, mut count) = (0.0f32, 0.0f32, 0usize);
         self.optim.groups[0].lr =
             self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
         for _ in 0..self.cfg.epochs {
@@ -244,7 +272,7 @@ impl VisionDagger {
                 let targets =
                     Tensor::from_vec(gather(&self.targets, 2 * a, &mb.rows), (rows, 2 * a), &dev)?;
                 let (t_mean, t_log_std) = (targets.narrow(1, 0, a)?, targets.narrow(1, a, a)?);
-                let (out, _) = self.student.net.forward(
+                let (out, _, predicted) = self.student.net.forward(
                     &input,
                     Some(&vector),
                     *steps,
@@ -254,19 +282,34 @@ impl VisionDagger {
                 )?;
                 let kl =
                     distributions::kl(&t_mean, &t_log_std, &out.mean, &out.log_std)?.mean_all()?;
-                let grads = kl.backward()?;
+                let (loss, aux_error) = match predicted {
+                    Some(predicted) if aux > 0 => {
+                        let target = Tensor::from_vec(
+                            gather(&self.aux_targets, aux, &mb.rows),
+                            (rows, aux),
+                            &dev,
+                        )?;
+                        let mse = (predicted - target)?.sqr()?.mean_all()?;
+                        let loss = (&kl + (&mse * f64::from(self.cfg.student_aux_coef))?)?;
+                        (loss, Some(mse.to_scalar::<f32>()?))
+                    }
+                    _ => (kl.clone(), None),
+                };
+                let grads = loss.backward()?;
                 self.optim.step(&grads)?;
                 let value = kl.to_scalar::<f32>()?;
                 if !value.is_finite() {
                     return Err(LearnError::NonFinite(format!("KL {value}")));
                 }
                 total += value;
+                aux_total += aux_error.unwrap_or(f32::NAN);
                 count += 1;
             }
         }
         self.counters.updates += 1;
         self.timing.update_s += clock.elapsed().as_secs_f64();
-        Ok(total / count.max(1) as f32)
+        let n = count.max(1) as f32;
+        Ok((total / n, aux_total / n))
     }
 
     fn meta(&self, ctx: &SaveContext) -> CheckpointMeta {
@@ -298,17 +341,28 @@ impl Learner for VisionDagger {
         VisionDagger::collect(self, env)
     }
     fn update(&mut self) -> Result<Vec<f64>> {
-        let kl = VisionDagger::update(self)? as f64;
+        let (kl, aux_error) = VisionDagger::update(self)?;
         let t = self.timing;
-        Ok(vec![kl, t.env_s, t.act_s, t.update_s])
+        let mut extra = vec![kl as f64, t.env_s, t.act_s, t.update_s];
+        if self.student.config().aux_outputs > 0 {
+            extra.push(aux_error as f64);
+        }
+        Ok(extra)
     }
     fn extra_names(&self) -> &'static [&'static str] {
-        &[
+        // The auxiliary column only when the loss is on, so runs without it keep their layout.
+        const NAMES: [&str; 5] = [
             "kl_teacher_student",
             "env_s_total",
             "act_s_total",
             "update_s_total",
-        ]
+            "aux_mse",
+        ];
+        if self.student.config().aux_outputs > 0 {
+            &NAMES
+        } else {
+            &NAMES[..4]
+        }
     }
     fn counters(&self) -> Counters {
         self.counters

@@ -134,7 +134,7 @@ impl VisionStudent {
         let input = self.net.input_from_clouds(&refs)?;
         let vector = Tensor::from_slice(vector, (n, dim), &Device::Cpu)?;
         let keep = Tensor::from_slice(&state.keep, (1, n, 1), &Device::Cpu)?;
-        let (out, hidden) = self.net.forward(
+        let (out, hidden, _) = self.net.forward(
             &input,
             Some(&vector),
             1,

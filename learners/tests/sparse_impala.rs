@@ -194,6 +194,17 @@ fn shapes_are_right_outputs_finite_and_seeded() {
     let vp = VarMap::new();
     SparseImpalaNet::new(paper.clone(), &vp, 0, 0.0).unwrap();
     assert_eq!(count(&vp), paper.parameter_count());
+    let with_aux = SparseImpalaConfig {
+        aux_outputs: 154,
+        ..small_config()
+    };
+    let va = VarMap::new();
+    SparseImpalaNet::new(with_aux.clone(), &va, 0, 0.0).unwrap();
+    assert_eq!(count(&va), with_aux.parameter_count());
+    assert_eq!(
+        with_aux.parameter_count(),
+        small_config().parameter_count() + 16 * 154 + 154
+    );
     println!(
         "parameters: default {}, paper {}",
         cfg.parameter_count(),
@@ -216,7 +227,7 @@ fn empty_samples_sequences_and_resets_behave() {
     let keep_t = Tensor::from_vec(keep.to_vec(), (steps, batch, 1), &Device::Cpu).unwrap();
     let h0 = random_tensor(&mut rng, (batch, cfg.gru_width));
     let input = net.input_from_clouds(&refs).unwrap();
-    let (seq, h_end) = net
+    let (seq, h_end, _) = net
         .forward(&input, Some(&v), steps, batch, Some(&keep_t), Some(&h0))
         .unwrap();
     let mut h = h0.clone();
@@ -324,6 +335,10 @@ fn invalid_configs_are_rejected() {
             stage_channels: vec![8; 9],
             ..Default::default()
         },
+        SparseImpalaConfig {
+            aux_outputs: 5000,
+            ..Default::default()
+        },
     ];
     for cfg in bad {
         assert!(
@@ -350,6 +365,7 @@ fn gradients_reach_every_parameter() {
         SparseImpalaConfig {
             downsample: Downsample::StridedConv,
             std: StdKind::StateDependent,
+            aux_outputs: 5,
             ..small_config()
         },
     ];
@@ -361,9 +377,10 @@ fn gradients_reach_every_parameter() {
         let refs: Vec<&VoxelCloud> = clouds.iter().collect();
         let input = net.input_from_clouds(&refs).unwrap();
         let v = random_tensor(&mut rng, (steps * batch, cfg.vector_dim));
-        let (out, _) = net
+        let (out, _, aux) = net
             .forward(&input, Some(&v), steps, batch, None, None)
             .unwrap();
+        assert_eq!(aux.is_some(), cfg.aux_outputs > 0);
         let target = random_tensor(&mut rng, (steps * batch, cfg.action_dim));
         let inv_var = (out.log_std.neg().unwrap() * 2.0).unwrap().exp().unwrap();
         let nll = (&out.mean - &target)
@@ -376,7 +393,14 @@ fn gradients_reach_every_parameter() {
             .unwrap()
             .sum_all()
             .unwrap();
-        let grads = nll.backward().unwrap();
+        let loss = match &aux {
+            Some(aux) => {
+                assert_eq!(aux.dims(), [steps * batch, cfg.aux_outputs]);
+                (nll + aux.sqr().unwrap().sum_all().unwrap()).unwrap()
+            }
+            None => nll,
+        };
+        let grads = loss.backward().unwrap();
         let data = vm.data().lock().unwrap();
         assert!(!data.is_empty());
         for (name, var) in data.iter() {

@@ -12,6 +12,7 @@
 //! (q, a_{t−1}) [vector_dim] → ELU MLP (vector_hidden) ─┐
 //! cloud embedding ─────────────────────────────────────┴ concat → GRU (gru_width) → mean head
 //! log-std: a free parameter per action (state-independent) or a linear head on the GRU output
+//! optional auxiliary head: linear on the GRU output (`aux_outputs`; trained, never acted on)
 //! ```
 //!
 //! Every conv has a bias; weights are He-uniform, the second conv of each residual branch scaled
@@ -36,7 +37,7 @@
 //! Variable names under the caller's `VarBuilder` prefix (checkpoint names): `stem.*`,
 //! `stages.{i}.conv.*` (conv + max-pool) or `stages.{i}.down.*` (strided),
 //! `stages.{i}.blocks.{j}.conv1.*` / `conv2.*`, `embed.*`, `vector.{k}.*`,
-//! `gru.{weight,bias}_{ih,hh}_l0`, `mu.*`, and `log_std` or `log_std_head.*`.
+//! `gru.{weight,bias}_{ih,hh}_l0`, `mu.*`, `log_std` or `log_std_head.*`, and `aux.*`.
 
 mod encoder;
 
@@ -135,6 +136,10 @@ pub struct SparseImpalaConfig {
     pub action_dim: usize,
     /// Log-std parameterization.
     pub std: StdKind,
+    /// Width of an auxiliary linear head on the GRU output (0 = none): the vision DAgger
+    /// trains it to predict the teacher's normalized privileged observation
+    /// (`student_aux_coef`); acting ignores it.
+    pub aux_outputs: usize,
 }
 
 impl Default for SparseImpalaConfig {
@@ -151,6 +156,7 @@ impl Default for SparseImpalaConfig {
             gru_width: 256,
             action_dim: 20,
             std: StdKind::StateIndependent,
+            aux_outputs: 0,
         }
     }
 }
@@ -220,6 +226,13 @@ impl SparseImpalaConfig {
         for &w in &self.vector_hidden {
             width("vector_hidden", w)?;
         }
+        if self.aux_outputs > MAX_WIDTH {
+            return bad(
+                "aux_outputs",
+                self.aux_outputs.to_string(),
+                "must be at most 4096",
+            );
+        }
         Ok(())
     }
 
@@ -258,6 +271,9 @@ impl SparseImpalaConfig {
             StdKind::StateIndependent => self.action_dim,
             StdKind::StateDependent => dense(h, self.action_dim),
         };
+        if self.aux_outputs > 0 {
+            n += dense(h, self.aux_outputs);
+        }
         n
     }
 }
@@ -272,6 +288,7 @@ pub struct SparseImpalaNet {
     mu: Linear,
     log_std: Option<Tensor>,
     log_std_head: Option<Linear>,
+    aux: Option<Linear>,
     conv_inits: Vec<ConvInit>,
 }
 
@@ -319,6 +336,9 @@ impl SparseImpalaNet {
         )?;
         let mu = Linear::new(cfg.gru_width, cfg.action_dim, vb.pp("mu"))?;
         let (log_std, log_std_head) = std_parameters(cfg.std, cfg.gru_width, cfg.action_dim, &vb)?;
+        let aux = (cfg.aux_outputs > 0)
+            .then(|| Linear::new(cfg.gru_width, cfg.aux_outputs, vb.pp("aux")))
+            .transpose()?;
         Ok(Self {
             cfg,
             encoder,
@@ -327,6 +347,7 @@ impl SparseImpalaNet {
             mu,
             log_std,
             log_std_head,
+            aux,
             conv_inits,
         })
     }
@@ -413,14 +434,16 @@ impl SparseImpalaNet {
         vector: Option<&Tensor>,
         h: Option<&Tensor>,
     ) -> Result<(PolicyOut, Tensor)> {
-        self.forward(input, vector, 1, input.n_samples(), None, h)
+        let (out, h, _) = self.forward(input, vector, 1, input.n_samples(), None, h)?;
+        Ok((out, h))
     }
 
     /// `steps × batch` samples in step-major order (sample `t·batch + b` of `input`, row
     /// `t·batch + b` of `vector: [steps·batch × vector_dim]`). `keep: [steps × batch × 1]` is 0
     /// where a step starts an episode (the hidden state is zeroed before it), 1 elsewhere;
     /// `h0: [batch × gru_width]` (`None` = zeros). Returns the outputs for every row
-    /// (`mean: [steps·batch × action_dim]`) and the hidden state after the last step.
+    /// (`mean: [steps·batch × action_dim]`), the hidden state after the last step, and the
+    /// auxiliary head's output `[steps·batch × aux_outputs]` (`None` without one).
     pub fn forward(
         &self,
         input: &VoxelInput,
@@ -429,7 +452,7 @@ impl SparseImpalaNet {
         batch: usize,
         keep: Option<&Tensor>,
         h0: Option<&Tensor>,
-    ) -> Result<(PolicyOut, Tensor)> {
+    ) -> Result<(PolicyOut, Tensor, Option<Tensor>)> {
         let rows = steps * batch;
         if steps == 0 || batch == 0 || input.n_samples() != rows {
             return Err(SparseImpalaError::Shape {
@@ -494,6 +517,11 @@ impl SparseImpalaNet {
                 ))
             }
         };
+        let aux = self
+            .aux
+            .as_ref()
+            .map(|head| head.forward(&features, false))
+            .transpose()?;
         Ok((
             PolicyOut {
                 mean,
@@ -501,6 +529,7 @@ impl SparseImpalaNet {
                 value: None,
             },
             h,
+            aux,
         ))
     }
 }
