@@ -126,6 +126,16 @@ fn points_space_renders_the_same_clouds_for_the_same_seed() {
 
 #[test]
 fn vision_dagger_lowers_the_kl_to_its_teacher() {
+    lowers_the_kl(1);
+}
+
+#[test]
+fn vision_dagger_from_a_pool_of_rollouts_lowers_the_kl_too() {
+    // Three rollouts in the pool: the ring wraps after the third update.
+    lowers_the_kl(3);
+}
+
+fn lowers_the_kl(replay_rollouts: usize) {
     let mut env = PointsEnv::for_task("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
     let device = inhand_learners::device::default_device().unwrap();
     let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
@@ -138,6 +148,7 @@ fn vision_dagger_lowers_the_kl_to_its_teacher() {
         student_space: Some(POINTS_SPACE.into()),
         student_vision: small_net(),
         student_lr: 3e-3,
+        student_replay_rollouts: replay_rollouts,
         init_log_std: -1.0,
         threads: 2,
         ..Config::default()
@@ -153,7 +164,13 @@ fn vision_dagger_lowers_the_kl_to_its_teacher() {
     let mut second_half = kl[kl.len() / 2..].to_vec();
     second_half.sort_by(f64::total_cmp);
     let tail = second_half[second_half.len() / 2];
-    assert!(tail < 0.7 * head, "KL {head:.2} -> {tail:.2}: {kl:?}");
+    // A pool trains on older sequences too (states of earlier students), so in 14 updates
+    // its KL falls a little less far.
+    let bound = if replay_rollouts == 1 { 0.7 } else { 0.8 };
+    assert!(
+        tail < bound * head,
+        "pool of {replay_rollouts}: KL {head:.2} -> {tail:.2}: {kl:?}"
+    );
 }
 
 #[test]

@@ -94,6 +94,11 @@ pub struct Config {
     /// the student's GRU output predicting the teacher's normalized observation (its privileged
     /// state), added to KL(teacher ‖ student); 0 = off (the paper's loss alone).
     pub student_aux_coef: f32,
+    /// Vision DAgger: how many of the latest rollouts each update draws its sequences from
+    /// (1 = the paper's online DAgger, the latest rollout only). Each update still trains on
+    /// one rollout's worth of sequences, drawn from the pool, so its cost does not grow: the
+    /// pool only widens what a minibatch mixes (more episodes per gradient step).
+    pub student_replay_rollouts: usize,
     /// DAgger: Sparse3D-IMPALA-Net's sizes for a student on a point-cloud space
     /// (`student_space = "points"`); its input and action widths come from the environment.
     pub student_vision: SparseImpalaConfig,
@@ -146,6 +151,7 @@ impl Default for Config {
             student_state_dependent_std: true,
             student_deterministic: false,
             student_aux_coef: 0.0,
+            student_replay_rollouts: 1,
             student_vision: SparseImpalaConfig::default(),
             checkpoint_every: 50,
             threads: 0,
@@ -344,6 +350,12 @@ impl Config {
         self.student_vision
             .validate()
             .map_err(|e| LearnError::Config(format!("student_vision: {e}")))?;
+        if !(1..=MAX_REPLAY_ROLLOUTS).contains(&self.student_replay_rollouts) {
+            return bad(format!(
+                "student_replay_rollouts = {} must lie in [1, {MAX_REPLAY_ROLLOUTS}] (1 = the latest rollout only)",
+                self.student_replay_rollouts
+            ));
+        }
         if self.hidden.is_empty() {
             return bad("hidden must list at least one layer width, e.g. [256, 256]".into());
         }
@@ -467,6 +479,8 @@ impl Config {
 
 /// Most environments one process steps (the paper's GPU ran 40 000).
 pub const MAX_NUM_ENVS: usize = 65_536;
+/// Most rollouts a vision DAgger update may draw from (each keeps its clouds in memory).
+pub const MAX_REPLAY_ROLLOUTS: usize = 64;
 /// Most worker threads a config may ask for.
 pub const MAX_THREADS: usize = 1024;
 /// Widest layer a config may ask for.
@@ -537,6 +551,7 @@ mod tests {
         assert!(err(&["init_log_std=1e30"]).contains("init_log_std"));
         assert!(err(&["max_log_std=5.0"]).contains("max_log_std"));
         assert!(err(&["student_aux_coef=-1.0"]).contains("student_aux_coef"));
+        assert!(err(&["student_replay_rollouts=0"]).contains("student_replay_rollouts = 0"));
         let crossed = err(&["min_log_std=-1.0", "max_log_std=-2.0"]);
         assert!(crossed.contains("is above max_log_std"), "{crossed}");
         assert!(err(&["actor_lr=-1"]).contains("actor_lr"));

@@ -12,8 +12,14 @@
 //! through the action head. `aux_mse` in `metrics.csv` is that error (≈ 1 for a head that has
 //! learned nothing, since the teacher's observations are normalized to unit variance).
 //!
-//! The rollout keeps every visited cloud (`rollout_steps × num_envs` of them; ≈ 7 000 voxels
-//! of 36 bytes each at the paper's settings), so memory grows with both.
+//! With `student_replay_rollouts = R > 1` the latest R rollouts form a pool (DAgger's
+//! aggregation, bounded): each update draws one rollout's worth of sequences from it, so a
+//! minibatch mixes R times as many episodes at the same cost. Older sequences start from the
+//! hidden state their rollout began with (computed by the student of then); the teacher's labels
+//! never go stale. The pool is not checkpointed: a resumed run refills it.
+//!
+//! The pool keeps every visited cloud (`R × rollout_steps × num_envs` of them; ≈ 7 000 voxels
+//! of 36 bytes each at the paper's settings), so memory grows with all three.
 
 use std::path::{Path, PathBuf};
 
@@ -60,13 +66,20 @@ pub struct VisionDagger {
     steps: usize,
     envs: usize,
     states: Option<(VisionActState, ActState)>,
+    /// Rollouts the pool holds (`student_replay_rollouts`); every array below is laid out
+    /// `[step][slot][env]`, so the filled slots read as one rollout of `filled × envs` columns.
+    slots: usize,
+    /// Rollouts collected since this learner was built (the next one goes to slot
+    /// `collected % slots`).
+    collected: usize,
     clouds: Vec<VoxelCloud>,
     vectors: Vec<f32>,
     keep: Vec<f32>,
     targets: Vec<f32>,
-    /// The teacher's normalized observations, `[steps·envs × aux width]` (empty when off).
+    /// The teacher's normalized observations, `[rows × aux width]` (empty when off).
     aux_targets: Vec<f32>,
-    h0: Option<Tensor>,
+    /// Each slot's hidden state at the start of its rollout, `[envs × gru_width]`.
+    h0: Vec<Option<Tensor>>,
     low: Vec<f32>,
     high: Vec<f32>,
 }
@@ -112,6 +125,8 @@ impl VisionDagger {
         );
         let steps = cfg.rollout_steps_for(crate::config::NetworkKind::Gru);
         let envs = spec.num_envs;
+        let slots = cfg.student_replay_rollouts;
+        let rows = steps * envs * slots;
         let (a, v) = (spec.action_dim, student.config().vector_dim);
         let aux = student.config().aux_outputs;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -128,12 +143,14 @@ impl VisionDagger {
             steps,
             envs,
             states: None,
-            clouds: vec![VoxelCloud::default(); steps * envs],
-            vectors: vec![0.0; steps * envs * v],
-            keep: vec![0.0; steps * envs],
-            targets: vec![0.0; steps * envs * 2 * a],
-            aux_targets: vec![0.0; steps * envs * aux],
-            h0: None,
+            slots,
+            collected: 0,
+            clouds: vec![VoxelCloud::default(); rows],
+            vectors: vec![0.0; rows * v],
+            keep: vec![0.0; rows],
+            targets: vec![0.0; rows * 2 * a],
+            aux_targets: vec![0.0; rows * aux],
+            h0: vec![None; slots],
             low: spec.action_low.clone(),
             high: spec.action_high.clone(),
         })
@@ -178,13 +195,14 @@ impl VisionDagger {
             Some(s) => s,
             None => (self.student.start(n)?, self.teacher.start(n)?),
         };
-        self.h0 = Some(s_state.hidden.clone());
+        let slot = self.collected % self.slots;
+        self.h0[slot] = Some(s_state.hidden.clone());
         let mut finished = Vec::new();
         let mut t_in = Vec::new();
         let mut applied = vec![0.0f32; n * a];
         let mut env_actions = Vec::new();
         for t in 0..self.steps {
-            let base = t * n;
+            let base = (t * self.slots + slot) * n;
             let clock = std::time::Instant::now();
             // Rendering happens in the first `voxel_clouds` call of the step.
             let clouds = env.voxel_clouds()?.ok_or_else(|| {
@@ -227,6 +245,7 @@ impl VisionDagger {
             self.timing.env_s += clock.elapsed().as_secs_f64();
         }
         self.states = Some((s_state, t_state));
+        self.collected += 1;
         self.counters.env_steps += (self.steps * n) as u64;
         Ok(finished)
     }
@@ -238,22 +257,36 @@ impl VisionDagger {
         let dev = Device::Cpu;
         let a = self.student.action_dim();
         let v = self.student.config().vector_dim;
-        let h0 = self
-            .h0
-            .clone()
-            .ok_or_else(|| LearnError::Mismatch("update before collect".into()))?;
+        if self.collected == 0 {
+            return Err(LearnError::Mismatch("update before collect".into()));
+        }
+        // The filled slots are a prefix (filled in order, then overwritten in a ring).
+        let filled = self.collected.min(self.slots);
+        let h0: Vec<Tensor> = self.h0[..filled].iter().flatten().cloned().collect();
+        let h0 = Tensor::cat(&h0, 0)?;
+        let columns = filled * self.envs;
         let aux = self.student.config().aux_outputs;
         let (mut total, mut aux_total, mut count) = (0.0f32, 0.0f32, 0usize);
         self.optim.groups[0].lr =
             self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
         for _ in 0..self.cfg.epochs {
-            for mb in minibatches(
+            // One rollout's worth of sequences from the pool: its columns split into
+            // `filled × minibatches` groups of about `envs / minibatches`, the first
+            // `minibatches` of them used (with one slot, exactly the latest rollout's split).
+            for mut mb in minibatches(
                 self.steps,
-                self.envs,
-                self.cfg.minibatches,
+                columns,
+                self.cfg.minibatches * filled,
                 true,
                 &mut self.rng,
-            ) {
+            )
+            .into_iter()
+            .take(self.cfg.minibatches)
+            {
+                let stride = self.slots * self.envs;
+                for row in &mut mb.rows {
+                    *row = (*row / columns) * stride + *row % columns;
+                }
                 let Some((steps, batch, group)) = &mb.sequence else {
                     continue;
                 };
