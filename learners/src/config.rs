@@ -97,7 +97,9 @@ pub struct Config {
     /// Vision DAgger: how many of the latest rollouts each update draws its sequences from
     /// (1 = the paper's online DAgger, the latest rollout only). Each update still trains on
     /// one rollout's worth of sequences, drawn from the pool, so its cost does not grow: the
-    /// pool only widens what a minibatch mixes (more episodes per gradient step).
+    /// pool only widens what a minibatch mixes (more episodes per gradient step). The logged
+    /// `kl_teacher_student` is then measured on the pool's sequences (states earlier students
+    /// visited too), so compare runs by evaluation, not by that column.
     pub student_replay_rollouts: usize,
     /// DAgger: Sparse3D-IMPALA-Net's sizes for a student on a point-cloud space
     /// (`student_space = "points"`); its input and action widths come from the environment.
