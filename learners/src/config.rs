@@ -99,7 +99,9 @@ pub struct Config {
     /// one rollout's worth of sequences, drawn from the pool, so its cost does not grow: the
     /// pool only widens what a minibatch mixes (more episodes per gradient step). The logged
     /// `kl_teacher_student` is then measured on the pool's sequences (states earlier students
-    /// visited too), so compare runs by evaluation, not by that column.
+    /// visited too), so compare runs by evaluation, not by that column. Measured on the cube's
+    /// vision student (README): a pool of 8 learned slower than the latest rollout alone, as
+    /// pooled sequences start from hidden states an earlier student computed.
     pub student_replay_rollouts: usize,
     /// DAgger: Sparse3D-IMPALA-Net's sizes for a student on a point-cloud space
     /// (`student_space = "points"`); its input and action widths come from the environment.
