@@ -201,6 +201,7 @@ impl VisionDagger {
         let mut t_in = Vec::new();
         let mut applied = vec![0.0f32; n * a];
         let mut env_actions = Vec::new();
+        let aux = self.student.config().aux_outputs;
         for t in 0..self.steps {
             let base = (t * self.slots + slot) * n;
             let clock = std::time::Instant::now();
@@ -217,7 +218,6 @@ impl VisionDagger {
             let s_out = self.student.act(env, &mut s_state)?;
             self.teacher.env_inputs(env, &t_state, &mut t_in);
             let t_out = self.teacher.act(&t_in, &mut t_state)?;
-            let aux = self.student.config().aux_outputs;
             if aux > 0 {
                 // The first `aux` values of each teacher input row are its normalized observation.
                 let stride = self.teacher.input_dim();
@@ -250,8 +250,9 @@ impl VisionDagger {
         Ok(finished)
     }
 
-    /// Epochs of KL(teacher ‖ student) (+ the auxiliary loss) over the latest rollout's
-    /// sequences; the mean KL and the mean auxiliary error (NaN when off).
+    /// Epochs of KL(teacher ‖ student) (+ the auxiliary loss) over one rollout's worth of
+    /// sequences from the pool (the latest rollout alone with one slot); the mean KL and the
+    /// mean auxiliary error (NaN when off).
     pub fn update(&mut self) -> Result<(f32, f32)> {
         let clock = std::time::Instant::now();
         let dev = Device::Cpu;
@@ -265,6 +266,7 @@ impl VisionDagger {
         let h0: Vec<Tensor> = self.h0[..filled].iter().flatten().cloned().collect();
         let h0 = Tensor::cat(&h0, 0)?;
         let columns = filled * self.envs;
+        let stride = self.slots * self.envs;
         let aux = self.student.config().aux_outputs;
         let (mut total, mut aux_total, mut count) = (0.0f32, 0.0f32, 0usize);
         self.optim.groups[0].lr =
@@ -283,7 +285,6 @@ impl VisionDagger {
             .into_iter()
             .take(self.cfg.minibatches)
             {
-                let stride = self.slots * self.envs;
                 for row in &mut mb.rows {
                     *row = (*row / columns) * stride + *row % columns;
                 }
@@ -316,7 +317,7 @@ impl VisionDagger {
                 let kl =
                     distributions::kl(&t_mean, &t_log_std, &out.mean, &out.log_std)?.mean_all()?;
                 let (loss, aux_error) = match predicted {
-                    Some(predicted) if aux > 0 => {
+                    Some(predicted) => {
                         let target = Tensor::from_vec(
                             gather(&self.aux_targets, aux, &mb.rows),
                             (rows, aux),
@@ -326,7 +327,7 @@ impl VisionDagger {
                         let loss = (&kl + (&mse * f64::from(self.cfg.student_aux_coef))?)?;
                         (loss, Some(mse.to_scalar::<f32>()?))
                     }
-                    _ => (kl.clone(), None),
+                    None => (kl.clone(), None),
                 };
                 let grads = loss.backward()?;
                 self.optim.step(&grads)?;
