@@ -199,6 +199,7 @@ impl Dagger {
 
     /// Epochs of KL(teacher ‖ student) over the latest rollout; returns the mean KL.
     pub fn update(&mut self) -> Result<f32> {
+        let _flush = crate::threads::FlushSubnormals::enter();
         let dev = self.student.device.clone();
         let recurrent = self.student.net.is_recurrent();
         let a = self.student.action_dim();

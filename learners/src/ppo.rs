@@ -287,6 +287,7 @@ impl Ppo {
 
     /// PPO epochs over the last rollout.
     pub fn update(&mut self) -> Result<UpdateStats> {
+        let _flush = crate::threads::FlushSubnormals::enter();
         let mut sum = UpdateStats::default();
         let mut count = 0usize;
         let recurrent = self.agent.net.is_recurrent();

@@ -255,6 +255,7 @@ impl VisionDagger {
     /// mean auxiliary error (NaN when off).
     pub fn update(&mut self) -> Result<(f32, f32)> {
         let clock = std::time::Instant::now();
+        let _flush = crate::threads::FlushSubnormals::enter();
         let dev = Device::Cpu;
         let a = self.student.action_dim();
         let v = self.student.config().vector_dim;
