@@ -55,9 +55,9 @@ fn keep_freed_memory() {}
 #[cfg(target_arch = "x86_64")]
 const FTZ_DAZ: u32 = 0x8040;
 
+/// Sets or clears the flush on the calling thread; returns whether it was set before.
 #[cfg(target_arch = "x86_64")]
 #[allow(deprecated)] // std's replacement is inline assembly; these intrinsics are exact.
-/// Sets or clears the flush on the calling thread; returns whether it was set before.
 fn set_flush_subnormals(on: bool) -> bool {
     use std::arch::x86_64::{_mm_getcsr, _mm_setcsr};
     // SAFETY: only the FTZ and DAZ bits change; every other control bit is written back as read.
