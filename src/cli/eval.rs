@@ -54,8 +54,9 @@ pub struct EvalArgs {
     pub out: Option<PathBuf>,
     /// `train`: the goal distribution the checkpoint was trained towards (its curriculum's
     /// target); `reached`: the goal distribution its curriculum had reached when it was saved;
-    /// `paper`: the paper's protocol, uniform SO(3) goals whatever the run trained with. All
-    /// end episodes on success, with no curriculum and no goal resampling.
+    /// `paper`: the paper's protocol, uniform SO(3) goals and 5 s episodes whatever the run
+    /// trained with. All end episodes on success, with no curriculum and no goal resampling;
+    /// `--set task.KEY=VALUE` overrides any of these rules.
     #[arg(long, value_enum, default_value = "train")]
     pub protocol: Protocol,
     /// With `--random-policy`: take the task settings (and curriculum level) of this
@@ -150,10 +151,14 @@ pub(crate) fn reached_goals(env_state: &serde_json::Value) -> Option<GoalConfig>
     serde_json::from_value(goals.clone()).ok()
 }
 
+/// Episode duration of the paper's evaluation, s: its 300 control steps at 60 Hz.
+pub const PAPER_EPISODE_S: f64 = 5.0;
+
 /// The task configuration an evaluation runs: the checkpoint's (or the preset's) with
 /// evaluation rules: no curriculum, no goal resampling (success ends the episode), goals that
 /// start within θ̄ redrawn, θ̄ and the reward's bonus threshold from `--success-threshold-rad`,
-/// and uniform goals under `--protocol paper`.
+/// and under `--protocol paper` uniform goals and the paper's 5 s episodes (a run may train
+/// with longer ones).
 pub fn evaluation_task_config(
     mut config: TaskConfig,
     protocol: Protocol,
@@ -170,6 +175,8 @@ pub fn evaluation_task_config(
     config.reorient_reward.bonus_threshold_rad = threshold_rad;
     if protocol == Protocol::Paper {
         config.goals.distribution = GoalDistribution::Uniform;
+        config.termination.max_episode_steps =
+            (PAPER_EPISODE_S / config.control.control_period_s()).round() as usize;
     }
     if let Some(g) = &config.gravity_curriculum {
         // Evaluated at the final gravity, not where a curriculum starts.
@@ -313,7 +320,11 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             args.protocol,
             reached.as_ref(),
             threshold,
-        );
+        )
+        // An explicit `--set task.KEY` wins over the protocol's rules (a diagnostic with
+        // longer episodes, say).
+        .with_overrides(None, &task_overrides)
+        .context("task settings (`--set task.KEY=VALUE`)")?;
         let mut env = make_hand_env(
             &task,
             args.backend_name(),
@@ -524,4 +535,25 @@ fn eval_episodes(
     std::fs::rename(&tmp, &csv).with_context(|| format!("writing {}", csv.display()))?;
     println!("per-episode results: {}", csv.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use inhand_tasks::TaskKind;
+
+    #[test]
+    fn the_paper_protocol_evaluates_five_second_episodes_at_any_control_rate() {
+        let mut trained = TaskConfig::new(TaskKind::Up);
+        trained.termination.max_episode_steps = 300;
+        trained.control.physics_substeps = Some(8); // 30 Hz: 300 steps would be 10 s
+        let paper = evaluation_task_config(trained.clone(), Protocol::Paper, None, 0.1);
+        assert_eq!(paper.termination.max_episode_steps, 150);
+        assert_eq!(paper.goals.distribution, GoalDistribution::Uniform);
+        let train = evaluation_task_config(trained.clone(), Protocol::Train, None, 0.1);
+        assert_eq!(train.termination.max_episode_steps, 300);
+        trained.control.physics_substeps = None; // the scenes' 60 Hz
+        let paper = evaluation_task_config(trained, Protocol::Paper, None, 0.1);
+        assert_eq!(paper.termination.max_episode_steps, 300);
+    }
 }
