@@ -107,8 +107,11 @@ impl ControlConfig {
     /// Duration of one control step, s: the built-in scenes' 240 Hz physics step times
     /// `physics_substeps` (or the scenes' own 4).
     pub fn control_period_s(&self) -> f64 {
-        let physics = inhand_assets::shadow_hand::default_physics();
-        physics.timestep_s * f64::from(self.physics_substeps.unwrap_or(physics.substeps))
+        let mut physics = inhand_assets::shadow_hand::default_physics();
+        if let Some(substeps) = self.physics_substeps {
+            physics.substeps = substeps;
+        }
+        physics.control_period_s()
     }
 }
 
