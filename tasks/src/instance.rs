@@ -80,6 +80,9 @@ pub struct Instance {
     lift_hold: usize,
     /// Control steps of policy-driven settling left before the goal is drawn.
     settle_left: usize,
+    /// Rotation distance to the current goal after the previous step, rad (`None` until a
+    /// goal is drawn): the reward's progress term.
+    previous_error_rad: Option<f64>,
     raw: RawState,
     joint_buf: Vec<f64>,
     gravity_z_m_s2: f64,
@@ -126,6 +129,7 @@ impl Instance {
             physics_s: 0.0,
             lift_hold: 0,
             settle_left: 0,
+            previous_error_rad: None,
             raw: RawState::default(),
             joint_buf: vec![0.0; layout.num_joints()],
             gravity_z_m_s2,
@@ -286,6 +290,8 @@ impl Instance {
             sample_goal(config, self.raw.object_orientation, &mut self.rng)
         };
         self.raw.goal_orientation = self.goal;
+        self.previous_error_rad = (self.settle_left == 0)
+            .then(|| rotation_distance_rad(self.raw.object_orientation, self.goal));
         Ok(())
     }
 
@@ -344,8 +350,12 @@ impl Instance {
                     success = rotated_chamfer(pts, body_rot, self.goal) <= ch.threshold;
                 }
             }
+            let progress = config
+                .reorient_reward
+                .progress(self.previous_error_rad, dtheta);
+            self.previous_error_rad = Some(dtheta);
             (
-                config.reorient_reward.reward(dtheta, action),
+                config.reorient_reward.reward(dtheta, action) + progress,
                 success,
                 dtheta,
             )
@@ -382,6 +392,10 @@ impl Instance {
         if resampled {
             self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
             self.raw.goal_orientation = self.goal;
+            self.previous_error_rad = Some(rotation_distance_rad(
+                self.raw.object_orientation,
+                self.goal,
+            ));
         }
         let terminated = (success && !resampled) || fell;
         let truncated = !terminated && self.steps >= config.termination.max_episode_steps;
@@ -408,7 +422,9 @@ impl Instance {
         };
         self.raw.goal_orientation = self.goal;
         let error = if self.settle_left == 0 {
-            rotation_distance_rad(self.raw.object_orientation, self.goal)
+            let drawn = rotation_distance_rad(self.raw.object_orientation, self.goal);
+            self.previous_error_rad = Some(drawn);
+            drawn
         } else {
             f64::NAN
         };

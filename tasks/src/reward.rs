@@ -6,6 +6,10 @@
 //!
 //! The hyperparameter table prints `c_3 = 0.1` while the text requires `c_3 < 0`; we use
 //! `c_3 = −0.1` (a penalty). `a` is the normalized policy action in `[−1, 1]^20`.
+//!
+//! Beyond the paper, Eq. 1 may carry a progress term `c_p·(|Δθ_{t−1}| − |Δθ_t|)` (off by
+//! default): the rotation towards the goal made by this step, which pays for speed directly
+//! rather than through the slower discounted sum of the distance term.
 
 use crate::error::TaskError;
 
@@ -20,6 +24,9 @@ pub struct ReorientReward {
     pub bonus_threshold_rad: f64,
     /// Action penalty coefficient `c_3` (negative).
     pub action_coef: f64,
+    /// Progress coefficient `c_p` per rad of rotation distance closed in one step (0: the
+    /// paper's Eq. 1).
+    pub progress_coef: f64,
 }
 
 impl Default for ReorientReward {
@@ -30,6 +37,7 @@ impl Default for ReorientReward {
             epsilon_theta_rad: 0.1,
             bonus_threshold_rad: 0.1,
             action_coef: -0.1,
+            progress_coef: 0.0,
         }
     }
 }
@@ -46,7 +54,24 @@ impl ReorientReward {
         self.c_theta1 / (dt + self.epsilon_theta_rad) + bonus + self.action_coef * sq_norm(action)
     }
 
+    /// The progress term for a step from `previous_rad` to `delta_theta_rad` towards the same
+    /// goal; zero when there is no previous distance (the step that drew the goal).
+    pub fn progress(&self, previous_rad: Option<f64>, delta_theta_rad: f64) -> f64 {
+        match previous_rad {
+            Some(previous) if self.progress_coef != 0.0 => {
+                self.progress_coef * (previous.abs() - delta_theta_rad.abs())
+            }
+            _ => 0.0,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), TaskError> {
+        if !(self.progress_coef.is_finite() && self.progress_coef >= 0.0) {
+            return Err(TaskError::InvalidConfig {
+                field: "reorient_reward.progress_coef",
+                reason: format!("need a finite value >= 0; got {}", self.progress_coef),
+            });
+        }
         check_coefficients(
             "reorient_reward",
             self.c_theta1,
@@ -174,6 +199,27 @@ mod tests {
         assert!((r.reward(0.03, &zero) - (0.05 / 0.05 + 800.0)).abs() < 1e-9);
         let a = [1.0f32; 20];
         assert!((r.reward(0.1, &a) - (0.05 / 0.12 - 2.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn progress_pays_for_distance_closed_and_is_off_by_default() {
+        let off = ReorientReward::default();
+        assert_eq!(off.progress(Some(1.0), 0.5), 0.0);
+        let on = ReorientReward {
+            progress_coef: 200.0,
+            ..Default::default()
+        };
+        assert!((on.progress(Some(1.0), 0.9) - 20.0).abs() < 1e-9);
+        // Moving away costs as much as moving closer pays.
+        assert!((on.progress(Some(0.9), 1.0) + 20.0).abs() < 1e-9);
+        // No previous distance: the step that drew the goal earns nothing.
+        assert_eq!(on.progress(None, 0.2), 0.0);
+        let bad = ReorientReward {
+            progress_coef: -1.0,
+            ..Default::default()
+        };
+        assert!(bad.validate().is_err());
+        assert!(on.validate().is_ok());
     }
 
     #[test]

@@ -79,6 +79,45 @@ fn up_task_object_lands_in_the_palm_with_eq1_rewards() {
 }
 
 #[test]
+fn the_progress_term_pays_for_the_rotation_distance_each_step_closes() {
+    let coef = 50.0;
+    for (name, factory) in common::backends() {
+        let mut config = TaskConfig::new(TaskKind::Up);
+        config.reorient_reward.progress_coef = coef;
+        let mut env =
+            HandVecEnv::new(config, factory, vec![common::cube(), common::ball()], 2, 1).unwrap();
+        let distance = |env: &HandVecEnv, i: usize| {
+            let (_, q) = env.instances()[i].object_pose();
+            rotation_distance_rad(q, env.instances()[i].goal())
+        };
+        let mut previous: Vec<f64> = (0..2).map(|i| distance(&env, i)).collect();
+        let actions = zeros(&env);
+        let mut moved = 0.0;
+        for _ in 0..30 {
+            env.step(&actions).unwrap();
+            for (i, &r) in env.rewards().iter().enumerate() {
+                let dtheta = distance(&env, i);
+                if env.terminated()[i] || env.truncated()[i] {
+                    // Reset already: the next step's progress starts from the new episode.
+                    previous[i] = dtheta;
+                    continue;
+                }
+                let eq1 = 1.0 / (dtheta + 0.1) + if dtheta < 0.1 { 800.0 } else { 0.0 };
+                let want = eq1 + coef * (previous[i] - dtheta);
+                assert!((f64::from(r) - want).abs() < 1e-3, "{name}: {r} vs {want}");
+                moved += (previous[i] - dtheta).abs();
+                previous[i] = dtheta;
+            }
+        }
+        // The falling objects turn, so the term is really exercised.
+        assert!(
+            moved > 1e-3,
+            "{name}: the objects did not turn ({moved} rad)"
+        );
+    }
+}
+
+#[test]
 fn down_table_object_falls_onto_the_table_and_lift_reward_is_eq2() {
     for (name, factory) in common::backends() {
         for kind in [TaskKind::DownTable, TaskKind::Lift] {
