@@ -283,16 +283,29 @@ impl Instance {
                 reason: "non-finite state right after reset".into(),
             }));
         }
-        self.goal = if self.settle_left > 0 {
-            // No goal yet: the observation shows the object at its goal until settling ends.
-            self.raw.object_orientation
+        if self.settle_left > 0 {
+            self.hide_goal();
         } else {
-            sample_goal(config, self.raw.object_orientation, &mut self.rng)
-        };
-        self.raw.goal_orientation = self.goal;
-        self.previous_error_rad = (self.settle_left == 0)
-            .then(|| rotation_distance_rad(self.raw.object_orientation, self.goal));
+            self.draw_goal(config);
+        }
         Ok(())
+    }
+
+    /// Draws a goal from the object's current pose and returns its distance, rad (the
+    /// progress term's starting point).
+    fn draw_goal(&mut self, config: &TaskConfig) -> f64 {
+        self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
+        self.raw.goal_orientation = self.goal;
+        let distance_rad = rotation_distance_rad(self.raw.object_orientation, self.goal);
+        self.previous_error_rad = Some(distance_rad);
+        distance_rad
+    }
+
+    /// No goal yet (settling): the observation shows the object at its goal.
+    fn hide_goal(&mut self) {
+        self.goal = self.raw.object_orientation;
+        self.raw.goal_orientation = self.goal;
+        self.previous_error_rad = None;
     }
 
     /// Applies one (sanitized, clipped) action and advances one control step.
@@ -390,12 +403,7 @@ impl Instance {
         let resampled =
             success && config.kind.is_reorientation() && config.goals.resample_on_success;
         if resampled {
-            self.goal = sample_goal(config, self.raw.object_orientation, &mut self.rng);
-            self.raw.goal_orientation = self.goal;
-            self.previous_error_rad = Some(rotation_distance_rad(
-                self.raw.object_orientation,
-                self.goal,
-            ));
+            self.draw_goal(config);
         }
         let terminated = (success && !resampled) || fell;
         let truncated = !terminated && self.steps >= config.termination.max_episode_steps;
@@ -415,17 +423,10 @@ impl Instance {
     /// one ends (its error is unknown before, reported as NaN).
     fn settling_step(&mut self, config: &TaskConfig, fell: bool) -> StepOutcome {
         self.settle_left -= 1;
-        self.goal = if self.settle_left == 0 {
-            sample_goal(config, self.raw.object_orientation, &mut self.rng)
-        } else {
-            self.raw.object_orientation
-        };
-        self.raw.goal_orientation = self.goal;
         let error = if self.settle_left == 0 {
-            let drawn = rotation_distance_rad(self.raw.object_orientation, self.goal);
-            self.previous_error_rad = Some(drawn);
-            drawn
+            self.draw_goal(config)
         } else {
+            self.hide_goal();
             f64::NAN
         };
         StepOutcome {

@@ -57,12 +57,9 @@ impl ReorientReward {
     /// The progress term for a step from `previous_rad` to `delta_theta_rad` towards the same
     /// goal; zero when there is no previous distance (the step that drew the goal).
     pub fn progress(&self, previous_rad: Option<f64>, delta_theta_rad: f64) -> f64 {
-        match previous_rad {
-            Some(previous) if self.progress_coef != 0.0 => {
-                self.progress_coef * (previous.abs() - delta_theta_rad.abs())
-            }
-            _ => 0.0,
-        }
+        previous_rad.map_or(0.0, |previous| {
+            self.progress_coef * (previous.abs() - delta_theta_rad.abs())
+        })
     }
 
     pub fn validate(&self) -> Result<(), TaskError> {
