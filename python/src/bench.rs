@@ -29,10 +29,10 @@ pub fn bench_rust_env(
                 "bench_rust_env: `down-air` needs a state bank; use `inhand bench-env --task down-air`"
             )));
         }
-        if num_envs == 0 || num_envs > crate::env::MAX_NUM_ENVS || steps == 0 {
+        if num_envs == 0 || num_envs > crate::env_build::MAX_NUM_ENVS || steps == 0 {
             return Err(value_error(anyhow::anyhow!(
                 "num_envs = {num_envs} and steps = {steps} must be ≥ 1 (num_envs ≤ {})",
-                crate::env::MAX_NUM_ENVS
+                crate::env_build::MAX_NUM_ENVS
             )));
         }
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());

@@ -18,6 +18,7 @@ use pyo3::prelude::*;
 mod bank;
 mod bench;
 mod env;
+mod env_build;
 mod policy;
 mod rollout;
 mod scene;

@@ -22,7 +22,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::env::{array2, read_rows, MAX_NUM_ENVS};
+use crate::env::{array2, read_rows};
+use crate::env_build::MAX_NUM_ENVS;
 use crate::{guard, runtime_error, value_error};
 
 /// The agent and its acting state.

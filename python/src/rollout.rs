@@ -1,7 +1,7 @@
 //! `inhand._native.rust_rollout`: a rollout that stays in Rust from start to end, for checking
 //! that the Python environment hands out the same numbers as the Rust side for the same seed.
 //!
-//! The environment is built by the same [`crate::env::build`] (i.e. `inhand::envs`, the
+//! The environment is built by the same [`crate::env_build::build`] (i.e. `inhand::envs`, the
 //! CLI's path) and stepped directly through `VecEnv`; a policy, when given, acts exactly like
 //! `inhand eval`'s loop (`inhand_learners::eval::evaluate`: mean actions clipped to [−1, 1],
 //! recurrent state advanced with the episode ends).
@@ -16,7 +16,7 @@ use numpy::{IntoPyArray, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::env::{build, EnvArgs};
+use crate::env_build::{build, EnvArgs};
 use crate::{guard, runtime_error, value_error};
 
 /// Everything a rollout records, step-major.
