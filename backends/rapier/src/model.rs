@@ -442,10 +442,9 @@ fn link_of(
         })
 }
 
-/// Resolves every multibody's root type (fixed roots drop their six free DoFs) so that DoF
-/// indices are final, and places the links at their rest poses.
-fn settle_multibodies(world: &mut PhysicsWorld) {
-    let roots: Vec<MultibodyIndex> = world
+/// The index of every multibody of the world.
+pub(crate) fn multibody_indices(world: &PhysicsWorld) -> Vec<MultibodyIndex> {
+    world
         .multibody_joints
         .multibodies()
         .filter_map(|mb| {
@@ -454,8 +453,13 @@ fn settle_multibodies(world: &mut PhysicsWorld) {
                 .rigid_body_link(mb.root().rigid_body_handle())
                 .map(|l| l.multibody)
         })
-        .collect();
-    for index in roots {
+        .collect()
+}
+
+/// Resolves every multibody's root type (fixed roots drop their six free DoFs) so that DoF
+/// indices are final, and places the links at their rest poses.
+fn settle_multibodies(world: &mut PhysicsWorld) {
+    for index in multibody_indices(world) {
         if let Some(mb) = world.multibody_joints.get_multibody_mut(index) {
             mb.forward_kinematics(&world.bodies, true);
             mb.update_rigid_bodies(&mut world.bodies, true);

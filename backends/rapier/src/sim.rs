@@ -12,7 +12,7 @@ use rapier3d::prelude::*;
 
 use crate::convert::{vec_from_rapier, vec_to_rapier};
 use crate::dynamics::apply_dynamics;
-use crate::model::{build, BodyKind, ModelMap, BACKEND};
+use crate::model::{build, multibody_indices, BodyKind, ModelMap, BACKEND};
 use crate::readout;
 use crate::snapshot::{self, WorldParts};
 use crate::tuning::{IterationMapping, RapierTuning};
@@ -62,6 +62,8 @@ type VisibleState = (Vec<f64>, Vec<f64>, Vec<FreeBodyState>, Vec<BallJointState>
 ///   start of the step, with the stiffness term explicit and, while the force is inside its
 ///   limit, the damping term implicit (`dt·kd` on the mass-matrix diagonal) — what MuJoCo's
 ///   position actuators do under the `implicitfast` integrator the MJCF export selects;
+/// - the multibodies' Coriolis, centrifugal and gyroscopic forces are explicit, as under
+///   `implicitfast` ([`RapierTuning::implicit_coriolis`] restores Rapier's linearized ones);
 /// - couplings apply `τ_f = −(k·e + c·ė)`, `τ_l = +ratio·(k·e + c·ė)` (explicit);
 /// - a ball joint's rotation-angle limit is a one-sided spring-damper (`sim::ball_limits`);
 /// - joint damping, armature and friction loss are Rapier's native multibody terms: damping
@@ -119,6 +121,11 @@ impl RapierSimulator {
         if tuning.iterations == IterationMapping::PgsIterations {
             params.num_internal_pgs_iterations = params.num_solver_iterations;
             params.num_solver_iterations = 1;
+        }
+        for index in multibody_indices(&built.world) {
+            if let Some(mb) = built.world.multibody_joints.get_multibody_mut(index) {
+                mb.set_implicit_coriolis(tuning.implicit_coriolis);
+            }
         }
         let layout = ModelLayout::new(scene);
         let dynamics = DynamicsParams::nominal(scene);

@@ -18,6 +18,13 @@ pub struct RapierTuning {
     /// MuJoCo's `implicitfast` does). `false` applies `−kd·q̇` as an explicit force, which
     /// diverges when `kd·dt / I > 2` for the joint's inertia `I`: kept to show that.
     pub implicit_servo_damping: bool,
+    /// Linearize the multibodies' Coriolis, centrifugal and gyroscopic forces into the free
+    /// accelerations (Rapier's own default: a second, non-symmetric matrix `M + dt·∂c/∂q̇`
+    /// built and factorized every step, with an energy check). `false` takes them explicitly
+    /// with the mass matrix the constraints use, as MuJoCo's `implicitfast` integrator (the
+    /// one our MJCF selects) does, damping and servo `kd` still implicit: ≈ 1.2× faster on
+    /// the hand, and what the consistency tests compare against.
+    pub implicit_coriolis: bool,
 }
 
 /// What the scene's `solver_iterations` means to Rapier.
@@ -33,7 +40,7 @@ pub enum IterationMapping {
 
 impl Default for RapierTuning {
     /// CCD on (one substep), recycling off (5 cm of stale contact points is most of a 5 cm
-    /// object), clustering on, implicit servo damping.
+    /// object), clustering on, implicit servo damping, explicit velocity-product forces.
     fn default() -> Self {
         Self {
             max_ccd_substeps: 1,
@@ -42,6 +49,7 @@ impl Default for RapierTuning {
             contact_clustering: true,
             iterations: IterationMapping::PgsIterations,
             implicit_servo_damping: true,
+            implicit_coriolis: false,
         }
     }
 }

@@ -135,13 +135,18 @@ fn sweep_targets(ranges: &[[f64; 2]], phase: f64) -> Vec<f64> {
 /// (`inv_augmented_mass()`, built on demand), on the 24-DoF hand while its fingers sweep and
 /// touch the cube, and refuse a right-hand side of the wrong size. The dense inverse built with
 /// that factorization (constraint rows take `M⁻¹·J` from it) must agree too, and so must the
-/// tree elimination of the (non-symmetric) Coriolis-augmented matrix of the free accelerations.
+/// tree elimination of the (non-symmetric) Coriolis-augmented matrix of the free accelerations
+/// (built with `implicit_coriolis`, Rapier's own integrator; off by default).
 #[test]
 fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
     use inhand_assets::scenes::{hand_scene, HandSceneConfig};
     use rapier3d::na::DVector;
     let scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
-    let mut sim = RapierSimulator::new(&scene).expect("hand builds");
+    let tuning = RapierTuning {
+        implicit_coriolis: true,
+        ..RapierTuning::default()
+    };
+    let mut sim = RapierSimulator::with_tuning(&scene, &tuning).expect("hand builds");
     let ranges = sim.layout().actuator_target_ranges_rad.clone();
     let mut random = 0x9e37_79b9_7f4a_7c15_u64;
     let mut next = move || {
@@ -298,4 +303,55 @@ fn mass_matrix_references(world: &PhysicsWorld) -> Vec<rapier3d::na::DMatrix<f64
             reference
         })
         .collect()
+}
+
+/// By default the velocity-product forces are explicit (MuJoCo's `implicitfast`): the matrix of
+/// the free accelerations is the mass matrix itself. On the hand alone sweeping every finger
+/// through its range for 6 s, Rapier's linearized (implicit) treatment of those forces and the
+/// explicit one keep every joint within a fraction of a mrad: at finger speeds these forces are
+/// small against the servos, which is why dropping their derivative is safe here. (With an
+/// object in the hand the two part like any two engines do: contact-rich motion is chaotic.)
+#[test]
+fn explicit_velocity_product_forces_match_rapiers_linearized_ones_on_the_hand() {
+    use inhand_assets::scenes::{hand_scene, HandSceneConfig};
+    let scene = hand_scene(&HandSceneConfig {
+        object: None,
+        ..HandSceneConfig::palm_up_with_cube()
+    });
+    let implicit = RapierTuning {
+        implicit_coriolis: true,
+        ..RapierTuning::default()
+    };
+    let mut explicit_sim = RapierSimulator::new(&scene).expect("hand builds");
+    let mut implicit_sim = RapierSimulator::with_tuning(&scene, &implicit).expect("hand builds");
+    let ranges = explicit_sim.layout().actuator_target_ranges_rad.clone();
+    let mut worst = 0.0f64;
+    for step in 0..60 {
+        let targets = sweep_targets(&ranges, step as f64 * 0.1);
+        for sim in [&mut explicit_sim, &mut implicit_sim] {
+            sim.set_actuator_targets(&targets).expect("targets");
+            sim.step().expect("stable");
+        }
+        let (a, b) = (explicit_sim.state(), implicit_sim.state());
+        for (qa, qb) in a.joint_positions_rad.iter().zip(&b.joint_positions_rad) {
+            worst = worst.max((qa - qb).abs());
+        }
+    }
+    for multibody in explicit_sim.world.multibody_joints.multibodies() {
+        assert!(!multibody.implicit_coriolis(), "explicit by default");
+        let n = multibody.ndofs();
+        if n > 0 {
+            // The free accelerations' solve is the mass matrix's, bit for bit.
+            let b = rapier3d::na::DVector::<f32>::from_fn(n, |i, _| (i as f32 * 0.37).sin());
+            let (mut with_coriolis, mut with_mass) = (b.clone(), b);
+            assert!(multibody.solve_coriolis_augmented_mass_mut(&mut with_coriolis));
+            assert!(multibody.solve_augmented_mass_mut(&mut with_mass));
+            assert_eq!(with_coriolis, with_mass);
+        }
+    }
+    println!(
+        "explicit vs linearized velocity-product forces: joints apart by at most {worst:.2e} rad"
+    );
+    assert!(worst > 0.0, "the two integrators must differ at all");
+    assert!(worst < 1e-3, "joints apart by {worst:.2e} rad");
 }
