@@ -91,6 +91,11 @@ pub fn bench_table(args: BenchTableArgs) -> anyhow::Result<()> {
         "| physics: control steps/s (scripted open/close sweep) | {} |",
         cells.join(" | ")
     );
+    if let Some(cell) = rapier_against_mujoco_cell(&backends, &scene, &targets)? {
+        println!(
+            "| physics: Rapier ÷ MuJoCo (same scene and controls; CPU time, median of 5 alternating rounds) | {cell} | 1 |"
+        );
+    }
     let cells: Vec<String> = backends
         .iter()
         .map(|b| raw_cell(b, &scene, &targets))
@@ -165,6 +170,31 @@ fn raw_cell(
         "{:.3} (range {:.3}–{:.3}; bare {:.0} steps/s)",
         raw.ratio_median, raw.ratio_range[0], raw.ratio_range[1], raw.raw_steps_per_s
     ))
+}
+
+/// The Rapier/MuJoCo physics ratio in CPU time when both are compiled, in the table's column
+/// order (Rapier first).
+#[cfg(feature = "mujoco")]
+fn rapier_against_mujoco_cell(
+    backends: &[&str],
+    scene: &inhand::core::Scene,
+    targets: &[Vec<f64>],
+) -> anyhow::Result<Option<String>> {
+    if backends != ["rapier", "mujoco"] {
+        return Ok(None);
+    }
+    let [median, low, high] =
+        super::sim::backend_against_backend("rapier", "mujoco", scene, targets)?;
+    Ok(Some(format!("{median:.3} (range {low:.3}–{high:.3})")))
+}
+
+#[cfg(not(feature = "mujoco"))]
+fn rapier_against_mujoco_cell(
+    _backends: &[&str],
+    _scene: &inhand::core::Scene,
+    _targets: &[Vec<f64>],
+) -> anyhow::Result<Option<String>> {
+    Ok(None)
 }
 
 #[cfg(not(feature = "mujoco"))]

@@ -225,9 +225,12 @@ fn thread_cpu_time_s(wall_start: Instant) -> f64 {
     wall_start.elapsed().as_secs_f64()
 }
 
-/// Control steps per CPU second of this thread for `run` (which steps `steps` control steps).
+/// Steps per CPU second of this thread for `run` (which takes `steps` steps).
 #[cfg(feature = "mujoco")]
-fn cpu_rate(steps: usize, run: impl FnOnce() -> anyhow::Result<()>) -> anyhow::Result<f64> {
+pub(crate) fn cpu_rate(
+    steps: usize,
+    run: impl FnOnce() -> anyhow::Result<()>,
+) -> anyhow::Result<f64> {
     let origin = Instant::now();
     let t0 = thread_cpu_time_s(origin);
     run()?;
@@ -297,6 +300,36 @@ pub(crate) fn backend_against_raw(
     })
 }
 
+/// One backend's speed against another's on the same scene and controls: rounds alternate
+/// (fresh simulators each), one thread, CPU time, so a machine shared with other work (or a
+/// virtual machine whose host steals time) moves both sides alike. Returns the median, lowest
+/// and highest `backend / reference` ratio of control steps per CPU second.
+#[cfg(feature = "mujoco")]
+pub(crate) fn backend_against_backend(
+    backend: &str,
+    reference: &str,
+    scene: &Scene,
+    targets: &[Vec<f64>],
+) -> anyhow::Result<[f64; 3]> {
+    let (make, make_reference) = (factory(backend)?, factory(reference)?);
+    let mut ratios = Vec::with_capacity(RAW_ROUNDS);
+    for _ in 0..RAW_ROUNDS {
+        let mut sim = make(scene)?;
+        let rate = cpu_rate(targets.len(), || run_targets(sim.as_mut(), targets))?;
+        let mut reference_sim = make_reference(scene)?;
+        let reference_rate = cpu_rate(targets.len(), || {
+            run_targets(reference_sim.as_mut(), targets)
+        })?;
+        ratios.push(rate / reference_rate);
+    }
+    ratios.sort_by(f64::total_cmp);
+    Ok([
+        ratios[ratios.len() / 2],
+        ratios[0],
+        ratios[ratios.len() - 1],
+    ])
+}
+
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     if args.steps == 0 {
         bail!("--steps must be ≥ 1");
@@ -346,6 +379,13 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
                 raw.raw_steps_per_s, raw.ratio_median, raw.ratio_range[0], raw.ratio_range[1]
             );
         }
+    }
+    #[cfg(feature = "mujoco")]
+    if backends.iter().any(|b| b == "rapier") && backends.iter().any(|b| b == "mujoco") {
+        let [median, low, high] = backend_against_backend("rapier", "mujoco", &scene, &targets)?;
+        println!(
+            "rapier / mujoco (same scene and controls; {RAW_ROUNDS} alternating rounds, CPU time, 1 thread): {median:.3} (range {low:.3}–{high:.3})"
+        );
     }
     Ok(())
 }

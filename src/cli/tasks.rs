@@ -207,10 +207,12 @@ pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
         args.backend.clone()
     };
     println!("backend  task        envs threads  env_steps/s  sim_s/wall_s  raw_steps/s  env/raw");
+    let mut banks = Vec::new();
     for backend in &backends {
         let factory = inhand::backends::factory(backend)?;
         let threads = args.threads.iter().copied().max().unwrap_or(1);
         let bank = bench_bank(args.bank.as_deref(), threads, kind, backend, &objects)?;
+        banks.push(bank.clone());
         for &threads in &args.threads {
             let r = measure_throughput(
                 &TaskConfig::new(kind),
@@ -235,5 +237,42 @@ pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
             );
         }
     }
+    #[cfg(feature = "mujoco")]
+    {
+        let position = |name: &str| backends.iter().position(|b| b == name);
+        if let (Some(rapier), Some(mujoco)) = (position("rapier"), position("mujoco")) {
+            let env_rate = |backend: usize| -> anyhow::Result<f64> {
+                let factory = inhand::backends::factory(&backends[backend])?;
+                super::sim::cpu_rate(args.envs * args.steps, || {
+                    measure_throughput(
+                        &TaskConfig::new(kind),
+                        factory,
+                        &objects,
+                        banks[backend].clone(),
+                        args.envs,
+                        1,
+                        args.steps,
+                        20,
+                    )?;
+                    Ok(())
+                })
+            };
+            let mut ratios = Vec::with_capacity(CPU_ROUNDS);
+            for _ in 0..CPU_ROUNDS {
+                ratios.push(env_rate(rapier)? / env_rate(mujoco)?);
+            }
+            ratios.sort_by(f64::total_cmp);
+            println!(
+                "rapier / mujoco env steps per CPU second (one thread, {CPU_ROUNDS} alternating rounds): {:.3} (range {:.3}–{:.3})",
+                ratios[CPU_ROUNDS / 2],
+                ratios[0],
+                ratios[CPU_ROUNDS - 1]
+            );
+        }
+    }
     Ok(())
 }
+
+/// Alternating rounds of `bench-env`'s CPU-time comparison of the two backends.
+#[cfg(feature = "mujoco")]
+const CPU_ROUNDS: usize = 3;
