@@ -229,7 +229,29 @@ fn bench_table_prints_every_row() {
     );
     assert!(out.status.success(), "{text}");
     let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| ")).collect();
-    assert_eq!(rows.len(), 1 + 2 + 4 + 1, "{text}");
+    // With both backends compiled, a row compares them in CPU time.
+    let both_backends = cfg!(feature = "mujoco") && cfg!(feature = "rapier");
+    assert_eq!(
+        rows.len(),
+        1 + 2 + 4 + 1 + usize::from(both_backends),
+        "{text}"
+    );
+    if both_backends {
+        let row = rows
+            .iter()
+            .find(|r| r.contains("Rapier ÷ MuJoCo"))
+            .expect("the CPU-time row");
+        let value: f64 = row
+            .split(" | ")
+            .nth(1)
+            .and_then(|cell| cell.split_whitespace().next())
+            .and_then(|v| v.parse().ok())
+            .expect("a ratio");
+        assert!(
+            value > 0.0 && value < 10.0,
+            "Rapier ÷ MuJoCo {value}: {text}"
+        );
+    }
     for task in ["`up`", "`down-table`", "`down-air`", "`lift`"] {
         assert!(rows.iter().any(|r| r.contains(task)), "{task}: {text}");
     }
