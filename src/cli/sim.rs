@@ -237,6 +237,17 @@ pub(crate) fn cpu_rate(
     Ok(steps as f64 / (thread_cpu_time_s(origin) - t0).max(1e-9))
 }
 
+/// The median, lowest and highest of a comparison's per-round ratios.
+#[cfg(feature = "mujoco")]
+pub(crate) fn median_and_range(mut ratios: Vec<f64>) -> [f64; 3] {
+    ratios.sort_by(f64::total_cmp);
+    [
+        ratios[ratios.len() / 2],
+        ratios[0],
+        ratios[ratios.len() - 1],
+    ]
+}
+
 /// Rounds of the backend-against-raw comparison.
 #[cfg(feature = "mujoco")]
 const RAW_ROUNDS: usize = 5;
@@ -322,12 +333,7 @@ pub(crate) fn backend_against_backend(
         })?;
         ratios.push(rate / reference_rate);
     }
-    ratios.sort_by(f64::total_cmp);
-    Ok([
-        ratios[ratios.len() / 2],
-        ratios[0],
-        ratios[ratios.len() - 1],
-    ])
+    Ok(median_and_range(ratios))
 }
 
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {

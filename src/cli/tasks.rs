@@ -261,12 +261,9 @@ pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
             for _ in 0..CPU_ROUNDS {
                 ratios.push(env_rate(rapier)? / env_rate(mujoco)?);
             }
-            ratios.sort_by(f64::total_cmp);
+            let [median, low, high] = super::sim::median_and_range(ratios);
             println!(
-                "rapier / mujoco env steps per CPU second (one thread, {CPU_ROUNDS} alternating rounds): {:.3} (range {:.3}–{:.3})",
-                ratios[CPU_ROUNDS / 2],
-                ratios[0],
-                ratios[CPU_ROUNDS - 1]
+                "rapier / mujoco env steps per CPU second (one thread, {CPU_ROUNDS} alternating rounds): {median:.3} (range {low:.3}–{high:.3})"
             );
         }
     }
