@@ -170,6 +170,31 @@ fn hand_eval_per_object_at_two_thresholds_and_random_baseline() {
             "{csv}"
         );
     }
+    // A `full` policy widens onto `full_goal_error` (the goal error appended), and evaluates
+    // there; the way back is refused.
+    let widen = |from: &str, space: &str, out: &str| -> Vec<String> {
+        let args = "train --task up@cube --num-envs 2 --total-steps 32 --quiet --init-from";
+        let mut args: Vec<String> = args.split(' ').map(String::from).collect();
+        args.extend(
+            [
+                from,
+                "--set",
+                &format!("observation_space={space}"),
+                "--out",
+                out,
+            ]
+            .map(String::from),
+        );
+        args
+    };
+    let text = ok(&dir, &strs(&widen("run", "full_goal_error", "wide")));
+    assert!(text.contains("widened"), "{text}");
+    let args: Vec<&str> = "eval wide --episodes-per-object 1 --seeds 0 --num-envs 1"
+        .split(' ')
+        .collect();
+    assert!(ok(&dir, &args).contains("success"));
+    let err = fails(&dir, &strs(&widen("wide", "full", "narrow")));
+    assert!(err.contains("does not fit"), "{err}");
     let text = ok(
         &dir,
         &[
@@ -189,6 +214,11 @@ fn hand_eval_per_object_at_two_thresholds_and_random_baseline() {
     );
     assert!(text.contains("uniform random actions"), "{text}");
     assert!(dir.join("random/eval_theta_0.1.csv").is_file());
+}
+
+/// The `&str` view of owned arguments.
+fn strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
 }
 
 #[test]

@@ -370,6 +370,105 @@ pub fn load_weights(checkpoint: &Path, agent: &mut Agent) -> Result<CheckpointMe
     Ok(meta)
 }
 
+/// Loads a checkpoint trained on a space whose rows are the first entries of `agent`'s rows
+/// (the caller vouches for that: `full` into `full_goal_error`). The first layers get zero
+/// weights for the new inputs and the observation normalizer takes `new_stats` (mean and
+/// variance of each new input), so the widened agent acts exactly as the checkpoint's until
+/// training puts weight on the new inputs. Every other tensor must match in shape.
+pub fn load_weights_widened(
+    checkpoint: &Path,
+    agent: &mut Agent,
+    new_stats: (&[f64], &[f64]),
+) -> Result<CheckpointMeta> {
+    let meta = read_meta(checkpoint)?;
+    let (old_inputs, new_inputs) = (meta.net.input_dim, agent.net.spec.input_dim);
+    let added = new_inputs.saturating_sub(old_inputs);
+    // Inputs are the observation, then (optionally) the previous action: the new observation
+    // entries go between them.
+    let old_obs = agent.obs_dim.saturating_sub(added);
+    let same_otherwise = NetSpec {
+        input_dim: new_inputs,
+        ..meta.net.clone()
+    } == agent.net.spec;
+    let mismatch = |why: &str| {
+        LearnError::Mismatch(format!(
+            "cannot widen {} ({:?} on `{}`) onto {:?} on `{}`: {why}",
+            checkpoint.display(),
+            meta.net,
+            meta.space_name,
+            agent.net.spec,
+            agent.space_name
+        ))
+    };
+    if added == 0 || !same_otherwise || agent.prev_action_input != meta.prev_action_input {
+        return Err(mismatch("only the observation width may differ, growing"));
+    }
+    if new_stats.0.len() != added || new_stats.1.len() != added {
+        return Err(mismatch("statistics for every new input are needed"));
+    }
+    let model = checkpoint.join(MODEL);
+    verify_file(checkpoint, &meta, MODEL)?;
+    let saved = candle_core::safetensors::load(&model, &agent.device).map_err(|e| {
+        LearnError::Checkpoint {
+            path: model.clone(),
+            reason: e.to_string(),
+        }
+    })?;
+    let vars = agent
+        .varmap
+        .data()
+        .lock()
+        .map_err(|_| mismatch("poisoned variables"))?;
+    for (name, var) in vars.iter() {
+        let tensor = saved
+            .get(name)
+            .ok_or_else(|| mismatch(&format!("`{name}` is not in the checkpoint")))?;
+        // The trunks' first layers (`[input × width]`) read the observation.
+        let tensor = if name.ends_with(".mlp.0.weight") && tensor.dims()[0] == old_inputs {
+            let zeros = candle_core::Tensor::zeros(
+                (added, tensor.dims()[1]),
+                tensor.dtype(),
+                tensor.device(),
+            )?;
+            let rest = old_inputs - old_obs;
+            candle_core::Tensor::cat(
+                &[
+                    &tensor.narrow(0, 0, old_obs)?,
+                    &zeros,
+                    &tensor.narrow(0, old_obs, rest)?,
+                ],
+                0,
+            )?
+        } else {
+            tensor.clone()
+        };
+        if tensor.dims() != var.dims() {
+            return Err(mismatch(&format!(
+                "`{name}` is {:?} in the checkpoint, {:?} here (widening needs an MLP first layer)",
+                tensor.dims(),
+                var.dims()
+            )));
+        }
+        var.set(&tensor)?;
+    }
+    drop(vars);
+    agent.obs_norm = match &meta.obs_norm {
+        Some(norm) => {
+            norm.check(old_obs)
+                .map_err(|reason| LearnError::Checkpoint {
+                    path: checkpoint.join(META),
+                    reason,
+                })?;
+            let mut wide = norm.clone();
+            wide.mean.extend_from_slice(new_stats.0);
+            wide.var.extend_from_slice(new_stats.1);
+            Some(wide)
+        }
+        None => None,
+    };
+    Ok(meta)
+}
+
 /// Rebuilds the agent of a checkpoint for an environment and loads its weights.
 pub fn load_agent(
     checkpoint: &Path,

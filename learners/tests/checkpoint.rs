@@ -3,7 +3,9 @@
 
 use candle_core::Device;
 use inhand_core::env::VecEnv;
-use inhand_learners::checkpoint::{load_agent, load_optimizer, load_weights, read_meta, resolve};
+use inhand_learners::checkpoint::{
+    load_agent, load_optimizer, load_weights, load_weights_widened, read_meta, resolve,
+};
 use inhand_learners::runner::{run, Learner, RunOutput, SaveContext};
 use inhand_learners::{Config, Ppo};
 use inhand_tasks::pendulum::PendulumVecEnv;
@@ -267,4 +269,65 @@ fn a_wall_time_limit_stops_after_one_update_and_still_saves() {
     let ckpt = summary.last_checkpoint.expect("final checkpoint written");
     assert!(ckpt.is_dir() && dir.join("learning_curve.png").is_file());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_policy_widened_onto_more_inputs_acts_as_before_and_refuses_other_changes() {
+    let dir = std::env::temp_dir().join(format!("inhand-widen-{}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    let overrides = ["num_envs=2", "hidden=[8, 8]", "normalize_observations=true"];
+    let cfg = Config::default().with_overrides(&overrides).unwrap();
+    let env = PendulumVecEnv::new(2, 0).unwrap();
+    let mut narrow = Ppo::new(cfg.clone(), env.spec(), &Device::Cpu).unwrap();
+    narrow.agent.observe(&[0.5, -0.2, 3.0, 0.1, 0.9, -1.0]);
+    let ckpt = narrow.save(&dir, &SaveContext::default()).unwrap();
+
+    // The same space with two more entries per row.
+    let mut spec = env.spec().clone();
+    spec.observation_spaces
+        .push(inhand_core::env::ObservationSpace {
+            name: "wide".into(),
+            dim: 5,
+        });
+    let wide_cfg = cfg.with_overrides(&["observation_space=\"wide\""]).unwrap();
+    let mut wide = Ppo::new(wide_cfg, &spec, &Device::Cpu).unwrap();
+    load_weights_widened(&ckpt, &mut wide.agent, (&[0.0, 0.5], &[1.0, 0.25])).unwrap();
+    let norm = wide.agent.obs_norm.as_ref().unwrap();
+    assert_eq!(&norm.mean[3..], &[0.0, 0.5]);
+    assert_eq!(
+        &norm.mean[..3],
+        &narrow.agent.obs_norm.as_ref().unwrap().mean[..]
+    );
+
+    let obs = [0.3, -0.9, 1.5, 0.8, 0.4, -0.1];
+    let act = |agent: &inhand_learners::agent::Agent, rows: &[f32]| {
+        let mut state = agent.start(2).unwrap();
+        let mut inputs = Vec::new();
+        agent.inputs(rows, &state, &mut inputs);
+        let out = agent.act(&inputs, &mut state).unwrap();
+        (out.mean, out.value.unwrap())
+    };
+    let before = act(&narrow.agent, &obs);
+    for extra in [[0.0, 0.0], [5.0, -3.0]] {
+        let rows: Vec<f32> = obs
+            .chunks(3)
+            .flat_map(|r| r.iter().copied().chain(extra))
+            .collect();
+        assert_eq!(act(&wide.agent, &rows), before, "new inputs {extra:?}");
+    }
+
+    // Statistics for every new input, and nothing else may differ.
+    assert!(load_weights_widened(&ckpt, &mut wide.agent, (&[0.0], &[1.0])).is_err());
+    let deeper = Config::default()
+        .with_overrides(&["num_envs=2", "hidden=[8, 16]", "observation_space=\"wide\""])
+        .unwrap();
+    let mut deeper = Ppo::new(deeper, &spec, &Device::Cpu).unwrap();
+    let err = load_weights_widened(&ckpt, &mut deeper.agent, (&[0.0, 0.0], &[1.0, 1.0]))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("only the observation width may differ"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

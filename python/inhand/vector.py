@@ -131,8 +131,8 @@ class InhandVectorEnv(gym.vector.VectorEnv):
 
     @property
     def observation_space_name(self) -> str:
-        """The observation space the env returns (``full``, ``reduced`` or ``points`` for hand
-        tasks)."""
+        """The observation space the env returns (``full``, ``reduced``, ``full_goal_error`` or
+        ``points`` for hand tasks)."""
         return self._env.observation_space
 
     def voxel_clouds(self) -> list[dict[str, Any]]:
@@ -330,7 +330,8 @@ def make_vec(
             (``{"goals.max_angle_rad": 1.0, "randomization": None}``) or nested dicts,
             applied over the preset (in sorted key order, so a section comes before its
             dotted sub-keys); an unknown key is a ``ValueError`` naming it.
-        observation_space: ``full`` (teacher state) or ``reduced`` (student state).
+        observation_space: ``full`` (teacher state), ``reduced`` (student state) or
+            ``full_goal_error`` (``full`` plus the goal error's axis and distance).
         num_threads: worker threads stepping the instances (default: every core).
         preset: ``default`` (the training recipe) or ``paper`` (the paper's tables).
     """

@@ -29,7 +29,7 @@ def check_masks(info: dict, num_envs: int) -> None:
 
 
 def test_spaces_are_float32_boxes(backend: str) -> None:
-    for space, dim in (("full", 154), ("reduced", 51)):
+    for space, dim in (("full", 154), ("reduced", 51), ("full_goal_error", 159)):
         envs = inhand.make_vec("up@cube", backend=backend, num_envs=2, observation_space=space)
         assert envs.single_observation_space == gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
         assert envs.single_action_space == gym.spaces.Box(-1.0, 1.0, (20,), np.float32)

@@ -430,7 +430,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     if let Some(init) = &args.init_from {
         let ckpt = checkpoint::resolve(init)
             .with_context(|| format!("--init-from: no checkpoint under {}", init.display()))?;
-        let meta = load_weights(&ckpt, &mut ppo.agent)
+        let meta = init_weights(&ckpt, &mut ppo.agent)
             .with_context(|| format!("--init-from {}", ckpt.display()))?;
         ppo.optim.sync_from_vars()?;
         ppo.clamp_log_std()?;
@@ -477,6 +477,27 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         )?;
     }
     Ok(())
+}
+
+/// `--init-from`: the checkpoint's weights, widened when it was trained on `full` and this run
+/// reads `full_goal_error` (the full row plus the goal error: the policy starts unchanged).
+fn init_weights(
+    ckpt: &std::path::Path,
+    agent: &mut inhand_learners::agent::Agent,
+) -> anyhow::Result<CheckpointMeta> {
+    use inhand_tasks::observation::goal_error_statistics;
+    use inhand_tasks::{FULL_GOAL_ERROR_SPACE, FULL_SPACE};
+    let source = read_meta(ckpt)?;
+    if source.space_name == FULL_SPACE && agent.space_name == FULL_GOAL_ERROR_SPACE {
+        let (mean, var) = goal_error_statistics(100_000);
+        let meta = checkpoint::load_weights_widened(ckpt, agent, (&mean, &var))?;
+        log::info!(
+            "widened {} from `{FULL_SPACE}` onto `{FULL_GOAL_ERROR_SPACE}` (new inputs start at zero weight)",
+            ckpt.display()
+        );
+        return Ok(meta);
+    }
+    Ok(load_weights(ckpt, agent)?)
 }
 
 #[derive(Args, Clone, Debug)]

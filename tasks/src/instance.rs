@@ -15,7 +15,8 @@ use crate::control::{target_bounds, update_targets};
 use crate::error::TaskError;
 use crate::object_points::rotated_chamfer;
 use crate::observation::{
-    add_state_noise, ObservationPacker, RawState, FULL_STATE_DIM, NUM_ACTIONS, REDUCED_STATE_DIM,
+    add_state_noise, ObservationPacker, RawState, FULL_STATE_DIM, GOAL_ERROR_DIM, NUM_ACTIONS,
+    REDUCED_STATE_DIM,
 };
 use crate::randomization::RandomizationTargets;
 use crate::reward::LiftReward;
@@ -27,6 +28,33 @@ use crate::state_bank::{BankState, StateBank};
 pub const FULL_OBS_DIM: usize = FULL_STATE_DIM + NUM_ACTIONS;
 /// Reduced observation length (state + previous action).
 pub const REDUCED_OBS_DIM: usize = REDUCED_STATE_DIM + NUM_ACTIONS;
+
+/// Full-with-goal-error observation length (the full row, then the goal-error block).
+pub const FULL_GOAL_ERROR_OBS_DIM: usize = FULL_OBS_DIM + GOAL_ERROR_DIM;
+/// Row lengths of the hand tasks' observation spaces, in the order of `EnvSpec`'s spaces
+/// (full, reduced, full with goal error).
+pub const OBS_DIMS: [usize; 3] = [FULL_OBS_DIM, REDUCED_OBS_DIM, FULL_GOAL_ERROR_OBS_DIM];
+
+/// One instance's row of every observation space (in the order of [`OBS_DIMS`]).
+pub struct ObsRows<'a>(pub [&'a mut [f32]; 3]);
+
+impl<'a> ObsRows<'a> {
+    /// Splits batch buffers (one per space, `num_envs` rows each) into per-instance rows.
+    pub fn split(buffers: &'a mut [Vec<f32>; 3]) -> impl Iterator<Item = ObsRows<'a>> {
+        let [full, reduced, goal_error] = buffers;
+        full.chunks_mut(OBS_DIMS[0])
+            .zip(reduced.chunks_mut(OBS_DIMS[1]))
+            .zip(goal_error.chunks_mut(OBS_DIMS[2]))
+            .map(|((f, r), g)| ObsRows([f, r, g]))
+    }
+
+    /// Copies every row of `other` into these.
+    pub fn copy_from(&mut self, other: &ObsRows<'_>) {
+        for (to, from) in self.0.iter_mut().zip(&other.0) {
+            to.copy_from_slice(from);
+        }
+    }
+}
 
 /// Read-only things every instance shares.
 pub struct SharedTask {
@@ -440,13 +468,9 @@ impl Instance {
         }
     }
 
-    /// Writes both observation rows (with state noise when randomization is on).
-    pub fn write_observations(
-        &mut self,
-        shared: &SharedTask,
-        full: &mut [f32],
-        reduced: &mut [f32],
-    ) {
+    /// Writes every observation row (with state noise when randomization is on).
+    pub fn write_observations(&mut self, shared: &SharedTask, rows: &mut ObsRows<'_>) {
+        let [full, reduced, goal_error] = &mut rows.0;
         self.packer.pack_full(&self.raw, &self.prev_action, full);
         self.packer
             .pack_reduced(&self.raw, &self.prev_action, reduced);
@@ -459,6 +483,10 @@ impl Instance {
                 &mut self.rng,
             );
         }
+        // The same (noisy) full row, so that a policy widened from `full` sees what it saw.
+        goal_error[..FULL_OBS_DIM].copy_from_slice(full);
+        self.packer
+            .pack_goal_error(&self.raw, &mut goal_error[FULL_OBS_DIM..]);
     }
 
     /// The current configuration as a state-bank entry (velocities are dropped).

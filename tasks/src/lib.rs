@@ -26,4 +26,6 @@ pub mod worker_pool;
 pub use config::{PointsConfig, TaskConfig, TaskKind};
 pub use error::TaskError;
 pub use inhand_core::simulator::SimulatorFactory;
-pub use vec_env::{EnvStats, HandVecEnv, FULL_SPACE, POINTS_SPACE, REDUCED_SPACE};
+pub use vec_env::{
+    EnvStats, HandVecEnv, FULL_GOAL_ERROR_SPACE, FULL_SPACE, POINTS_SPACE, REDUCED_SPACE,
+};

@@ -33,6 +33,23 @@
 //! |     27 |   4 | `β`                        |
 //! |     31 |  20 | previous action            |
 //!
+//! # Full state with the goal error, `"full_goal_error"` (154 + 5 = 159 floats)
+//!
+//! The full row, then the rotation still to undo written so that it stays legible near the
+//! goal (ours, not the paper's). In `β`'s components the last 0.1 rad to the goal is a change
+//! of 0.05, a tenth of their spread over uniform goals, so after normalization a policy must
+//! resolve small differences of a few inputs to turn precisely; here the direction is a unit
+//! vector and the distance has an entry that changes fastest near the goal:
+//!
+//! | offset | dim | field                   | unit / scaling                                   |
+//! |-------:|----:|-------------------------|--------------------------------------------------|
+//! |    154 |   3 | `goal_error_axis`       | unit rotation axis of `β` (world frame; 0 at Δθ = 0) |
+//! |    157 |   1 | `goal_error_angle`      | Δθ / π, in `[0, 1]`                              |
+//! |    158 |   1 | `goal_error_closeness`  | 0.1 / (Δθ + 0.1), in `(0.03, 1]`                 |
+//!
+//! Its first 154 entries are the full row, so a policy trained on `"full"` widens onto it
+//! with its behaviour unchanged (`inhand_learners::checkpoint::load_weights_widened`).
+//!
 //! With randomization on, `+U(−0.001, 0.001)` is added to every state entry (not to the
 //! previous action, which the policy produced itself).
 
@@ -48,6 +65,10 @@ pub const NUM_FINGERTIPS: usize = 5;
 pub const FULL_STATE_DIM: usize = 134;
 /// Dimension of the reduced state without the previous action.
 pub const REDUCED_STATE_DIM: usize = 31;
+/// Dimension of the goal-error block that `"full_goal_error"` appends to the full row.
+pub const GOAL_ERROR_DIM: usize = 5;
+/// Scale of the closeness entry `s / (Δθ + s)`, rad.
+pub const GOAL_CLOSENESS_SCALE_RAD: f64 = 0.1;
 /// Scale applied to every velocity entry.
 pub const VELOCITY_SCALE: f64 = 0.2;
 
@@ -86,6 +107,13 @@ pub const REDUCED_LAYOUT: [ObsField; 4] = [
     field("object_position", 24, 3),
     field("quaternion_difference", 27, 4),
     field("previous_action", 31, 20),
+];
+
+/// The goal-error block, at its offsets in the `"full_goal_error"` row.
+pub const GOAL_ERROR_LAYOUT: [ObsField; 3] = [
+    field("goal_error_axis", FULL_STATE_DIM + NUM_ACTIONS, 3),
+    field("goal_error_angle", FULL_STATE_DIM + NUM_ACTIONS + 3, 1),
+    field("goal_error_closeness", FULL_STATE_DIM + NUM_ACTIONS + 4, 1),
 ];
 
 /// Total length of a layout.
@@ -206,6 +234,25 @@ impl ObservationPacker {
         w.actions(prev_action);
     }
 
+    /// Writes the 5-float goal-error block (see the module table).
+    pub fn pack_goal_error(&self, raw: &RawState, out: &mut [f32]) {
+        debug_assert_eq!(out.len(), GOAL_ERROR_DIM);
+        let beta = quaternion_difference(raw.object_orientation, raw.goal_orientation);
+        let beta = if beta.w < 0.0 { -beta } else { beta };
+        let sin_half = DVec3::new(beta.x, beta.y, beta.z);
+        let angle_rad = 2.0 * sin_half.length().atan2(beta.w);
+        // Below 1e-9 rad the axis is rounding noise: report none.
+        let axis = if angle_rad > 1e-9 {
+            sin_half.normalize()
+        } else {
+            DVec3::ZERO
+        };
+        let mut w = Writer::new(out);
+        w.vec3(axis, 1.0);
+        w.push(angle_rad / std::f64::consts::PI);
+        w.push(GOAL_CLOSENESS_SCALE_RAD / (angle_rad + GOAL_CLOSENESS_SCALE_RAD));
+    }
+
     fn write_joint_positions(&self, w: &mut Writer<'_>, raw: &RawState) {
         for (i, &q) in raw.joint_positions_rad.iter().enumerate() {
             let range = self
@@ -216,6 +263,34 @@ impl ObservationPacker {
             w.push(normalize_joint(q, range));
         }
     }
+}
+
+/// Mean and variance of each goal-error entry over uniform SO(3) goals (the paper's
+/// evaluation), from `samples` draws of a fixed stream: the normalizer statistics a policy
+/// widened onto `"full_goal_error"` starts from.
+pub fn goal_error_statistics(samples: usize) -> ([f64; GOAL_ERROR_DIM], [f64; GOAL_ERROR_DIM]) {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let packer = ObservationPacker::new(Vec::new());
+    let mut raw = RawState::default();
+    let (mut sum, mut sum_sq) = ([0.0; GOAL_ERROR_DIM], [0.0; GOAL_ERROR_DIM]);
+    let mut row = [0.0f32; GOAL_ERROR_DIM];
+    for _ in 0..samples {
+        raw.object_orientation = inhand_core::math::random_rotation(&mut rng);
+        raw.goal_orientation = inhand_core::math::random_rotation(&mut rng);
+        packer.pack_goal_error(&raw, &mut row);
+        for ((s, q), &v) in sum.iter_mut().zip(&mut sum_sq).zip(&row) {
+            *s += f64::from(v);
+            *q += f64::from(v) * f64::from(v);
+        }
+    }
+    let n = samples.max(1) as f64;
+    let mean = sum.map(|s| s / n);
+    let mut var = [0.0; GOAL_ERROR_DIM];
+    for k in 0..GOAL_ERROR_DIM {
+        var[k] = (sum_sq[k] / n - mean[k] * mean[k]).max(0.0);
+    }
+    (mean, var)
 }
 
 /// Adds `U(−amplitude, amplitude)` noise to the state part of a row (not the previous action).
@@ -369,6 +444,54 @@ mod tests {
         // Joint 0 at 0.0 inside [−0.2, 0.2] → 0; joint 1 at 0.01 inside [−0.5, 1.5] → −0.49.
         assert!(reduced[0].abs() < 1e-6);
         assert!((reduced[1] + 0.49).abs() < 1e-6);
+    }
+
+    #[test]
+    fn goal_error_gives_the_axis_and_distance_of_the_rotation_left() {
+        let packer = ObservationPacker::new(vec![[-1.0, 1.0]; NUM_JOINTS]);
+        let mut raw = sample_raw();
+        let axis = DVec3::new(1.0, -2.0, 0.5).normalize();
+        // The object is 0.3 rad past the goal about `axis`: β = α_obj·α_goal⁻¹ turns by +0.3.
+        raw.object_orientation = DQuat::from_axis_angle(axis, 0.3) * raw.goal_orientation;
+        let mut row = [f32::NAN; GOAL_ERROR_DIM];
+        packer.pack_goal_error(&raw, &mut row);
+        let at = |name: &str| {
+            let f = GOAL_ERROR_LAYOUT.iter().find(|f| f.name == name).unwrap();
+            &row[f.offset - FULL_STATE_DIM - NUM_ACTIONS..][..f.dim]
+        };
+        let got_axis = at("goal_error_axis");
+        for (g, w) in got_axis.iter().zip(axis.to_array()) {
+            assert!((f64::from(*g) - w).abs() < 1e-5, "{got_axis:?} vs {axis}");
+        }
+        assert!((f64::from(at("goal_error_angle")[0]) - 0.3 / std::f64::consts::PI).abs() < 1e-6);
+        assert!((f64::from(at("goal_error_closeness")[0]) - 0.1 / 0.4).abs() < 1e-6);
+        // At the goal: no axis, distance 0, closeness 1.
+        raw.object_orientation = raw.goal_orientation;
+        packer.pack_goal_error(&raw, &mut row);
+        for (g, w) in row.iter().zip([0.0, 0.0, 0.0, 0.0, 1.0]) {
+            assert!((g - w).abs() < 1e-6, "{row:?}");
+        }
+        assert_eq!(
+            GOAL_ERROR_LAYOUT[2].offset + 1,
+            FULL_STATE_DIM + NUM_ACTIONS + GOAL_ERROR_DIM
+        );
+    }
+
+    #[test]
+    fn goal_error_statistics_are_those_of_uniform_rotations() {
+        let (mean, var) = goal_error_statistics(20_000);
+        // Axis components: mean 0, variance 1/3; angle: mean (π/2 + 2/π)/π = 0.7026.
+        for k in 0..3 {
+            assert!(
+                mean[k].abs() < 0.02 && (var[k] - 1.0 / 3.0).abs() < 0.01,
+                "{k}"
+            );
+        }
+        assert!((mean[3] - 0.7026).abs() < 0.01, "{}", mean[3]);
+        assert!(
+            mean[4] > 0.03 && mean[4] < 0.2 && var[4] > 0.0,
+            "{mean:?} {var:?}"
+        );
     }
 
     #[test]

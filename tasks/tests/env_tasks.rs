@@ -36,6 +36,7 @@ fn up_task_object_lands_in_the_palm_with_eq1_rewards() {
         .unwrap();
         assert_eq!(env.spec().observation_spaces[0].dim, 154);
         assert_eq!(env.spec().observation_spaces[1].dim, 51);
+        assert_eq!(env.spec().observation_spaces[2].dim, 159);
         let full = env.spec().space("full").unwrap();
         let reduced = env.spec().space("reduced").unwrap();
         // Starts 0.13 m above the hand base.
@@ -319,6 +320,23 @@ fn truncation_keeps_the_final_observation_and_resets() {
             assert!(fz < bz, "{name}: {fz} vs {bz}");
             assert!((block(n, &FULL_LAYOUT, "object_position")[2] - 0.13).abs() < 1e-4);
         }
+        // `full_goal_error` rows, current and final, are the full rows followed by the error.
+        let wide = env.spec().space("full_goal_error").unwrap();
+        for (rows, full_rows) in [
+            (env.observations(wide), env.observations(0)),
+            (env.final_observations(wide), env.final_observations(0)),
+        ] {
+            for i in 0..2 {
+                assert_eq!(
+                    rows[i * 159..i * 159 + 154],
+                    full_rows[i * 154..(i + 1) * 154]
+                );
+                let beta = block(&full_rows[i * 154..], &FULL_LAYOUT, "quaternion_difference");
+                let angle_over_pi = rows[i * 159 + 157];
+                let want = 2.0 * f64::from(beta[0]).clamp(-1.0, 1.0).acos() / std::f64::consts::PI;
+                assert!((f64::from(angle_over_pi) - want).abs() < 1e-4, "{name}");
+            }
+        }
         let eps = env.take_finished_episodes();
         assert_eq!(eps.len(), 2);
         assert!(eps.iter().all(|e| e.length == 5 && !e.success));
@@ -344,7 +362,8 @@ fn a_masked_reset_restarts_only_the_chosen_instances_as_a_full_reset_would() {
         for _ in 0..10 {
             env.step(&actions).unwrap();
         }
-        let before: Vec<Vec<f32>> = (0..2).map(|s| env.observations(s).to_vec()).collect();
+        let spaces = env.spec().observation_spaces.len();
+        let before: Vec<Vec<f32>> = (0..spaces).map(|s| env.observations(s).to_vec()).collect();
         env.reset_masked(7, &[false, true, false]).unwrap();
         let mut reference = make();
         reference.reset(7).unwrap();

@@ -20,7 +20,8 @@ use crate::curriculum::GravityCurriculum;
 use crate::error::TaskError;
 use crate::goal_curriculum::{GoalCurriculum, GoalCurriculumState};
 use crate::instance::{
-    Instance, ObjectInfo, SharedTask, StepOutcome, FULL_OBS_DIM, REDUCED_OBS_DIM,
+    Instance, ObjectInfo, ObsRows, SharedTask, StepOutcome, FULL_GOAL_ERROR_OBS_DIM, FULL_OBS_DIM,
+    OBS_DIMS, REDUCED_OBS_DIM,
 };
 use crate::object_points::sample_shapes_surface;
 use crate::observation::NUM_ACTIONS;
@@ -34,6 +35,8 @@ mod interface;
 pub const FULL_SPACE: &str = "full";
 /// Name of the reduced (student) observation space.
 pub const REDUCED_SPACE: &str = "reduced";
+/// Name of the full space with the goal error appended (`inhand_tasks::observation`).
+pub const FULL_GOAL_ERROR_SPACE: &str = "full_goal_error";
 /// Name of the vision space (`inhand::points_env::PointsEnv`): joint positions and the previous
 /// action as a vector, the cameras' voxel cloud through [`inhand_core::env::VecEnv::voxel_clouds`].
 pub const POINTS_SPACE: &str = "points";
@@ -52,18 +55,9 @@ pub struct EnvStats {
     pub nan_actions: u64,
 }
 
-/// What one instance's step works on: the instance, its action and its four observation rows
-/// (current full and reduced, final full and reduced).
-type StepSlots<'a> = (
-    (
-        (
-            ((&'a mut Instance, &'a [f32]), &'a mut [f32]),
-            &'a mut [f32],
-        ),
-        &'a mut [f32],
-    ),
-    &'a mut [f32],
-);
+/// What one instance's step works on: the instance, its action, its current observation rows
+/// and its final ones.
+type StepSlots<'a> = (((&'a mut Instance, &'a [f32]), ObsRows<'a>), ObsRows<'a>);
 
 /// What the parallel part of a step returns per instance.
 struct InstanceResult {
@@ -83,8 +77,8 @@ pub struct HandVecEnv {
     objects: Vec<ObjectInfo>,
     instances: Vec<Instance>,
     pool: WorkerPool,
-    obs: [Vec<f32>; 2],
-    final_obs: [Vec<f32>; 2],
+    obs: [Vec<f32>; 3],
+    final_obs: [Vec<f32>; 3],
     rewards: Vec<f32>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
@@ -264,6 +258,10 @@ impl HandVecEnv {
                     name: REDUCED_SPACE.into(),
                     dim: REDUCED_OBS_DIM,
                 },
+                ObservationSpace {
+                    name: FULL_GOAL_ERROR_SPACE.into(),
+                    dim: FULL_GOAL_ERROR_OBS_DIM,
+                },
             ],
             max_episode_steps: config.termination.max_episode_steps,
         };
@@ -276,14 +274,8 @@ impl HandVecEnv {
             objects: infos,
             instances,
             pool,
-            obs: [
-                vec![0.0; num_envs * FULL_OBS_DIM],
-                vec![0.0; num_envs * REDUCED_OBS_DIM],
-            ],
-            final_obs: [
-                vec![0.0; num_envs * FULL_OBS_DIM],
-                vec![0.0; num_envs * REDUCED_OBS_DIM],
-            ],
+            obs: OBS_DIMS.map(|dim| vec![0.0; num_envs * dim]),
+            final_obs: OBS_DIMS.map(|dim| vec![0.0; num_envs * dim]),
             rewards: vec![0.0; num_envs],
             terminated: vec![false; num_envs],
             truncated: vec![false; num_envs],
@@ -418,19 +410,17 @@ impl HandVecEnv {
     ) -> Result<(), TaskError> {
         let shared = &self.shared;
         let objects = &self.objects;
-        let [full, reduced] = &mut self.obs;
         let slots: Vec<_> = self
             .instances
             .iter_mut()
-            .zip(full.chunks_mut(FULL_OBS_DIM))
-            .zip(reduced.chunks_mut(REDUCED_OBS_DIM))
-            .filter(|((inst, _), _)| chosen(inst.index))
+            .zip(ObsRows::split(&mut self.obs))
+            .filter(|(inst, _)| chosen(inst.index))
             .collect();
         self.pool
-            .map(slots, |((inst, f), r)| {
+            .map(slots, |(inst, mut rows)| {
                 inst.rng = instance_rng(seed, inst.index);
                 inst.reset(shared, objects)?;
-                inst.write_observations(shared, f, r);
+                inst.write_observations(shared, &mut rows);
                 Ok::<(), TaskError>(())
             })
             .into_iter()
@@ -453,9 +443,7 @@ impl HandVecEnv {
         let shared = &self.shared;
         let objects = &self.objects;
         let (record_torques, record_states) = (self.record_torques, self.record_final_states);
-        let [full, reduced] = &mut self.obs;
-        let [final_full, final_reduced] = &mut self.final_obs;
-        let step_one = |(((((inst, a), f), r), ff), fr): StepSlots<'_>| -> InstanceResult {
+        let step_one = |(((inst, a), mut rows), mut final_rows): StepSlots<'_>| -> InstanceResult {
             let outcome = inst.step(a, shared, objects);
             let torques = record_torques.then(|| {
                 let mut t = [0.0f64; NUM_ACTIONS];
@@ -473,22 +461,21 @@ impl HandVecEnv {
                 reset_error: None,
             };
             if !done {
-                inst.write_observations(shared, f, r);
+                inst.write_observations(shared, &mut rows);
                 return result;
             }
             if outcome.unstable {
                 // The state after the step is not usable: the last finite observation
                 // (still in the current rows) is the final one.
-                ff.copy_from_slice(f);
-                fr.copy_from_slice(r);
+                final_rows.copy_from(&rows);
             } else {
-                inst.write_observations(shared, ff, fr);
+                inst.write_observations(shared, &mut final_rows);
                 if record_states && outcome.success {
                     result.final_state = Some(inst.bank_state());
                 }
             }
             match inst.reset(shared, objects) {
-                Ok(()) => inst.write_observations(shared, f, r),
+                Ok(()) => inst.write_observations(shared, &mut rows),
                 Err(e) => result.reset_error = Some(e),
             }
             result
@@ -498,10 +485,8 @@ impl HandVecEnv {
             .instances
             .iter_mut()
             .zip(self.action_buf.chunks(NUM_ACTIONS))
-            .zip(full.chunks_mut(FULL_OBS_DIM))
-            .zip(reduced.chunks_mut(REDUCED_OBS_DIM))
-            .zip(final_full.chunks_mut(FULL_OBS_DIM))
-            .zip(final_reduced.chunks_mut(REDUCED_OBS_DIM))
+            .zip(ObsRows::split(&mut self.obs))
+            .zip(ObsRows::split(&mut self.final_obs))
             .collect();
         let results: Vec<InstanceResult> = self.pool.map(slots, step_one);
 
