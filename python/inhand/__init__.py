@@ -6,7 +6,7 @@ as the ``inhand`` CLI, with the GIL released) and handed out as float32 numpy ar
 * :func:`make_vec` — a ``gymnasium.vector.VectorEnv`` of ``num_envs`` instances (same-step
   autoreset); ``gymnasium.make("inhand/Up-v0")`` and friends (see
   :mod:`inhand.registration`) give single instances.
-* :class:`Policy` — ``Policy.load("policies/up-cube-z")`` runs a checkpoint's actor (with its
+* :class:`Policy` — ``Policy.load("policies/up-cube")`` runs a checkpoint's actor (with its
   observation normalizer and, for GRU networks, per-environment hidden state).
 * :func:`export_scene`, :func:`compare_engines` — the CLI's ``export`` and ``compare`` for the
   built-in scenes and users' own URDF/MJCF robots (see :mod:`inhand.scenes`).

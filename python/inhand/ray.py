@@ -4,7 +4,7 @@ numpy rollouts. Needs ``pip install ray`` (not a dependency of the package).
     import ray, inhand.ray as ir
     ray.init(num_cpus=2)
     workers = ir.make_workers(2, task="up@cube", backend="mujoco", num_envs=8,
-                              policy="policies/up-cube-z")
+                              policy="policies/up-cube")
     batches = ir.collect(workers, steps=64)     # one dict of numpy arrays per worker
 
 Worker ``k`` builds its env with ``seed + k`` (override with ``seeds=[...]``), so a worker's
