@@ -2,9 +2,10 @@
 # Prepares rapier3d 0.36.1 with this project's patches (patches/rapier3d-0.36.1/*.patch, our own
 # changes in upstreamable form): the crate as published on crates.io (sha256-pinned; taken from
 # cargo's download cache when it is there, else from crates.io), unpacked to
-# third_party/rapier3d-0.36.1 and patched. `.cargo/config.toml` points `[patch.crates-io]` at that
-# directory, so every cargo command in this repository needs it: run this (or scripts/setup.sh)
-# once after cloning. Idempotent: does nothing when the tree is there with the same patches.
+# third_party/rapier3d-0.36.1 and patched, with the patch series' digest in its .inhand-patches
+# stamp. Run by scripts/setup.sh, which then points `.cargo/config.toml`'s `[patch.crates-io]`
+# at that directory (the patched fast path; without it cargo builds the published crate).
+# Idempotent: does nothing when the tree is there with the same patches.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 version="0.36.1"

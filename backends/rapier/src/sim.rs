@@ -12,7 +12,8 @@ use rapier3d::prelude::*;
 
 use crate::convert::{vec_from_rapier, vec_to_rapier};
 use crate::dynamics::apply_dynamics;
-use crate::model::{build, multibody_indices, BodyKind, ModelMap, BACKEND};
+use crate::model::{build, BodyKind, ModelMap, BACKEND};
+use crate::rapier_api::set_implicit_coriolis;
 use crate::readout;
 use crate::snapshot::{self, WorldParts};
 use crate::tuning::{IterationMapping, RapierTuning};
@@ -122,11 +123,7 @@ impl RapierSimulator {
             params.num_internal_pgs_iterations = params.num_solver_iterations;
             params.num_solver_iterations = 1;
         }
-        for index in multibody_indices(&built.world) {
-            if let Some(mb) = built.world.multibody_joints.get_multibody_mut(index) {
-                mb.set_implicit_coriolis(tuning.implicit_coriolis);
-            }
-        }
+        set_implicit_coriolis(&mut built.world, tuning.implicit_coriolis);
         let layout = ModelLayout::new(scene);
         let dynamics = DynamicsParams::nominal(scene);
         let actuators = scene

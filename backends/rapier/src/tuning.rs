@@ -9,6 +9,8 @@ pub struct RapierTuning {
     /// Reuse a contact pair's points while the pair moved less than
     /// `contact_recycle_distance_m` since its last full update (Rapier's default is on, 5 cm).
     pub contact_recycling: bool,
+    /// Largest motion of a pair, since its last full update, at which its contact points are
+    /// reused, m.
     pub contact_recycle_distance_m: f64,
     /// Merge manifolds sharing a normal into at most 4 solver points per plane.
     pub contact_clustering: bool,
@@ -23,7 +25,9 @@ pub struct RapierTuning {
     /// built and factorized every step, with an energy check). `false` takes them explicitly
     /// with the mass matrix the constraints use, as MuJoCo's `implicitfast` integrator (the
     /// one our MJCF selects) does, damping and servo `kd` still implicit: ≈ 1.2× faster on
-    /// the hand, and what the consistency tests compare against.
+    /// the hand, and what the consistency tests compare against. That explicit form is patch
+    /// 0014: on the published rapier3d ([`crate::RAPIER_BUILD`]) only `true` exists, and
+    /// `false` falls back to it (logged once).
     pub implicit_coriolis: bool,
 }
 
@@ -40,7 +44,8 @@ pub enum IterationMapping {
 
 impl Default for RapierTuning {
     /// CCD on (one substep), recycling off (5 cm of stale contact points is most of a 5 cm
-    /// object), clustering on, implicit servo damping, explicit velocity-product forces.
+    /// object), clustering on, implicit servo damping, explicit velocity-product forces
+    /// (linearized implicit ones on the published rapier3d, the only ones it has).
     fn default() -> Self {
         Self {
             max_ccd_substeps: 1,
@@ -49,7 +54,7 @@ impl Default for RapierTuning {
             contact_clustering: true,
             iterations: IterationMapping::PgsIterations,
             implicit_servo_damping: true,
-            implicit_coriolis: false,
+            implicit_coriolis: !crate::RAPIER_BUILD.is_patched(),
         }
     }
 }

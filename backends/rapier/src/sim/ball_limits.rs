@@ -23,6 +23,7 @@ use rapier3d::prelude::Multibody;
 
 use super::RapierSimulator;
 use crate::convert::{quat_from_rapier, vec_to_rapier};
+use crate::rapier_api::solve_augmented_mass;
 
 /// Bandwidth of the limit spring, rad/s (see the module docs for how it was chosen).
 const LIMIT_BANDWIDTH_RAD_S: f64 = 30.0;
@@ -96,7 +97,7 @@ fn effective_inertia(mb: &Multibody, dof: usize, axis: DVec3) -> Option<f64> {
     for (k, v) in axis.to_array().into_iter().enumerate() {
         x[dof + k] = v as f32;
     }
-    if !mb.solve_augmented_mass_mut(&mut x) {
+    if !solve_augmented_mass(mb, &mut x) {
         return None;
     }
     let compliance: f64 = (0..3).map(|k| axis[k] * x[dof + k] as f64).sum();

@@ -138,6 +138,7 @@ fn sweep_targets(ranges: &[[f64; 2]], phase: f64) -> Vec<f64> {
 /// tree elimination of the (non-symmetric) Coriolis-augmented matrix of the free accelerations
 /// (built with `implicit_coriolis`, Rapier's own integrator; off by default).
 #[test]
+#[cfg(inhand_rapier_patched)]
 fn the_tree_mass_solve_agrees_with_the_dense_lu_on_the_hand() {
     use inhand_assets::scenes::{hand_scene, HandSceneConfig};
     use rapier3d::na::DVector;
@@ -312,6 +313,7 @@ fn mass_matrix_references(world: &PhysicsWorld) -> Vec<rapier3d::na::DMatrix<f64
 /// small against the servos, which is why dropping their derivative is safe here. (With an
 /// object in the hand the two part like any two engines do: contact-rich motion is chaotic.)
 #[test]
+#[cfg(inhand_rapier_patched)]
 fn explicit_velocity_product_forces_match_rapiers_linearized_ones_on_the_hand() {
     use inhand_assets::scenes::{hand_scene, HandSceneConfig};
     let scene = hand_scene(&HandSceneConfig {
