@@ -30,6 +30,20 @@ pub fn default_backend() -> &'static str {
     compiled_backends().first().copied().unwrap_or("rapier")
 }
 
+/// One line naming the engine build behind each compiled backend, for benchmark and comparison
+/// reports: e.g. `rapier: rapier3d 0.36.1 (published); mujoco: MuJoCo 3.17.0`.
+pub fn backend_builds() -> String {
+    let mut builds: Vec<String> = Vec::new();
+    #[cfg(feature = "rapier")]
+    builds.push(format!("rapier: {}", inhand_rapier::RAPIER_BUILD));
+    #[cfg(feature = "mujoco")]
+    builds.push("mujoco: MuJoCo 3.17.0 (mujoco-rs 7.0.0)".to_string());
+    if builds.is_empty() {
+        return "no backend compiled in".to_string();
+    }
+    builds.join("; ")
+}
+
 /// Every backend name inhand knows, compiled in or not.
 pub const KNOWN_BACKENDS: [&str; 2] = ["rapier", "mujoco"];
 

@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 use inhand::assets::urdf::read_gains_file;
-use inhand::backends::{compiled_backends, factory};
+use inhand::backends::{backend_builds, compiled_backends, factory};
 use inhand::compare::{compare_engines, CompareSettings};
 use inhand::core::layout::ModelLayout;
 use inhand::core::trajectory::open_close_targets;
@@ -141,6 +141,7 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
         &settings,
         csv.as_mut().map(|f| f as &mut dyn std::io::Write),
     )?;
+    println!("engines: {}", backend_builds());
     print!("{report}");
     Ok(())
 }
@@ -361,6 +362,7 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let substeps = scene.options.substeps;
     let control_period_s = scene.options.control_period_s();
     let targets = scripted_targets(&ModelLayout::new(&scene), control_period_s, args.steps);
+    println!("engines: {}", backend_builds());
     println!(
         "scene `{}`: physics dt {:.5} s, {substeps} substeps, {} solver iterations; {} control steps per thread",
         scene.name, scene.options.timestep_s, scene.options.solver_iterations, args.steps

@@ -196,6 +196,7 @@ pub fn bench_env(args: BenchEnvArgs) -> anyhow::Result<()> {
     if let Some(&t) = args.threads.iter().find(|&&t| t == 0 || t > 1024) {
         anyhow::bail!("--threads {t}: each thread count must lie in [1, 1024]");
     }
+    println!("engines: {}", inhand::backends::backend_builds());
     let kind: TaskKind = args.task.parse()?;
     let objects = args.objects.specs()?;
     let backends: Vec<String> = if args.backend.is_empty() {
