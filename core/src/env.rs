@@ -13,18 +13,24 @@ use crate::geometry::cloud::VoxelCloud;
 /// student state are two spaces of the same environment).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObservationSpace {
+    /// Space name, e.g. `"full"` or `"points"` (see `EnvSpec::space`).
     pub name: String,
+    /// Values per instance (row length of the observation buffer).
     pub dim: usize,
 }
 
 /// Sizes and bounds of a batched environment.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EnvSpec {
+    /// Instances stepped together (rows of every buffer).
     pub num_envs: usize,
+    /// Values per action (row length of the action buffer).
     pub action_dim: usize,
     /// Per-dimension bounds that actions are clipped to by the environment.
     pub action_low: Vec<f32>,
+    /// Upper bounds that actions are clipped to, per dimension.
     pub action_high: Vec<f32>,
+    /// The observation spaces, indexed by [`EnvSpec::space`].
     pub observation_spaces: Vec<ObservationSpace>,
     /// Control steps after which an episode is truncated.
     pub max_episode_steps: usize,
@@ -50,9 +56,13 @@ impl EnvSpec {
 /// A finished episode, reported once.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EpisodeRecord {
+    /// Instance (row) the episode ran in.
     pub env_index: usize,
+    /// Sum of the episode's rewards.
     pub episode_return: f64,
+    /// Control steps the episode lasted.
     pub length: usize,
+    /// Whether the task counted the episode as a success.
     pub success: bool,
     /// The task's error measure when the episode ended (reorientation: rotation distance to
     /// the goal, rad; lifting: height gap, m), if the task has one.
@@ -62,25 +72,46 @@ pub struct EpisodeRecord {
     pub goals_reached: u32,
 }
 
+/// Errors of a vectorized environment.
 #[derive(Debug, Error)]
 pub enum EnvError {
     #[error(
         "action buffer has {got} values, expected {expected} ({num_envs} envs × {action_dim})"
     )]
+    /// The action buffer's length is not `num_envs × action_dim`.
     ActionSize {
+        /// Values given.
         got: usize,
+        /// Values expected.
         expected: usize,
+        /// Instances of the environment.
         num_envs: usize,
+        /// Values per action.
         action_dim: usize,
     },
+    /// A reset mask's length is not `num_envs`.
     #[error("reset mask has {got} entries, expected one per env ({expected})")]
-    MaskSize { got: usize, expected: usize },
+    MaskSize {
+        /// Entries given.
+        got: usize,
+        /// Instances of the environment.
+        expected: usize,
+    },
+    /// No observation space has this name.
     #[error("unknown observation space `{name}` (known: {known:?})")]
-    UnknownSpace { name: String, known: Vec<String> },
+    UnknownSpace {
+        /// The name looked up.
+        name: String,
+        /// Names of the environment's spaces.
+        known: Vec<String>,
+    },
+    /// Building the environment failed (scene, factory or configuration).
     #[error("environment setup failed: {0}")]
     Setup(String),
+    /// Rendering or voxelizing a point-cloud observation failed.
     #[error("vision observation: {0}")]
     Vision(String),
+    /// A simulator call failed.
     #[error(transparent)]
     Sim(#[from] crate::error::SimError),
 }
@@ -99,6 +130,7 @@ pub fn check_reset_mask(mask: &[bool], num_envs: usize) -> Result<(), EnvError> 
 
 /// A vectorized environment with automatic resets.
 pub trait VecEnv: Send {
+    /// Sizes and bounds of the environment.
     fn spec(&self) -> &EnvSpec;
 
     /// Resets every instance with a base seed (instance `i` derives its own stream from it).
@@ -122,8 +154,11 @@ pub trait VecEnv: Send {
     /// episode ended on. Other rows are unspecified.
     fn final_observations(&self, space: usize) -> &[f32];
 
+    /// Reward of each instance for the last step.
     fn rewards(&self) -> &[f32];
+    /// Per instance: the last step ended the episode by task termination (no bootstrap).
     fn terminated(&self) -> &[bool];
+    /// Per instance: the last step ended the episode by the step limit (bootstrap the value).
     fn truncated(&self) -> &[bool];
 
     /// `terminated || truncated` per instance: which episodes the last step ended.

@@ -9,8 +9,11 @@ use crate::scene::{Geom, Inertial, Shape};
 /// of a solid of unit density.
 #[derive(Clone, Copy, Debug)]
 pub struct UnitMassProperties {
+    /// Volume, m³.
     pub volume_m3: f64,
+    /// Centre of mass in the geom frame, m.
     pub com_m: DVec3,
+    /// Inertia tensor about the centre of mass divided by density, m⁵ (kg·m² per kg/m³).
     pub inertia_per_density: DMat3,
 }
 

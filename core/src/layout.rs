@@ -20,11 +20,13 @@ pub struct ModelLayout {
     pub joint_bodies: Vec<BodyId>,
     /// Joint limits, rad or m by `joint_kinds` (`[-inf, inf]` when unlimited).
     pub joint_ranges_rad: Vec<[f64; 2]>,
+    /// Actuator names in scene order; actuator-target vectors use this order.
     pub actuator_names: Vec<String>,
     /// Index into `joint_names` of each actuator's joint.
     pub actuator_joints: Vec<usize>,
     /// Allowed targets per actuator, in its joint's unit (rad or m).
     pub actuator_target_ranges_rad: Vec<[f64; 2]>,
+    /// Body names in scene order, indexed by [`BodyId`].
     pub body_names: Vec<String>,
     /// Bodies with a free joint, in body order; `SimState::free_bodies` uses this order.
     pub free_bodies: Vec<BodyId>,
@@ -36,6 +38,7 @@ pub struct ModelLayout {
     pub geom_names: Vec<String>,
     /// Owning body of each geom (`None` for static geoms).
     pub geom_bodies: Vec<Option<BodyId>>,
+    /// Site names: every body's sites in body order.
     pub site_names: Vec<String>,
     /// Owning body of each site.
     pub site_bodies: Vec<BodyId>,
@@ -45,6 +48,7 @@ pub struct ModelLayout {
 }
 
 impl ModelLayout {
+    /// Builds the index tables of `scene` (assumed validated).
     pub fn new(scene: &Scene) -> Self {
         let mut layout = ModelLayout {
             joint_names: Vec::new(),
@@ -125,6 +129,7 @@ impl ModelLayout {
             })
     }
 
+    /// Index of a joint in `joint_names` (joint space).
     pub fn joint(&self, name: &str) -> Result<usize, SimError> {
         self.find("joint", name)
     }
@@ -132,22 +137,28 @@ impl ModelLayout {
     pub fn ball_joint(&self, name: &str) -> Result<usize, SimError> {
         self.find("ball joint", name)
     }
+    /// Index of an actuator in `actuator_names`.
     pub fn actuator(&self, name: &str) -> Result<usize, SimError> {
         self.find("actuator", name)
     }
+    /// Id of the body named `name`.
     pub fn body(&self, name: &str) -> Result<BodyId, SimError> {
         self.find("body", name)
     }
+    /// Index of a geom in the global geom order (`geom_names`).
     pub fn geom(&self, name: &str) -> Result<usize, SimError> {
         self.find("geom", name)
     }
+    /// Index of a site in `site_names`.
     pub fn site(&self, name: &str) -> Result<usize, SimError> {
         self.find("site", name)
     }
 
+    /// Number of joints in joint space (revolute and prismatic).
     pub fn num_joints(&self) -> usize {
         self.joint_names.len()
     }
+    /// Number of actuators.
     pub fn num_actuators(&self) -> usize {
         self.actuator_names.len()
     }

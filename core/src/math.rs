@@ -8,7 +8,9 @@ use serde::{Deserialize, Serialize};
 /// A rigid transform: rotate, then translate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
+    /// Translation, m.
     pub position_m: DVec3,
+    /// Rotation (unit quaternion).
     pub rotation: DQuat,
 }
 
@@ -19,11 +21,13 @@ impl Default for Pose {
 }
 
 impl Pose {
+    /// No rotation, no translation.
     pub const IDENTITY: Pose = Pose {
         position_m: DVec3::ZERO,
         rotation: DQuat::IDENTITY,
     };
 
+    /// A pose from a translation (m) and a rotation.
     pub fn new(position_m: DVec3, rotation: DQuat) -> Self {
         Self {
             position_m,
@@ -31,6 +35,7 @@ impl Pose {
         }
     }
 
+    /// A pure translation, m.
     pub fn from_position(position_m: DVec3) -> Self {
         Self::new(position_m, DQuat::IDENTITY)
     }
@@ -43,6 +48,7 @@ impl Pose {
         }
     }
 
+    /// The inverse transform: `p.compose(&p.inverse())` is the identity.
     pub fn inverse(&self) -> Pose {
         let inv = self.rotation.conjugate();
         Pose {
@@ -51,10 +57,12 @@ impl Pose {
         }
     }
 
+    /// Maps a point (m) from this frame to the parent frame: rotate, then translate.
     pub fn transform_point(&self, point_m: DVec3) -> DVec3 {
         self.position_m + self.rotation * point_m
     }
 
+    /// Rotates a direction from this frame to the parent frame (no translation).
     pub fn transform_vector(&self, vector: DVec3) -> DVec3 {
         self.rotation * vector
     }
@@ -63,7 +71,9 @@ impl Pose {
 /// Linear velocity of a frame origin and angular velocity, both in world coordinates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Twist {
+    /// Linear velocity of the frame origin, m/s.
     pub linear_m_s: DVec3,
+    /// Angular velocity, rad/s.
     pub angular_rad_s: DVec3,
 }
 

@@ -11,17 +11,30 @@ use thiserror::Error;
 /// A key that does not exist, or a value that cannot be placed.
 #[derive(Debug, Error, PartialEq)]
 pub enum OverrideError {
+    /// An override item without `=`.
     #[error("`{item}` is not key=value")]
-    NotKeyValue { item: String },
+    NotKeyValue {
+        /// The item as given.
+        item: String,
+    },
+    /// The key does not exist in the tree.
     #[error("unknown key `{key}`; valid keys{under}: {valid}")]
     UnknownKey {
+        /// The key as given (dotted).
         key: String,
         /// `" under `a.b`"` or empty at the top level.
         under: String,
+        /// The valid keys at that level, comma-separated.
         valid: String,
     },
+    /// The key names a section, not a value.
     #[error("key `{key}` is a section: give one of its keys ({valid}) or a table")]
-    NotALeaf { key: String, valid: String },
+    NotALeaf {
+        /// The key as given (dotted).
+        key: String,
+        /// The section's keys, comma-separated.
+        valid: String,
+    },
 }
 
 /// Parses an override value as JSON (`3e-4`, `[64, 64]`, `true`, `null`, `{"a": 1}`), falling

@@ -31,13 +31,17 @@ pub type BodyId = usize;
 /// A whole simulation scene.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Scene {
+    /// Scene name (MJCF `model` name, log and file labels).
     pub name: String,
     /// Topologically ordered: a body's parent always comes before it.
     pub bodies: Vec<Body>,
     /// Geometry fixed to the world (floor plane, table).
     pub static_geoms: Vec<Geom>,
+    /// Position servos, each on one revolute or prismatic joint.
     pub actuators: Vec<Actuator>,
+    /// Elastic joint couplings (tendons), e.g. the Shadow hand's distal joints.
     pub couplings: Vec<JointCoupling>,
+    /// Timestep, substeps, gravity and solver iterations.
     pub options: PhysicsOptions,
 }
 
@@ -48,6 +52,7 @@ pub struct PhysicsOptions {
     pub timestep_s: f64,
     /// Physics steps per control step (`Simulator::step`).
     pub substeps: u32,
+    /// Gravity acceleration in the world frame, m/s².
     pub gravity_m_s2: DVec3,
     /// Constraint-solver iterations (engines interpret this as their own iteration count).
     pub solver_iterations: u32,
@@ -74,13 +79,19 @@ impl PhysicsOptions {
 /// One rigid body of the tree.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Body {
+    /// Unique body name.
     pub name: String,
+    /// Parent body, always earlier in [`Scene::bodies`]; `None` for the world.
     pub parent: Option<BodyId>,
     /// Pose of the body frame in the parent frame at joint position zero.
     pub pose_in_parent: Pose,
+    /// How the body moves relative to its parent.
     pub joint: Joint,
+    /// Collision shapes fixed to the body.
     pub geoms: Vec<Geom>,
+    /// Mass, centre of mass and inertia in the body frame.
     pub inertial: Inertial,
+    /// Named frames on the body (fingertips, palm centre).
     pub sites: Vec<Site>,
 }
 
@@ -89,6 +100,7 @@ pub struct Body {
 pub enum Joint {
     /// Welded to the parent.
     Fixed,
+    /// A hinge: one rotation about an axis.
     Revolute(RevoluteJoint),
     /// A slider: one translation along an axis.
     Prismatic(PrismaticJoint),
@@ -101,7 +113,9 @@ pub enum Joint {
 /// A hinge about `axis` (unit, body frame) through the body origin.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RevoluteJoint {
+    /// Unique joint name (actuators and couplings refer to it).
     pub name: String,
+    /// Rotation axis, unit vector in the body frame.
     pub axis: DVec3,
     /// Position limits, rad; `None` is unlimited.
     pub range_rad: Option<[f64; 2]>,
@@ -117,7 +131,9 @@ pub struct RevoluteJoint {
 /// `q·axis` (in the body's rest frame) from its rest pose, its orientation unchanged.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PrismaticJoint {
+    /// Unique joint name (actuators and couplings refer to it).
     pub name: String,
+    /// Slide direction, unit vector in the body frame.
     pub axis: DVec3,
     /// Position limits, m; `None` is unlimited.
     pub range_m: Option<[f64; 2]>,
@@ -139,6 +155,7 @@ pub struct PrismaticJoint {
 /// friction act on each of the three rotational coordinates alike.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct BallJoint {
+    /// Unique joint name.
     pub name: String,
     /// Largest rotation angle from the rest frame, rad (a cone-and-twist bound on the rotation
     /// angle, MuJoCo's ball `range="0 max"`); `None` is unlimited.
@@ -174,17 +191,21 @@ impl JointKind {
 /// units (see [`JointKind`]).
 #[derive(Clone, Copy, Debug)]
 pub enum ScalarJoint<'a> {
+    /// A hinge; values in rad, rad/s, N·m.
     Revolute(&'a RevoluteJoint),
+    /// A slider; values in m, m/s, N.
     Prismatic(&'a PrismaticJoint),
 }
 
 impl<'a> ScalarJoint<'a> {
+    /// Revolute or prismatic: the kind fixes the unit of the coordinate.
     pub fn kind(&self) -> JointKind {
         match self {
             ScalarJoint::Revolute(_) => JointKind::Revolute,
             ScalarJoint::Prismatic(_) => JointKind::Prismatic,
         }
     }
+    /// The joint's name.
     pub fn name(&self) -> &'a str {
         match self {
             ScalarJoint::Revolute(j) => &j.name,
@@ -253,6 +274,7 @@ impl Joint {
 /// A six-DoF joint for a loose object.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FreeJoint {
+    /// Unique joint name.
     pub name: String,
     /// Linear and angular velocity damping, in N·s/m and N·m·s/rad.
     pub damping: f64,
@@ -261,7 +283,9 @@ pub struct FreeJoint {
 /// A collision shape attached to a body (or to the world).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Geom {
+    /// Geom name (unique within the scene).
     pub name: String,
+    /// The collision shape, in the geom's frame.
     pub shape: Shape,
     /// Pose in the body frame.
     pub pose: Pose,
@@ -270,6 +294,7 @@ pub struct Geom {
     pub friction: f64,
     /// Collision filtering: two geoms collide when `(a.group & b.mask) != 0 && (b.group & a.mask) != 0`.
     pub collision_group: u32,
+    /// Groups this geom collides with (see `collision_group`).
     pub collision_mask: u32,
     /// Display colour for cameras, linear RGB in `[0, 1]`; `None` leaves it to the renderer's
     /// default for the geom's role (see `geometry::camera::ColourScheme`). Physics ignores it.
@@ -295,15 +320,21 @@ impl Geom {
 /// Collision shape primitives.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub enum Shape {
+    /// A sphere centred on the geom origin.
     Sphere {
+        /// Radius, m.
         radius_m: f64,
     },
     /// A cylinder of `half_length_m` along local z with hemispherical caps.
     Capsule {
+        /// Radius of the cylinder and of its caps, m.
         radius_m: f64,
+        /// Half the length of the cylinder part (caps excluded), m.
         half_length_m: f64,
     },
+    /// A box centred on the geom origin, aligned with its axes.
     Box {
+        /// Half the side lengths along x, y, z, m.
         half_extents_m: DVec3,
     },
     /// A convex polyhedron. A compound of convex hulls is several geoms on one body.
@@ -315,14 +346,18 @@ pub enum Shape {
 /// Vertices and outward-facing triangles (counter-clockwise seen from outside) of a convex hull.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct ConvexMesh {
+    /// Vertices in the geom frame, m.
     pub vertices_m: Vec<DVec3>,
+    /// Vertex indices of each triangle, counter-clockwise seen from outside.
     pub triangles: Vec<[u32; 3]>,
 }
 
 /// Mass properties in the body frame.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct Inertial {
+    /// Mass, kg.
     pub mass_kg: f64,
+    /// Centre of mass in the body frame, m.
     pub com_m: DVec3,
     /// Principal moments about the centre of mass, kg·m².
     pub principal_inertia_kg_m2: DVec3,
@@ -337,7 +372,9 @@ pub struct Inertial {
 /// prismatic joint the same fields hold N/m, N·s/m, N and m.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Actuator {
+    /// Unique actuator name.
     pub name: String,
+    /// Name of the driven revolute or prismatic joint.
     pub joint: String,
     /// Stiffness, N·m/rad (N/m on a prismatic joint).
     pub kp_nm_per_rad: f64,
@@ -361,9 +398,13 @@ pub struct Actuator {
 /// (N·m/rad and N·m·s/rad, or N/m and N·s/m for a prismatic follower).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct JointCoupling {
+    /// Unique coupling name.
     pub name: String,
+    /// Name of the joint pulled towards `ratio · leader`.
     pub follower: String,
+    /// Name of the joint whose position sets the follower's target.
     pub leader: String,
+    /// Follower units per leader unit (rad/rad, m/m, m/rad or rad/m).
     pub ratio: f64,
     /// Spring on the coupling error, N·m/rad (N/m for a prismatic follower).
     pub stiffness_nm_per_rad: f64,
@@ -374,7 +415,9 @@ pub struct JointCoupling {
 /// A named frame on a body (fingertips, palm centre).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Site {
+    /// Unique site name.
     pub name: String,
+    /// Pose in the body frame.
     pub pose: Pose,
 }
 
@@ -397,6 +440,7 @@ impl Scene {
         self.bodies.len() - 1
     }
 
+    /// The id of the body named `name`, if any.
     pub fn body_id(&self, name: &str) -> Option<BodyId> {
         self.bodies.iter().position(|b| b.name == name)
     }

@@ -17,10 +17,13 @@ use crate::state::{BallJointState, SimState};
 pub struct Contact {
     /// Global geom indices (see `ModelLayout::geom_names`).
     pub geom_a: usize,
+    /// Global geom index of the other geom.
     pub geom_b: usize,
     /// Owning bodies; `None` for static geoms.
     pub body_a: Option<BodyId>,
+    /// Owning body of `geom_b`; `None` for a static geom.
     pub body_b: Option<BodyId>,
+    /// Contact point, world frame, m.
     pub position_m: DVec3,
     /// Unit normal pointing from `a` towards `b`.
     pub normal: DVec3,
@@ -278,6 +281,7 @@ pub trait Simulator: Send {
 
     /// Changes gravity, effective from the next step.
     fn set_gravity(&mut self, gravity_m_s2: DVec3) -> Result<(), SimError>;
+    /// Current gravity, world frame, m/s².
     fn gravity(&self) -> DVec3;
 
     /// Applies randomized dynamics parameters, effective from the next step.

@@ -11,7 +11,9 @@ use crate::math::{Pose, Twist};
 /// body origin).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct FreeBodyState {
+    /// World pose of the body frame.
     pub pose: Pose,
+    /// Velocity of the body origin and angular velocity, world frame.
     pub twist: Twist,
 }
 
@@ -40,6 +42,7 @@ impl Default for BallJointState {
 /// in `engine_cache`, which other backends ignore.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct SimState {
+    /// Simulated time, s.
     pub time_s: f64,
     /// In `ModelLayout::joint_names` order; rad, or m for prismatic joints (see
     /// `ModelLayout::joint_kinds`).

@@ -17,10 +17,16 @@ use crate::state::SimState;
 pub enum Fault {
     /// Its `at`-th step (one control step) returns `SimError::Unstable`, as MuJoCo's automatic
     /// reset warning does.
-    Unstable { at: usize },
+    Unstable {
+        /// Number of the failing step, counted from 1 since construction.
+        at: usize,
+    },
     /// From its `at`-th step on (until the next `set_state`), joint positions read NaN: a
     /// backend that does not notice its own blow-up.
-    SilentNan { at: usize },
+    SilentNan {
+        /// Number of the first NaN step, counted from 1 since construction.
+        at: usize,
+    },
 }
 
 /// Wraps a real simulator and injects one fault; every injection is logged by name.
@@ -33,6 +39,7 @@ pub struct FaultySimulator {
 }
 
 impl FaultySimulator {
+    /// Wraps `inner`, injecting `fault`.
     pub fn new(inner: Box<dyn Simulator>, fault: Fault) -> Self {
         Self::with_log(inner, fault, Arc::default())
     }

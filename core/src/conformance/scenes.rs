@@ -113,8 +113,9 @@ pub fn falling_ball_scene() -> Scene {
     scene
 }
 
-/// Half extent and mass of the box of [`box_on_plane_scene`].
+/// Half the edge of the box of [`box_on_plane_scene`], m.
 pub const BOX_HALF_M: f64 = 0.05;
+/// Mass of the box of [`box_on_plane_scene`], kg.
 pub const BOX_MASS_KG: f64 = 0.5;
 
 /// A 0.1 m cube of 0.5 kg just above a ground plane.

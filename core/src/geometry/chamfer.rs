@@ -46,6 +46,7 @@ pub struct KdTree {
 }
 
 impl KdTree {
+    /// Builds the tree over a copy of `points` (m).
     pub fn new(points: &[DVec3]) -> Self {
         let mut points = points.to_vec();
         build(&mut points, 0);

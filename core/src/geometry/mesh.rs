@@ -11,32 +11,54 @@ use crate::math::is_finite_vec;
 /// Why a mesh cannot be used as a solid object.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum MeshError {
+    /// The mesh has no vertices or no triangles.
     #[error("mesh is empty ({vertices} vertices, {triangles} triangles)")]
-    Empty { vertices: usize, triangles: usize },
+    Empty {
+        /// Vertex count.
+        vertices: usize,
+        /// Triangle count.
+        triangles: usize,
+    },
+    /// A triangle names a vertex index past the end.
     #[error("triangle {triangle} refers to vertex {index}, but there are only {vertices}")]
     IndexOutOfBounds {
+        /// The triangle's index.
         triangle: usize,
+        /// The out-of-range vertex index.
         index: u32,
+        /// Vertex count.
         vertices: usize,
     },
+    /// A vertex (its index) has a NaN or infinite coordinate.
     #[error("vertex {0} is not finite")]
     NonFinite(usize),
+    /// The mesh encloses no volume (flat, zero-area triangles …).
     #[error("mesh is degenerate: {0}")]
     Degenerate(String),
+    /// Some edge is not shared by exactly two triangles.
     #[error("mesh is not a closed 2-manifold: {0}")]
     NonManifold(String),
+    /// More triangles than the limit.
     #[error("mesh is too large: {triangles} triangles (limit {limit})")]
-    TooLarge { triangles: usize, limit: usize },
+    TooLarge {
+        /// Triangle count.
+        triangles: usize,
+        /// Largest accepted count.
+        limit: usize,
+    },
 }
 
 /// An indexed triangle mesh; triangles are counter-clockwise seen from outside.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TriMesh {
+    /// Vertex positions, m.
     pub vertices_m: Vec<DVec3>,
+    /// Vertex indices of each triangle, counter-clockwise seen from outside.
     pub triangles: Vec<[u32; 3]>,
 }
 
 impl TriMesh {
+    /// A mesh from its vertices (m) and triangles (unchecked).
     pub fn new(vertices_m: Vec<DVec3>, triangles: Vec<[u32; 3]>) -> Self {
         Self {
             vertices_m,

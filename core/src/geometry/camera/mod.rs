@@ -25,16 +25,41 @@ use thiserror::Error;
 /// Why a camera, a visual model or a render call was refused.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum CameraError {
+    /// A camera configuration is out of range (size, field of view, clipping).
     #[error("camera config: {0}")]
     InvalidConfig(String),
+    /// The body poses given do not match the visual model's bodies.
     #[error("expected {expected} body poses, got {got}")]
-    WrongPoseCount { expected: usize, got: usize },
+    WrongPoseCount {
+        /// Poses required (one per body).
+        expected: usize,
+        /// Poses given.
+        got: usize,
+    },
+    /// A visual part names a body that does not exist.
     #[error("body {body} does not exist (the scene has {bodies})")]
-    UnknownBody { body: usize, bodies: usize },
+    UnknownBody {
+        /// The body id given.
+        body: usize,
+        /// Bodies in the scene.
+        bodies: usize,
+    },
+    /// A body's visual mesh is unusable.
     #[error("visual mesh of body {body}: {reason}")]
-    BadMesh { body: usize, reason: String },
+    BadMesh {
+        /// The body id.
+        body: usize,
+        /// What is wrong with the mesh.
+        reason: String,
+    },
+    /// The colours given do not match the points.
     #[error("expected {expected} point colours, got {got}")]
-    WrongColourCount { expected: usize, got: usize },
+    WrongColourCount {
+        /// Colours required (one per point).
+        expected: usize,
+        /// Colours given.
+        got: usize,
+    },
 }
 
 /// Placement and intrinsics of one pinhole camera. Lengths in m, angles in rad.
@@ -198,12 +223,15 @@ impl Camera {
         Ok([Camera::new(a)?, Camera::new(b)?])
     }
 
+    /// The configuration the camera was built from.
     pub fn config(&self) -> &CameraConfig {
         &self.config
     }
+    /// Image width, pixels.
     pub fn width_px(&self) -> u32 {
         self.config.width_px
     }
+    /// Image height, pixels.
     pub fn height_px(&self) -> u32 {
         self.config.height_px
     }
@@ -258,7 +286,9 @@ impl Camera {
 /// What one camera saw: depth, colour and which visual part each pixel hit, row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RgbdImage {
+    /// Image width, pixels.
     pub width_px: u32,
+    /// Image height, pixels.
     pub height_px: u32,
     /// Depth along the optical axis, m; `0` where nothing was hit.
     pub depth_m: Vec<f32>,

@@ -85,15 +85,21 @@ impl ColourScheme {
 /// (exactly, in f64); meshes through parry's BVH.
 #[derive(Clone)]
 pub enum PartShape {
+    /// A sphere centred on the part origin.
     Sphere {
+        /// Radius, m.
         radius_m: f64,
     },
     /// Along the local z axis, like [`Shape::Capsule`].
     Capsule {
+        /// Radius of the cylinder and of its caps, m.
         radius_m: f64,
+        /// Half the length of the cylinder part, m.
         half_length_m: f64,
     },
+    /// A box centred on the part origin, aligned with its axes.
     Box {
+        /// Half the side lengths along x, y, z, m.
         half_extents_m: DVec3,
     },
     /// The plane z = 0 seen from above (+z).
@@ -145,6 +151,7 @@ pub struct VisualPart {
     pub body: Option<BodyId>,
     /// Pose in the body frame (the world for static parts).
     pub pose_in_body: Pose,
+    /// The surface's shape, in the part's frame.
     pub shape: PartShape,
     /// Linear RGB in `[0, 1]`.
     pub rgb: [f32; 3],

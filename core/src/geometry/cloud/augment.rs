@@ -14,16 +14,21 @@ pub struct AugmentConfig {
     /// RandomTrans: probability of shifting the cloud by a vector uniform in
     /// `[−translate_m, translate_m]³`.
     pub translate_prob: f64,
+    /// RandomTrans: largest shift per axis, m (paper: 0.04).
     pub translate_m: f64,
     /// JitterPoints: probability of jittering `jitter_fraction` of the points (chosen at
     /// random) by per-coordinate `N(0, jitter_std_m²)` truncated to `±jitter_clip_m`.
     pub jitter_prob: f64,
+    /// JitterPoints: fraction of the points jittered, in `[0, 1]`.
     pub jitter_fraction: f64,
+    /// JitterPoints: standard deviation of the per-coordinate jitter, m.
     pub jitter_std_m: f64,
+    /// JitterPoints: the jitter is truncated to `±jitter_clip_m`, m.
     pub jitter_clip_m: f64,
     /// RandomDropout: probability of dropping points, each with a ratio drawn uniform in
     /// `[0, dropout_max_ratio]`.
     pub dropout_prob: f64,
+    /// RandomDropout: largest fraction of points dropped, in `[0, 1]`.
     pub dropout_max_ratio: f64,
     /// JitterColor: probability of colour jitter, which then applies each of its three parts
     /// independently with `colour_part_prob`: (1) brightness (×U[1 − b, 1 + b], b =
@@ -31,10 +36,15 @@ pub struct AugmentConfig {
     /// `gray_fraction` of the points gray; (3) contrast about the mean colour (×U[1 − c,
     /// 1 + c], c = `contrast`). Colours stay in `[0, 1]`.
     pub colour_prob: f64,
+    /// JitterColor: probability of each of its three parts, in `[0, 1]`.
     pub colour_part_prob: f64,
+    /// JitterColor: brightness factor half-width `b` (×U[1 − b, 1 + b]).
     pub brightness: f64,
+    /// JitterColor: largest per-channel colour offset, in colour units `[0, 1]`.
     pub rgb_shift: f64,
+    /// JitterColor: fraction of the points turned gray.
     pub gray_fraction: f64,
+    /// JitterColor: contrast factor half-width `c` (×U[1 − c, 1 + c]).
     pub contrast: f64,
     /// Whether the goal's points are augmented with the scene's (the paper augments the
     /// policy's whole input cloud).
@@ -115,9 +125,13 @@ impl AugmentConfig {
 /// Which augmentations one call of [`augment`] applied.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Applied {
+    /// RandomTrans was applied.
     pub translate: bool,
+    /// JitterPoints was applied.
     pub jitter: bool,
+    /// RandomDropout was applied.
     pub dropout: bool,
+    /// JitterColor was applied.
     pub colour: bool,
 }
 
@@ -227,6 +241,7 @@ fn jitter_colours<R: Rng + ?Sized>(
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DepthNoiseConfig {
+    /// Whether depth noise is applied at all.
     pub enabled: bool,
     /// Standard deviation at zero depth, m.
     pub std_m: f64,

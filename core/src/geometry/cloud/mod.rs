@@ -34,12 +34,26 @@ use crate::geometry::camera::{Camera, RgbdImage};
 /// Why a cloud could not be built.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum CloudError {
+    /// A cloud configuration is out of range.
     #[error("cloud config: {0}")]
     InvalidConfig(String),
+    /// Camera and image counts (or sizes) differ.
     #[error("{cameras} cameras but {images} images, or an image of another size than its camera")]
-    ImageMismatch { cameras: usize, images: usize },
+    ImageMismatch {
+        /// Cameras given.
+        cameras: usize,
+        /// Images given.
+        images: usize,
+    },
+    /// A point falls outside the voxel grid's `±32767` range.
     #[error("point {index} falls in voxel {voxel:?}, outside ±32767 voxels (or is not finite)")]
-    OutOfRange { index: usize, voxel: [i64; 3] },
+    OutOfRange {
+        /// Index of the point.
+        index: usize,
+        /// The voxel coordinates it fell in.
+        voxel: [i64; 3],
+    },
+    /// The goal mesh has no surface to sample.
     #[error("goal mesh has no surface to sample")]
     EmptyMesh,
 }
@@ -58,6 +72,7 @@ pub struct CloudConfig {
     pub goal_points: usize,
     /// Workspace box, world frame, m: camera points outside it are dropped.
     pub crop_min_m: [f64; 3],
+    /// Upper corner of the workspace box, world frame, m.
     pub crop_max_m: [f64; 3],
     /// Where the goal cloud's object frame origin is placed, world frame, m. The default is
     /// Isaac Gym's goal displacement `(−0.2, −0.06, 0.12)` from the object start mapped into
@@ -65,7 +80,9 @@ pub struct CloudConfig {
     pub goal_position_m: [f64; 3],
     /// Voxel edge, m.
     pub voxel_m: f64,
+    /// The paper's point-cloud augmentations.
     pub augment: AugmentConfig,
+    /// Depth-sensor noise applied before back-projection.
     pub depth_noise: DepthNoiseConfig,
 }
 
@@ -116,15 +133,18 @@ impl CloudConfig {
 pub struct PointCloud {
     /// World frame, m.
     pub points_m: Vec<[f32; 3]>,
+    /// Colour of each point, linear RGB in `[0, 1]`.
     pub rgb: Vec<[f32; 3]>,
     /// `true` for points of the goal cloud `W^g`, `false` for the scene's `W^s`.
     pub goal: Vec<bool>,
 }
 
 impl PointCloud {
+    /// Number of points.
     pub fn len(&self) -> usize {
         self.points_m.len()
     }
+    /// Whether the cloud has no points.
     pub fn is_empty(&self) -> bool {
         self.points_m.is_empty()
     }
@@ -266,7 +286,9 @@ pub fn scene_cloud<R: Rng + ?Sized>(
 /// One vision observation: the augmented cloud `W^s ∪ W^g` and its voxels.
 #[derive(Clone, Debug)]
 pub struct Observation {
+    /// The augmented point cloud (scene and goal points).
     pub cloud: PointCloud,
+    /// The cloud voxelized at `CloudConfig::voxel_m`.
     pub voxels: VoxelCloud,
     /// Which augmentations were drawn.
     pub applied: Applied,

@@ -33,9 +33,11 @@ pub struct VoxelCloud {
 }
 
 impl VoxelCloud {
+    /// Number of active voxels.
     pub fn len(&self) -> usize {
         self.coords.len()
     }
+    /// Whether no voxel is active.
     pub fn is_empty(&self) -> bool {
         self.coords.is_empty()
     }
