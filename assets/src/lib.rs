@@ -1,5 +1,21 @@
 //! Assets for inhand: the Shadow Hand built from published figures, scene builders for the
 //! tasks (object, table), URDF import and MJCF/URDF export.
+//!
+//! # Example
+//!
+//! ```
+//! use inhand_assets::{shadow_hand_scene, HandOptions};
+//! use inhand_core::ModelLayout;
+//!
+//! let scene = shadow_hand_scene(&HandOptions::default());
+//! scene.validate()?;
+//! let layout = ModelLayout::new(&scene);
+//! assert_eq!(layout.num_joints(), 24);
+//! assert_eq!(layout.num_actuators(), 20);
+//! # Ok::<(), inhand_core::SceneError>(())
+//! ```
+
+#![warn(missing_docs)]
 
 pub mod mjcf;
 pub mod objects;

@@ -24,7 +24,8 @@
 //!   relative to each other.
 
 pub mod collision;
-/// MJCF → Scene import (the other direction).
+// MJCF → Scene import (the other direction); documented in its own file (an outer doc here
+// would make rustdoc resolve that file's intra-doc links in this module's scope).
 pub mod import;
 
 use std::fmt::Write as _;

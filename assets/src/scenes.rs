@@ -18,10 +18,15 @@ pub const TABLE_GEOM: &str = "table";
 /// A loose object: its collision shapes (object frame), mass and starting pose.
 #[derive(Clone, Debug)]
 pub struct ObjectSpec {
+    /// Body name (geoms are named `{name}_geom{i}`, the free joint `{name}_free`).
     pub name: String,
+    /// Collision shapes with their poses in the object frame.
     pub shapes: Vec<(Shape, Pose)>,
+    /// Total mass, kg.
     pub mass_kg: f64,
+    /// Friction coefficient of every geom.
     pub friction: f64,
+    /// World pose at rest (the body's `pose_in_parent`).
     pub initial_pose: Pose,
 }
 
@@ -95,8 +100,11 @@ pub fn add_table(scene: &mut Scene, below_base_m: f64) {
 /// What to put in a hand scene.
 #[derive(Clone, Debug)]
 pub struct HandSceneConfig {
+    /// Hand model options (mount, friction, couplings).
     pub hand: HandOptions,
+    /// The loose object, if any.
     pub object: Option<ObjectSpec>,
+    /// Whether to add the table [`TABLE_BELOW_BASE_M`] below the hand base.
     pub table: bool,
 }
 

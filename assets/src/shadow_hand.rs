@@ -24,10 +24,15 @@ use crate::shadow_hand_figures::{PrimitiveFigures, ACTUATORS, COUPLINGS, LINKS};
 pub mod collision {
     /// Hand links: collide with objects and the table, not with each other.
     pub const HAND: u32 = 1 << 0;
+    /// Loose objects: collide with the hand, other objects and the table.
     pub const OBJECT: u32 = 1 << 1;
+    /// Static geometry (table, floor): collides with the hand and objects.
     pub const STATIC: u32 = 1 << 2;
+    /// Mask of hand geoms: objects and static geometry.
     pub const HAND_MASK: u32 = OBJECT | STATIC;
+    /// Mask of object geoms: everything.
     pub const OBJECT_MASK: u32 = HAND | OBJECT | STATIC;
+    /// Mask of static geoms: the hand and objects.
     pub const STATIC_MASK: u32 = HAND | OBJECT;
 }
 
@@ -59,11 +64,13 @@ impl HandMount {
 /// Tunable modelling choices that the figures do not fix.
 #[derive(Clone, Debug)]
 pub struct HandOptions {
+    /// Which way the palm faces.
     pub mount: HandMount,
     /// Friction of every hand geom.
     pub friction: f64,
-    /// Coupling spring stiffness, N·m/rad, and damping, N·m·s/rad.
+    /// Coupling spring stiffness, N·m/rad.
     pub coupling_stiffness_nm_per_rad: f64,
+    /// Coupling damping, N·m·s/rad.
     pub coupling_damping_nm_s_per_rad: f64,
 }
 

@@ -72,80 +72,156 @@ use thiserror::Error;
 /// Errors importing or exporting URDF.
 #[derive(Debug, Error)]
 pub enum UrdfError {
+    /// The URDF file cannot be read.
     #[error("cannot read URDF file {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The XML is not a valid URDF.
     #[error("malformed URDF: {0}")]
     Parse(String),
+    /// The link tree does not have exactly one root.
     #[error("URDF has {count} root links ({names:?}); exactly one is required")]
-    RootCount { count: usize, names: Vec<String> },
+    RootCount {
+        /// Root links found.
+        count: usize,
+        /// Their names.
+        names: Vec<String>,
+    },
+    /// A joint names a link that does not exist.
     #[error("joint `{joint}` refers to unknown link `{link}`")]
-    UnknownLink { joint: String, link: String },
+    UnknownLink {
+        /// The joint.
+        joint: String,
+        /// The unknown link name.
+        link: String,
+    },
+    /// A link is the child of several joints.
     #[error("link `{link}` is the child of more than one joint")]
-    MultipleParents { link: String },
+    MultipleParents {
+        /// The link.
+        link: String,
+    },
+    /// A joint type other than revolute, continuous, prismatic or fixed.
     #[error("joint `{joint}` has type {kind}, which inhand does not support (revolute, continuous, prismatic and fixed are)")]
-    UnsupportedJoint { joint: String, kind: String },
+    UnsupportedJoint {
+        /// The joint.
+        joint: String,
+        /// Its URDF type.
+        kind: String,
+    },
+    /// A `<mimic>` names a joint that does not exist.
     #[error("mimic joint `{joint}` follows unknown joint `{leader}`")]
-    UnknownMimic { joint: String, leader: String },
+    UnknownMimic {
+        /// The mimic joint.
+        joint: String,
+        /// The unknown joint it follows.
+        leader: String,
+    },
     /// A mesh file found nowhere: the URI as written and every directory searched.
     #[error("link `{link}`: mesh `{uri}` not found{}", searched_text(searched))]
     MeshNotFound {
+        /// The link the mesh belongs to.
         link: String,
+        /// The mesh URI as written.
         uri: String,
+        /// Directories searched.
         searched: Vec<PathBuf>,
     },
+    /// Two links share a name.
     #[error("two links are named `{link}`; link names must be unique")]
-    DuplicateLink { link: String },
+    DuplicateLink {
+        /// The repeated name.
+        link: String,
+    },
+    /// A mesh file exists but cannot be loaded.
     #[error("link `{link}`: cannot load mesh `{filename}`: {reason}")]
     Mesh {
+        /// The link the mesh belongs to.
         link: String,
+        /// The mesh file.
         filename: String,
+        /// Why loading failed.
         reason: String,
     },
+    /// A link value (mass, inertia, size) is out of its domain.
     #[error("link `{link}` has an invalid {what}: {value}")]
     InvalidValue {
+        /// The link.
         link: String,
+        /// Which value.
         what: &'static str,
+        /// The value as written.
         value: String,
     },
     /// A revolute or prismatic joint without a usable `<limit>`: missing, `lower >= upper` or
     /// non-finite.
     #[error("joint `{joint}` ({kind}): {problem}; URDF requires `<limit lower=\"…\" upper=\"…\">` with finite lower < upper on revolute and prismatic joints (use type=\"continuous\" for an unlimited joint)")]
     JointLimit {
+        /// The joint.
         joint: String,
+        /// `"revolute"` or `"prismatic"`.
         kind: &'static str,
+        /// What is wrong with the limit.
         problem: String,
     },
     /// A joint attribute that must be non-negative (effort and velocity, which may be +inf;
     /// damping and friction, which must be finite) or finite (mimic multiplier).
     #[error("joint `{joint}` has an invalid {what}: {value:?} ({requirement})")]
     InvalidJointValue {
+        /// The joint.
         joint: String,
+        /// Which attribute.
         what: &'static str,
+        /// The value.
         value: f64,
+        /// The domain it must lie in.
         requirement: &'static str,
     },
     /// `<mimic>` joints that follow each other in a circle: none of them would be actuated.
     #[error("mimic joints form a cycle ({}): every chain of `<mimic>` joints must end at an actuated joint", joints.join(" -> "))]
-    MimicCycle { joints: Vec<String> },
+    MimicCycle {
+        /// The joints of the cycle, in order.
+        joints: Vec<String>,
+    },
     /// A servo gains file that cannot be read or holds invalid values.
     #[error("servo gains file {path}: {reason}")]
-    GainsFile { path: PathBuf, reason: String },
+    GainsFile {
+        /// The gains file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// Gains given for a joint that has no servo (not in the URDF, fixed, or a `<mimic>`).
     #[error("servo gains given for `{joint}`, which has no servo; actuated joints: {actuated}")]
-    UnknownGainsJoint { joint: String, actuated: String },
+    UnknownGainsJoint {
+        /// The joint named in the gains.
+        joint: String,
+        /// The actuated joints, comma-separated.
+        actuated: String,
+    },
     /// Servo gains outside their domain (given for a joint, or as an import default).
     #[error("servo gains of joint {joint}: {problem}")]
-    InvalidGains { joint: String, problem: String },
+    InvalidGains {
+        /// The joint (or `default`).
+        joint: String,
+        /// What is wrong.
+        problem: String,
+    },
     /// An import option outside its domain.
     #[error("import option {what} = {value} ({requirement})")]
     InvalidOption {
+        /// The option.
         what: &'static str,
+        /// Its value.
         value: f64,
+        /// The domain it must lie in.
         requirement: &'static str,
     },
+    /// The imported scene failed validation.
     #[error(transparent)]
     Scene(#[from] inhand_core::SceneError),
 }

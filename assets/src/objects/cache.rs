@@ -34,6 +34,7 @@ impl DiskCache {
         Ok(Self { dir })
     }
 
+    /// The cache's root directory.
     pub fn dir(&self) -> &Path {
         &self.dir
     }
@@ -95,16 +96,21 @@ fn unwrap_entry(bytes: &[u8]) -> Option<&[u8]> {
 pub struct Encoder(pub Vec<u8>);
 
 impl Encoder {
+    /// Appends a `u32`, 4 bytes.
     pub fn u32(&mut self, v: u32) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
+    /// Appends an `f64`, 8 bytes.
     pub fn f64(&mut self, v: f64) {
         self.0.extend_from_slice(&v.to_le_bytes());
     }
+    /// Appends a string: its byte length (`u32`), then its UTF-8 bytes.
     pub fn str(&mut self, s: &str) {
         self.u32(s.len() as u32);
         self.0.extend_from_slice(s.as_bytes());
     }
+    /// Appends a mesh: vertex count, the vertices (3 × `f64` each, m), triangle count, the
+    /// triangles (3 × `u32` each).
     pub fn mesh(&mut self, vertices: &[DVec3], triangles: &[[u32; 3]]) {
         self.u32(vertices.len() as u32);
         for v in vertices {
@@ -119,6 +125,7 @@ impl Encoder {
             }
         }
     }
+    /// Appends a hull count, then each hull as [`Encoder::mesh`].
     pub fn hulls(&mut self, hulls: &[ConvexMesh]) {
         self.u32(hulls.len() as u32);
         for h in hulls {
@@ -133,6 +140,7 @@ pub struct Decoder<'a> {
 }
 
 impl<'a> Decoder<'a> {
+    /// A reader at the start of `bytes`.
     pub fn new(bytes: &'a [u8]) -> Self {
         Self { bytes }
     }
@@ -144,16 +152,21 @@ impl<'a> Decoder<'a> {
         self.bytes = rest;
         Some(head)
     }
+    /// Reads a `u32`.
     pub fn u32(&mut self) -> Option<u32> {
         Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
     }
+    /// Reads an `f64`.
     pub fn f64(&mut self) -> Option<f64> {
         Some(f64::from_le_bytes(self.take(8)?.try_into().ok()?))
     }
+    /// Reads a string written by [`Encoder::str`].
     pub fn str(&mut self) -> Option<String> {
         let n = self.u32()? as usize;
         String::from_utf8(self.take(n)?.to_vec()).ok()
     }
+    /// Reads a mesh written by [`Encoder::mesh`]; `None` also when a triangle names a missing
+    /// vertex.
     pub fn mesh(&mut self) -> Option<TriMesh> {
         let nv = self.u32()? as usize;
         if nv.checked_mul(24)? > self.bytes.len() {
@@ -177,6 +190,7 @@ impl<'a> Decoder<'a> {
         }
         Some(TriMesh::new(vertices_m, triangles))
     }
+    /// Reads hulls written by [`Encoder::hulls`].
     pub fn hulls(&mut self) -> Option<Vec<ConvexMesh>> {
         let n = self.u32()? as usize;
         (0..n)
@@ -188,6 +202,7 @@ impl<'a> Decoder<'a> {
             })
             .collect()
     }
+    /// Whether every byte has been read.
     pub fn is_empty(&self) -> bool {
         self.bytes.is_empty()
     }

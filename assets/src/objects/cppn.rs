@@ -12,9 +12,13 @@ pub const INPUTS: usize = 8;
 /// Node activation functions of EGAD's CPPNs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Activation {
+    /// `sin(x)`.
     Sin,
+    /// `1 / (1 + e^−x)`.
     Sigmoid,
+    /// `e^(−x²)`.
     Gauss,
+    /// `x`.
     Identity,
 }
 

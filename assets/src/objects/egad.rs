@@ -81,9 +81,13 @@ impl EgadConfig {
 /// A generated shape: unit mesh and its complexity.
 #[derive(Clone, Debug)]
 pub struct Candidate {
+    /// Candidate number (it seeds the CPPN).
     pub index: u64,
+    /// Angle-deficit entropy, bits.
     pub complexity: f64,
+    /// Complexity bin.
     pub bin: usize,
+    /// The mesh at unit size.
     pub mesh: TriMesh,
 }
 

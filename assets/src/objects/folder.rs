@@ -18,9 +18,11 @@ const YCB_PREFERENCE: [&str; 5] = ["google_16k", "google_64k", "google_512k", "t
 /// A mesh file found in a folder and the object name it stands for.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FoundMesh {
+    /// Object name derived from the path.
     pub name: String,
     /// First directory level under the root (the YCB object folder), or `""`.
     pub group: String,
+    /// The mesh file.
     pub path: PathBuf,
 }
 

@@ -9,15 +9,23 @@ use super::{ObjectSet, ObjectsError, Skipped};
 /// One object of the manifest.
 #[derive(Clone, Debug, Serialize)]
 pub struct ManifestRow {
+    /// Object name.
     pub name: String,
+    /// Daily class, `egad`, or the source folder.
     pub class: String,
+    /// Angle-deficit entropy of the base shape, bits.
     pub complexity_bits: f64,
+    /// Complexity bin among the set's bins.
     pub complexity_bin: usize,
     /// Longest bounding-box side, m: the scale applied to the unit mesh file.
     pub scale_m: f64,
+    /// Mass, kg.
     pub mass_kg: f64,
+    /// Convex hulls of the collision compound.
     pub hull_count: usize,
+    /// Triangles of the visual mesh.
     pub triangles: usize,
+    /// Volume enclosed by the scaled visual mesh, m³.
     pub volume_m3: f64,
     /// Mesh file (unit size), relative to the manifest.
     pub mesh_file: String,
@@ -26,9 +34,13 @@ pub struct ManifestRow {
 /// Everything the manifest records.
 #[derive(Clone, Debug, Serialize)]
 pub struct Manifest {
+    /// Set kind (`"egad"`, `"daily"`, `"folder"`).
     pub set: String,
+    /// One row per object.
     pub objects: Vec<ManifestRow>,
+    /// Meshes or candidates left out.
     pub skipped_count: usize,
+    /// Each of them with its reason.
     pub skipped: Vec<Skipped>,
 }
 

@@ -17,26 +17,39 @@ use super::{coordinate_message, MAX_MESH_COORDINATE};
 /// Why a mesh file could not be read.
 #[derive(Debug, Error)]
 pub enum MeshIoError {
+    /// The file cannot be read.
     #[error("cannot read {path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// The file's content is malformed.
     #[error("{path}:{line}: {reason}")]
     Parse {
+        /// The file.
         path: String,
+        /// Line (or facet) of the error.
         line: usize,
+        /// What is wrong.
         reason: String,
     },
+    /// The file extension is neither `.obj` nor `.stl`.
     #[error("{path}: not a mesh format we read (want .obj or .stl)")]
-    UnsupportedFormat { path: String },
+    UnsupportedFormat {
+        /// The file.
+        path: String,
+    },
     /// A coordinate that is NaN, infinite or beyond [`MAX_MESH_COORDINATE`].
     #[error("{path}: {}", coordinate_message(.location, *.value))]
     Coordinate {
+        /// The file.
         path: String,
         /// `line N` (text formats) or `facet N` (binary STL).
         location: String,
+        /// The coordinate.
         value: f64,
     },
 }

@@ -50,17 +50,24 @@ pub use set::{BuildStats, ObjectSet, SetConfig, SetKind};
 /// skipped and listed in [`ObjectSet::skipped`].
 #[derive(Debug, Error)]
 pub enum ObjectsError {
+    /// A mesh file could not be read.
     #[error("{0}")]
     MeshIo(#[from] mesh_io::MeshIoError),
+    /// A file or directory of the pipeline could not be read or written.
     #[error("{what} {path}: {source}")]
     Io {
+        /// What was being accessed (cache, folder, manifest …).
         what: &'static str,
+        /// The path.
         path: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },
+    /// A set configuration is out of range.
     #[error("invalid configuration: {0}")]
     InvalidConfig(String),
+    /// Every candidate mesh was skipped.
     #[error("no usable object: {0}")]
     Empty(String),
     /// A contact sheet too large to allocate (see [`render::sheet_size`]).
@@ -74,10 +81,15 @@ pub enum ObjectsError {
         render::MAX_SHEET_PIXELS
     )]
     SheetTooLarge {
+        /// Columns of the sheet.
         columns: u64,
+        /// Rows of the sheet.
         rows: u64,
+        /// Side of one picture, pixels.
         cell_px: u32,
+        /// Sheet width, pixels.
         width: u64,
+        /// Sheet height, pixels.
         height: u64,
     },
 }
@@ -85,7 +97,9 @@ pub enum ObjectsError {
 /// Paper scaling: longest bounding-box side and mass, both uniform.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ScaleRange {
+    /// Bounds of the longest bounding-box side, m.
     pub longest_side_m: [f64; 2],
+    /// Bounds of the mass, kg.
     pub mass_kg: [f64; 2],
 }
 
@@ -123,6 +137,7 @@ impl ScaleRange {
 /// One mesh of a set at unit size with its collision hulls.
 #[derive(Clone, Debug)]
 pub struct BaseShape {
+    /// Shape name (EGAD: `egad_NNNNN`; daily and folder meshes: their name).
     pub name: String,
     /// Daily class (`mug`, `box`, …), `egad`, or the folder the mesh came from.
     pub class: String,
@@ -139,12 +154,15 @@ pub struct BaseShape {
 /// One object of a set: a base shape at one random scale and mass.
 #[derive(Clone, Debug)]
 pub struct Object {
+    /// Object name, `{shape name}_v{variant}`.
     pub name: String,
+    /// The shape at unit size.
     pub base: Arc<BaseShape>,
     /// Variant number among the shape's random-scale variants.
     pub variant: u32,
     /// Longest bounding-box side, m (the scale factor applied to the unit base shape).
     pub longest_side_m: f64,
+    /// Mass, kg.
     pub mass_kg: f64,
 }
 
@@ -206,7 +224,9 @@ impl Object {
 /// A mesh (or candidate) that was left out, with the reason in words.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Skipped {
+    /// The mesh or candidate's name.
     pub name: String,
+    /// Why it was left out.
     pub reason: String,
 }
 

@@ -47,7 +47,9 @@ pub fn sheet_size(items: usize, columns: u32, cell_px: u32) -> Result<(u32, u32)
 
 /// One picture in a sheet: the mesh pieces (each with a colour) and a label.
 pub struct SheetItem {
+    /// Mesh pieces, each with its 8-bit RGB colour.
     pub pieces: Vec<(TriMesh, [u8; 3])>,
+    /// Caption under the picture.
     pub label: String,
 }
 

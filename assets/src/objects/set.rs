@@ -41,6 +41,7 @@ pub enum SetKind {
 }
 
 impl SetKind {
+    /// Lower-case name (`"egad"`, `"daily"`, `"folder"`), as in configs and manifests.
     pub fn name(self) -> &'static str {
         match self {
             SetKind::Egad => "egad",
@@ -95,14 +96,21 @@ pub fn human_bytes(bytes: u64) -> String {
 /// Everything that determines a generated set.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SetConfig {
+    /// Which pipeline builds the shapes.
     pub kind: SetKind,
     /// Objects wanted (base shapes × variants, truncated to this).
     pub count: usize,
+    /// Seed of shape generation, scaling and masses.
     pub seed: u64,
+    /// Random-scale variants made of each base shape (paper: 5).
     pub variants_per_shape: usize,
+    /// Ranges of the longest side and the mass of each variant.
     pub scale: ScaleRange,
+    /// V-HACD settings of the collision compounds.
     pub decomposition: DecompositionParams,
+    /// EGAD generation settings (`Egad` sets).
     pub egad: EgadConfig,
+    /// Daily-object generation settings (`Daily` sets).
     pub daily: DailyConfig,
     /// Folders only: accept open meshes (scans) instead of skipping them.
     pub allow_open_meshes: bool,
@@ -144,7 +152,9 @@ pub struct BuildStats {
     pub meshes_built: u64,
     /// EGAD candidates examined.
     pub candidates: u64,
+    /// Convex decompositions computed now.
     pub decompositions_computed: usize,
+    /// Convex decompositions read from the cache.
     pub decompositions_cached: usize,
     /// Wall time of mesh generation / loading, s.
     pub mesh_s: f64,
@@ -155,10 +165,13 @@ pub struct BuildStats {
 /// A set of objects ready for simulation.
 #[derive(Clone, Debug)]
 pub struct ObjectSet {
+    /// The pipeline that built the set.
     pub kind: SetKind,
+    /// The objects, in build order.
     pub objects: Vec<Object>,
     /// Meshes or candidates left out, with reasons.
     pub skipped: Vec<Skipped>,
+    /// Timings and cache use of the build.
     pub stats: BuildStats,
 }
 

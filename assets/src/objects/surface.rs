@@ -14,7 +14,9 @@ use inhand_core::geometry::TriMesh;
 
 /// A scalar field sampled on a regular grid (x fastest) with its geometry.
 pub struct ScalarGrid<'a> {
+    /// Grid points along x, y, z.
     pub dims: [usize; 3],
+    /// One value per grid point, x fastest.
     pub values: &'a [f64],
     /// Position of grid point (0, 0, 0).
     pub origin: DVec3,

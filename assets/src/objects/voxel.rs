@@ -4,7 +4,9 @@
 /// A dense boolean grid, x fastest.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VoxelGrid {
+    /// Cells along x, y, z.
     pub dims: [usize; 3],
+    /// One flag per cell, x fastest.
     pub filled: Vec<bool>,
 }
 
@@ -26,6 +28,7 @@ impl VoxelGrid {
         }
     }
 
+    /// Flat index of cell `[i, j, k]` in `filled`.
     pub fn index(&self, [i, j, k]: [usize; 3]) -> usize {
         i + self.dims[0] * (j + self.dims[1] * k)
     }
@@ -67,6 +70,7 @@ impl VoxelGrid {
         filled as f64 / border.max(1) as f64
     }
 
+    /// Number of filled cells.
     pub fn count(&self) -> usize {
         self.filled.iter().filter(|&&f| f).count()
     }

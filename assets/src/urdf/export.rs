@@ -13,6 +13,7 @@ use super::*;
 /// A URDF document and the OBJ files its convex-hull geoms refer to.
 #[derive(Clone, Debug)]
 pub struct UrdfExport {
+    /// The URDF XML text.
     pub urdf: String,
     /// `(relative path, OBJ text)` for each convex hull, referenced from `urdf`.
     pub meshes: Vec<(String, String)>,

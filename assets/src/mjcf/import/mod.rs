@@ -113,71 +113,125 @@ pub use xml::MAX_MJCF_DEPTH;
 /// Errors importing MJCF. Every error about the document names the line.
 #[derive(Debug, Error)]
 pub enum MjcfError {
+    /// The MJCF file cannot be read.
     #[error("cannot read MJCF file {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// The XML is malformed.
     #[error("malformed MJCF at line {line}: {message}")]
-    Xml { line: usize, message: String },
+    Xml {
+        /// Line of the error.
+        line: usize,
+        /// The parser's message.
+        message: String,
+    },
+    /// An element the importer does not handle.
     #[error("unsupported element <{element}> at line {line}{hint}")]
     UnsupportedElement {
+        /// Element name.
         element: String,
+        /// Its line.
         line: usize,
         /// Empty, or `": why"`.
         hint: String,
     },
+    /// An attribute the importer does not handle.
     #[error("unsupported attribute `{attribute}` on <{element}> at line {line}")]
     UnsupportedAttribute {
+        /// Element name.
         element: String,
+        /// Attribute name.
         attribute: String,
+        /// Its line.
         line: usize,
     },
+    /// An attribute value that cannot be parsed or is out of its domain.
     #[error("<{element} {attribute}=\"{value}\"> at line {line}: {reason}")]
     InvalidValue {
+        /// Element name.
         element: String,
+        /// Attribute name.
         attribute: String,
+        /// The value as written.
         value: String,
+        /// Its line.
         line: usize,
+        /// What is wrong with it.
         reason: String,
     },
+    /// An element uses a default class that is not defined.
     #[error("<{element}> at line {line} uses unknown default class `{class}`")]
     UnknownClass {
+        /// The class name.
         class: String,
+        /// Element name.
         element: String,
+        /// Its line.
         line: usize,
     },
+    /// An element names a body, joint, mesh … that does not exist.
     #[error("<{element}> at line {line} refers to unknown {kind} `{name}`")]
     UnknownReference {
+        /// Element name.
         element: String,
+        /// Kind of the item referred to.
         kind: &'static str,
+        /// The unknown name.
         name: String,
+        /// Its line.
         line: usize,
     },
+    /// A mesh file found in none of the searched directories.
     #[error("mesh `{mesh}` (line {line}): file `{file}` not found (searched: {})", searched.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "))]
     MeshNotFound {
+        /// The mesh asset's name.
         mesh: String,
+        /// The file as written.
         file: String,
+        /// Line of the `<mesh>`.
         line: usize,
+        /// Directories searched.
         searched: Vec<PathBuf>,
     },
+    /// A mesh file that cannot be loaded or used.
     #[error("mesh `{mesh}` (line {line}): {reason}")]
     Mesh {
+        /// The mesh asset's name.
         mesh: String,
+        /// Line of the `<mesh>`.
         line: usize,
+        /// What is wrong with it.
         reason: String,
     },
+    /// The document's structure is wrong (misplaced or missing elements).
     #[error("MJCF at line {line}: {message}")]
-    Structure { line: usize, message: String },
+    Structure {
+        /// Line of the error.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
     /// An error inside a file read by `<include>` (its lines are that file's).
     #[error("in included file {file}: {source}")]
     Included {
+        /// The included file.
         file: PathBuf,
+        /// The error inside it.
         source: Box<MjcfError>,
     },
     /// An import option outside its domain.
     #[error("import option {what} = {value} must be finite and > 0")]
-    InvalidOption { what: &'static str, value: f64 },
+    InvalidOption {
+        /// The option.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The imported scene failed validation.
     #[error(transparent)]
     Scene(#[from] inhand_core::SceneError),
 }
