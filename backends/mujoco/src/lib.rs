@@ -14,6 +14,31 @@
 //!   `geom_friction[0]`, `dof_damping`, `jnt_range` and the actuators' `gainprm`/`biasprm`.
 //!   When masses change, MuJoCo's mass-derived constants are recomputed (`mj_setConst`, with
 //!   the state saved and restored around it, bit for bit).
+//!
+//! # Example
+//!
+//! A 0.1 kg ball dropped from 1 m (`falling_ball_scene` comes from `inhand_core::conformance`,
+//! behind inhand-core's `conformance` feature) falls `½·g·t²`:
+//!
+//! ```
+//! use inhand_core::conformance::falling_ball_scene;
+//! use inhand_core::Simulator;
+//! use inhand_mujoco::MujocoSimulator;
+//!
+//! let scene = falling_ball_scene();
+//! let mut sim = MujocoSimulator::new(&scene)?;
+//! let ball = sim.layout().body("ball")?;
+//! let z0_m = sim.body_pose(ball).position_m.z;
+//! for _ in 0..10 {
+//!     sim.step()?;
+//! }
+//! let t_s = sim.time_s();
+//! let fallen_m = z0_m - sim.body_pose(ball).position_m.z;
+//! assert!((fallen_m - 0.5 * 9.81 * t_s * t_s).abs() < 0.01);
+//! # Ok::<(), inhand_core::SimError>(())
+//! ```
+
+#![warn(missing_docs)]
 
 mod dynamics;
 mod index;

@@ -22,15 +22,25 @@ const BYTES_PER_SLOT: usize = 6;
 /// The parts of a world that hold state, cloned without the pipelines' scratch buffers.
 #[derive(Clone)]
 pub struct WorldParts {
+    /// Gravity, world frame, m/s².
     pub gravity: Vector,
+    /// Timestep and solver settings.
     pub integration_parameters: IntegrationParameters,
+    /// Island manager (active/sleeping sets and their order).
     pub islands: IslandManager,
+    /// Broad phase (its BVH and pair order).
     pub broad_phase: BroadPhaseBvh,
+    /// Narrow phase: contact manifolds with warm-start impulses.
     pub narrow_phase: NarrowPhase,
+    /// Rigid bodies.
     pub bodies: RigidBodySet,
+    /// Colliders.
     pub colliders: ColliderSet,
+    /// Impulse joints.
     pub impulse_joints: ImpulseJointSet,
+    /// Multibodies (the jointed tree).
     pub multibody_joints: MultibodyJointSet,
+    /// Soft bodies (none in our scenes).
     pub soft_bodies: SoftBodySet,
 }
 
@@ -75,8 +85,10 @@ impl WorldParts {
 /// Errors decoding a cache (the caller then restores cold).
 #[derive(Debug, thiserror::Error)]
 pub enum SnapshotError {
+    /// The cache does not start with the snapshot marker.
     #[error("not a Rapier snapshot")]
     NotASnapshot,
+    /// The marker is there but the payload does not decode.
     #[error("corrupt snapshot: {0}")]
     Corrupt(String),
 }
