@@ -49,10 +49,12 @@ impl TaskKind {
         }
     }
 
+    /// Whether the hand faces down (every task but `Up`).
     pub fn palm_down(self) -> bool {
         !matches!(self, TaskKind::Up)
     }
 
+    /// Whether the scene has a table (`DownTable` and `Lift`).
     pub fn has_table(self) -> bool {
         matches!(self, TaskKind::DownTable | TaskKind::Lift)
     }
@@ -197,8 +199,9 @@ pub struct StateBankSource {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PointsConfig {
-    /// Image width and height of both cameras, pixels.
+    /// Image width of both cameras, pixels.
     pub width_px: u32,
+    /// Image height of both cameras, pixels.
     pub height_px: u32,
     /// Vertical field of view of both cameras, rad.
     pub vertical_fov_rad: f64,
@@ -246,15 +249,20 @@ impl PointsConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TaskConfig {
+    /// Which task: hand orientation, table, reward.
     pub kind: TaskKind,
+    /// How actions become actuator targets.
     pub control: ControlConfig,
     /// How goal orientations are drawn (paper: uniform SO(3) at the reset).
     pub goals: GoalConfig,
     /// Training curriculum from easy goals and a loose threshold to `goals` and
     /// `termination.success_threshold_rad`; `None` (the paper) trains on the target directly.
     pub goal_curriculum: Option<GoalCurriculumConfig>,
+    /// Coefficients of the reorientation reward (Eq. 1).
     pub reorient_reward: ReorientReward,
+    /// Coefficients of the lifting reward (Eq. 2).
     pub lift_reward: LiftReward,
+    /// Episode length, success and fall conditions.
     pub termination: TerminationConfig,
     /// Domain randomization (paper Table 5); `None` turns it off.
     pub randomization: Option<RandomizationConfig>,

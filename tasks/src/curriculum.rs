@@ -49,6 +49,8 @@ impl Default for GravityCurriculumConfig {
 }
 
 impl GravityCurriculumConfig {
+    /// Checks that the gravities are finite, the step positive, `window` and `eval_every` at
+    /// least 1 and the success threshold in `[0, 1]`.
     pub fn validate(&self) -> Result<(), TaskError> {
         let bad =
             |field: &'static str, reason: String| Err(TaskError::InvalidConfig { field, reason });
@@ -98,6 +100,7 @@ pub struct GravityCurriculum {
 }
 
 impl GravityCurriculum {
+    /// A curriculum at `initial_gravity_z_m_s2` (validates `config`).
     pub fn new(config: GravityCurriculumConfig) -> Result<Self, TaskError> {
         config.validate()?;
         Ok(Self {
@@ -125,6 +128,7 @@ impl GravityCurriculum {
         self.changes
     }
 
+    /// Training iterations (`end_iteration` calls) seen so far.
     pub fn iteration(&self) -> usize {
         self.iteration
     }

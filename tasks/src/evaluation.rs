@@ -50,6 +50,7 @@ impl<F: FnMut(&[f32], &[bool], &mut [f32])> EvalPolicy for F {
 pub struct EvalConfig {
     /// Episodes per object per seed (paper: 100).
     pub episodes_per_object: usize,
+    /// Evaluation seeds; each runs every object's episodes once.
     pub seeds: Vec<u64>,
     /// Observation space the policy reads (`"full"` or `"reduced"`).
     pub space: String,
@@ -71,11 +72,14 @@ impl Default for EvalConfig {
 /// Mean and sample standard deviation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeanStd {
+    /// Mean (NaN for no values).
     pub mean: f64,
+    /// Sample standard deviation (0 for one value, NaN for none).
     pub std: f64,
 }
 
 impl MeanStd {
+    /// Mean and sample standard deviation of `values`.
     pub fn of(values: &[f64]) -> Self {
         let n = values.len();
         if n == 0 {
@@ -97,11 +101,13 @@ impl MeanStd {
 /// Counts of one seed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SeedResult {
+    /// The seed the counts belong to.
     pub seed: u64,
     /// `(successes, episodes)` per object.
     pub per_object: Vec<(usize, usize)>,
     /// Sum of the counted episodes' lengths (control steps) and returns.
     pub total_steps: usize,
+    /// Sum of the counted episodes' returns.
     pub total_return: f64,
     /// Failed episodes that ran to the time limit (the rest of the failures ended early: a
     /// drop or a blow-up).
@@ -118,6 +124,7 @@ impl SeedResult {
         self.total_steps as f64 / self.episodes().max(1) as f64
     }
 
+    /// Mean return of the counted episodes.
     pub fn mean_return(&self) -> f64 {
         self.total_return / self.episodes().max(1) as f64
     }
@@ -130,6 +137,7 @@ impl SeedResult {
         (episodes - successes - self.timeouts) as f64 / episodes.max(1) as f64
     }
 
+    /// Successes over counted episodes, all objects together.
     pub fn success_rate(&self) -> f64 {
         let (s, e) = self
             .per_object
@@ -142,7 +150,9 @@ impl SeedResult {
 /// Results of [`evaluate`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct EvalReport {
+    /// Object names, in the order of each seed's `per_object`.
     pub object_labels: Vec<String>,
+    /// Counts per seed, in `EvalConfig::seeds` order.
     pub seeds: Vec<SeedResult>,
     /// `max_i |τ_i|` per recorded step, N·m (empty unless recording).
     pub max_abs_torque_nm: Vec<f32>,

@@ -34,10 +34,13 @@ pub struct GoalCurriculumConfig {
     pub advance_success_rate: f64,
     /// Largest angle about the palm normal at the first level, rad.
     pub start_max_angle_rad: f64,
+    /// Growth of the largest angle per level, rad.
     pub angle_step_rad: f64,
+    /// Growth of the axis tilt per level, rad (`tilted` and `uniform` targets).
     pub tilt_step_rad: f64,
     /// Success (and bonus) threshold at the first level, rad.
     pub start_threshold_rad: f64,
+    /// Shrinkage of the threshold per level, rad.
     pub threshold_step_rad: f64,
 }
 
@@ -56,6 +59,8 @@ impl Default for GoalCurriculumConfig {
 }
 
 impl GoalCurriculumConfig {
+    /// Checks that the angles and steps are finite and positive, the window non-empty and
+    /// the advance rate in `(0, 1]`.
     pub fn validate(&self) -> Result<(), TaskError> {
         let bad = |field: &'static str, v: f64| {
             Err(TaskError::InvalidConfig {
@@ -102,9 +107,11 @@ impl GoalCurriculumConfig {
 /// Where the curriculum stands.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GoalCurriculumState {
+    /// Levels advanced so far (0 at the start).
     pub level: u32,
     /// Current goal distribution and its ranges.
     pub goals: GoalConfig,
+    /// Current success (and bonus) threshold, rad.
     pub threshold_rad: f64,
     /// Outcomes of the training episodes since the last advance (newest last).
     pub window: Vec<bool>,
@@ -151,6 +158,7 @@ impl GoalCurriculum {
         })
     }
 
+    /// Where the curriculum stands.
     pub fn state(&self) -> &GoalCurriculumState {
         &self.state
     }

@@ -30,6 +30,7 @@ pub enum GoalDistribution {
 }
 
 impl GoalDistribution {
+    /// Config names of the variants, in declaration order.
     pub const NAMES: [&'static str; 3] = ["uniform", "palm_normal", "tilted"];
 }
 
@@ -37,6 +38,7 @@ impl GoalDistribution {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GoalConfig {
+    /// How goal orientations are drawn.
     pub distribution: GoalDistribution,
     /// Smallest rotation from the settled pose of a relative goal, rad.
     pub min_angle_rad: f64,
@@ -77,6 +79,7 @@ impl Default for GoalConfig {
 }
 
 impl GoalConfig {
+    /// Checks the angle ranges.
     pub fn validate(&self) -> Result<(), TaskError> {
         let bad =
             |field: &'static str, reason: String| Err(TaskError::InvalidConfig { field, reason });

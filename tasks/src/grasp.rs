@@ -40,7 +40,9 @@ pub struct ScriptedGraspConfig {
     pub max_attempts_per_object: usize,
     /// Upward gravity while closing, m/s².
     pub approach_gravity_z_m_s2: f64,
+    /// Control steps over which the targets ramp to the posture.
     pub close_steps: usize,
+    /// Control steps the posture is held under normal gravity.
     pub hold_steps: usize,
     /// Joint-target posture of the closed hand, by joint name (unnamed actuated joints keep 0).
     pub posture_rad: Vec<(String, f64)>,
@@ -50,8 +52,11 @@ pub struct ScriptedGraspConfig {
     pub object_offset_x_m: f64,
     /// Uniform jitter of the start in x and y, m.
     pub position_jitter_m: f64,
+    /// Keep an attempt only if the object stayed this close to the palm centre, m.
     pub max_palm_distance_m: f64,
+    /// Keep an attempt only if the object ends slower than this, m/s.
     pub max_object_speed_m_s: f64,
+    /// Seed of the attempts' random streams.
     pub seed: u64,
 }
 
@@ -91,6 +96,7 @@ impl Default for ScriptedGraspConfig {
 /// Attempts and successes per object.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GraspSeedingReport {
+    /// `(object label, attempts, states kept)` per object.
     pub per_object: Vec<(String, usize, usize)>,
 }
 

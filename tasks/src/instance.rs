@@ -58,12 +58,15 @@ impl<'a> ObsRows<'a> {
 
 /// Read-only things every instance shares.
 pub struct SharedTask {
+    /// The task configuration.
     pub config: TaskConfig,
+    /// Initial states to reset from, per object (`None`: reset to the scene's rest state).
     pub bank: Option<Arc<StateBank>>,
 }
 
 /// Per-object data shared by the instances that hold that object.
 pub struct ObjectInfo {
+    /// Object name, as in the object set and the state bank.
     pub label: String,
     /// Surface points in the object body frame, for the Chamfer check.
     pub chamfer_points: Vec<DVec3>,
@@ -72,10 +75,15 @@ pub struct ObjectInfo {
 /// How one control step ended for an instance.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepOutcome {
+    /// Reward of the step.
     pub reward: f64,
+    /// The episode ended by task termination (fall or, where configured, success).
     pub terminated: bool,
+    /// The episode hit the step limit (or the physics diverged).
     pub truncated: bool,
+    /// The goal was reached this step.
     pub success: bool,
+    /// The object ended farther than `fall_distance_m` from the palm.
     pub fell: bool,
     /// The physics diverged; the episode was cut (reported as truncated) and the instance reset.
     pub unstable: bool,
@@ -87,6 +95,7 @@ pub struct StepOutcome {
 pub struct Instance {
     /// Position in the batch.
     pub index: usize,
+    /// Index of the instance's object in the environment's object list.
     pub object_index: usize,
     sim: Box<dyn Simulator>,
     handles: SceneHandles,
@@ -95,12 +104,16 @@ pub struct Instance {
     dr_targets: RandomizationTargets,
     /// The simulator's state at construction, the template every reset edits.
     template: SimState,
+    /// The instance's random stream (resets, goals, randomization).
     pub rng: ChaCha8Rng,
     bounds_rad: Vec<[f64; 2]>,
     targets_rad: Vec<f64>,
+    /// The last action applied, normalized to `[-1, 1]`.
     pub prev_action: [f32; NUM_ACTIONS],
     goal: DQuat,
+    /// Control steps into the current episode.
     pub steps: usize,
+    /// Sum of the current episode's rewards.
     pub episode_return: f64,
     /// Goals reached in this episode (several when goals are resampled on success).
     pub goals_reached: u32,
@@ -120,6 +133,8 @@ pub struct Instance {
 }
 
 impl Instance {
+    /// Wraps a simulator of a task scene (its sites and bodies are looked up by name), with stream
+    /// `rng` and vertical gravity `gravity_z_m_s2` (m/s²).
     pub fn new(
         sim: Box<dyn Simulator>,
         index: usize,
@@ -165,10 +180,12 @@ impl Instance {
         })
     }
 
+    /// The instance's simulator.
     pub fn simulator(&self) -> &dyn Simulator {
         self.sim.as_ref()
     }
 
+    /// The current goal orientation of the object.
     pub fn goal(&self) -> DQuat {
         self.goal
     }
@@ -178,6 +195,7 @@ impl Instance {
         (self.raw.object_position_m, self.raw.object_orientation)
     }
 
+    /// The unpacked state after the last step or reset (before observation packing).
     pub fn raw_state(&self) -> &RawState {
         &self.raw
     }

@@ -1,6 +1,24 @@
 //! Vectorized environments written once against `inhand_core::Simulator` and `VecEnv`.
 //! Nothing here names a physics engine: a `SimulatorFactory` passed in by the caller builds
 //! the simulators.
+//!
+//! # Example
+//!
+//! Gymnasium's Pendulum-v1, four instances, one step with a 0.5 N·m torque on each:
+//!
+//! ```
+//! use inhand_core::env::VecEnv;
+//! use inhand_tasks::pendulum::PendulumVecEnv;
+//!
+//! let mut env = PendulumVecEnv::new(4, 0)?;
+//! let full = env.spec().space("full")?;
+//! env.step(&[0.5; 4])?;
+//! assert_eq!(env.observations(full).len(), 4 * 3); // [cos θ, sin θ, θ̇] per instance
+//! assert!(env.rewards().iter().all(|&r| r <= 0.0)); // a cost, never positive
+//! # Ok::<(), inhand_core::env::EnvError>(())
+//! ```
+
+#![warn(missing_docs)]
 
 pub mod config;
 pub mod control;

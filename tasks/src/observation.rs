@@ -75,8 +75,11 @@ pub const VELOCITY_SCALE: f64 = 0.2;
 /// One block of an observation vector.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ObsField {
+    /// Block name, e.g. `"joint_positions"`.
     pub name: &'static str,
+    /// Index of the block's first value in the observation row.
     pub offset: usize,
+    /// Number of values in the block.
     pub dim: usize,
 }
 
@@ -124,16 +127,27 @@ pub fn layout_dim(layout: &[ObsField]) -> usize {
 /// The physical quantities an observation is built from (SI units, world frame).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RawState {
+    /// Hand joint positions, rad, in layout order.
     pub joint_positions_rad: [f64; NUM_JOINTS],
+    /// Hand joint velocities, rad/s.
     pub joint_velocities_rad_s: [f64; NUM_JOINTS],
+    /// Fingertip site positions, m.
     pub fingertip_positions_m: [DVec3; NUM_FINGERTIPS],
+    /// Fingertip site orientations.
     pub fingertip_orientations: [DQuat; NUM_FINGERTIPS],
+    /// Fingertip site linear velocities, m/s.
     pub fingertip_linear_m_s: [DVec3; NUM_FINGERTIPS],
+    /// Fingertip site angular velocities, rad/s.
     pub fingertip_angular_rad_s: [DVec3; NUM_FINGERTIPS],
+    /// Object centre of mass, m.
     pub object_position_m: DVec3,
+    /// Object orientation.
     pub object_orientation: DQuat,
+    /// Object linear velocity, m/s.
     pub object_linear_m_s: DVec3,
+    /// Object angular velocity, rad/s.
     pub object_angular_rad_s: DVec3,
+    /// Goal orientation of the object.
     pub goal_orientation: DQuat,
 }
 
@@ -183,6 +197,7 @@ pub struct ObservationPacker {
 }
 
 impl ObservationPacker {
+    /// A packer normalizing joint positions by these nominal limits (rad, layout order).
     pub fn new(joint_ranges_rad: Vec<[f64; 2]>) -> Self {
         Self { joint_ranges_rad }
     }

@@ -29,8 +29,11 @@ use crate::error::TaskError;
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RandomizationConfig {
+    /// Uniform bounds of the object's mass multiplier.
     pub object_mass_scale: [f64; 2],
+    /// Uniform bounds of the object's friction multiplier.
     pub object_friction_scale: [f64; 2],
+    /// Uniform bounds of the hand geoms' friction multiplier.
     pub finger_friction_scale: [f64; 2],
     /// Log-uniform bounds.
     pub joint_damping_scale: [f64; 2],
@@ -71,6 +74,7 @@ impl Default for RandomizationConfig {
 /// Which parts of a scene the randomization touches.
 #[derive(Clone, Debug)]
 pub struct RandomizationTargets {
+    /// Body id of the object.
     pub object_body: usize,
     /// Global geom indices of the object.
     pub object_geoms: Vec<usize>,
@@ -99,6 +103,8 @@ impl RandomizationTargets {
 }
 
 impl RandomizationConfig {
+    /// Checks that every scale range is positive, finite and ordered, the noise levels finite
+    /// and non-negative, and `resample_every` at least 1.
     pub fn validate(&self) -> Result<(), TaskError> {
         let range = |field: &'static str, [a, b]: [f64; 2]| {
             if a.is_finite() && b.is_finite() && a > 0.0 && a <= b {

@@ -17,8 +17,11 @@ use crate::error::TaskError;
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReorientReward {
+    /// Distance coefficient `c_θ1` (paper: 1), reward·rad.
     pub c_theta1: f64,
+    /// Success bonus `c_θ2` (paper: 800).
     pub c_theta2: f64,
+    /// Distance offset `ε_θ`, rad (paper: 0.1).
     pub epsilon_theta_rad: f64,
     /// Bonus threshold θ̄ of the indicator, rad (paper: 0.1, the success threshold).
     pub bonus_threshold_rad: f64,
@@ -62,6 +65,8 @@ impl ReorientReward {
         })
     }
 
+    /// Checks the coefficients: all finite, `c_θ1, c_θ2 ≥ 0`, `ε_θ, θ̄ > 0`, `c_3 ≤ 0`,
+    /// `c_p ≥ 0`.
     pub fn validate(&self) -> Result<(), TaskError> {
         if !(self.progress_coef.is_finite() && self.progress_coef >= 0.0) {
             return Err(TaskError::InvalidConfig {
@@ -84,11 +89,15 @@ impl ReorientReward {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LiftReward {
+    /// Height coefficient `c_h1` (default 0.05), reward·m.
     pub c_h1: f64,
+    /// Success bonus `c_h2` (default 800).
     pub c_h2: f64,
+    /// Height offset `ε_h`, m (default 0.02).
     pub epsilon_h_m: f64,
     /// Height-difference threshold h̄, m.
     pub threshold_m: f64,
+    /// Action penalty coefficient `c_3` (negative).
     pub action_coef: f64,
 }
 
@@ -121,6 +130,7 @@ impl LiftReward {
         self.c_h1 / (dh + self.epsilon_h_m) + bonus + self.action_coef * sq_norm(action)
     }
 
+    /// Checks the coefficients: all finite, `c_h1, c_h2 ≥ 0`, `ε_h, h̄ > 0`, `c_3 ≤ 0`.
     pub fn validate(&self) -> Result<(), TaskError> {
         check_coefficients(
             "lift_reward",

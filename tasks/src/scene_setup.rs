@@ -38,9 +38,13 @@ pub fn task_scene(kind: TaskKind, object: &ObjectSpec) -> Scene {
 /// Indices and geometry facts of a task scene.
 #[derive(Clone, Debug)]
 pub struct SceneHandles {
+    /// Body id of the object.
     pub object_body: BodyId,
+    /// Body id of the hand base (the palm body).
     pub hand_base_body: BodyId,
+    /// Site indices of the five fingertips, in `inhand_assets::shadow_hand::FINGERTIP_SITES` order.
     pub fingertip_sites: [usize; NUM_FINGERTIPS],
+    /// Site index of the palm centre.
     pub palm_site: usize,
     /// Object centre of mass in the object body frame, m.
     pub object_com_local_m: DVec3,

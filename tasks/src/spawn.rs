@@ -11,7 +11,9 @@ use crate::scene_setup::SceneHandles;
 /// Where the object's centre of mass starts and how it is oriented.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ObjectStart {
+    /// Centre of mass, world frame, m.
     pub com_position_m: DVec3,
+    /// Object orientation, world frame.
     pub orientation: DQuat,
 }
 

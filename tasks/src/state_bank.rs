@@ -51,8 +51,11 @@ pub const DEFAULT_STATES_PER_OBJECT: usize = 250;
 /// One stable configuration: hand joints and object pose, velocities zero.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BankState {
+    /// Hand joint positions, rad, in the bank's `joint_names` order.
     pub joint_positions_rad: Vec<f64>,
+    /// World position of the object body frame, m.
     pub object_position_m: [f64; 3],
+    /// World orientation of the object, quaternion `[w, x, y, z]`.
     pub object_orientation_wxyz: [f64; 4],
     /// Optional actuator targets that held the grasp (our addition to the paper's state).
     /// When present, a reset starts from them, so the hand keeps squeezing; without them the
@@ -62,6 +65,7 @@ pub struct BankState {
 }
 
 impl BankState {
+    /// A state from joint positions (rad) and the object's world pose, without actuator targets.
     pub fn new(joint_positions_rad: Vec<f64>, object_pose: Pose) -> Self {
         Self {
             joint_positions_rad,
@@ -161,6 +165,7 @@ impl StateBank {
         }
     }
 
+    /// Joint names the states' `joint_positions_rad` follow.
     pub fn joint_names(&self) -> &[String] {
         &self.joint_names
     }
@@ -233,6 +238,7 @@ impl StateBank {
         self.objects.iter().map(|(k, v)| (k.as_str(), v.len()))
     }
 
+    /// States over all objects.
     pub fn total_states(&self) -> usize {
         self.objects.values().map(Vec::len).sum()
     }

@@ -24,9 +24,13 @@ use crate::vec_env::HandVecEnv;
 /// One measurement.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ThroughputReport {
+    /// Physics backend name.
     pub backend: String,
+    /// Task name.
     pub task: String,
+    /// Instances stepped.
     pub num_envs: usize,
+    /// Worker threads.
     pub threads: usize,
     /// Control steps per instance in each timed block.
     pub steps: usize,

@@ -44,10 +44,15 @@ pub const POINTS_SPACE: &str = "points";
 /// Counters over the life of an environment.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct EnvStats {
+    /// Control steps taken, summed over instances.
     pub steps: u64,
+    /// Episodes finished.
     pub episodes: u64,
+    /// Finished episodes that reached at least one goal.
     pub successes: u64,
+    /// Failed episodes that ended with the object dropped.
     pub falls: u64,
+    /// Failed episodes that ran to the step limit.
     pub timeouts: u64,
     /// Episodes cut by a physics blow-up (instance reset, others unaffected).
     pub instabilities: u64,
@@ -295,10 +300,12 @@ impl HandVecEnv {
         Ok(env)
     }
 
+    /// The task configuration.
     pub fn config(&self) -> &TaskConfig {
         &self.shared.config
     }
 
+    /// Counters since construction.
     pub fn stats(&self) -> EnvStats {
         self.stats
     }
@@ -323,6 +330,7 @@ impl HandVecEnv {
         &self.outcomes
     }
 
+    /// The environment's instances, in batch order.
     pub fn instances(&self) -> &[Instance] {
         &self.instances
     }
