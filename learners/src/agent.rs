@@ -12,13 +12,19 @@ use crate::rollout::compose_inputs;
 
 /// Network, its variables, and how it reads an environment.
 pub struct Agent {
+    /// The actor-critic network.
     pub net: ActorCritic,
+    /// The network's variables (what optimizers and checkpoints see).
     pub varmap: VarMap,
+    /// Device the network runs on.
     pub device: Device,
     /// Observation-space index in the environment.
     pub space: usize,
+    /// Name of that observation space.
     pub space_name: String,
+    /// Width of that observation space.
     pub obs_dim: usize,
+    /// Whether the previous normalized action is appended to the input.
     pub prev_action_input: bool,
     /// Running observation statistics the observation part of the input is normalized with
     /// (updated only by [`Agent::observe`], i.e. by the learner that trains this agent).
@@ -27,6 +33,7 @@ pub struct Agent {
 
 /// Per-environment acting state.
 pub struct ActState {
+    /// Recurrent state per environment (empty for feed-forward networks).
     pub hidden: Hidden,
     /// Previous normalized action (zero at episode starts), `[envs × action_dim]`.
     pub prev_action: Vec<f32>,
@@ -36,9 +43,11 @@ pub struct ActState {
 
 /// Host copies of a forward pass over `rows` inputs.
 pub struct HostOut {
+    /// Action means, normalized units, `[rows × action_dim]`.
     pub mean: Vec<f32>,
     /// Expanded to `[rows × action_dim]`.
     pub log_std: Vec<f32>,
+    /// Critic values, `[rows]`; `None` without a critic.
     pub value: Option<Vec<f32>>,
 }
 
@@ -94,10 +103,12 @@ impl Agent {
         }
     }
 
+    /// Action width of the network.
     pub fn action_dim(&self) -> usize {
         self.net.spec.action_dim
     }
 
+    /// Input width: observation width plus the action width when `prev_action_input`.
     pub fn input_dim(&self) -> usize {
         self.net.spec.input_dim
     }

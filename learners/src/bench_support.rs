@@ -17,8 +17,11 @@ use crate::nets::{ActorCritic, Hidden};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::ppo::{ppo_step, ppo_step_with, teacher_spec, Batch, UpdateStats};
 
+/// Rows of the feed-forward benchmark minibatch.
 pub const ROWS: usize = 4096;
+/// Input width: the 134-d full state (teacher input without the previous action).
 pub const INPUT_DIM: usize = 134;
+/// Action width: the hand's 20 actuators.
 pub const ACTION_DIM: usize = 20;
 /// Steps per sequence of the recurrent update (the paper's 50-step rollouts).
 pub const SEQ_STEPS: usize = 50;
@@ -34,9 +37,13 @@ pub fn episode_start(t: usize, b: usize) -> bool {
 
 /// Network, optimizer and one fixed minibatch.
 pub struct UpdateBench {
+    /// The network being updated.
     pub net: ActorCritic,
+    /// Its optimizer.
     pub optim: Adam,
+    /// The hyperparameters of the update.
     pub cfg: Config,
+    /// The fixed minibatch every update runs on.
     pub batch: Batch,
 }
 

@@ -25,12 +25,16 @@ use crate::ppo::Counters;
 /// Position of a ChaCha8 stream.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RngState {
+    /// The 32-byte ChaCha8 seed.
     pub seed: [u8; 32],
+    /// Stream number.
     pub stream: u64,
+    /// Position in the stream, in 32-bit words.
     pub word_pos: u128,
 }
 
 impl RngState {
+    /// Captures where `rng` stands.
     pub fn of(rng: &ChaCha8Rng) -> Self {
         Self {
             seed: rng.get_seed(),
@@ -39,6 +43,7 @@ impl RngState {
         }
     }
 
+    /// A generator at exactly the captured position.
     pub fn restore(&self) -> ChaCha8Rng {
         use rand::SeedableRng;
         let mut rng = ChaCha8Rng::from_seed(self.seed);
@@ -59,12 +64,19 @@ pub struct CheckpointMeta {
     /// for tasks without physics).
     #[serde(default)]
     pub backend: Option<String>,
+    /// The run's hyperparameters.
     pub config: Config,
+    /// Network architecture, to rebuild it before loading the weights.
     pub net: NetSpec,
+    /// Observation space the policy reads.
     pub space_name: String,
+    /// Whether the previous action is part of the policy's input.
     pub prev_action_input: bool,
+    /// Updates and environment steps when saved.
     pub counters: Counters,
+    /// The learner's sampling stream when saved.
     pub rng: RngState,
+    /// Adam steps taken (its bias correction resumes from here).
     pub optimizer_steps: u64,
     /// The teacher checkpoint a student was distilled from.
     pub teacher: Option<PathBuf>,

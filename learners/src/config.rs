@@ -27,9 +27,11 @@ pub enum NetworkKind {
 pub struct Config {
     /// Seeds the environment, the initial weights and the sampling streams.
     pub seed: u64,
+    /// Environment instances stepped together.
     pub num_envs: usize,
     /// Stop after this many environment steps (summed over instances).
     pub total_env_steps: u64,
+    /// Actor-critic architecture of the policy (teacher).
     pub network: NetworkKind,
     /// Hidden widths of the MLP (ELU).
     pub hidden: Vec<usize>,
@@ -43,17 +45,29 @@ pub struct Config {
     pub init_log_std: f32,
     /// Observation space the policy sees (`None` = the environment's first space).
     pub observation_space: Option<String>,
+    /// Adam learning rate of the actor.
     pub actor_lr: f64,
+    /// Adam learning rate of the critic.
     pub critic_lr: f64,
+    /// Adam's first-moment decay β₁.
     pub adam_beta1: f64,
+    /// Adam's second-moment decay β₂.
     pub adam_beta2: f64,
+    /// Adam's ε (denominator guard).
     pub adam_eps: f64,
+    /// Passes over each rollout per update.
     pub epochs: usize,
+    /// Minibatches per epoch (the rollout is split into this many).
     pub minibatches: usize,
+    /// PPO ratio clip ε: the ratio is clipped to `[1 − ε, 1 + ε]`.
     pub clip: f32,
+    /// GAE λ.
     pub gae_lambda: f32,
+    /// Discount factor γ per control step.
     pub gamma: f32,
+    /// Weight of the value loss in `policy + value_coef · value − entropy_coef · entropy`.
     pub value_coef: f32,
+    /// Weight of the entropy bonus in the same loss.
     pub entropy_coef: f32,
     /// Rollout length per update; `None` = 8 for MLP, 50 for GRU (the paper).
     pub rollout_steps: Option<usize>,
@@ -61,6 +75,7 @@ pub struct Config {
     pub anneal_lr: bool,
     /// Global-norm gradient clipping (over actor and critic together); 0 disables.
     pub max_grad_norm: f32,
+    /// Normalize advantages to zero mean, unit std per minibatch.
     pub normalize_advantages: bool,
     /// Rewards are multiplied by this before learning (logging uses raw rewards).
     pub reward_scale: f32,
@@ -84,7 +99,9 @@ pub struct Config {
     pub max_log_std: Option<f32>,
     /// DAgger: the student's observation space (`None` = same as the teacher's).
     pub student_space: Option<String>,
+    /// DAgger: the student's architecture.
     pub student_network: NetworkKind,
+    /// DAgger: the student's Adam learning rate.
     pub student_lr: f64,
     /// DAgger: the student's log-std is a head of the network (else a free parameter).
     pub student_state_dependent_std: bool,

@@ -64,10 +64,15 @@ pub(crate) fn label_and_act(
 
 /// Student, frozen teacher, optimizer and rollout storage.
 pub struct Dagger {
+    /// The run's hyperparameters.
     pub cfg: Config,
+    /// The student being trained (no critic).
     pub student: Agent,
+    /// The frozen teacher it imitates.
     pub teacher: Agent,
+    /// Adam over the student's parameters.
     pub optim: Adam,
+    /// Updates and environment steps so far.
     pub counters: Counters,
     rng: ChaCha8Rng,
     states: Option<(ActState, ActState)>,
@@ -144,6 +149,7 @@ impl Dagger {
         &self.rng
     }
 
+    /// Replaces the sampling stream (a resumed run restores the saved one).
     pub fn set_rng(&mut self, rng: ChaCha8Rng) {
         self.rng = rng;
     }

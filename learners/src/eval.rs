@@ -9,10 +9,15 @@ use crate::rollout::to_env_actions;
 /// Episode statistics of an evaluation.
 #[derive(Clone, Debug, PartialEq)]
 pub struct EvalReport {
+    /// Every evaluated episode.
     pub episodes: Vec<EpisodeRecord>,
+    /// Mean episode return.
     pub return_mean: f64,
+    /// Population standard deviation of the returns.
     pub return_std: f64,
+    /// Fraction of successful episodes.
     pub success_mean: f64,
+    /// Population standard deviation of the 0/1 success flags.
     pub success_std: f64,
 }
 
@@ -24,6 +29,7 @@ fn mean_std(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
 }
 
 impl EvalReport {
+    /// Statistics of `episodes`.
     pub fn from_episodes(episodes: Vec<EpisodeRecord>) -> Self {
         let (return_mean, return_std) = mean_std(episodes.iter().map(|e| e.episode_return));
         let (success_mean, success_std) =

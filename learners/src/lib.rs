@@ -3,6 +3,26 @@
 //! Everything consumes an `inhand_core::env::VecEnv` and never names a physics engine. Networks
 //! are candle (`candle-core` + `candle-nn`); the CPU hot spots run on fused multithreaded
 //! kernels ([`kernels`]).
+//!
+//! # Example
+//!
+//! A config is the paper's table plus `key=value` overrides; `validate` refuses values out of
+//! their domain:
+//!
+//! ```
+//! use inhand_learners::{Config, NetworkKind};
+//!
+//! let cfg = Config::default().with_overrides(&["num_envs=16", "network=gru"])?;
+//! cfg.validate()?;
+//! assert_eq!(cfg.network, NetworkKind::Gru);
+//! assert_eq!(cfg.rollout_steps_for(NetworkKind::Gru), 50);
+//!
+//! let bad = Config { num_envs: 0, ..Config::default() };
+//! assert!(bad.validate().is_err());
+//! # Ok::<(), inhand_learners::LearnError>(())
+//! ```
+
+#![warn(missing_docs)]
 
 pub mod agent;
 pub mod bench_support;

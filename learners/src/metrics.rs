@@ -8,13 +8,19 @@ use crate::error::{LearnError, Result};
 /// One logged update.
 #[derive(Clone, Debug, PartialEq)]
 pub struct MetricsRow {
+    /// Updates done after this one (continues across resumes).
     pub update: u64,
+    /// Environment steps after the update.
     pub env_steps: u64,
+    /// Wall time since the run started, s.
     pub wall_s: f64,
+    /// Environment steps per second over this update.
     pub env_steps_per_s: f64,
     /// Mean return of the episodes that finished in this update (NaN if none).
     pub mean_return: f64,
+    /// Fraction of the episodes finished in this update that succeeded.
     pub success_rate: f64,
+    /// Episodes that finished in this update.
     pub episodes: usize,
     /// Learner-specific values (PPO losses, DAgger KL), in the order of `extra_names`.
     pub extra: Vec<f64>,
@@ -30,6 +36,8 @@ pub struct MetricsLog {
 const HEADER: &str = "update,env_steps,wall_s,env_steps_per_s,mean_return,success_rate,episodes";
 
 impl MetricsLog {
+    /// Opens `path` for appending (its rows are read back) or creates it with a header of the
+    /// base columns and `extra_names`.
     pub fn open(path: &Path, extra_names: &[&str]) -> Result<Self> {
         let mut log = Self {
             path: path.to_path_buf(),
@@ -76,6 +84,7 @@ impl MetricsLog {
         })
     }
 
+    /// Rows logged so far (including those read back).
     pub fn rows(&self) -> &[MetricsRow] {
         &self.rows
     }
@@ -111,6 +120,7 @@ impl MetricsLog {
         Ok(())
     }
 
+    /// Appends one row to the file and to `rows`.
     pub fn append(&mut self, row: MetricsRow) -> Result<()> {
         let mut line = format!(
             "{},{},{:.3},{:.1},{},{},{}",

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 /// Per-dimension running statistics of a stream of rows.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunningNorm {
+    /// Running mean per dimension.
     pub mean: Vec<f64>,
     /// Population variance.
     pub var: Vec<f64>,
@@ -19,6 +20,7 @@ pub struct RunningNorm {
 const MIN_VAR: f64 = 1e-8;
 
 impl RunningNorm {
+    /// Fresh statistics for `dim` dimensions (mean 0, variance 1), clipping at `±clip`.
     pub fn new(dim: usize, clip: f32) -> Self {
         Self {
             mean: vec![0.0; dim],
@@ -28,6 +30,7 @@ impl RunningNorm {
         }
     }
 
+    /// Number of dimensions.
     pub fn dim(&self) -> usize {
         self.mean.len()
     }

@@ -11,6 +11,7 @@ use crate::kernels::{self, simd::AdamStep};
 
 /// A named set of variables sharing a learning rate.
 pub struct ParamGroup {
+    /// Learning rate of the group.
     pub lr: f64,
     names: Vec<String>,
     vars: Vec<Var>,
@@ -47,6 +48,7 @@ impl ParamGroup {
         Ok(())
     }
 
+    /// Scalars in the group's variables.
     pub fn parameter_count(&self) -> usize {
         self.params.iter().map(Vec::len).sum()
     }
@@ -54,16 +56,22 @@ impl ParamGroup {
 
 /// Adam (β₁, β₂, ε as PyTorch; no weight decay) over several groups.
 pub struct Adam {
+    /// The parameter groups, each with its learning rate.
     pub groups: Vec<ParamGroup>,
+    /// First-moment decay β₁.
     pub beta1: f64,
+    /// Second-moment decay β₂.
     pub beta2: f64,
+    /// Denominator guard ε.
     pub eps: f64,
     /// Clip the global gradient norm (over all groups) to this; 0 disables.
     pub max_grad_norm: f32,
+    /// Steps taken (drives the bias correction).
     pub step_count: u64,
 }
 
 impl Adam {
+    /// Adam over `groups`, with global-norm clipping at `max_grad_norm` (0 disables).
     pub fn new(
         groups: Vec<ParamGroup>,
         beta1: f64,

@@ -20,8 +20,9 @@ use plotters::prelude::*;
 use crate::error::{LearnError, Result};
 use crate::metrics::MetricsRow;
 
-/// Picture size, pixels.
+/// Picture width, pixels.
 pub const WIDTH: u32 = 1000;
+/// Height of each panel, pixels.
 pub const PANEL_HEIGHT: u32 = 300;
 
 /// Mean rotation distance of a uniform random goal from a given orientation, rad.

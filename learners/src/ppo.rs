@@ -24,18 +24,26 @@ use crate::rollout::{
 /// Run counters, saved in checkpoints.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counters {
+    /// Policy updates done.
     pub updates: u64,
+    /// Environment steps taken, summed over instances.
     pub env_steps: u64,
 }
 
 /// Averages over the minibatches of one update.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct UpdateStats {
+    /// Clipped-surrogate policy loss (negated, so lower is better).
     pub policy_loss: f32,
+    /// Value loss, `½·mean((V − R)²)` (on normalized returns when `normalize_values`).
     pub value_loss: f32,
+    /// Mean entropy of the action distribution, nats.
     pub entropy: f32,
+    /// Approximate KL(old ‖ new), `mean((r − 1) − log r)` over rows.
     pub approx_kl: f32,
+    /// Fraction of rows whose ratio left `[1 − clip, 1 + clip]`.
     pub clip_fraction: f32,
+    /// Global gradient norm before clipping.
     pub grad_norm: f32,
     /// Mean policy standard deviation (normalized action units).
     pub sigma: f32,
@@ -50,9 +58,13 @@ const LOG_STD_PARAM: &str = "actor.log_std";
 
 /// The PPO learner: agent, optimizer, rollout storage and sampling stream.
 pub struct Ppo {
+    /// The run's hyperparameters.
     pub cfg: Config,
+    /// Actor-critic and observation normalization.
     pub agent: Agent,
+    /// Adam over the actor's and the critic's parameters (two groups).
     pub optim: Adam,
+    /// Updates and environment steps so far.
     pub counters: Counters,
     /// Running statistics of the returns the critic learns in normalized form.
     pub value_norm: Option<RunningNorm>,
@@ -90,6 +102,8 @@ pub fn lr_fraction(cfg: &Config, env_steps: u64) -> f64 {
 }
 
 impl Ppo {
+    /// Builds the learner for an environment of `spec` (validates `cfg`; `spec.num_envs` must equal
+    /// `cfg.num_envs`).
     pub fn new(cfg: Config, spec: &EnvSpec, device: &Device) -> Result<Self> {
         cfg.validate()?;
         crate::threads::configure(cfg.threads);
@@ -174,6 +188,7 @@ impl Ppo {
         &self.rng
     }
 
+    /// Replaces the sampling stream (a resumed run restores the saved one).
     pub fn set_rng(&mut self, rng: ChaCha8Rng) {
         self.rng = rng;
     }
@@ -417,13 +432,20 @@ pub struct Batch {
     pub x: Tensor,
     /// `[rows × action_dim]`.
     pub actions: Tensor,
+    /// `[rows]`: log-probability of each action under the rollout's policy.
     pub old_logp: Tensor,
     /// Already normalized if wanted.
     pub advantages: Tensor,
+    /// `[rows]`: GAE returns, the critic's targets (normalized if wanted).
     pub returns: Tensor,
+    /// Time steps per sequence (1 for loose rows).
     pub steps: usize,
+    /// Sequences (or rows when `steps == 1`).
     pub batch: usize,
+    /// `[steps × batch × 1]`: 0 where an episode starts (resets the hidden state); `None` for loose
+    /// rows.
     pub keep: Option<Tensor>,
+    /// Hidden state each sequence starts from.
     pub h0: Hidden,
 }
 
@@ -480,11 +502,15 @@ pub fn ppo_step_with(
 pub struct PpoLoss {
     /// `policy + value_coef · value − entropy_coef · entropy`, what is differentiated.
     pub total: Tensor,
+    /// Clipped-surrogate policy loss.
     pub policy: Tensor,
+    /// Value loss, `½·mean((V − R)²)`.
     pub value: Tensor,
+    /// Mean entropy of the action distribution.
     pub entropy: Tensor,
-    /// Per row: `π(a) / π_old(a)` and its log.
+    /// Per row: `π(a) / π_old(a)`.
     pub ratio: Tensor,
+    /// Per row: `log π(a) − log π_old(a)`.
     pub log_ratio: Tensor,
     /// Mean policy standard deviation.
     pub sigma: f32,

@@ -8,6 +8,8 @@ pub struct Progress {
 }
 
 impl Progress {
+    /// A bar over `total_env_steps`, starting at `start` (resumed runs), drawn on stderr when
+    /// `visible`.
     pub fn new(total_env_steps: u64, start: u64, visible: bool) -> Self {
         let bar = ProgressBar::with_draw_target(
             Some(total_env_steps),
@@ -26,6 +28,7 @@ impl Progress {
         Self { bar }
     }
 
+    /// Moves the bar to `env_steps` and shows throughput, mean return and success rate (fraction).
     pub fn update(&self, env_steps: u64, steps_per_s: f64, mean_return: f64, success_rate: f64) {
         self.bar.set_position(env_steps);
         self.bar.set_message(format!(
@@ -34,6 +37,7 @@ impl Progress {
         ));
     }
 
+    /// Completes the bar.
     pub fn finish(&self) {
         self.bar.finish();
     }

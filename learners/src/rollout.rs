@@ -12,15 +12,21 @@ use crate::nets::Hidden;
 /// One rollout of `steps × envs` transitions; per-step arrays are step-major.
 #[derive(Clone, Debug, Default)]
 pub struct RolloutBuffer {
+    /// Time steps per environment.
     pub steps: usize,
+    /// Environments.
     pub envs: usize,
+    /// Width of a network input row.
     pub input_dim: usize,
+    /// Width of an action row.
     pub action_dim: usize,
     /// Network inputs (observation, then the previous action when enabled).
     pub inputs: Vec<f32>,
     /// Sampled (unclipped, normalized) actions.
     pub actions: Vec<f32>,
+    /// Log-probability of each sampled action under the acting policy.
     pub log_probs: Vec<f32>,
+    /// Critic value of each input row.
     pub values: Vec<f32>,
     /// Learning rewards (scaled, plus `γ·V(final)` on truncation).
     pub rewards: Vec<f32>,
@@ -28,10 +34,13 @@ pub struct RolloutBuffer {
     pub dones: Vec<bool>,
     /// 0.0 where this step starts an episode (hidden state reset before it), else 1.0.
     pub keep: Vec<f32>,
+    /// GAE advantages.
     pub advantages: Vec<f32>,
+    /// GAE returns (advantage + value), the critic's targets.
     pub returns: Vec<f32>,
     /// Extra per-step targets (DAgger: teacher mean and log-std), `target_dim` wide.
     pub targets: Vec<f32>,
+    /// Width of a `targets` row (0 when unused).
     pub target_dim: usize,
 }
 
@@ -106,6 +115,7 @@ impl RolloutBuffer {
 /// Row indices (`t · envs + i`) of one minibatch; for sequences, step-major over `batch` envs.
 #[derive(Clone, Debug)]
 pub struct MinibatchIndex {
+    /// Row indices into the rollout's step-major arrays.
     pub rows: Vec<usize>,
     /// `(steps, batch, envs)` when the rows are whole sequences.
     pub sequence: Option<(usize, usize, Vec<usize>)>,

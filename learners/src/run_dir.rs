@@ -89,6 +89,7 @@ impl RunDir {
         })
     }
 
+    /// The run directory.
     pub fn path(&self) -> &Path {
         &self.path
     }

@@ -16,13 +16,19 @@ use crate::progress::Progress;
 
 /// A learner the loop can drive.
 pub trait Learner {
+    /// Collects one rollout from `env`; returns the episodes that finished during it.
     fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>>;
     /// One update; returns the values named by [`Learner::extra_names`].
     fn update(&mut self) -> Result<Vec<f64>>;
+    /// Names of the learner's metrics columns, in the order `update` returns them.
     fn extra_names(&self) -> &'static [&'static str];
+    /// Updates and environment steps so far.
     fn counters(&self) -> Counters;
+    /// Environment steps the run should reach.
     fn total_env_steps(&self) -> u64;
+    /// Save a checkpoint every this many updates (0: only at the end).
     fn checkpoint_every(&self) -> u64;
+    /// Writes a checkpoint under `dir`; returns its path.
     fn save(&self, dir: &std::path::Path, task: &SaveContext) -> Result<PathBuf>;
 }
 
@@ -156,11 +162,13 @@ impl Learner for Dagger {
 pub struct RunOutput {
     /// Run directory: `metrics.csv`, `learning_curve.png`, `checkpoints/`.
     pub dir: Option<PathBuf>,
+    /// Task name, recorded in every checkpoint.
     pub task: String,
     /// The physics backend, recorded in every checkpoint (`None` for tasks without one).
     pub backend: Option<String>,
     /// The resolved task configuration, recorded in every checkpoint.
     pub task_config: serde_json::Value,
+    /// Draw a progress bar on stderr.
     pub show_progress: bool,
     /// Stop after the first update that ends past this many seconds of this invocation's wall
     /// time (the final checkpoint and curve are written as at `total_env_steps`): runs of equal
@@ -175,12 +183,15 @@ pub const EPISODE_COLUMNS: [&str; 2] = ["final_error", "goals_per_episode"];
 /// What a finished run reports.
 #[derive(Clone, Debug)]
 pub struct RunSummary {
+    /// Updates and environment steps at the end.
     pub counters: Counters,
     /// Environment steps already done when this invocation started (resumed runs).
     pub start_env_steps: u64,
     /// One row per update of this invocation.
     pub rows: Vec<MetricsRow>,
+    /// Wall time of the run, s, including earlier invocations of a resumed run.
     pub wall_s: f64,
+    /// The last checkpoint written, if any.
     pub last_checkpoint: Option<PathBuf>,
 }
 

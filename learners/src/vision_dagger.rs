@@ -54,11 +54,17 @@ pub struct VisionTiming {
 
 /// Vision student, frozen teacher, optimizer and the latest rollout.
 pub struct VisionDagger {
+    /// The run's hyperparameters.
     pub cfg: Config,
+    /// The point-cloud student being trained.
     pub student: VisionStudent,
+    /// The frozen state-based teacher it imitates.
     pub teacher: Agent,
+    /// Adam over the student's parameters.
     pub optim: Adam,
+    /// Updates and environment steps so far.
     pub counters: Counters,
+    /// Where this run's time went.
     pub timing: VisionTiming,
     /// The teacher's checkpoint (recorded in the student's checkpoints).
     pub teacher_path: Option<PathBuf>,
@@ -161,6 +167,7 @@ impl VisionDagger {
         &self.rng
     }
 
+    /// Replaces the sampling stream (a resumed run restores the saved one).
     pub fn set_rng(&mut self, rng: ChaCha8Rng) {
         self.rng = rng;
     }

@@ -23,10 +23,13 @@ use crate::nets::NetSpec;
 
 /// Sparse3D-IMPALA-Net bound to an environment's point-cloud space.
 pub struct VisionStudent {
+    /// The network.
     pub net: SparseImpalaNet,
+    /// Its variables (what the optimizer and checkpoints see).
     pub varmap: VarMap,
     /// Index of the point-cloud space in the environment.
     pub space: usize,
+    /// Name of that space.
     pub space_name: String,
 }
 
@@ -40,6 +43,7 @@ pub struct VisionActState {
 
 /// Host copies of one acting step.
 pub struct VisionOut {
+    /// Action means, normalized units, `[envs × action_dim]`.
     pub mean: Vec<f32>,
     /// Expanded to `[envs × action_dim]`.
     pub log_std: Vec<f32>,
@@ -68,10 +72,12 @@ impl VisionStudent {
         })
     }
 
+    /// The network's sizes.
     pub fn config(&self) -> &SparseImpalaConfig {
         self.net.config()
     }
 
+    /// Action width.
     pub fn action_dim(&self) -> usize {
         self.config().action_dim
     }

@@ -10,13 +10,18 @@ use gemm::Parallelism;
 /// `[cols × rows]` one; `rows × cols` is always the logical shape.
 #[derive(Clone, Copy, Debug)]
 pub struct MatRef<'a> {
+    /// The stored values, row-major in storage order.
     pub data: &'a [f32],
+    /// Logical rows.
     pub rows: usize,
+    /// Logical columns.
     pub cols: usize,
+    /// Whether `data` holds the transpose (`[cols × rows]` row-major).
     pub transposed: bool,
 }
 
 impl<'a> MatRef<'a> {
+    /// A plain row-major `[rows × cols]` matrix.
     pub fn new(data: &'a [f32], rows: usize, cols: usize) -> Self {
         Self {
             data,

@@ -178,7 +178,9 @@ dispatch!(
 /// Constants of one Adam step (bias corrections folded in).
 #[derive(Clone, Copy, Debug)]
 pub struct AdamStep {
+    /// First-moment decay β₁.
     pub beta1: f32,
+    /// Second-moment decay β₂.
     pub beta2: f32,
     /// `lr · sqrt(1 − β₂ᵗ) / (1 − β₁ᵗ)`.
     pub step_size: f32,

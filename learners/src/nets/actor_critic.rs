@@ -25,20 +25,30 @@ pub enum StdKind {
 /// Everything needed to rebuild a network (stored in checkpoints).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct NetSpec {
+    /// Input width (observation, plus the previous action when appended).
     pub input_dim: usize,
+    /// Action width.
     pub action_dim: usize,
+    /// MLP or GRU.
     pub kind: NetworkKind,
+    /// Hidden widths of the MLP trunk (ELU).
     pub hidden: Vec<usize>,
+    /// GRU width (recurrent networks only).
     pub gru_hidden: usize,
+    /// Widths of the layers after the GRU (ELU).
     pub post_gru: Vec<usize>,
+    /// How the action log-std is produced.
     pub std: StdKind,
+    /// Whether the network has a critic (a PPO teacher does, a DAgger student does not).
     pub with_critic: bool,
 }
 
 /// Recurrent state of a batch (`None` for feed-forward parts), rows = environments.
 #[derive(Clone, Debug)]
 pub struct Hidden {
+    /// Actor GRU state, `[envs × gru_hidden]`.
     pub actor: Option<Tensor>,
+    /// Critic GRU state, `[envs × gru_hidden]`.
     pub critic: Option<Tensor>,
 }
 
@@ -59,6 +69,7 @@ const LOG_STD_MAX: f64 = 2.0;
 /// The actor-critic network; its parameters live in the `VarMap` it was built with, named
 /// `actor.*` and `critic.*`.
 pub struct ActorCritic {
+    /// The architecture the network was built from.
     pub spec: NetSpec,
     actor: Trunk,
     mu: Linear,
@@ -110,6 +121,7 @@ impl ActorCritic {
         })
     }
 
+    /// Whether the network has a GRU (its `kind` is `Gru`).
     pub fn is_recurrent(&self) -> bool {
         self.spec.kind == NetworkKind::Gru
     }
@@ -265,6 +277,7 @@ impl ActorCritic {
 
 /// The result of [`ActorCritic::forward_train`].
 pub struct TrainPass<'a> {
+    /// The network outputs of the pass.
     pub out: PolicyOut,
     net: &'a ActorCritic,
     /// Taped trunks (actor first) with the leaf variable standing for their output features;

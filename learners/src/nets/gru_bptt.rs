@@ -24,7 +24,7 @@ use crate::kernels::column_sum;
 use crate::kernels::gru_cell::{backward_step, forward_step, SAVED_PER_UNIT};
 use crate::kernels::matmul::{matmul, MatRef};
 
-/// What [`Gru::backward_host`] needs from [`Gru::forward_host`] (besides the input, which the
+/// What `Gru::backward_host` needs from `Gru::forward_host` (besides the input, which the
 /// trunk keeps on the pre-MLP's tape).
 pub struct GruTape {
     steps: usize,

@@ -74,22 +74,30 @@ pub enum SparseImpalaError {
     /// A configuration field out of range.
     #[error("sparse-impala config: {field} = {value}: {reason}")]
     Config {
+        /// The config field.
         field: &'static str,
+        /// Its value, printed.
         value: String,
+        /// The domain it must lie in.
         reason: &'static str,
     },
     /// An input of the wrong size.
     #[error("sparse-impala input: {what}: expected {expected}, got {got}")]
     Shape {
+        /// Which input.
         what: &'static str,
+        /// Size required.
         expected: usize,
+        /// Size given.
         got: usize,
     },
     /// Any other malformed input.
     #[error("sparse-impala input: {0}")]
     Input(String),
+    /// The sparse convolution engine refused an input.
     #[error(transparent)]
     Sparse(#[from] SparseError),
+    /// A tensor operation failed.
     #[error(transparent)]
     Candle(#[from] candle_core::Error),
 }

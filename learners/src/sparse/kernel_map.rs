@@ -85,7 +85,10 @@ fn stable_counting_order(n: usize, n_keys: usize, key: impl Fn(usize) -> usize) 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MapKind {
     /// Outputs at the input sites, odd `size³` kernel centred on them.
-    Submanifold { size: usize },
+    Submanifold {
+        /// Kernel edge, voxels (odd).
+        size: usize,
+    },
     /// 2×2×2 kernel, stride 2: output voxel `o` covers inputs `2·o + {0,1}³`.
     Downsample,
 }

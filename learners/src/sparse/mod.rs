@@ -33,21 +33,35 @@ pub enum SparseError {
     /// Two inputs that must have the same length do not.
     #[error("{what}: expected {expected}, got {got}")]
     Length {
+        /// Which input.
         what: &'static str,
+        /// Length required.
         expected: usize,
+        /// Length given.
         got: usize,
     },
     /// A coordinate outside the representable range (see [`coords::COORD_MIN`]).
     #[error(
         "voxel {index}: coordinate {coord:?} out of range (sample 0..=65535, x/y/z −32768..=32767)"
     )]
-    OutOfRange { index: usize, coord: [i64; 4] },
+    OutOfRange {
+        /// Index of the voxel.
+        index: usize,
+        /// Its `[sample, x, y, z]` coordinate.
+        coord: [i64; 4],
+    },
     /// The same voxel appears twice.
     #[error("voxel {index}: duplicate coordinate {coord:?}")]
-    Duplicate { index: usize, coord: [i32; 4] },
+    Duplicate {
+        /// Index of the second occurrence.
+        index: usize,
+        /// The repeated `[sample, x, y, z]` coordinate.
+        coord: [i32; 4],
+    },
     /// A kernel size or tensor shape the engine does not support.
     #[error("invalid input: {0}")]
     Invalid(String),
+    /// A tensor operation failed.
     #[error(transparent)]
     Candle(#[from] candle_core::Error),
 }
