@@ -62,22 +62,30 @@ impl CompareSettings {
 /// the scalar joints: the angle between the two engines' rotations, rad).
 #[derive(Clone, Debug)]
 pub struct JointDeviation {
+    /// Joint name.
     pub name: String,
     /// `rad` or `m`.
     pub unit: &'static str,
+    /// Largest deviation over the control steps.
     pub max: f64,
+    /// Root-mean-square deviation over the control steps.
     pub rms: f64,
-    /// The joint's servo gains (N·m/rad and N·m·s/rad, or N/m and N·s/m); `None` unactuated.
+    /// The joint's servo stiffness (N·m/rad, or N/m); `None` unactuated.
     pub servo_kp: Option<f64>,
+    /// The joint's servo damping (N·m·s/rad, or N·s/m); `None` unactuated.
     pub servo_kd: Option<f64>,
 }
 
 /// One body's deviation between the engines.
 #[derive(Clone, Debug)]
 pub struct BodyDeviation {
+    /// Body name.
     pub name: String,
+    /// Largest distance between the engines' body positions, m.
     pub max_position_m: f64,
+    /// Root-mean-square of that distance, m.
     pub rms_position_m: f64,
+    /// Largest angle between the engines' body orientations, rad.
     pub max_rotation_rad: f64,
 }
 
@@ -86,10 +94,15 @@ pub struct BodyDeviation {
 pub struct CompareReport {
     /// The two backends, in the order of the CSV columns.
     pub backends: [String; 2],
+    /// Name of the compared scene.
     pub scene_name: String,
+    /// Control steps run.
     pub control_steps: usize,
+    /// Simulated duration, s.
     pub seconds: f64,
+    /// Per joint, in layout order (ball joints last).
     pub joints: Vec<JointDeviation>,
+    /// Per body, in scene order.
     pub bodies: Vec<BodyDeviation>,
 }
 

@@ -2,6 +2,24 @@
 //!
 //! The facade re-exports the member crates and knows which physics backends were compiled in
 //! (cargo features `rapier`, the default, and `mujoco`).
+//!
+//! # Example
+//!
+//! Pick a compiled-in backend by name and build a scene through its factory, without naming
+//! the engine:
+//!
+//! ```
+//! use inhand::assets::{shadow_hand_scene, HandOptions};
+//! use inhand::backends::{compiled_backends, default_backend, factory};
+//!
+//! let name = default_backend();
+//! assert!(compiled_backends().contains(&name));
+//! let make_sim = factory(name)?;
+//! let sim = make_sim(&shadow_hand_scene(&HandOptions::default()))?;
+//! assert_eq!(sim.backend_name(), name);
+//! assert_eq!(sim.layout().num_actuators(), 20);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod backends;
 pub mod compare;

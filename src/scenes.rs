@@ -77,10 +77,12 @@ impl BuiltinScene {
 /// A scene to build: a built-in one, or a user's robot.
 #[derive(Clone, Debug)]
 pub enum SceneSource {
+    /// One of the built-in hand scenes.
     Builtin(BuiltinScene),
     /// A URDF robot (fixed base at the origin, or the URDF's own `world` link; a position servo
     /// per revolute or prismatic joint, gains derived from the joint's inertia unless given).
     Urdf {
+        /// The URDF file.
         path: PathBuf,
         /// Searched for `package://PKG/...` meshes and, after the URDF's directory, for
         /// relative mesh paths, in this order.
@@ -90,7 +92,9 @@ pub enum SceneSource {
     },
     /// An MJCF (MuJoCo XML) robot; meshes relative to its `meshdir`, then the package paths.
     Mjcf {
+        /// The MJCF file.
         path: PathBuf,
+        /// Further directories searched for mesh files.
         package_paths: Vec<PathBuf>,
     },
 }
@@ -164,6 +168,7 @@ impl ExportFormat {
 /// A scene written out: the main file's text and the files it references.
 #[derive(Clone, Debug)]
 pub struct SceneExport {
+    /// Text of the main file (URDF or MJCF).
     pub text: String,
     /// `(path relative to the main file's directory, contents)`: URDF convex hulls as OBJ.
     pub side_files: Vec<(String, String)>,

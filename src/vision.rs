@@ -26,7 +26,9 @@ pub fn paper_anchor(scene: &Scene) -> [f64; 3] {
 /// A scene's visual model and the cameras that look at it.
 #[derive(Clone, Debug)]
 pub struct VisionRig {
+    /// The scene's coloured surfaces.
     pub model: VisualModel,
+    /// The cameras, in image order.
     pub cameras: Vec<Camera>,
 }
 

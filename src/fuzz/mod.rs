@@ -57,16 +57,24 @@ const MAX_CORPUS: usize = 512;
 /// A reader under test.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Target {
+    /// The URDF importer.
     Urdf,
+    /// The MJCF importer.
     Mjcf,
+    /// The OBJ/STL mesh readers.
     Mesh,
+    /// Config files (TOML/JSON) and `--set` overrides.
     Config,
+    /// Checkpoint directories (`config.json` and the safetensors files).
     Checkpoint,
+    /// State bank files.
     Bank,
+    /// Object-cache payloads (`objects::cache::Decoder`).
     Cache,
 }
 
 impl Target {
+    /// Every target, in the order runs visit them.
     pub const ALL: [Target; 7] = [
         Target::Urdf,
         Target::Mjcf,
@@ -77,6 +85,7 @@ impl Target {
         Target::Cache,
     ];
 
+    /// The command-line name.
     pub fn name(self) -> &'static str {
         match self {
             Target::Urdf => "urdf",
@@ -89,6 +98,7 @@ impl Target {
         }
     }
 
+    /// The target with this command-line name.
     pub fn parse(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|t| t.name() == name)
     }
@@ -116,13 +126,19 @@ pub enum Outcome {
 /// Counters of one target.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Counters {
+    /// Inputs run.
     pub inputs: u64,
+    /// Inputs accepted.
     pub ok: u64,
+    /// Inputs refused with a typed error.
     pub errors: u64,
+    /// Inputs whose round trip changed or dropped data.
     pub lost: u64,
+    /// Inputs that panicked.
     pub panics: u64,
     /// Distinct error messages (digits stripped), a rough measure of the paths reached.
     pub distinct_errors: usize,
+    /// Inputs kept in the mutation corpus.
     pub corpus: usize,
     /// Slowest single input, s.
     pub slowest_s: f64,
@@ -131,7 +147,9 @@ pub struct Counters {
 /// A panicking (or data-losing) input.
 #[derive(Clone, Debug)]
 pub struct Finding {
+    /// What the input did.
     pub outcome: Outcome,
+    /// The input bytes.
     pub input: Vec<u8>,
     /// Where it was saved (with `save_crashes`).
     pub saved: Option<PathBuf>,
@@ -140,24 +158,31 @@ pub struct Finding {
 /// The result of fuzzing one target.
 #[derive(Clone, Debug)]
 pub struct TargetReport {
+    /// The target fuzzed.
     pub target: Target,
+    /// Its counters.
     pub counters: Counters,
     /// The first panicking input and the first data-losing input.
     pub findings: Vec<Finding>,
+    /// Wall time spent on the target, s.
     pub wall_s: f64,
 }
 
 /// How long to fuzz a target.
 #[derive(Clone, Copy, Debug)]
 pub enum Budget {
+    /// Run this many inputs.
     Inputs(u64),
+    /// Run for this long.
     Time(Duration),
 }
 
 /// Settings of a run.
 #[derive(Clone, Debug)]
 pub struct FuzzOptions {
+    /// Seed of input generation and mutation.
     pub seed: u64,
+    /// How long to fuzz each target.
     pub budget: Budget,
     /// Folder for the first panicking / data-losing input of each target.
     pub save_crashes: Option<PathBuf>,
