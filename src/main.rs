@@ -26,7 +26,7 @@ enum Command {
     Bank(cli::tasks::BankArgs),
     /// Full environment steps/s per backend against raw physics on the same scenes.
     BenchEnv(cli::tasks::BenchEnvArgs),
-    /// The README's throughput table as Markdown: physics and full env steps/s per backend and
+    /// The throughput table of docs/benchmarks.md as Markdown: physics and full env steps/s per backend and
     /// task, MuJoCo against bare mj_step, 1 → 2 thread scaling.
     BenchTable(cli::bench_table::BenchTableArgs),
     /// Train a teacher with PPO (progress bar, metrics.csv, checkpoints, learning_curve.png).
@@ -36,6 +36,12 @@ enum Command {
     /// Evaluate a checkpoint (mean actions) or a random baseline: success mean ± std over seeds,
     /// overall and per object (CSV), at one or more success thresholds.
     Eval(cli::eval::EvalArgs),
+    /// The results tables of policies/README.md and README.md, generated from the evaluation
+    /// records (`eval_*.json`) in each policy folder; `--check` only compares.
+    PoliciesTable(cli::policies_table::PoliciesTableArgs),
+    /// The `[task]` key table of docs/tasks.md: its paper and default columns generated from
+    /// the task configurations; `--check` only compares.
+    TaskKeys(cli::task_keys::TaskKeysArgs),
     /// Draw a run's learning curve from its metrics.csv (also for runs still going or stopped).
     Plot(cli::learn::PlotArgs),
     /// PNGs of a task's initial state as the paper's two RGBD cameras see it (RGB and depth),
@@ -60,6 +66,8 @@ fn main() -> anyhow::Result<()> {
         Command::Train(args) => cli::learn::train(args),
         Command::Distill(args) => cli::distill::distill(args),
         Command::Eval(args) => cli::eval::eval(args),
+        Command::PoliciesTable(args) => cli::policies_table::policies_table(args),
+        Command::TaskKeys(args) => cli::task_keys::task_keys(args),
         Command::Plot(args) => cli::learn::plot(args),
         Command::Render(args) => cli::render::render(args),
         Command::Fuzz(args) => cli::fuzz::run(args),

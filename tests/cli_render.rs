@@ -67,7 +67,7 @@ fn render_refuses_bad_settings() {
 
 #[test]
 fn render_policy_writes_a_gif_of_the_rollout_with_the_goal_on_every_backend() {
-    let policy = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube-z-30hz");
+    let policy = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube");
     for backend in compiled_backends() {
         let dir = scratch(&format!("render-policy-{backend}"));
         let text = ok(
@@ -120,7 +120,7 @@ fn render_policy_refuses_bad_settings() {
     let dir = scratch("render-policy-bad");
     let err = fails(&dir, &["render", "--policy", "no-such-run"]);
     assert!(err.contains("no-such-run"), "{err}");
-    let policy = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube-z-30hz");
+    let policy = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube");
     let err = fails(
         &dir,
         &[

@@ -18,7 +18,7 @@ use inhand_learners::{Config, VisionDagger};
 use inhand_tasks::{TaskConfig, POINTS_SPACE, REDUCED_SPACE};
 
 fn teacher_path() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube-z-30hz")
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube")
 }
 
 /// The teacher's task with 80×60 cameras, 2 000 + 500 points and 6 mm voxels.

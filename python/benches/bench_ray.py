@@ -3,7 +3,7 @@
     target/pyenv/bin/python python/benches/bench_ray.py [--backend mujoco] [--envs 16] [--steps 128]
 
 Each configuration collects the same total number of env steps with the policy's mean actions
-(``policies/up-cube-z``): in-process (one vector env, ``num_threads`` = 2 and = 1), then 1 and 2
+(``policies/up-cube``): in-process (one vector env, ``num_threads`` = 2 and = 1), then 1 and 2
 Ray workers holding ``envs / workers`` envs each on one env thread. The ratio to the in-process
 2-thread figure is the distribution layer's cost (serialization of the numpy batches, actor
 calls). Rounds alternate so that machine drift hits every configuration alike; medians printed.
@@ -21,7 +21,7 @@ import ray
 import inhand
 import inhand.ray as ir
 
-POLICY = "policies/up-cube-z"
+POLICY = "policies/up-cube"
 
 
 def in_process(args, threads: int) -> float:

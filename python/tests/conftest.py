@@ -10,7 +10,7 @@ import pytest
 import inhand
 
 REPO = Path(__file__).resolve().parents[2]
-UP_CUBE_Z = REPO / "policies" / "up-cube-z"
+UP_CUBE = REPO / "policies" / "up-cube"
 BACKENDS = inhand.compiled_backends()
 
 #: Short episodes so a few steps cross the autoreset (time limit 6 control steps), the goal

@@ -11,7 +11,7 @@ import pytest
 
 import inhand
 from inhand import _native
-from conftest import SHORT, UP_CUBE_Z, random_actions
+from conftest import SHORT, UP_CUBE, random_actions
 
 
 def python_rollout(envs: inhand.InhandVectorEnv, actions: np.ndarray, seed: int) -> dict:
@@ -61,7 +61,7 @@ def test_same_seed_same_numbers_different_seed_different(backend: str) -> None:
 def test_policy_in_python_matches_the_rust_evaluation_loop(backend: str) -> None:
     """Policy.act with episode_start masks acts exactly like `inhand eval`'s loop."""
     n, steps, seed = 2, 12, 4
-    policy = inhand.Policy.load(UP_CUBE_Z)
+    policy = inhand.Policy.load(UP_CUBE)
     envs = inhand.make_vec("up@cube", backend=backend, num_envs=n, seed=seed, config=SHORT)
     obs, _ = envs.reset(seed=seed)
     start = np.ones(n, dtype=bool)
@@ -74,6 +74,6 @@ def test_policy_in_python_matches_the_rust_evaluation_loop(backend: str) -> None
         taken.append(actions)
         seen.append(obs)
     rust = _native.rust_rollout("up@cube", backend, n, seed, json.dumps(SHORT), "full", None,
-                                policy=str(UP_CUBE_Z), steps=steps)
+                                policy=str(UP_CUBE), steps=steps)
     np.testing.assert_array_equal(np.stack(taken), rust["actions"])
     np.testing.assert_array_equal(np.stack(seen), rust["obs"])

@@ -7,7 +7,7 @@ import pytest
 
 import inhand
 from inhand import _native
-from conftest import UP_CUBE_Z
+from conftest import UP_CUBE
 
 
 @pytest.mark.parametrize(
@@ -77,7 +77,7 @@ def test_bad_policy_arguments(tmp_path) -> None:
     (tmp_path / "broken" / "config.json").write_text("{not json")
     with pytest.raises(ValueError, match="config.json"):
         inhand.Policy.load(tmp_path / "broken")
-    policy = inhand.Policy.load(UP_CUBE_Z)
+    policy = inhand.Policy.load(UP_CUBE)
     with pytest.raises(ValueError, match="shape"):
         policy.act(np.zeros((2, 51), dtype=np.float32))
     with pytest.raises(ValueError, match="episode_start"):
@@ -92,7 +92,7 @@ def test_bad_policy_arguments(tmp_path) -> None:
 def test_bad_helper_arguments(tmp_path) -> None:
     actions = np.zeros((2, 1, 20), dtype=np.float32)
     with pytest.raises(ValueError, match="exactly one"):
-        _native.rust_rollout("up@cube", actions=actions, policy=str(UP_CUBE_Z))
+        _native.rust_rollout("up@cube", actions=actions, policy=str(UP_CUBE))
     with pytest.raises(ValueError, match="shape"):
         _native.rust_rollout("up@cube", num_envs=2, actions=actions)
     with pytest.raises(ValueError, match="transformer"):

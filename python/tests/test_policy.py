@@ -1,4 +1,4 @@
-"""Checkpoint policies from Python: policies/up-cube-z (MLP, observation normalizer) against a
+"""Checkpoint policies from Python: policies/up-cube (MLP, observation normalizer) against a
 numpy re-computation from its files, sampled actions, recurrent state per instance, and its
 success over a few episodes against random actions."""
 
@@ -12,7 +12,7 @@ import pytest
 
 import inhand
 from inhand import _native
-from conftest import UP_CUBE_Z
+from conftest import UP_CUBE
 
 
 def read_safetensors(path) -> dict[str, np.ndarray]:
@@ -32,9 +32,9 @@ def read_safetensors(path) -> dict[str, np.ndarray]:
 
 
 def numpy_actor_mean(obs: np.ndarray, normalize: bool = True) -> np.ndarray:
-    """up-cube-z's actor mean computed from its files with numpy (ELU MLP, linear head)."""
-    meta = json.loads((UP_CUBE_Z / "config.json").read_text())
-    w = read_safetensors(UP_CUBE_Z / "model.safetensors")
+    """up-cube's actor mean computed from its files with numpy (ELU MLP, linear head)."""
+    meta = json.loads((UP_CUBE / "config.json").read_text())
+    w = read_safetensors(UP_CUBE / "model.safetensors")
     x = obs.astype(np.float64)
     if normalize:
         norm = meta["obs_norm"]
@@ -46,8 +46,8 @@ def numpy_actor_mean(obs: np.ndarray, normalize: bool = True) -> np.ndarray:
     return x @ w["actor.mu.weight"] + w["actor.mu.bias"]
 
 
-def test_up_cube_z_loads_and_acts_with_its_normalizer(backend: str) -> None:
-    policy = inhand.Policy.load(UP_CUBE_Z)
+def test_up_cube_loads_and_acts_with_its_normalizer(backend: str) -> None:
+    policy = inhand.Policy.load(UP_CUBE)
     assert (policy.obs_dim, policy.action_dim) == (154, 20)
     assert policy.observation_space == "full" and not policy.recurrent
     assert policy.normalizes_observations and policy.task == "up@cube"
@@ -66,21 +66,21 @@ def test_up_cube_z_loads_and_acts_with_its_normalizer(backend: str) -> None:
         obs, _, terminated, truncated, _ = envs.step(actions)
         start = terminated | truncated
     # A run directory's `latest` pointer resolves too (checkpoint dir given directly here).
-    assert policy.path.name == "up-cube-z"
+    assert policy.path.name == "up-cube"
 
 
 def test_sampled_actions_are_seeded_and_spread_around_the_mean() -> None:
     obs = np.zeros((64, 154), dtype=np.float32)
-    a = inhand.Policy.load(UP_CUBE_Z, seed=1)
-    b = inhand.Policy.load(UP_CUBE_Z, seed=1)
-    c = inhand.Policy.load(UP_CUBE_Z, seed=2)
+    a = inhand.Policy.load(UP_CUBE, seed=1)
+    b = inhand.Policy.load(UP_CUBE, seed=1)
+    c = inhand.Policy.load(UP_CUBE, seed=2)
     mean = a.act(obs)
     sa, sb, sc = (p.act(obs, deterministic=False) for p in (a, b, c))
     np.testing.assert_array_equal(sa, sb)
     assert not np.array_equal(sa, sc) and not np.array_equal(sa, mean)
     assert (np.abs(sa) <= 1).all()
     # σ = exp(log_std) of the checkpoint: the spread of samples around the mean matches it.
-    log_std = read_safetensors(UP_CUBE_Z / "model.safetensors")["actor.log_std"][0]
+    log_std = read_safetensors(UP_CUBE / "model.safetensors")["actor.log_std"][0]
     inside = np.abs(mean) < 0.5
     spread = np.std((sa - mean)[:, inside.all(axis=0)], axis=0)
     np.testing.assert_allclose(spread, np.exp(log_std)[inside.all(axis=0)], rtol=0.35)
@@ -139,7 +139,7 @@ def test_recurrent_policy_matches_the_rust_loop_across_episode_ends(tmp_path) ->
 def success_count(backend: str, policy: inhand.Policy | None, n: int = 16) -> int:
     """Successes in the first episode of `n` instances on the checkpoint's evaluation goals
     (θ̄ = 0.4, no curriculum, no goal resampling: what `inhand eval` runs)."""
-    config = json.loads(inhand.Policy.load(UP_CUBE_Z).task_config_json)
+    config = json.loads(inhand.Policy.load(UP_CUBE).task_config_json)
     config["goal_curriculum"] = None
     config["goals"]["resample_on_success"] = False
     config["goals"]["exclude_start_within_threshold"] = True
@@ -163,8 +163,8 @@ def success_count(backend: str, policy: inhand.Policy | None, n: int = 16) -> in
     return successes
 
 
-def test_up_cube_z_beats_random_actions(backend: str) -> None:
-    """16 episodes at θ̄ = 0.4 (measured: 10/16 on MuJoCo, 7/16 on Rapier, random 0)."""
-    policy = success_count(backend, inhand.Policy.load(UP_CUBE_Z))
+def test_up_cube_beats_random_actions(backend: str) -> None:
+    """16 episodes at θ̄ = 0.4 (the policy reaches 0.79 at θ̄ = 0.4 on 3 × 50; random actions 0.02)."""
+    policy = success_count(backend, inhand.Policy.load(UP_CUBE))
     random = success_count(backend, None)
     assert policy >= 3 and policy > random + 1, (policy, random)

@@ -10,7 +10,7 @@ ray = pytest.importorskip("ray")
 
 import inhand  # noqa: E402
 import inhand.ray as ir  # noqa: E402
-from conftest import BACKENDS, SHORT, UP_CUBE_Z  # noqa: E402
+from conftest import BACKENDS, SHORT, UP_CUBE  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +22,7 @@ def local_cluster():
 
 def test_two_local_workers_return_numpy_rollouts(local_cluster) -> None:
     kwargs = {"task": "up@cube", "backend": BACKENDS[0], "num_envs": 2, "config": SHORT}
-    workers = ir.make_workers(2, policy=str(UP_CUBE_Z), seed=3, **kwargs)
+    workers = ir.make_workers(2, policy=str(UP_CUBE), seed=3, **kwargs)
     first = ir.collect(workers, steps=8)
     second = ir.collect(workers, steps=4)  # episodes go on across calls
     assert len(first) == 2
@@ -38,7 +38,7 @@ def test_two_local_workers_return_numpy_rollouts(local_cluster) -> None:
     # Worker 0 is the local rollout of seed 3.
     envs = inhand.make_vec(seed=3, num_threads=1, **kwargs)
     obs, _ = envs.reset()
-    local, _, _ = ir.rollout(envs, inhand.Policy.load(UP_CUBE_Z, seed=3), 8,
+    local, _, _ = ir.rollout(envs, inhand.Policy.load(UP_CUBE, seed=3), 8,
                              np.random.default_rng(3), obs, np.ones(2, dtype=bool))
     for key in ("obs", "actions", "reward", "terminated", "truncated"):
         np.testing.assert_array_equal(local[key], first[0][key], err_msg=key)

@@ -69,6 +69,11 @@ pub struct EvalArgs {
     /// Task overrides, `--set task.KEY=VALUE` (e.g. the goal range of a baseline).
     #[arg(long = "set", value_name = "task.KEY=VALUE")]
     pub overrides: Vec<String>,
+    /// Name this evaluation: its files become `eval_<LABEL>_theta_<θ̄>.csv` (and `.json`), so
+    /// several protocols, backends and baselines can sit in one policy folder (letters,
+    /// digits, `-` and `_`).
+    #[arg(long)]
+    pub label: Option<String>,
 }
 
 /// Which goal distribution an evaluation measures.
@@ -130,6 +135,7 @@ pub fn summary_after_training(
         like: None,
         preset: Preset::Default,
         overrides: Vec::new(),
+        label: None,
     };
     eval(base.clone())?;
     let run_dir = checkpoint
@@ -216,6 +222,15 @@ impl EvalArgs {
                 "--seeds lists seed {} twice: repeated seeds would count the same episodes twice",
                 w[0]
             );
+        }
+        if let Some(label) = &self.label {
+            if label.is_empty()
+                || !label
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            {
+                bail!("--label {label:?}: use letters, digits, `-` and `_` (it names files)");
+            }
         }
         for &t in &self.success_threshold_rad {
             if !(t > 0.0 && t < std::f64::consts::PI) {
@@ -370,9 +385,44 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             let m = report.object(o);
             println!("  {name:<24} {:.4} ± {:.4}", m.mean, m.std);
         }
-        let csv = out_dir.join(format!("eval_theta_{threshold}.csv"));
+        let stem = match &args.label {
+            Some(label) => format!("eval_{label}_theta_{threshold}"),
+            None => format!("eval_theta_{threshold}"),
+        };
+        let csv = out_dir.join(format!("{stem}.csv"));
         report.write_csv(&csv)?;
-        println!("per-object results: {}", csv.display());
+        let record = EvalRecord {
+            csv: format!("{stem}.csv"),
+            policy: match &policy {
+                Policy::Checkpoint { .. } => "checkpoint".into(),
+                Policy::Random => "random".into(),
+            },
+            checkpoint: match &policy {
+                Policy::Checkpoint { path, .. } => Some(path.display().to_string()),
+                Policy::Random => None,
+            },
+            task: task.clone(),
+            backend: args.backend_name().to_string(),
+            engines: inhand::backends::backend_builds(),
+            protocol: format!("{:?}", args.protocol).to_lowercase(),
+            goals: goals_description(c),
+            success_threshold_rad: threshold,
+            chamfer_threshold: c.termination.chamfer.as_ref().map(|ch| ch.threshold),
+            seeds: args.seeds.clone(),
+            objects: report.object_labels.len(),
+            episodes_per_object: args.episodes_per_object,
+            success_mean: overall.mean,
+            success_std: overall.std,
+            command: std::env::args().collect::<Vec<_>>().join(" "),
+        };
+        let json_path = out_dir.join(format!("{stem}.json"));
+        let json = serde_json::to_string_pretty(&record)?;
+        inhand_tasks::state_bank::write_atomically(&json_path, format!("{json}\n").as_bytes())?;
+        println!(
+            "per-object results: {} (settings: {})",
+            csv.display(),
+            json_path.display()
+        );
         if args.torques {
             let path = out_dir.join(format!("torques_theta_{threshold}.csv"));
             report.write_torque_csv(&path)?;
@@ -385,6 +435,60 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// What one evaluation measured and how, written beside its CSV (`eval_…_theta_θ.json`): the
+/// policy tables (`inhand policies-table`) are generated from these.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct EvalRecord {
+    /// The per-object CSV, beside this file.
+    pub csv: String,
+    /// `checkpoint` or `random` (uniform random actions).
+    pub policy: String,
+    /// The checkpoint evaluated, as given.
+    pub checkpoint: Option<String>,
+    pub task: String,
+    pub backend: String,
+    /// The engine builds of the binary ([`inhand::backends::backend_builds`]).
+    pub engines: String,
+    /// `train`, `reached` or `paper`.
+    pub protocol: String,
+    /// The goal distribution evaluated, in words.
+    pub goals: String,
+    pub success_threshold_rad: f64,
+    /// With the paper's vision criterion: success also when the Chamfer distance is below this.
+    pub chamfer_threshold: Option<f64>,
+    pub seeds: Vec<u64>,
+    pub objects: usize,
+    pub episodes_per_object: usize,
+    /// Success rate over all objects, mean ± sample std over seeds.
+    pub success_mean: f64,
+    pub success_std: f64,
+    /// The command line that produced it.
+    pub command: String,
+}
+
+/// The goal distribution of an evaluation's task configuration, in words.
+fn goals_description(config: &TaskConfig) -> String {
+    if !config.kind.is_reorientation() {
+        return format!(
+            "lift held {} steps within {} m",
+            config.termination.lift_hold_steps, config.lift_reward.threshold_m
+        );
+    }
+    let goals = &config.goals;
+    let range = format!(
+        "|angle| ∈ [{:.2}, {:.2}] rad",
+        goals.min_angle_rad, goals.max_angle_rad
+    );
+    match goals.distribution {
+        GoalDistribution::Uniform => "uniform SO(3)".to_string(),
+        GoalDistribution::PalmNormal => format!("about the palm normal, {range}"),
+        GoalDistribution::Tilted => format!(
+            "about axes within {:.2} rad of the palm normal, {range}",
+            goals.max_axis_tilt_rad
+        ),
+    }
 }
 
 /// One pass of the task's harness with the chosen policy.
