@@ -189,18 +189,28 @@ fn config_of(
         ),
         (_, None) => None,
     };
-    let hand = hand_task_kind(task)?.is_some();
+    let kind = hand_task_kind(task)?;
+    let hand = kind.is_some();
     let mut cfg = match resumed {
         Some(meta) => meta.config.clone(),
         None => {
             let base = match (args.preset, hand) {
-                (Preset::Default, true) => Config::recommended_hand(),
+                (Preset::Default, true) => Config {
+                    // The reorientation tasks' best measured observation: the full state with
+                    // the goal error appended (docs/training.md; twice the precision at
+                    // θ̄ = 0.1 on the cube stage, better on EGAD-8). `--set
+                    // observation_space=full` is the paper's.
+                    observation_space: kind
+                        .filter(|k| k.is_reorientation())
+                        .map(|_| inhand_tasks::FULL_GOAL_ERROR_SPACE.to_string()),
+                    ..Config::recommended_hand()
+                },
                 (Preset::Paper, true) => Config {
                     // The hand tasks' observations already end with the previous action (the
                     // paper's s_t, a_{t-1}); the learner must not append it a second time.
                     prev_action_input: false,
                     // The paper gives no initial σ; with σ = 1 the action penalty of Eq. 1
-                    // first teaches the policy to drop the object (README, documented runs).
+                    // first teaches the policy to drop the object (docs/experiments/early-ppo.md).
                     init_log_std: -1.0,
                     ..Config::paper()
                 },
