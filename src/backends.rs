@@ -50,14 +50,20 @@ pub const KNOWN_BACKENDS: [&str; 2] = ["rapier", "mujoco"];
 /// Errors choosing a backend.
 #[derive(Debug, thiserror::Error)]
 pub enum BackendError {
+    /// A backend inhand knows, left out of this build by its cargo features.
     #[error("backend `{name}` was not compiled into this binary (rebuild with `--features {name}`); compiled: {compiled:?}")]
     NotCompiled {
+        /// The backend asked for.
         name: String,
+        /// The backends this binary has.
         compiled: Vec<&'static str>,
     },
+    /// A name that is no backend.
     #[error("unknown backend `{name}`; known backends: {known:?}")]
     Unknown {
+        /// The name asked for.
         name: String,
+        /// Every backend inhand knows ([`KNOWN_BACKENDS`]).
         known: [&'static str; 2],
     },
 }
