@@ -204,7 +204,7 @@ pub fn hand_task_kind(task: &str) -> anyhow::Result<Option<TaskKind>> {
 pub enum Preset {
     /// The paper's tables exactly (PPO hyperparameters, rewards, uniform goals, no curriculum).
     Paper,
-    /// The recipe that learns on a small CPU budget (README, "Training recipe").
+    /// The recipe that learns on a small CPU budget (docs/training.md, "The PPO recipe").
     Default,
 }
 

@@ -208,7 +208,7 @@ fn bench_env_runs_every_task() {
     }
 }
 
-/// `bench-table` prints the README's throughput table: a Markdown row per measurement, a
+/// `bench-table` prints the throughput table of docs/benchmarks.md: a Markdown row per measurement, a
 /// column per compiled backend, every task, and ratios that are physically possible.
 #[test]
 fn bench_table_prints_every_row() {

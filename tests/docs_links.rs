@@ -56,7 +56,7 @@ fn prose_lines(text: &str) -> Vec<(usize, String)> {
         if trimmed.starts_with("```") || trimmed.starts_with("~~~") {
             let ch = trimmed.chars().next().unwrap_or('`');
             let n = trimmed.chars().take_while(|&c| c == ch).count();
-            fence = Some(std::iter::repeat(ch).take(n).collect());
+            fence = Some(std::iter::repeat_n(ch, n).collect());
             continue;
         }
         out.push((i + 1, blank_code_spans(line)));
@@ -89,7 +89,7 @@ fn blank_code_spans(line: &str) -> String {
             }
             match closed {
                 Some(end) => {
-                    out.extend(std::iter::repeat(' ').take(end - i));
+                    out.extend(std::iter::repeat_n(' ', end - i));
                     i = end;
                 }
                 None => {

@@ -117,7 +117,7 @@ pub struct Config {
     /// pool only widens what a minibatch mixes (more episodes per gradient step). The logged
     /// `kl_teacher_student` is then measured on the pool's sequences (states earlier students
     /// visited too), so compare runs by evaluation, not by that column. Measured on the cube's
-    /// vision student (README): a pool of 8 learned slower than the latest rollout alone, as
+    /// vision student (docs/experiments/vision-student.md): a pool of 8 learned slower than the latest rollout alone, as
     /// pooled sequences start from hidden states an earlier student computed.
     pub student_replay_rollouts: usize,
     /// DAgger: Sparse3D-IMPALA-Net's sizes for a student on a point-cloud space
@@ -241,7 +241,7 @@ impl Config {
         Self::default()
     }
 
-    /// The PPO recipe for the hand tasks on hundreds of environments (README, "Training
+    /// The PPO recipe for the hand tasks on hundreds of environments (docs/training.md, "The PPO
     /// recipe"): observation and value normalization, reward ×0.01, a KL-adaptive learning
     /// rate (target 0.016), clip 0.2, rollouts of 16 steps over 256 environments in 4 epochs ×
     /// 4 minibatches (1 024 rows each), initial σ = e⁻¹ with a floor at e^−2.5. The paper's

@@ -380,7 +380,7 @@ impl TaskConfig {
         Self::new(kind)
     }
 
-    /// The recipe that learns on a small CPU budget (README, "Training recipe"): goals drawn
+    /// The recipe that learns on a small CPU budget (docs/training.md, "The PPO recipe"): goals drawn
     /// after the object settles, resampled on success, a curriculum from yaw goals within
     /// 1 rad at θ̄ = 0.4 to the paper's uniform SO(3) goals at θ̄ = 0.1, and an action
     /// penalty of −0.01 (the paper's −0.1 over 20 actions outweighs the rotation reward far
@@ -402,7 +402,7 @@ impl TaskConfig {
             c.goal_curriculum = Some(GoalCurriculumConfig::default());
         }
         if kind == TaskKind::Up {
-            // Measured on the cube stage at equal wall time (README "Ablation"): 30 Hz control
+            // Measured on the cube stage at equal wall time (docs/experiments/cube-stage.md, "Ablation on the cube stage at equal wall time"): 30 Hz control
             // with the policy acting while the dropped object settles doubled the success at
             // θ̄ = 0.4 of the 60 Hz recipe (0.51 vs 0.26) and cut the drops from 54 % to 9 %.
             // Episodes stay 5 s; each step may move a target 0.5 rad at 15 rad/s.
