@@ -128,6 +128,8 @@ fn a_new_run_starts_from_another_runs_weights() {
 #[test]
 fn hand_eval_per_object_at_two_thresholds_and_random_baseline() {
     let dir = scratch("hand");
+    // On the paper's `full` observation (the default preset's is `full_goal_error`), so the
+    // widening below has something to widen.
     ok(
         &dir,
         &[
@@ -138,6 +140,8 @@ fn hand_eval_per_object_at_two_thresholds_and_random_baseline() {
             "2",
             "--total-steps",
             "32",
+            "--set",
+            "observation_space=full",
             "--out",
             "run",
             "--quiet",

@@ -404,7 +404,7 @@ pub fn load_weights_widened(
     } == agent.net.spec;
     let mismatch = |why: &str| {
         LearnError::Mismatch(format!(
-            "cannot widen {} ({:?} on `{}`) onto {:?} on `{}`: {why}",
+            "checkpoint {} ({:?} on `{}`) does not fit {:?} on `{}`, even widened: {why}",
             checkpoint.display(),
             meta.net,
             meta.space_name,
