@@ -8,6 +8,7 @@ pub mod eval_vision;
 pub mod fuzz;
 pub mod harvest;
 pub mod learn;
+pub mod marked_block;
 pub mod objects;
 pub mod policies_table;
 pub mod render;

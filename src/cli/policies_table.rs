@@ -10,6 +10,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 
 use super::eval::EvalRecord;
+use super::marked_block::with_block;
 
 /// Marks the start of a generated table in a Markdown file.
 pub const TABLE_BEGIN: &str = "<!-- results-table:begin -->";
@@ -207,34 +208,13 @@ pub fn render_table(dir: &Path) -> anyhow::Result<String> {
     Ok(out)
 }
 
-/// Replaces the text between the markers of `text` with `table`.
-fn with_table(text: &str, table: &str, path: &Path) -> anyhow::Result<String> {
-    let (Some(begin), Some(end)) = (text.find(TABLE_BEGIN), text.find(TABLE_END)) else {
-        bail!(
-            "{} has no `{TABLE_BEGIN}` … `{TABLE_END}` block for the results table",
-            path.display()
-        );
-    };
-    if end < begin {
-        bail!(
-            "{}: the results-table markers are out of order",
-            path.display()
-        );
-    }
-    Ok(format!(
-        "{}{TABLE_BEGIN}\n{table}{}",
-        &text[..begin],
-        &text[end..]
-    ))
-}
-
 pub fn policies_table(args: PoliciesTableArgs) -> anyhow::Result<()> {
     let table = render_table(&args.dir)?;
     let mut stale = Vec::new();
     for path in &args.files {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let updated = with_table(&text, &table, path)?;
+        let updated = with_block(&text, TABLE_BEGIN, TABLE_END, &format!("\n{table}"), path)?;
         if updated == text {
             continue;
         }

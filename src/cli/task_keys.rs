@@ -12,6 +12,8 @@ use clap::Args;
 use inhand_tasks::{TaskConfig, TaskKind};
 use serde_json::Value;
 
+use super::marked_block::block_range;
+
 /// Marks the start of the generated table in the page.
 pub const KEYS_BEGIN: &str = "<!-- task-keys:begin -->";
 /// Marks its end.
@@ -186,13 +188,8 @@ pub fn render(current_table: &str) -> anyhow::Result<String> {
 pub fn task_keys(args: TaskKeysArgs) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(&args.file)
         .with_context(|| format!("reading {}", args.file.display()))?;
-    let (Some(begin), Some(end)) = (text.find(KEYS_BEGIN), text.find(KEYS_END)) else {
-        bail!(
-            "{} has no `{KEYS_BEGIN}` … `{KEYS_END}` block",
-            args.file.display()
-        );
-    };
-    let block = &text[begin + KEYS_BEGIN.len()..end];
+    let range = block_range(&text, KEYS_BEGIN, KEYS_END, &args.file)?;
+    let block = &text[range.clone()];
     let Some(table_start) = block.find(HEADER.lines().next().unwrap_or("| key")) else {
         bail!(
             "{}: no `| key | unit | paper | default | meaning |` table between the markers",
@@ -202,9 +199,9 @@ pub fn task_keys(args: TaskKeysArgs) -> anyhow::Result<()> {
     let intro = &block[..table_start];
     let table = render(&block[table_start..]).with_context(|| args.file.display().to_string())?;
     let updated = format!(
-        "{}{KEYS_BEGIN}{intro}{table}{}",
-        &text[..begin],
-        &text[end..]
+        "{}{intro}{table}{}",
+        &text[..range.start],
+        &text[range.end..]
     );
     if updated == text {
         println!(
