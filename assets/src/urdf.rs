@@ -326,6 +326,12 @@ pub struct UrdfImportOptions {
     /// Directories searched for `package://PKG/…` URIs (each may hold `PKG/`, or be `PKG`
     /// itself) and, after `mesh_root`, for relative mesh paths. See [`resolve_mesh`].
     pub package_paths: Vec<PathBuf>,
+    /// Keep parent and child links apart: no contacts between a link and its parent link,
+    /// links welded by fixed joints counting as one, a base welded to the world included (the
+    /// convention of URDF simulators; see [`Scene::exclude_parent_child_contacts`]). Adjacent links'
+    /// collision meshes usually overlap at the joint; colliding them pushes the joint apart.
+    /// Other link pairs collide.
+    pub filter_parent: bool,
 }
 
 impl Default for UrdfImportOptions {
@@ -353,6 +359,7 @@ impl Default for UrdfImportOptions {
             mimic_damping_n_s_per_m: 1.0,
             mesh_root: None,
             package_paths: Vec::new(),
+            filter_parent: true,
         }
     }
 }
@@ -510,6 +517,9 @@ pub fn scene_from_urdf(
     }
     add_actuators_and_couplings(&mut scene, &robot.joints, options)?;
     gains::assign_gains(&mut scene, options)?;
+    if options.filter_parent {
+        scene.exclude_parent_child_contacts(true);
+    }
     scene.validate()?;
     Ok(scene)
 }

@@ -340,22 +340,18 @@ fn classes_fixture_imports_as_written() {
         ("right_slide", "left_slide")
     );
     assert!(close(c.ratio, 1.0) && close(c.stiffness_nm_per_rad, 400.0));
-    // Parent filter: a bit per moving weld (the palm is welded to the pan), the parent's and
-    // children's bits masked out; siblings and the world-welded base still collide.
-    let (base, pan_g, palm_g) = (
-        &s.bodies[0].geoms[0],
-        &s.bodies[1].geoms[0],
-        &s.bodies[2].geoms[0],
-    );
-    let (left, right) = (&s.bodies[3].geoms[0], &s.bodies[4].geoms[0]);
-    assert_eq!(pan_g.collision_group, palm_g.collision_group);
-    for jaw in [left, right] {
-        assert_eq!(palm_g.collision_group & jaw.collision_mask, 0);
-        assert_eq!(jaw.collision_group & pan_g.collision_mask, 0);
-        assert_ne!(base.collision_group & jaw.collision_mask, 0);
+    // Parent filter: the palm is welded to the pan, the jaws hang from the palm; siblings and
+    // the world-welded base still collide with everything.
+    let may = |a: usize, b: usize| s.bodies_may_collide(Some(a), Some(b));
+    assert!(!may(1, 2), "welded");
+    for jaw in [3, 4] {
+        assert!(
+            !may(2, jaw) && !may(1, jaw),
+            "jaw {jaw} and its parent group"
+        );
+        assert!(may(0, jaw));
     }
-    assert_ne!(left.collision_group & right.collision_mask, 0);
-    assert_ne!(base.collision_group & pan_g.collision_mask, 0);
+    assert!(may(3, 4) && may(0, 1));
 }
 
 #[test]
@@ -427,8 +423,8 @@ fn bad_references_and_unsupported_features_name_the_thing_and_the_line() {
             vec!["unknown mesh `missing`", "line 3"],
         ),
         (
-            doc("<body><joint/><joint/><geom size=\"0.1\"/></body>"),
-            vec!["2 joints", "line 3"],
+            doc("<body><joint/><freejoint/><geom size=\"0.1\"/></body>"),
+            vec!["free joint among 2 joints", "line 3"],
         ),
         (
             doc("<body><geom size=\"0.1\" solimp=\"0.9\" bogus=\"1\"/></body>"),
@@ -616,47 +612,50 @@ fn includes_are_pasted_in_place_and_their_errors_name_the_file() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `<exclude>` removes exactly the named pair from contact, on top of the parent filter.
+/// `<exclude>` removes exactly the named pair from contact, on top of the parent filter or
+/// without it; the geoms keep their bits.
 #[test]
 fn contact_excludes_remove_the_named_body_pair() {
-    let text = |excludes: &str| {
+    let text = |flag: &str, excludes: &str| {
         format!(
-            r#"<mujoco><worldbody>
+            r#"<mujoco><option>{flag}</option><worldbody>
+            <body name="base"><geom size="0.05"/>
             <body name="a"><joint axis="0 0 1"/><geom size="0.05"/>
               <body name="b" pos="0 0 0.2"><joint axis="0 1 0"/><geom size="0.05"/>
                 <body name="c" pos="0 0 0.2"><joint axis="0 1 0"/><geom size="0.05"/></body>
               </body>
-            </body></worldbody><contact>{excludes}</contact></mujoco>"#
+            </body></body></worldbody><contact>{excludes}</contact></mujoco>"#
         )
     };
-    let collide = |scene: &Scene, x: usize, y: usize| {
-        let (gx, gy) = (&scene.bodies[x].geoms[0], &scene.bodies[y].geoms[0]);
-        (gx.collision_group & gy.collision_mask) != 0
-            && (gy.collision_group & gx.collision_mask) != 0
-    };
-    let plain = import_text(&text("")).unwrap();
+    let collide = |scene: &Scene, x: usize, y: usize| scene.bodies_may_collide(Some(x), Some(y));
+    let plain = import_text(&text("", "")).unwrap();
     assert!(
-        !collide(&plain, 0, 1) && !collide(&plain, 1, 2),
+        !collide(&plain, 1, 2) && !collide(&plain, 2, 3),
         "parent filter"
     );
-    assert!(collide(&plain, 0, 2));
+    assert!(collide(&plain, 1, 3));
+    assert!(
+        collide(&plain, 0, 1),
+        "the world-welded base is nobody's parent"
+    );
+    assert!(plain
+        .bodies
+        .iter()
+        .all(|b| b.geoms[0].collision_group == 1 && b.geoms[0].collision_mask == 1));
     let excluded = import_text(&text(
+        "",
         r#"<exclude body1="a" body2="c"/><pair geom1="x" geom2="y"/>"#,
     ))
     .unwrap();
-    assert!(!collide(&excluded, 0, 2), "excluded pair");
-    assert!(!collide(&excluded, 0, 1) && !collide(&excluded, 1, 2));
-    let world = import_text(&text(r#"<exclude body1="world" body2="c"/>"#)).unwrap();
-    let floor = Geom {
-        collision_group: 1,
-        collision_mask: u32::MAX,
-        ..world.bodies[0].geoms[0].clone()
-    };
-    let c = &world.bodies[2].geoms[0];
-    assert_eq!(
-        c.collision_mask & floor.collision_group,
-        0,
-        "c no longer meets the world"
-    );
-    assert!(collide(&world, 0, 2));
+    assert!(!collide(&excluded, 1, 3), "excluded pair");
+    assert!(!collide(&excluded, 1, 2) && !collide(&excluded, 2, 3));
+    let unfiltered = import_text(&text(
+        r#"<flag filterparent="disable"/>"#,
+        r#"<exclude body1="a" body2="c"/>"#,
+    ))
+    .unwrap();
+    assert!(collide(&unfiltered, 1, 2) && !collide(&unfiltered, 1, 3));
+    // The world: the bodies welded to it.
+    let world = import_text(&text("", r#"<exclude body1="world" body2="c"/>"#)).unwrap();
+    assert!(!collide(&world, 0, 3) && collide(&world, 0, 2));
 }

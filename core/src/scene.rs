@@ -43,6 +43,11 @@ pub struct Scene {
     pub couplings: Vec<JointCoupling>,
     /// Timestep, substeps, gravity and solver iterations.
     pub options: PhysicsOptions,
+    /// Body pairs that never collide, whatever their geoms' bits (MJCF `<exclude>`, the
+    /// parent–child pairs of an imported robot; see [`Scene::bodies_may_collide`]). Each
+    /// pair names two different bodies; the order within a pair does not matter.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub collision_excludes: Vec<[BodyId; 2]>,
 }
 
 /// Integration settings and gravity.
@@ -431,6 +436,7 @@ impl Scene {
             actuators: Vec::new(),
             couplings: Vec::new(),
             options: PhysicsOptions::default(),
+            collision_excludes: Vec::new(),
         }
     }
 
@@ -499,4 +505,6 @@ impl Scene {
     }
 }
 
+mod filter;
+pub use filter::BodyFilter;
 mod validate;

@@ -5,13 +5,14 @@
 //! `(a.contype & b.conaffinity) != 0 || (b.contype & a.conaffinity) != 0`, a superset of ours.
 //! Where the two differ we emit, per body pair, either `<exclude>` (no geom pair of the two
 //! bodies may collide) or `<exclude>` plus explicit `<pair>`s for the geom pairs that must
-//! collide (explicit pairs are not subject to exclusions or bit masks).
+//! collide (explicit pairs are not subject to exclusions or bit masks). A body pair of
+//! [`Scene::collision_excludes`] gets an `<exclude>` and no pairs.
 //!
 //! Geoms of bodies welded together (fixed joints, transitively; static geoms and bodies welded
 //! to the world form one group) never collide in MuJoCo. They cannot move relative to each
 //! other, so no engine would produce a force between them either: such pairs are skipped.
 
-use inhand_core::scene::{Geom, Joint, Scene};
+use inhand_core::scene::{Geom, Scene};
 
 /// A body of the MuJoCo model: `None` is the world body.
 pub type MjBody = Option<usize>;
@@ -35,18 +36,9 @@ pub fn mujoco_rule(a: &Geom, b: &Geom) -> bool {
     (a.collision_group & b.collision_mask) != 0 || (b.collision_group & a.collision_mask) != 0
 }
 
-/// The rigid group of each body: the nearest ancestor-or-self reached through a non-fixed joint,
-/// `None` for bodies welded to the world.
+/// The rigid group of each body: [`Scene::weld_roots`].
 pub fn weld_groups(scene: &Scene) -> Vec<MjBody> {
-    let mut weld: Vec<MjBody> = Vec::with_capacity(scene.bodies.len());
-    for (i, body) in scene.bodies.iter().enumerate() {
-        let w = match body.joint {
-            Joint::Fixed => body.parent.and_then(|p| weld[p]),
-            _ => Some(i),
-        };
-        weld.push(w);
-    }
-    weld
+    scene.weld_roots()
 }
 
 /// Computes the exclusions and explicit pairs that make MuJoCo follow the scene's rule.
@@ -59,6 +51,7 @@ pub fn filter_fixups(scene: &Scene) -> FilterFixups {
     geoms.extend(scene.static_geoms.iter().map(|g| (g, None)));
     let weld = weld_groups(scene);
     let group_of = |b: MjBody| b.and_then(|i| weld[i]);
+    let filter = scene.body_filter();
 
     // Owners in MuJoCo order: world first, then bodies.
     let owners: Vec<MjBody> = std::iter::once(None)
@@ -70,6 +63,8 @@ pub fn filter_fixups(scene: &Scene) -> FilterFixups {
             if group_of(body_a) == group_of(body_b) {
                 continue;
             }
+            // An excluded pair: one `<exclude>` where any geom pair would collide.
+            let excluded = !filter.may_collide(body_a, body_b);
             let mut wanted = Vec::new();
             let mut spurious = false;
             for (ga, (geom_a, owner_a)) in geoms.iter().enumerate() {
@@ -80,7 +75,7 @@ pub fn filter_fixups(scene: &Scene) -> FilterFixups {
                     if *owner_b != body_b {
                         continue;
                     }
-                    let ours = scene_rule(geom_a, geom_b);
+                    let ours = !excluded && scene_rule(geom_a, geom_b);
                     if ours {
                         wanted.push((ga.min(gb), ga.max(gb), geom_a.friction.max(geom_b.friction)));
                     } else if mujoco_rule(geom_a, geom_b) {
@@ -102,7 +97,7 @@ mod tests {
     use super::*;
     use glam::DVec3;
     use inhand_core::math::Pose;
-    use inhand_core::scene::{Body, FreeJoint, Inertial, Shape};
+    use inhand_core::scene::{Body, FreeJoint, Inertial, Joint, Shape};
 
     fn ball(name: &str, group: u32, mask: u32) -> Geom {
         let mut g = Geom::new(name, Shape::Sphere { radius_m: 0.1 }, Pose::IDENTITY, 0.5);

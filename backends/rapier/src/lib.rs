@@ -22,8 +22,9 @@
 //! - joint damping (implicit), armature and friction loss: Rapier's native per-DoF multibody
 //!   terms, which mean what MuJoCo's `damping`, `armature` and `frictionloss` mean;
 //! - contacts: friction combined by the maximum, no restitution, collision groups by the AND
-//!   rule and nothing else (no parent–child exclusion, like the MJCF export's
-//!   `filterparent="disable"`), except that bodies welded by a fixed joint never collide;
+//!   rule, and the scene's body-pair rule ([`inhand_core::scene::BodyFilter`]: bodies welded
+//!   together never collide, nor do the pairs of `Scene::collision_excludes`), through a
+//!   contact-pair hook on the colliders that need it;
 //! - `state()` carries a whole-world snapshot so `set_state` reproduces runs bit for bit
 //!   (see [`snapshot`]).
 //! - no speed caps: Rapier's default 400 m/s linear clamp is off, so a body falls as ½gt²
@@ -56,6 +57,7 @@
 
 #![warn(missing_docs)]
 
+mod contact_filter;
 mod convert;
 mod dynamics;
 mod model;

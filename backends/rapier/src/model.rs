@@ -24,6 +24,7 @@ use inhand_core::scene::{Body, Geom, Inertial, Joint, JointKind, Scene, Shape};
 use inhand_core::SceneError;
 use rapier3d::prelude::*;
 
+use crate::contact_filter::ContactFilter;
 use crate::convert::{pose_to_rapier, quat_to_rapier, rotation_x_to, vec_to_rapier};
 
 /// Name used in errors.
@@ -117,6 +118,8 @@ pub struct ModelMap {
 pub struct BuiltWorld {
     pub world: PhysicsWorld,
     pub map: ModelMap,
+    /// The scene's body-pair rule; every step must pass it as the physics hooks.
+    pub contact_filter: ContactFilter,
 }
 
 /// Rapier mass properties of a scene inertial, with the mass (and inertia) scaled by `scale`.
@@ -224,6 +227,7 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     // Global geom order: body geoms in body order, then static geoms.
     let mut colliders: Vec<ColliderHandle> = Vec::new();
 
+    let hooked = ContactFilter::hooked_bodies(scene);
     for (i, body) in scene.bodies.iter().enumerate() {
         let parent_kind = body.parent.map(|p| bodies[p].kind);
         let kind = match (&body.joint, parent_kind) {
@@ -238,7 +242,10 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             .bodies
             .insert(body_builder(kind, &rest[i], body).build());
         for geom in &body.geoms {
-            let c = collider(geom, colliders.len())?;
+            let mut c = collider(geom, colliders.len())?;
+            if hooked[i] {
+                c.set_active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS);
+            }
             colliders.push(
                 world
                     .colliders
@@ -389,8 +396,10 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             subtree_inertia_kg_m2: subtree_inertia(scene, &rest, body_id),
         });
     }
+    let handles: Vec<RigidBodyHandle> = bodies.iter().map(|b| b.handle).collect();
     Ok(BuiltWorld {
         world,
+        contact_filter: ContactFilter::new(scene, &handles),
         map: ModelMap {
             bodies,
             joints,

@@ -10,6 +10,7 @@ use inhand_core::{
 };
 use rapier3d::prelude::*;
 
+use crate::contact_filter::ContactFilter;
 use crate::convert::{vec_from_rapier, vec_to_rapier};
 use crate::dynamics::apply_dynamics;
 use crate::model::{build, BodyKind, ModelMap, BACKEND};
@@ -83,6 +84,8 @@ pub struct RapierSimulator {
     /// The freshly built world, never stepped: the base of every cold restore.
     template: WorldParts,
     map: ModelMap,
+    /// The scene's body-pair rule, the hooks of every step.
+    contact_filter: ContactFilter,
     dynamics: DynamicsParams,
     actuators: Vec<ActuatorGains>,
     couplings: Vec<CouplingTerms>,
@@ -163,6 +166,7 @@ impl RapierSimulator {
             template: WorldParts::of(&built.world),
             world: built.world,
             map: built.map,
+            contact_filter: built.contact_filter,
             dynamics,
             actuators,
             couplings,
@@ -232,7 +236,7 @@ impl RapierSimulator {
         // `detect_collisions` alone would leave free bodies outside the active islands.
         let dt = self.world.integration_parameters.dt;
         self.world.integration_parameters.dt = 0.0;
-        self.world.step();
+        self.world.step_with_events(&self.contact_filter, &());
         self.world.integration_parameters.dt = dt;
         Ok(())
     }
@@ -428,7 +432,7 @@ impl Simulator for RapierSimulator {
             self.apply_ball_limits();
             self.update_active_limits();
             self.write_servo_damping(true);
-            self.world.step();
+            self.world.step_with_events(&self.contact_filter, &());
             self.write_servo_damping(false);
             self.time_s += dt;
             readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);

@@ -155,6 +155,18 @@ impl Scene {
             positive("coupling stiffness", &c.name, c.stiffness_nm_per_rad)?;
             non_negative("coupling damping", &c.name, c.damping_nm_s_per_rad)?;
         }
+        for &[a, b] in &self.collision_excludes {
+            if a == b || a >= self.bodies.len() || b >= self.bodies.len() {
+                return Err(SceneError::InvalidValue {
+                    what: "collision exclude",
+                    name: self.name.clone(),
+                    reason: format!(
+                        "[{a}, {b}] must name two different bodies of {}",
+                        self.bodies.len()
+                    ),
+                });
+            }
+        }
         Ok(())
     }
 }

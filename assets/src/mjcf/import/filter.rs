@@ -1,12 +1,9 @@
-//! MuJoCo's parent filter in scene collision bits.
+//! MuJoCo's parent filter and `<contact><exclude>` as scene body-pair excludes.
 //!
 //! MuJoCo never collides a body with its parent (`<flag filterparent="enable">`, its default)
 //! unless the parent is the world; bodies welded together count as one (their "weld"). The
-//! scene has no such rule, only bits: when every geom keeps MJCF's default bits
-//! (`contype = conaffinity = 1`), each moving weld gets a bit of its own (bit 0 stays with the
-//! world and the bodies welded to it) and a mask with every bit but its parent weld's and its
-//! child welds', which is exactly MuJoCo's rule. With custom bits, or more than 31 moving
-//! welds, the bits are kept as written and a warning says parent–child pairs may collide.
+//! scene says the same with [`Scene::collision_excludes`], which every backend honours, so
+//! the geoms keep the bits the file gives them, for any number of bodies.
 
 use inhand_core::scene::Scene;
 
@@ -66,91 +63,40 @@ pub(super) fn read_excludes(
     Ok(excludes)
 }
 
-/// Rewrites the collision bits of a scene read from MJCF with the parent filter on, and the
-/// `<exclude>`d body pairs on top.
-pub fn rebuild_parent_filter(scene: &mut Scene, excludes: &[(MjBody, MjBody)]) {
-    let all_default = scene
-        .bodies
-        .iter()
-        .flat_map(|b| b.geoms.iter())
-        .chain(scene.static_geoms.iter())
-        .all(|g| g.collision_group == 1 && g.collision_mask == 1);
+/// MuJoCo's parent filter and the `<exclude>`d body pairs as [`Scene::collision_excludes`]
+/// (the geoms' bits stay as written): with `filterparent` on, every parent–child pair of rigid
+/// groups but the world's ([`Scene::exclude_parent_child_contacts`]); every `<exclude>` either
+/// way. An `<exclude>` naming the world excludes the bodies welded to it; the static geoms,
+/// which belong to no body, keep colliding (a warning says so).
+pub fn apply_contact_filters(
+    scene: &mut Scene,
+    filter_parent: bool,
+    excludes: &[(MjBody, MjBody)],
+) {
+    if filter_parent {
+        scene.exclude_parent_child_contacts(false);
+    }
     let weld = weld_groups(scene);
-    // Moving welds in body order; a weld is named by its root body.
-    let mut welds: Vec<usize> = weld.iter().flatten().copied().collect();
-    welds.sort_unstable();
-    welds.dedup();
-    if !all_default || welds.len() > 31 {
-        if !welds.is_empty() {
-            log::warn!(
-                "MJCF parent filter not rebuilt ({}): parent and child geoms collide where \
-                 their contype/conaffinity bits say so",
-                if all_default {
-                    "more than 31 moving bodies"
-                } else {
-                    "custom contype/conaffinity bits"
-                }
-            );
+    // A side of an exclude: the body, or every body welded to the world.
+    let side = |b: MjBody| -> Vec<usize> {
+        match b {
+            Some(i) => vec![i],
+            None => (0..weld.len()).filter(|&i| weld[i].is_none()).collect(),
         }
-        return;
-    }
-    let bit = |w: Option<usize>| match w {
-        None => 1u32,
-        Some(root) => 2u32 << welds.iter().position(|&x| x == root).unwrap_or(0),
     };
-    let parent_weld = |root: usize| scene.bodies[root].parent.and_then(|p| weld[p]);
-    let mut masks: Vec<u32> = (0..scene.bodies.len())
-        .map(|b| match weld[b] {
-            None => u32::MAX,
-            Some(w) => {
-                let mut mask = u32::MAX;
-                if let Some(pw) = parent_weld(w) {
-                    mask &= !bit(Some(pw));
-                }
-                for &c in &welds {
-                    if parent_weld(c) == Some(w) {
-                        mask &= !bit(Some(c));
-                    }
-                }
-                mask
-            }
-        })
-        .collect();
-    let weld_of = |b: MjBody| b.and_then(|b| weld[b]);
     for &(a, b) in excludes {
-        let (wa, wb) = (weld_of(a), weld_of(b));
-        let shared = |w: Option<usize>, body: MjBody| {
-            (0..scene.bodies.len()).any(|o| Some(o) != body && weld[o] == w)
-        };
-        if wa == wb {
-            continue; // one rigid group: never in contact anyway
-        }
-        if wa.is_none() || wb.is_none() || shared(wa, a) || shared(wb, b) {
+        if (a.is_none() || b.is_none()) && !scene.static_geoms.is_empty() {
             log::warn!(
-                "<exclude> of `{}` and `{}` also excludes the bodies welded to them (one \
-                 collision bit per rigid group)",
-                a.map_or("world", |i| scene.bodies[i].name.as_str()),
-                b.map_or("world", |i| scene.bodies[i].name.as_str())
+                "<exclude> with the world: the bodies welded to the world are excluded, its \
+                 static geoms still collide"
             );
         }
-        for (body, other) in (0..scene.bodies.len()).map(|o| (o, weld[o])) {
-            if other == wa && wa.is_some() {
-                masks[body] &= !bit(wb);
-            }
-            if other == wb && wb.is_some() {
-                masks[body] &= !bit(wa);
+        for x in side(a) {
+            for y in side(b) {
+                if x != y {
+                    scene.add_collision_exclude(x, y);
+                }
             }
         }
-    }
-    let groups: Vec<u32> = (0..scene.bodies.len()).map(|b| bit(weld[b])).collect();
-    for (b, body) in scene.bodies.iter_mut().enumerate() {
-        for g in &mut body.geoms {
-            g.collision_group = groups[b];
-            g.collision_mask = masks[b];
-        }
-    }
-    for g in &mut scene.static_geoms {
-        g.collision_group = 1;
-        g.collision_mask = u32::MAX;
     }
 }
