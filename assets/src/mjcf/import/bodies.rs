@@ -1,6 +1,6 @@
 //! `<worldbody>` and the body tree: bodies, their joint, geoms, sites and mass properties.
 
-use glam::{DMat3, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 use inhand_core::inertia::{inertial_from_geoms, symmetric_eigen};
 use inhand_core::math::Pose;
 use inhand_core::scene::{
@@ -38,6 +38,11 @@ pub(super) fn read_worldbody(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Resu
     }
     Ok(())
 }
+
+/// Mass of each helper body of a multi-joint body, kg (with the inertia of a 1 cm sphere):
+/// small enough to leave the body's dynamics as MuJoCo computes them, large enough for every
+/// engine to accept a moving body.
+pub const HELPER_BODY_MASS_KG: f64 = 1e-6;
 
 fn unsupported(element: &str, line: usize) -> MjcfError {
     MjcfError::UnsupportedElement {
@@ -91,20 +96,29 @@ fn read_body(
         .iter()
         .filter(|c| c.name == "joint" || c.name == "freejoint")
         .collect();
-    if joints.len() > 1 {
-        return Err(MjcfError::Structure {
-            line: joints[1].line,
-            message: format!(
-                "body `{name}` has {} joints; a scene body moves on at most one (split it into \
-                 a chain of bodies)",
-                joints.len()
-            ),
-        });
+    // Several joints in one body act in order, each in the frame the ones before it moved
+    // (MuJoCo's rule): all but the last become a chain of massless helper bodies.
+    let mut read = Vec::with_capacity(joints.len());
+    for (k, j) in joints.iter().enumerate() {
+        let default_stem = if k == 0 {
+            name.clone()
+        } else {
+            format!("{name}_{k}")
+        };
+        let (joint, anchor) = read_joint(ctx, j, &childclass, &default_stem)?;
+        if matches!(joint, Joint::Free(_)) && joints.len() > 1 {
+            return Err(MjcfError::Structure {
+                line: j.line,
+                message: format!(
+                    "body `{name}` has a free joint among {} joints; a free joint moves its \
+                     body alone",
+                    joints.len()
+                ),
+            });
+        }
+        read.push((joint, anchor));
     }
-    let (joint, anchor) = match joints.first() {
-        None => (Joint::Fixed, DVec3::ZERO),
-        Some(j) => read_joint(ctx, j, &childclass, &name)?,
-    };
+    let (joint, anchor) = read.pop().unwrap_or((Joint::Fixed, DVec3::ZERO));
     if matches!(joint, Joint::Free(_)) && parent.is_some() {
         return Err(MjcfError::Structure {
             line: joints[0].line,
@@ -112,10 +126,35 @@ fn read_body(
         });
     }
     // The body frame moves to the hinge anchor; everything in it shifts back.
-    let pose_in_parent = Pose::new(
-        pose.position_m - parent_shift + pose.rotation * anchor,
-        pose.rotation,
-    );
+    let first_in_parent = |anchor: DVec3| {
+        Pose::new(
+            pose.position_m - parent_shift + pose.rotation * anchor,
+            pose.rotation,
+        )
+    };
+    let mut parent = parent;
+    let mut previous_anchor: Option<DVec3> = None;
+    for (helper_joint, helper_anchor) in read {
+        let helper_name = format!("{name}/{}", helper_joint.name().unwrap_or("weld"));
+        let id = scene.add_body(Body {
+            name: helper_name,
+            parent,
+            pose_in_parent: match previous_anchor {
+                None => first_in_parent(helper_anchor),
+                Some(prev) => Pose::new(helper_anchor - prev, DQuat::IDENTITY),
+            },
+            joint: helper_joint,
+            geoms: Vec::new(),
+            inertial: inertial_from_geoms(&[], HELPER_BODY_MASS_KG, 0.01),
+            sites: Vec::new(),
+        });
+        parent = Some(id);
+        previous_anchor = Some(helper_anchor);
+    }
+    let pose_in_parent = match previous_anchor {
+        None => first_in_parent(anchor),
+        Some(prev) => Pose::new(anchor - prev, DQuat::IDENTITY),
+    };
     let shift = |p: Pose| Pose::new(p.position_m - anchor, p.rotation);
 
     let mut geoms: Vec<Geom> = Vec::new();

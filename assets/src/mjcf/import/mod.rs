@@ -87,15 +87,14 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use inhand_core::scene::{PhysicsOptions, Scene};
+use inhand_core::scene::{Joint, PhysicsOptions, Scene};
 use thiserror::Error;
 
 #[cfg(doc)]
 use crate::urdf::balance_inertia;
 #[cfg(doc)]
 use inhand_core::scene::{
-    Actuator, BallJoint, Body, Inertial, Joint, JointCoupling, PrismaticJoint, RevoluteJoint,
-    Shape, Site,
+    Actuator, BallJoint, Body, Inertial, JointCoupling, PrismaticJoint, RevoluteJoint, Shape, Site,
 };
 
 mod actuators;
@@ -346,8 +345,9 @@ pub fn scene_from_mjcf(
         ..PhysicsOptions::default()
     };
     let mut filter_parent = true;
+    let mut disabled = DisabledPhysics::default();
     for o in sections("option") {
-        read_option(o, &mut scene.options, &mut filter_parent)?;
+        read_option(o, &mut scene.options, &mut filter_parent, &mut disabled)?;
     }
     if let Some(n) = options.solver_iterations {
         scene.options.solver_iterations = n;
@@ -371,6 +371,7 @@ pub fn scene_from_mjcf(
             "tendon" => actuators::read_tendons(&ctx, child, &mut scene)?,
             "actuator" => motors.extend(actuators::read_actuators(&ctx, child, &mut scene)?),
             "contact" => contact_sections.push(child),
+            "equality" if disabled.equality => {}
             s if SKIPPED_SECTIONS.contains(&s) => {}
             other => {
                 return Err(MjcfError::UnsupportedElement {
@@ -385,17 +386,59 @@ pub fn scene_from_mjcf(
         }
     }
     let excludes = filter::read_excludes(&contact_sections, &scene)?;
-    if filter_parent {
-        filter::rebuild_parent_filter(&mut scene, &excludes);
-    } else if !excludes.is_empty() {
-        log::warn!(
-            "<contact><exclude> skipped with filterparent disabled: the geoms' contype and \
-             conaffinity bits decide which geoms collide"
-        );
-    }
+    filter::apply_contact_filters(&mut scene, filter_parent, &excludes);
+    disabled.apply(&mut scene);
     actuators::derive_motor_gains(&mut scene, &motors, options)?;
     scene.validate()?;
     Ok(scene)
+}
+
+/// The parts of the physics an `<option><flag …="disable">` turns off that the importer can
+/// express exactly in the scene.
+#[derive(Debug, Default)]
+struct DisabledPhysics {
+    /// No gravity: the scene's gravity is zero.
+    gravity: bool,
+    /// No contacts: every geom's collision bits are zero.
+    contact: bool,
+    /// No joint limits: every joint range is removed.
+    limit: bool,
+    /// No equality constraints: `<equality>` sections are skipped.
+    equality: bool,
+}
+
+impl DisabledPhysics {
+    fn set(&mut self, key: &str, disabled: bool) {
+        match key {
+            "gravity" => self.gravity = disabled,
+            "contact" => self.contact = disabled,
+            "limit" => self.limit = disabled,
+            _ => self.equality = disabled,
+        }
+    }
+
+    fn apply(&self, scene: &mut Scene) {
+        if self.gravity {
+            scene.options.gravity_m_s2 = glam::DVec3::ZERO;
+        }
+        if self.contact {
+            let geoms = scene.bodies.iter_mut().flat_map(|b| b.geoms.iter_mut());
+            for g in geoms.chain(scene.static_geoms.iter_mut()) {
+                g.collision_group = 0;
+                g.collision_mask = 0;
+            }
+        }
+        if self.limit {
+            for body in &mut scene.bodies {
+                match &mut body.joint {
+                    Joint::Revolute(j) => j.range_rad = None,
+                    Joint::Prismatic(j) => j.range_m = None,
+                    Joint::Ball(j) => j.max_angle_rad = None,
+                    Joint::Fixed | Joint::Free(_) => {}
+                }
+            }
+        }
+    }
 }
 
 /// `<option>` and its `<flag>`.
@@ -403,6 +446,7 @@ fn read_option(
     el: &xml::Element,
     options: &mut PhysicsOptions,
     filter_parent: &mut bool,
+    disabled: &mut DisabledPhysics,
 ) -> Result<(), MjcfError> {
     let a = xml::Attrs::new(el, None);
     if let Some(dt) = a.float("timestep")? {
@@ -464,16 +508,18 @@ fn read_option(
         if let Some(v) = f.keyword("filterparent", &["enable", "disable"])? {
             *filter_parent = v == "enable";
         }
-        for key in [
-            "gravity",
-            "contact",
-            "limit",
-            "equality",
-            "passive",
-            "constraint",
-        ] {
+        for key in ["gravity", "contact", "limit", "equality"] {
+            if let Some(v) = f.keyword(key, &["enable", "disable"])? {
+                disabled.set(key, v == "disable");
+            }
+        }
+        for key in ["passive", "constraint"] {
             if f.keyword(key, &["enable", "disable"])?.as_deref() == Some("disable") {
-                return Err(f.invalid(key, "disabling this part of the physics is not supported"));
+                return Err(f.invalid(
+                    key,
+                    "disabling this part of the physics is not supported (gravity, contact, \
+                     limit and equality are)",
+                ));
             }
         }
         // The remaining flags tune MuJoCo's solver or its bookkeeping.
