@@ -334,3 +334,40 @@ fn every_relative_link_resolves() {
         failures.join("\n")
     );
 }
+
+/// The support table of docs/robots.md names, per row, a test as `FILE::FUNCTION`: each must
+/// exist (in `tests/` or `assets/tests/`), so the table cannot point at a test that is gone.
+#[test]
+fn the_support_table_names_tests_that_exist() {
+    let root = root();
+    let text = fs::read_to_string(root.join("docs/robots.md")).expect("docs/robots.md");
+    let mut named = 0;
+    for line in text
+        .lines()
+        .filter(|l| l.starts_with('|') && l.contains(".rs::"))
+    {
+        let cell = line
+            .trim_end_matches('|')
+            .rsplit('|')
+            .next()
+            .unwrap_or("")
+            .trim();
+        let reference = cell.trim_matches('`');
+        let (file, function) = reference
+            .split_once("::")
+            .unwrap_or_else(|| panic!("bad test reference {reference:?}"));
+        let source = ["tests", "assets/tests"]
+            .iter()
+            .map(|dir| root.join(dir).join(file))
+            .find(|p| p.is_file())
+            .unwrap_or_else(|| panic!("{file} (named in docs/robots.md) not found"));
+        let body = fs::read_to_string(&source).expect("test source");
+        assert!(
+            body.contains(&format!("fn {function}(")),
+            "{reference}: no such test in {}",
+            source.display()
+        );
+        named += 1;
+    }
+    assert!(named >= 10, "the support table names {named} tests");
+}
