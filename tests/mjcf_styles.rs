@@ -142,3 +142,100 @@ fn physics_flags_map_onto_the_scene_or_are_refused_by_name() {
         assert!(err.contains(refused) && err.contains("line 2"), "{err}");
     }
 }
+
+/// Joint `stiffness` and `springref` (degrees under `angle="degree"`): a damped spring hinge
+/// in zero gravity settles at its reference on both engines, swings at √(k/I) on the way, and
+/// the spring survives an export and re-import.
+#[test]
+fn joint_springs_pull_to_their_reference_on_both_engines() {
+    let text = r#"<mujoco model="spring">
+      <compiler angle="degree"/>
+      <option timestep="0.002"><flag gravity="disable"/></option>
+      <worldbody>
+        <body name="arm">
+          <joint name="hinge" type="hinge" axis="0 0 1" stiffness="2" springref="30" damping="0.05"/>
+          <geom type="box" size="0.2 0.02 0.02" pos="0.2 0 0" mass="1"/>
+        </body>
+      </worldbody>
+    </mujoco>"#;
+    let scene = scene_from_mjcf(text, &MjcfImportOptions::default(), None).expect("spring");
+    assert_eq!(scene.joint_springs.len(), 1);
+    let spring = &scene.joint_springs[0];
+    assert!(
+        (spring.reference_rad - 30f64.to_radians()).abs() < 1e-12
+            && spring.stiffness_nm_per_rad == 2.0
+    );
+    let exported = inhand::assets::mjcf::scene_to_mjcf(&scene).expect("export");
+    let back = scene_from_mjcf(&exported, &MjcfImportOptions::default(), None).expect("re-import");
+    assert_eq!(back.joint_springs.len(), 1);
+    assert!((back.joint_springs[0].reference_rad - spring.reference_rad).abs() < 1e-12);
+    let mut finals = Vec::new();
+    for backend in backends() {
+        let mut sim = build(backend, &scene);
+        let mut q = [0.0];
+        let mut peak: f64 = 0.0;
+        for step in 0..(20.0 / scene.options.control_period_s()) as usize {
+            sim.step().unwrap_or_else(|e| panic!("{backend}: {e}"));
+            sim.joint_positions(&mut q);
+            if step < 200 {
+                peak = peak.max(q[0]);
+            }
+        }
+        println!(
+            "{backend}: first swing peaks at {peak:.4} rad, after 20 s at {:.5} rad",
+            q[0]
+        );
+        // Released from 0 with its reference at 30°, it overshoots to nearly 60° first.
+        assert!(
+            peak > 0.9 && peak < 2.0 * spring.reference_rad + 1e-3,
+            "{backend}: {peak}"
+        );
+        assert!(
+            (q[0] - spring.reference_rad).abs() < 5e-3,
+            "{backend}: {}",
+            q[0]
+        );
+        finals.push(q[0]);
+    }
+    if let [a, b] = finals[..] {
+        assert!((a - b).abs() < 5e-3, "{a} vs {b}");
+    }
+}
+
+/// Fluid `density` and `viscosity` run on MuJoCo (a box falling through water reaches a
+/// terminal speed far below free fall's) and are refused by Rapier with a message that says
+/// so.
+#[test]
+fn fluid_forces_run_on_mujoco_and_rapier_refuses_them() {
+    let text = r#"<mujoco model="sinking">
+      <option timestep="0.002" density="1000" viscosity="0.001"/>
+      <worldbody>
+        <body name="box" pos="0 0 0"><freejoint/>
+          <geom type="box" size="0.05 0.05 0.05" mass="2"/>
+        </body>
+      </worldbody>
+    </mujoco>"#;
+    let scene = scene_from_mjcf(text, &MjcfImportOptions::default(), None).expect("fluid");
+    assert_eq!(scene.options.fluid_density_kg_m3, 1000.0);
+    for backend in backends() {
+        match backend {
+            "rapier" => {
+                let make = inhand::backends::factory(backend).expect("rapier");
+                let err = make(&scene)
+                    .err()
+                    .expect("rapier refuses fluids")
+                    .to_string();
+                assert!(err.contains("fluid") && err.contains("MuJoCo"), "{err}");
+            }
+            _ => {
+                let mut sim = build(backend, &scene);
+                for _ in 0..(2.0 / scene.options.control_period_s()) as usize {
+                    sim.step().expect("stable");
+                }
+                let v = sim.state().free_bodies[0].twist.linear_m_s.z;
+                println!("{backend}: after 2 s in water {v:.3} m/s (free fall: -19.6)");
+                assert!(v < -0.5 && v > -10.0, "{v}");
+            }
+        }
+    }
+}

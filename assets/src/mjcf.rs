@@ -32,7 +32,9 @@ use std::fmt::Write as _;
 
 use inhand_core::error::SceneError;
 use inhand_core::math::Pose;
-use inhand_core::scene::{BallJoint, Body, Geom, Joint, JointKind, ScalarJoint, Scene, Shape};
+use inhand_core::scene::{
+    BallJoint, Body, Geom, Joint, JointKind, JointSpring, ScalarJoint, Scene, Shape,
+};
 
 use collision::{filter_fixups, MjBody};
 
@@ -63,17 +65,18 @@ pub fn scene_to_mjcf(scene: &Scene) -> Result<String, SceneError> {
         ],
     );
     let o = &scene.options;
-    w.open(
-        "option",
-        &[
-            ("timestep", num(o.timestep_s)),
-            ("gravity", vec3(o.gravity_m_s2.to_array())),
-            ("iterations", o.solver_iterations.to_string()),
-            ("integrator", "implicitfast".into()),
-            ("cone", "pyramidal".into()),
-        ],
-        "",
-    );
+    let mut option_attrs = vec![
+        ("timestep", num(o.timestep_s)),
+        ("gravity", vec3(o.gravity_m_s2.to_array())),
+        ("iterations", o.solver_iterations.to_string()),
+        ("integrator", "implicitfast".into()),
+        ("cone", "pyramidal".into()),
+    ];
+    if o.fluid_density_kg_m3 != 0.0 || o.fluid_viscosity_pa_s != 0.0 {
+        option_attrs.push(("density", num(o.fluid_density_kg_m3)));
+        option_attrs.push(("viscosity", num(o.fluid_viscosity_pa_s)));
+    }
+    w.open("option", &option_attrs, "");
     w.empty("flag", &[("filterparent", "disable".into())]);
     w.close("option");
 
@@ -153,7 +156,8 @@ fn write_body(w: &mut Writer, scene: &Scene, children: &[Vec<usize>], id: usize)
         Joint::Fixed => {}
         Joint::Revolute(_) | Joint::Prismatic(_) => {
             if let Some(j) = body.joint.as_scalar() {
-                write_scalar_joint(w, j);
+                let spring = scene.joint_springs.iter().find(|s| s.joint == j.name());
+                write_scalar_joint(w, j, spring);
             }
         }
         Joint::Free(j) => {
@@ -185,7 +189,7 @@ fn write_body(w: &mut Writer, scene: &Scene, children: &[Vec<usize>], id: usize)
 /// A revolute joint as `type="hinge"` (rad, N·m·s/rad, kg·m², N·m), a prismatic one as
 /// `type="slide"` (m, N·s/m, kg, N): MuJoCo reads `range`, `damping`, `armature` and
 /// `frictionloss` in the joint's own units, which are the scene's.
-fn write_scalar_joint(w: &mut Writer, j: ScalarJoint<'_>) {
+fn write_scalar_joint(w: &mut Writer, j: ScalarJoint<'_>, spring: Option<&JointSpring>) {
     let kind = match j.kind() {
         JointKind::Revolute => "hinge",
         JointKind::Prismatic => "slide",
@@ -206,6 +210,10 @@ fn write_scalar_joint(w: &mut Writer, j: ScalarJoint<'_>) {
     attrs.push(("damping", num(j.damping())));
     attrs.push(("armature", num(j.armature())));
     attrs.push(("frictionloss", num(j.friction_loss())));
+    if let Some(spring) = spring {
+        attrs.push(("stiffness", num(spring.stiffness_nm_per_rad)));
+        attrs.push(("springref", num(spring.reference_rad)));
+    }
     w.empty("joint", &attrs);
 }
 

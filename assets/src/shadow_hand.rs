@@ -99,6 +99,8 @@ pub fn default_physics() -> inhand_core::scene::PhysicsOptions {
         substeps: 4,
         gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
         solver_iterations: 4,
+        fluid_density_kg_m3: 0.0,
+        fluid_viscosity_pa_s: 0.0,
     }
 }
 

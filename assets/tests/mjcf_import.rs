@@ -506,12 +506,27 @@ fn a_missing_mesh_file_is_named_with_its_line_and_the_directories_searched() {
 }
 
 /// Every prefix of the fixtures and of an export (cut at many byte offsets, on char
-/// boundaries) is an error or a scene, never a panic; so are a few mangled copies.
+/// boundaries) is an error or a scene, never a panic; so are a few mangled copies. Every
+/// error has a message at every level of its chain (an empty "Caused by:" tells a user
+/// nothing).
 #[test]
 fn truncated_and_mangled_input_never_panics() {
+    let import_text = |text: &str| {
+        let result = import_text(text);
+        if let Err(e) = &result {
+            let mut level: Option<&dyn std::error::Error> = Some(e);
+            while let Some(err) = level {
+                assert!(!err.to_string().trim().is_empty(), "empty message: {e:?}");
+                level = err.source();
+            }
+        }
+        result
+    };
     let mut docs = vec![
         std::fs::read_to_string(fixture("mjcf_classes.xml")).unwrap(),
         std::fs::read_to_string(fixture("mjcf_arm.xml")).unwrap(),
+        std::fs::read_to_string(fixture("mjcf_hopper.xml")).unwrap(),
+        std::fs::read_to_string(fixture("mjcf_ant.xml")).unwrap(),
     ];
     docs.push(scene_to_mjcf(&builtin_scenes()[0].1).unwrap());
     let mut tried = 0;

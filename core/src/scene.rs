@@ -48,6 +48,9 @@ pub struct Scene {
     /// pair names two different bodies; the order within a pair does not matter.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub collision_excludes: Vec<[BodyId; 2]>,
+    /// Passive springs on single joints (MJCF joint `stiffness` and `springref`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joint_springs: Vec<JointSpring>,
 }
 
 /// Integration settings and gravity.
@@ -61,6 +64,18 @@ pub struct PhysicsOptions {
     pub gravity_m_s2: DVec3,
     /// Constraint-solver iterations (engines interpret this as their own iteration count).
     pub solver_iterations: u32,
+    /// Density of the medium the scene sits in, kg/m³ (MuJoCo's `density`; 0: vacuum). Its
+    /// drag and buoyancy are MuJoCo's inertia-box fluid model; backends without one refuse a
+    /// scene that sets it.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub fluid_density_kg_m3: f64,
+    /// Dynamic viscosity of that medium, Pa·s (MuJoCo's `viscosity`; 0: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub fluid_viscosity_pa_s: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for PhysicsOptions {
@@ -70,6 +85,8 @@ impl Default for PhysicsOptions {
             substeps: 2,
             gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
             solver_iterations: 4,
+            fluid_density_kg_m3: 0.0,
+            fluid_viscosity_pa_s: 0.0,
         }
     }
 }
@@ -417,6 +434,19 @@ pub struct JointCoupling {
     pub damping_nm_s_per_rad: f64,
 }
 
+/// A passive spring on one revolute or prismatic joint: `τ = −stiffness·(q − reference)`,
+/// explicit on every engine (MuJoCo's joint `stiffness` and `springref`). Units follow the
+/// joint's kind: N·m/rad and rad, or N/m and m.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct JointSpring {
+    /// The joint it acts on.
+    pub joint: String,
+    /// Spring constant, N·m/rad (N/m on a prismatic joint).
+    pub stiffness_nm_per_rad: f64,
+    /// Position where the spring exerts no force, rad (m on a prismatic joint).
+    pub reference_rad: f64,
+}
+
 /// A named frame on a body (fingertips, palm centre).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Site {
@@ -437,6 +467,7 @@ impl Scene {
             couplings: Vec::new(),
             options: PhysicsOptions::default(),
             collision_excludes: Vec::new(),
+            joint_springs: Vec::new(),
         }
     }
 

@@ -29,6 +29,8 @@ pub fn physics(timestep_s: f64, substeps: u32) -> PhysicsOptions {
         substeps,
         gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
         solver_iterations: 8,
+        fluid_density_kg_m3: 0.0,
+        fluid_viscosity_pa_s: 0.0,
     }
 }
 

@@ -204,6 +204,16 @@ fn child_joint_frame(axis: DVec3) -> Pose {
 pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     scene.validate()?;
     let opts = &scene.options;
+    if opts.fluid_density_kg_m3 != 0.0 || opts.fluid_viscosity_pa_s != 0.0 {
+        return Err(SceneError::Unsupported {
+            backend: BACKEND,
+            reason: format!(
+                "fluid forces (density {} kg/m^3, viscosity {} Pa s) are MuJoCo's inertia-box \
+                 model, which Rapier has no counterpart for; run this scene on MuJoCo",
+                opts.fluid_density_kg_m3, opts.fluid_viscosity_pa_s
+            ),
+        });
+    }
     let mut world = PhysicsWorld::new();
     world.gravity = vec_to_rapier(opts.gravity_m_s2);
     world.integration_parameters.dt = opts.timestep_s as f32;

@@ -67,6 +67,7 @@ type VisibleState = (Vec<f64>, Vec<f64>, Vec<FreeBodyState>, Vec<BallJointState>
 /// - the multibodies' Coriolis, centrifugal and gyroscopic forces are explicit, as under
 ///   `implicitfast` ([`RapierTuning::implicit_coriolis`] restores Rapier's linearized ones);
 /// - couplings apply `τ_f = −(k·e + c·ė)`, `τ_l = +ratio·(k·e + c·ė)` (explicit);
+/// - joint springs apply `τ = −k·(q − q_ref)` (explicit, as MuJoCo's joint stiffness);
 /// - a ball joint's rotation-angle limit is a one-sided spring-damper (`sim::ball_limits`);
 /// - joint damping, armature and friction loss are Rapier's native multibody terms: damping
 ///   is implicit (`dt·d` on the mass-matrix diagonal, like MuJoCo's Euler integrator),
@@ -89,6 +90,8 @@ pub struct RapierSimulator {
     dynamics: DynamicsParams,
     actuators: Vec<ActuatorGains>,
     couplings: Vec<CouplingTerms>,
+    /// Joint springs: (joint index, stiffness, reference), in the joint's units.
+    springs: Vec<(usize, f64, f64)>,
     gravity: DVec3,
     targets_rad: Vec<f64>,
     torques_nm: Vec<f64>,
@@ -154,6 +157,17 @@ impl RapierSimulator {
                 })
             })
             .collect::<Result<Vec<_>, SimError>>()?;
+        let springs = scene
+            .joint_springs
+            .iter()
+            .map(|s| {
+                Ok((
+                    joint_index(&s.joint)?,
+                    s.stiffness_nm_per_rad,
+                    s.reference_rad,
+                ))
+            })
+            .collect::<Result<Vec<_>, SimError>>()?;
         // Targets start at zero, clamped into range (MuJoCo clamps a zero control the same way).
         let targets_rad: Vec<f64> = layout
             .actuator_target_ranges_rad
@@ -170,6 +184,7 @@ impl RapierSimulator {
             dynamics,
             actuators,
             couplings,
+            springs,
             gravity: scene.options.gravity_m_s2,
             torques_nm: vec![0.0; layout.num_actuators()],
             targets_rad,

@@ -12,6 +12,8 @@ pub(super) fn options() -> PhysicsOptions {
         substeps: 4,
         gravity_m_s2: DVec3::new(0.0, 0.0, -9.81),
         solver_iterations: 8,
+        fluid_density_kg_m3: 0.0,
+        fluid_viscosity_pa_s: 0.0,
     }
 }
 

@@ -36,6 +36,8 @@ impl Scene {
                 reason: "must be at least 1".into(),
             });
         }
+        non_negative("fluid density", &self.name, opts.fluid_density_kg_m3)?;
+        non_negative("fluid viscosity", &self.name, opts.fluid_viscosity_pa_s)?;
         if !is_finite_vec(opts.gravity_m_s2) {
             return Err(SceneError::InvalidValue {
                 what: "gravity",
@@ -154,6 +156,28 @@ impl Scene {
             }
             positive("coupling stiffness", &c.name, c.stiffness_nm_per_rad)?;
             non_negative("coupling damping", &c.name, c.damping_nm_s_per_rad)?;
+        }
+        for spring in &self.joint_springs {
+            if !self.scalar_joints().any(|(_, j)| j.name() == spring.joint) {
+                return Err(SceneError::UnknownReference {
+                    kind: "joint spring",
+                    name: spring.joint.clone(),
+                    target_kind: "revolute or prismatic joint",
+                    target: spring.joint.clone(),
+                });
+            }
+            non_negative(
+                "spring stiffness",
+                &spring.joint,
+                spring.stiffness_nm_per_rad,
+            )?;
+            if !spring.reference_rad.is_finite() {
+                return Err(SceneError::InvalidValue {
+                    what: "spring reference",
+                    name: spring.joint.clone(),
+                    reason: format!("must be finite, got {}", spring.reference_rad),
+                });
+            }
         }
         for &[a, b] in &self.collision_excludes {
             if a == b || a >= self.bodies.len() || b >= self.bodies.len() {

@@ -4,8 +4,8 @@ use glam::{DMat3, DQuat, DVec3};
 use inhand_core::inertia::{inertial_from_geoms, symmetric_eigen};
 use inhand_core::math::Pose;
 use inhand_core::scene::{
-    BallJoint, Body, BodyId, FreeJoint, Geom, Inertial, Joint, PrismaticJoint, RevoluteJoint,
-    Scene, Site,
+    BallJoint, Body, BodyId, FreeJoint, Geom, Inertial, Joint, JointSpring, PrismaticJoint,
+    RevoluteJoint, Scene, Site,
 };
 
 use super::defaults::{Defaults, MAIN};
@@ -275,7 +275,20 @@ fn read_joint(
     };
     let armature = a.non_negative("armature", 0.0)?;
     let friction = a.non_negative("frictionloss", 0.0)?;
-    reject_springs(&a)?;
+    reject_reference_offsets(&a)?;
+    let stiffness = a.non_negative("stiffness", 0.0)?;
+    let spring_ref = a.float("springref")?.unwrap_or(0.0);
+    if stiffness > 0.0 {
+        ctx.joint_springs.borrow_mut().push(JointSpring {
+            joint: name.clone(),
+            stiffness_nm_per_rad: stiffness,
+            reference_rad: if hinge {
+                ctx.compiler.angle_rad(spring_ref)
+            } else {
+                spring_ref
+            },
+        });
+    }
     let force_range = a.array::<2>("actuatorfrcrange")?;
     let force_limited = a
         .tristate("actuatorfrclimited")?
@@ -337,7 +350,11 @@ fn read_ball_joint(
     };
     let armature = a.non_negative("armature", 0.0)?;
     let friction = a.non_negative("frictionloss", 0.0)?;
-    reject_springs(a)?;
+    reject_reference_offsets(a)?;
+    if a.float("stiffness")?.is_some_and(|v| v != 0.0) {
+        return Err(a.invalid("stiffness", "springs on ball joints are not supported"));
+    }
+    a.float("springref")?;
     a.finish(&[IGNORED_EVERYWHERE, &["actuatorgravcomp"]].concat())?;
     Ok((
         Joint::Ball(BallJoint {
@@ -364,15 +381,17 @@ fn limited_range(ctx: &Ctx, a: &Attrs) -> Result<Option<[f64; 2]>, MjcfError> {
     }
 }
 
-/// Joint springs and reference offsets would silently change the robot: refused.
-fn reject_springs(a: &Attrs) -> Result<(), MjcfError> {
-    for key in ["stiffness", "springref", "ref"] {
-        if a.float(key)?.is_some_and(|v| v != 0.0) {
-            return Err(a.invalid(key, "joint springs and reference offsets are not supported"));
-        }
+/// Reference offsets (`ref`, a joint's zero elsewhere than its rest pose) and MuJoCo's
+/// `springdamper` shorthand would silently change the robot: refused.
+fn reject_reference_offsets(a: &Attrs) -> Result<(), MjcfError> {
+    if a.float("ref")?.is_some_and(|v| v != 0.0) {
+        return Err(a.invalid("ref", "reference offsets are not supported"));
     }
     if a.str("springdamper").is_some() {
-        return Err(a.invalid("springdamper", "joint springs are not supported"));
+        return Err(a.invalid(
+            "springdamper",
+            "give `stiffness` and `damping` instead of the springdamper shorthand",
+        ));
     }
     Ok(())
 }

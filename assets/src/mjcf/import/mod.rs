@@ -300,6 +300,8 @@ struct Ctx<'a> {
     pub mesh_loader: Option<&'a MeshLoader>,
     /// `actuatorfrcrange` of joints that have one: joint name → limit.
     pub joint_force_limits: std::cell::RefCell<HashMap<String, f64>>,
+    /// Joint `stiffness`/`springref` of hinges and slides, in joint order.
+    pub joint_springs: std::cell::RefCell<Vec<inhand_core::scene::JointSpring>>,
 }
 
 /// Top-level elements skipped without a word (nothing in them is physics the scene holds).
@@ -361,6 +363,7 @@ pub fn scene_from_mjcf(
         options,
         mesh_loader,
         joint_force_limits: Default::default(),
+        joint_springs: Default::default(),
     };
     let mut motors = Vec::new();
     let mut contact_sections = Vec::new();
@@ -386,6 +389,7 @@ pub fn scene_from_mjcf(
         }
     }
     let excludes = filter::read_excludes(&contact_sections, &scene)?;
+    scene.joint_springs = ctx.joint_springs.take();
     filter::apply_contact_filters(&mut scene, filter_parent, &excludes);
     disabled.apply(&mut scene);
     actuators::derive_motor_gains(&mut scene, &motors, options)?;
@@ -464,10 +468,12 @@ fn read_option(
             .filter(|&n| n > 0)
             .ok_or_else(|| a.invalid("iterations", "must be a positive integer"))?;
     }
-    for key in ["wind", "density", "viscosity"] {
-        if a.floats(key)?.is_some_and(|v| v.iter().any(|&x| x != 0.0)) {
-            return Err(a.invalid(key, "fluid forces are not supported"));
-        }
+    options.fluid_density_kg_m3 = a.non_negative("density", 0.0)?;
+    options.fluid_viscosity_pa_s = a.non_negative("viscosity", 0.0)?;
+    if a.floats("wind")?
+        .is_some_and(|v| v.iter().any(|&x| x != 0.0))
+    {
+        return Err(a.invalid("wind", "wind is not supported (density and viscosity are)"));
     }
     a.finish(&[
         "integrator",

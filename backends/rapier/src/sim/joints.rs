@@ -9,7 +9,7 @@ use crate::model::BodyKind;
 use crate::readout;
 
 impl RapierSimulator {
-    /// Generalized joint forces of actuators and couplings at the current state.
+    /// Generalized joint forces of actuators, couplings and joint springs at the current state.
     ///
     /// A servo whose force is inside its limit puts its stiffness term `kp·(target − q)` into
     /// `self.tau` and its damping `kd` into `self.servo_damping`, which [`Self::step`] hands to
@@ -40,6 +40,9 @@ impl RapierSimulator {
             let s = c.stiffness * e + c.damping * e_dot;
             self.tau[c.follower] -= s;
             self.tau[c.leader] += c.ratio * s;
+        }
+        for &(joint, stiffness, reference) in &self.springs {
+            self.tau[joint] -= stiffness * (self.q[joint] - reference);
         }
     }
 
