@@ -102,11 +102,10 @@ pub fn gains_from_json(text: &str, origin: &Path) -> Result<JointGains, UrdfErro
         path: origin.to_path_buf(),
         reason,
     };
-    let gains: JointGains = serde_json::from_str(text).map_err(|e| {
-        error(format!(
-            "{e} (expected a JSON object {{\"JOINT\": {{\"kp\": N, \"kd\": N}}, …}})"
-        ))
-    })?;
+    let expected = "(expected a JSON object {\"JOINT\": {\"kp\": N, \"kd\": N}, …})";
+    let gains: JointGains = inhand_core::strict_json::from_str(text)
+        .and_then(serde_json::from_value)
+        .map_err(|e| error(format!("{e} {expected}")))?;
     for (joint, g) in &gains {
         if let Some(problem) = g.problem() {
             return Err(error(format!("joint `{joint}`: {problem}")));
@@ -198,9 +197,15 @@ fn poses_at(scene: &Scene, q: &[f64]) -> Vec<Pose> {
 
 /// `M_jj(q)` for every joint: what the joint moves (its body and all below it) about or along
 /// its axis, plus its armature.
+///
+/// Linear in the number of bodies: one pass from the leaves up sums, for every subtree, its
+/// mass `M`, first moment `Σ m c`, second moment `Σ m c cᵀ` and rotational inertia `Σ I`
+/// (world frame); the inertia of a subtree about an axis `a` through `o` then follows from
+/// these sums alone, `tr(P) − aᵀPa + aᵀ(ΣI)a` with `P = Σ m (c − o)(c − o)ᵀ`. Bodies come
+/// parents first (see [`poses_at`]).
 fn diagonal_inertias(scene: &Scene, q: &[f64]) -> Vec<f64> {
     let poses = poses_at(scene, q);
-    let bodies: Vec<(f64, DVec3, DMat3)> = scene
+    let mut subtree: Vec<Moments> = scene
         .bodies
         .iter()
         .zip(&poses)
@@ -208,38 +213,62 @@ fn diagonal_inertias(scene: &Scene, q: &[f64]) -> Vec<f64> {
             let i = &body.inertial;
             let r = DMat3::from_quat(pose.rotation * i.principal_axes);
             let tensor = r * DMat3::from_diagonal(i.principal_inertia_kg_m2) * r.transpose();
-            (i.mass_kg, pose.transform_point(i.com_m), tensor)
+            let com = pose.transform_point(i.com_m);
+            Moments {
+                mass: i.mass_kg,
+                first: com * i.mass_kg,
+                second: outer(com, com) * i.mass_kg,
+                rotational: tensor,
+            }
         })
         .collect();
-    let below = |joint_body: usize, b: usize| {
-        let mut at = Some(b);
-        while let Some(i) = at {
-            if i == joint_body {
-                return true;
-            }
-            at = scene.bodies[i].parent;
+    for b in (0..scene.bodies.len()).rev() {
+        if let Some(p) = scene.bodies[b].parent {
+            let child = subtree[b];
+            subtree[p].add(&child);
         }
-        false
-    };
+    }
     scene
         .scalar_joints()
         .map(|(jb, joint)| {
-            let axis = poses[jb].rotation * joint.axis();
-            let origin = poses[jb].position_m;
-            let moved: f64 = bodies
-                .iter()
-                .enumerate()
-                .filter(|&(b, _)| below(jb, b))
-                .map(|(_, &(mass, com, tensor))| match joint.kind() {
-                    JointKind::Revolute => {
-                        mass * axis.cross(com - origin).length_squared() + axis.dot(tensor * axis)
-                    }
-                    JointKind::Prismatic => mass,
-                })
-                .sum();
+            let s = &subtree[jb];
+            let moved = match joint.kind() {
+                JointKind::Revolute => {
+                    let axis = poses[jb].rotation * joint.axis();
+                    let o = poses[jb].position_m;
+                    // Σ m (c − o)(c − o)ᵀ from the sums about the world origin.
+                    let p = s.second - outer(o, s.first) - outer(s.first, o) + outer(o, o) * s.mass;
+                    let trace = p.x_axis.x + p.y_axis.y + p.z_axis.z;
+                    (trace - axis.dot(p * axis)) + axis.dot(s.rotational * axis)
+                }
+                JointKind::Prismatic => s.mass,
+            };
             moved + joint.armature()
         })
         .collect()
+}
+
+/// Mass moments of a set of bodies in the world frame (see [`diagonal_inertias`]).
+#[derive(Clone, Copy)]
+struct Moments {
+    mass: f64,
+    first: DVec3,
+    second: DMat3,
+    rotational: DMat3,
+}
+
+impl Moments {
+    fn add(&mut self, other: &Moments) {
+        self.mass += other.mass;
+        self.first += other.first;
+        self.second += other.second;
+        self.rotational += other.rotational;
+    }
+}
+
+/// `a bᵀ`.
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
 
 /// Sets the gains of every actuator of an imported scene: per joint from
@@ -525,3 +554,7 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+#[cfg(test)]
+#[path = "gains_tree_tests.rs"]
+mod tree_tests;
