@@ -75,6 +75,7 @@ pub mod overrides;
 pub mod scene;
 pub mod simulator;
 pub mod state;
+pub mod strict_json;
 pub mod trajectory;
 
 pub use error::{SceneError, SimError};

@@ -205,7 +205,8 @@ pub fn parse_config_text(text: &str, is_toml: bool, origin: &str) -> Result<serd
         }
         serde_json::to_value(table).map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
     } else {
-        serde_json::from_str(text).map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
+        inhand_core::strict_json::from_str(text)
+            .map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
     };
     if !value.is_object() {
         return Err(LearnError::Config(format!(
@@ -367,6 +368,24 @@ impl Config {
         }
         if self.rollout_steps == Some(0) {
             return bad("rollout_steps must be ≥ 1".into());
+        }
+        // A minibatch needs at least one row (an MLP) or one sequence (a GRU) of the rollout;
+        // more minibatches than that would silently be fewer.
+        let batch = [self.network, self.student_network]
+            .iter()
+            .map(|&k| match k {
+                NetworkKind::Mlp => self.rollout_steps_for(k).saturating_mul(self.num_envs),
+                NetworkKind::Gru => self.num_envs,
+            })
+            .max()
+            .unwrap_or(1);
+        if self.minibatches > batch {
+            return bad(format!(
+                "minibatches = {} is more than the {batch} rows (or sequences, for a GRU) of one rollout (num_envs = {} × rollout_steps = {})",
+                self.minibatches,
+                self.num_envs,
+                self.rollout_steps_for(self.network)
+            ));
         }
         self.student_vision
             .validate()
@@ -576,6 +595,22 @@ mod tests {
         let crossed = err(&["min_log_std=-1.0", "max_log_std=-2.0"]);
         assert!(crossed.contains("is above max_log_std"), "{crossed}");
         assert!(err(&["actor_lr=-1"]).contains("actor_lr"));
+        // 64 envs × 8 steps = 512 rows; a GRU's minibatches split 64 sequences.
+        let many = err(&["minibatches=1000000"]);
+        assert!(
+            many.contains("minibatches = 1000000 is more than the 512 rows"),
+            "{many}"
+        );
+        assert!(err(&["minibatches=513"]).contains("minibatches = 513"));
+        assert!(Config::default()
+            .with_overrides(&["minibatches=512"])
+            .is_ok());
+        let gru = [
+            "network=\"gru\"",
+            "student_network=\"gru\"",
+            "minibatches=65",
+        ];
+        assert!(err(&gru).contains("minibatches = 65"));
         let dir = std::env::temp_dir().join(format!("inhand-config-inf-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("c.toml");
@@ -586,6 +621,14 @@ mod tests {
         .unwrap();
         let text = Config::from_file(&path).unwrap_err().to_string();
         assert!(text.contains("`actor_lr` is not a finite number"), "{text}");
+        // A key given twice in a JSON file is an error naming it, at any depth.
+        let json = dir.join("c.json");
+        std::fs::write(&json, r#"{"epochs": 2, "epochs": 3}"#).unwrap();
+        let text = read_config_file(&json).unwrap_err().to_string();
+        assert!(text.contains("duplicate key `epochs`"), "{text}");
+        std::fs::write(&json, r#"{"task": {"rewards": {"a": 1, "a": 2}}}"#).unwrap();
+        let text = read_config_file(&json).unwrap_err().to_string();
+        assert!(text.contains("duplicate key `a`"), "{text}");
         std::fs::write(&path, "[task.rewards]\nsuccess_bonus = nan\n").unwrap();
         let text = read_config_file(&path).unwrap_err().to_string();
         assert!(text.contains("task.rewards.success_bonus"), "{text}");
