@@ -68,6 +68,19 @@ pub enum BackendError {
     },
 }
 
+/// Checks that `name` is a backend inhand knows ([`KNOWN_BACKENDS`]), compiled in or not: a
+/// task without physics ignores the backend but must not accept a misspelt one.
+pub fn check_known(name: &str) -> Result<(), BackendError> {
+    if KNOWN_BACKENDS.contains(&name) {
+        Ok(())
+    } else {
+        Err(BackendError::Unknown {
+            name: name.to_string(),
+            known: KNOWN_BACKENDS,
+        })
+    }
+}
+
 /// The factory of a backend by name.
 pub fn factory(name: &str) -> Result<SimulatorFactory, BackendError> {
     match name {

@@ -19,7 +19,8 @@ pub fn make_env(
 ) -> anyhow::Result<Box<dyn VecEnv>> {
     match task_config {
         None if task == "pendulum" => {
-            let _ = backend; // classic control: no physics engine
+            // Classic control: no physics engine, but a name that is no backend is an error.
+            inhand::backends::check_known(backend)?;
             Ok(Box::new(inhand_tasks::pendulum::PendulumVecEnv::new(
                 num_envs, seed,
             )?))
@@ -33,4 +34,25 @@ pub fn make_env(
             config.clone(),
         )?)),
     }
+}
+
+/// A checkpoint trained on one hand task (`up`, `lift`, …) used on another is an error: its
+/// observations mean other things there. `what` says how it is used (`evaluate it`, `start
+/// from it`). Checkpoints without a task kind (Pendulum, older ones) pass.
+pub fn check_same_task_kind(
+    ckpt: &std::path::Path,
+    saved_task_config: &serde_json::Value,
+    task: &str,
+    what: &str,
+) -> anyhow::Result<()> {
+    let saved_kind = saved_task_config.get("kind").and_then(|k| k.as_str());
+    if let (Some(saved_kind), Some(kind)) = (saved_kind, hand_task_kind(task)?) {
+        if saved_kind != kind.name() {
+            bail!(
+                "{} was trained on the `{saved_kind}` task; `--task {task}` is another task (its observations mean other things): {what} on a `{saved_kind}@…` task",
+                ckpt.display()
+            );
+        }
+    }
+    Ok(())
 }

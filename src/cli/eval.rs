@@ -16,7 +16,7 @@ use inhand_tasks::HandVecEnv;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::envs::{hand_task_kind, make_env, make_hand_env, Preset};
+use super::envs::{make_env, make_hand_env, Preset};
 use super::learn::{resolve_task_config, split_overrides};
 use inhand_tasks::goals::{GoalConfig, GoalDistribution};
 use inhand_tasks::TaskConfig;
@@ -239,6 +239,14 @@ impl EvalArgs {
                 );
             }
         }
+        let mut thresholds = self.success_threshold_rad.clone();
+        thresholds.sort_by(f64::total_cmp);
+        if let Some(w) = thresholds.windows(2).find(|w| w[0] == w[1]) {
+            bail!(
+                "--success-threshold-rad lists {} twice: it would evaluate (and write) the same threshold twice",
+                w[0]
+            );
+        }
         Ok(())
     }
 }
@@ -278,18 +286,7 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             }
             let task = args.task.clone().unwrap_or(meta.task.clone());
             let saved = meta.task_config.clone();
-            let saved_kind = saved
-                .get("kind")
-                .and_then(|k| k.as_str())
-                .map(str::to_string);
-            if let (Some(saved_kind), Some(kind)) = (saved_kind, hand_task_kind(&task)?) {
-                if saved_kind != kind.name() {
-                    bail!(
-                        "{} was trained on the `{saved_kind}` task; `--task {task}` is another task (its observations mean other things): evaluate it on a `{saved_kind}@…` task",
-                        path.display()
-                    );
-                }
-            }
+            super::envs::check_same_task_kind(&path, &saved, &task, "evaluate it")?;
             (
                 Policy::Checkpoint {
                     path,

@@ -89,6 +89,9 @@ fn run_identity(
     resumed: Option<&CheckpointMeta>,
 ) -> anyhow::Result<(String, String)> {
     let default_backend = inhand::backends::default_backend();
+    if let Some(name) = &args.backend {
+        inhand::backends::check_known(name)?;
+    }
     let Some(meta) = resumed else {
         return Ok((
             args.task
@@ -233,6 +236,22 @@ fn config_of(
         &task_overrides,
     )?;
     let mut overrides = learner_overrides;
+    for (flag, key, given) in [
+        ("--num-envs", "num_envs", args.num_envs.is_some()),
+        (
+            "--total-steps",
+            "total_env_steps",
+            args.total_steps.is_some(),
+        ),
+        ("--seed", "seed", args.seed.is_some()),
+    ] {
+        let set_too = overrides
+            .iter()
+            .any(|item| item.split_once('=').is_some_and(|(k, _)| k.trim() == key));
+        if given && set_too {
+            anyhow::bail!("both {flag} and --set {key}=… set `{key}`: give one of them");
+        }
+    }
     if let Some(n) = args.num_envs {
         overrides.push(format!("num_envs={n}"));
     }
@@ -243,6 +262,9 @@ fn config_of(
         overrides.push(format!("seed={s}"));
     }
     cfg = cfg.with_overrides(&overrides)?;
+    if let Some(meta) = resumed {
+        check_resume_keeps_the_network(&meta.config, &cfg)?;
+    }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     if cfg.threads > 4 * cores {
         anyhow::bail!(
@@ -265,6 +287,36 @@ fn config_of(
             .build_global();
     }
     Ok((cfg, task_config))
+}
+
+/// Settings that shape a run's networks and inputs: a resumed run keeps its checkpoint's.
+const NETWORK_KEYS: [&str; 10] = [
+    "network",
+    "hidden",
+    "gru_hidden",
+    "post_gru",
+    "prev_action_input",
+    "observation_space",
+    "student_space",
+    "student_network",
+    "student_state_dependent_std",
+    "student_vision",
+];
+
+/// A `--set` on `--resume` that would change what the checkpoint's networks read or are is
+/// an error naming the key (it would fail to load, or load into another input layout).
+fn check_resume_keeps_the_network(saved: &Config, cfg: &Config) -> anyhow::Result<()> {
+    let (old, new) = (serde_json::to_value(saved)?, serde_json::to_value(cfg)?);
+    for key in NETWORK_KEYS {
+        if old.get(key) != new.get(key) {
+            anyhow::bail!(
+                "--resume: the run's checkpoint has {key} = {}; --set {key}={} would change its network: drop it, or start a new run (another --out, --init-from for the weights)",
+                old.get(key).unwrap_or(&serde_json::Value::Null),
+                new.get(key).unwrap_or(&serde_json::Value::Null)
+            );
+        }
+    }
+    Ok(())
 }
 
 fn task_config_json(task_config: &Option<TaskConfig>) -> anyhow::Result<serde_json::Value> {
@@ -440,6 +492,13 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     if let Some(init) = &args.init_from {
         let ckpt = checkpoint::resolve(init)
             .with_context(|| format!("--init-from: no checkpoint under {}", init.display()))?;
+        let source = read_meta(&ckpt)?;
+        super::envs::check_same_task_kind(
+            &ckpt,
+            &source.task_config,
+            &target.task,
+            "start from it (--init-from)",
+        )?;
         let meta = init_weights(&ckpt, &mut ppo.agent)
             .with_context(|| format!("--init-from {}", ckpt.display()))?;
         ppo.optim.sync_from_vars()?;

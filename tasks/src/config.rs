@@ -209,6 +209,9 @@ pub struct PointsConfig {
     pub cloud: CloudConfig,
 }
 
+/// Smallest width and height of the `points` space's camera images, pixels.
+pub const MIN_POINTS_IMAGE_PX: u32 = 24;
+
 impl Default for PointsConfig {
     fn default() -> Self {
         let camera = CameraConfig::default();
@@ -232,10 +235,20 @@ impl PointsConfig {
         }
     }
 
-    /// Checks the image size, the field of view and the cloud settings.
+    /// Checks the image size (at least [`MIN_POINTS_IMAGE_PX`] on each side), the field of
+    /// view and the cloud settings.
     pub fn validate(&self) -> Result<(), TaskError> {
         let invalid =
             |field: &'static str, reason: String| TaskError::InvalidConfig { field, reason };
+        if self.width_px.min(self.height_px) < MIN_POINTS_IMAGE_PX {
+            return Err(invalid(
+                "points",
+                format!(
+                    "width_px × height_px = {} × {} is too small to see the object (at least {MIN_POINTS_IMAGE_PX} pixels on each side; the paper's cameras are 320 × 240)",
+                    self.width_px, self.height_px
+                ),
+            ));
+        }
         inhand_core::geometry::camera::Camera::new(self.camera_template())
             .map_err(|e| invalid("points (camera)", e.to_string()))?;
         self.cloud

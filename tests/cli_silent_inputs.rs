@@ -1,0 +1,175 @@
+//! Inputs that used to be accepted without a word (issue 39) are errors that name the key, the
+//! flag or the file. Pendulum and shipped policies keep each call to seconds.
+
+mod cli_support;
+
+use std::path::{Path, PathBuf};
+
+use cli_support::{fails, ok, scratch};
+
+const TRAIN: [&str; 5] = [
+    "train",
+    "--task",
+    "pendulum",
+    "--quiet",
+    "--final-eval-episodes=0",
+];
+
+fn train_fails(dir: &Path, extra: &[&str]) -> String {
+    fails(dir, &[&TRAIN[..], extra].concat())
+}
+
+fn policy(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("policies")
+        .join(name)
+}
+
+#[test]
+fn a_set_key_that_a_flag_also_sets_is_an_error_not_ignored() {
+    let dir = scratch("silent-set-flag");
+    let err = train_fails(&dir, &["--num-envs", "8", "--set", "num_envs=banana"]);
+    assert!(err.contains("both --num-envs and --set num_envs"), "{err}");
+    let err = train_fails(
+        &dir,
+        &["--total-steps", "512", "--set", "total_env_steps=0"],
+    );
+    assert!(
+        err.contains("both --total-steps and --set total_env_steps"),
+        "{err}"
+    );
+    let err = train_fails(&dir, &["--seed", "1", "--set", " seed = 2"]);
+    assert!(err.contains("both --seed and --set seed"), "{err}");
+}
+
+#[test]
+fn an_unknown_backend_is_an_error_even_without_physics() {
+    let dir = scratch("silent-physx");
+    let err = train_fails(&dir, &["--backend", "physx", "--total-steps", "512"]);
+    assert!(err.contains("unknown backend `physx`"), "{err}");
+}
+
+#[test]
+fn resume_keeps_the_network_of_its_checkpoint() {
+    let dir = scratch("silent-resume-prev");
+    ok(
+        &dir,
+        &[
+            &TRAIN[..],
+            &["--num-envs", "8", "--total-steps", "512", "--out", "run"],
+        ]
+        .concat(),
+    );
+    let err = train_fails(
+        &dir,
+        &[
+            "--out",
+            "run",
+            "--resume",
+            "--total-steps",
+            "1024",
+            "--set",
+            "prev_action_input=false",
+        ],
+    );
+    assert!(
+        err.contains("prev_action_input = true") && err.contains("would change its network"),
+        "{err}"
+    );
+    let err = train_fails(
+        &dir,
+        &[
+            "--out",
+            "run",
+            "--resume",
+            "--total-steps",
+            "1024",
+            "--set",
+            "hidden=[8]",
+        ],
+    );
+    assert!(err.contains("hidden"), "{err}");
+}
+
+#[test]
+fn init_from_a_policy_of_another_task_is_refused_as_eval_refuses_it() {
+    let dir = scratch("silent-init-from");
+    let up = policy("up-cube");
+    let up = up.to_str().unwrap();
+    let err = fails(
+        &dir,
+        &[
+            "train",
+            "--task",
+            "lift@cube",
+            "--init-from",
+            up,
+            "--num-envs",
+            "8",
+            "--total-steps",
+            "128",
+            "--quiet",
+            "--final-eval-episodes=0",
+            "--out",
+            "run",
+        ],
+    );
+    assert!(
+        err.contains("was trained on the `up` task") && err.contains("--task lift@cube"),
+        "{err}"
+    );
+    let err = fails(
+        &dir,
+        &[
+            "eval",
+            up,
+            "--task",
+            "lift@cube",
+            "--episodes-per-object",
+            "1",
+        ],
+    );
+    assert!(err.contains("was trained on the `up` task"), "{err}");
+}
+
+#[test]
+fn a_threshold_listed_twice_is_an_error() {
+    let dir = scratch("silent-thresholds");
+    let up = policy("up-cube");
+    let err = fails(
+        &dir,
+        &[
+            "eval",
+            up.to_str().unwrap(),
+            "--success-threshold-rad",
+            "0.1,0.4,0.1",
+        ],
+    );
+    assert!(err.contains("lists 0.1 twice"), "{err}");
+}
+
+#[test]
+fn tiny_vision_cameras_are_refused() {
+    let dir = scratch("silent-tiny-camera");
+    let err = fails(
+        &dir,
+        &[
+            "train",
+            "--task",
+            "up@cube",
+            "--set",
+            "task.points.width_px=2",
+            "--set",
+            "task.points.height_px=2",
+            "--num-envs",
+            "8",
+            "--total-steps",
+            "128",
+            "--final-eval-episodes=0",
+            "--out",
+            "run",
+            "--quiet",
+        ],
+    );
+    assert!(err.contains("2 × 2 is too small"), "{err}");
+}
