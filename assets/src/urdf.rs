@@ -131,6 +131,10 @@ pub enum UrdfError {
         /// Directories searched.
         searched: Vec<PathBuf>,
     },
+    /// The `<robot>` element has no name (or an empty one): the scene, its exports and the
+    /// cache are named after it.
+    #[error("the <robot> element has no name; URDF requires <robot name=\"…\">")]
+    UnnamedRobot,
     /// Two links share a name.
     #[error("two links are named `{link}`; link names must be unique")]
     DuplicateLink {
@@ -371,7 +375,10 @@ pub fn scene_from_urdf_file(
     if options.mesh_root.is_none() {
         options.mesh_root = path.parent().map(Path::to_path_buf);
     }
-    scene_from_urdf(&text, &options, mesh_loader)
+    scene_from_urdf(&text, &options, mesh_loader).map_err(|e| match e {
+        UrdfError::UnnamedRobot => UrdfError::Parse(format!("{}: {e}", path.display())),
+        e => e,
+    })
 }
 
 /// URDF `rpy` (fixed-axis roll about x, pitch about y, yaw about z) as a quaternion.
@@ -404,6 +411,9 @@ pub fn scene_from_urdf(
         )));
     }
     let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse(e.to_string()))?;
+    if robot.name.trim().is_empty() {
+        return Err(UrdfError::UnnamedRobot);
+    }
     let mut link_index: HashMap<&str, usize> = HashMap::with_capacity(robot.links.len());
     for (i, l) in robot.links.iter().enumerate() {
         if link_index.insert(l.name.as_str(), i).is_some() {

@@ -4,11 +4,15 @@ use std::collections::HashMap;
 
 use super::UrdfError;
 
+/// A joint limit at least this large in magnitude means "unlimited" (rad or m).
+pub const UNLIMITED_LIMIT: f64 = 1e10;
+
 /// The position range of a revolute (rad) or prismatic (m) joint; `None` for continuous
 /// joints and the other types.
 ///
 /// urdf-rs reads a missing `<limit>` as all zeros (URDF 1.0/1.1) or as ±infinity (URDF 1.2);
-/// both are errors here, as are `lower >= upper` and NaN.
+/// both are errors here, as are `lower >= upper` and NaN. A limit of magnitude
+/// [`UNLIMITED_LIMIT`] or more reads as unlimited (`None`), with a warning.
 pub(super) fn limits_of(j: &urdf_rs::Joint) -> Result<Option<[f64; 2]>, UrdfError> {
     let kind = match j.joint_type {
         urdf_rs::JointType::Revolute => "revolute",
@@ -18,6 +22,14 @@ pub(super) fn limits_of(j: &urdf_rs::Joint) -> Result<Option<[f64; 2]>, UrdfErro
     let l = &j.limit;
     let (lo, hi) = (l.lower, l.upper);
     let missing = lo == 0.0 && hi == 0.0 && l.effort == 0.0 && l.velocity == 0.0;
+    if lo.is_finite() && hi.is_finite() && lo.abs().max(hi.abs()) >= UNLIMITED_LIMIT {
+        // The URDF ecosystem's way to write "no limit" (±1e16, ±1e30 from exporters).
+        log::warn!(
+            "joint `{}` ({kind}): limit lower = {lo}, upper = {hi} is read as unlimited (|limit| ≥ {UNLIMITED_LIMIT:e})",
+            j.name
+        );
+        return Ok(None);
+    }
     let problem = if missing {
         "no `<limit>` element (or an all-zero one)".to_string()
     } else if !(lo.is_finite() && hi.is_finite()) {

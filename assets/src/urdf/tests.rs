@@ -156,6 +156,57 @@ fn bad_revolute_limits_are_errors_naming_the_joint() {
 }
 
 #[test]
+fn huge_limits_read_as_unlimited_and_export_without_them() {
+    for (kind, inner) in [
+        (
+            "revolute",
+            r#"<limit lower="-1e30" upper="1e30" effort="1" velocity="1"/>"#,
+        ),
+        (
+            "prismatic",
+            r#"<limit lower="-1e16" upper="1e16" effort="1" velocity="1"/>"#,
+        ),
+    ] {
+        let scene = import(&one_joint(kind, inner)).unwrap();
+        let (_, j) = scene.scalar_joints().next().unwrap();
+        assert_eq!(j.range(), None, "{kind}");
+        let urdf = crate::urdf::scene_to_urdf(&scene).unwrap().urdf;
+        assert!(!urdf.contains("e30") && !urdf.contains("e16"), "{urdf}");
+    }
+    // Large but physical limits stay.
+    let inner = r#"<limit lower="-1e3" upper="1e3" effort="1" velocity="1"/>"#;
+    let scene = import(&one_joint("prismatic", inner)).unwrap();
+    assert_eq!(
+        scene.scalar_joints().next().unwrap().1.range(),
+        Some([-1e3, 1e3])
+    );
+}
+
+#[test]
+fn a_robot_without_a_name_is_an_error() {
+    for head in [r#"<robot name="">"#, "<robot>"] {
+        let text = one_joint("continuous", "").replace(r#"<robot name="r">"#, head);
+        assert!(
+            matches!(import(&text), Err(UrdfError::UnnamedRobot)),
+            "{head}"
+        );
+    }
+    let dir = std::env::temp_dir().join(format!("inhand-unnamed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("robot.urdf");
+    std::fs::write(
+        &path,
+        one_joint("continuous", "").replace(r#" name="r""#, ""),
+    )
+    .unwrap();
+    let e = crate::urdf::scene_from_urdf_file(&path, &UrdfImportOptions::default(), None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("robot.urdf") && e.contains("no name"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn negative_or_nan_effort_damping_friction_are_errors() {
     let limit =
         |effort: &str| format!(r#"<limit lower="-1" upper="1" effort="{effort}" velocity="1"/>"#);
