@@ -173,3 +173,28 @@ fn tiny_vision_cameras_are_refused() {
     );
     assert!(err.contains("2 × 2 is too small"), "{err}");
 }
+
+/// A bank file of one state for `cube` on `joints`, with `quat` as its orientation.
+fn bank_text(joints: &[&str], quat: &str) -> String {
+    let q = vec!["0"; joints.len()].join(", ");
+    let names: Vec<String> = joints.iter().map(|j| format!("\"{j}\"")).collect();
+    format!(
+        r#"{{"format": "inhand-state-bank", "version": 1, "joint_names": [{}], "objects": {{"cube": [{{"joint_positions_rad": [{q}], "object_position_m": [0, 0, -0.05], "object_orientation_wxyz": {quat}}}]}}}}"#,
+        names.join(", ")
+    )
+}
+
+#[test]
+fn bank_show_checks_the_bank_against_the_hand() {
+    let dir = scratch("silent-bank");
+    std::fs::write(dir.join("a.json"), bank_text(&["J0", "J1"], "[1, 0, 0, 0]")).unwrap();
+    let err = fails(&dir, &["bank", "show", "a.json"]);
+    assert!(
+        err.contains("a.json does not fit the Shadow hand")
+            && err.contains("differ from the scene's"),
+        "{err}"
+    );
+    std::fs::write(dir.join("b.json"), bank_text(&["J0"], "[0.5, 0, 0, 0]")).unwrap();
+    let err = fails(&dir, &["bank", "show", "b.json"]);
+    assert!(err.contains("has norm 0.5, not 1"), "{err}");
+}

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use anyhow::Context;
 use clap::{Args, Subcommand, ValueEnum};
 use inhand::assets::objects::SetKind;
 use inhand::assets::scenes::ObjectSpec;
@@ -123,10 +124,20 @@ pub fn bank(args: BankArgs) -> anyhow::Result<()> {
         BankCommand::Harvest(a) => super::harvest::harvest(a),
         BankCommand::Show { path } => {
             let bank = StateBank::load(&path)?;
+            // Banks reset the palm-down Shadow hand: its joints, ranges and actuators.
+            let hand = inhand::assets::shadow_hand_scene(&inhand::assets::HandOptions {
+                mount: inhand::assets::HandMount::PalmDown,
+                ..Default::default()
+            });
+            bank.check_scene(&inhand::core::layout::ModelLayout::new(&hand))
+                .with_context(|| format!("{} does not fit the Shadow hand", path.display()))?;
             for (object, n) in bank.objects() {
                 println!("{object}: {n}");
             }
-            println!("total: {}", bank.total_states());
+            println!(
+                "total: {} (checked against the Shadow hand)",
+                bank.total_states()
+            );
             Ok(())
         }
     }

@@ -45,6 +45,10 @@ pub const BANK_VERSION: u32 = 1;
 pub const JOINT_RANGE_MARGIN_RAD: f64 = 0.05;
 /// Farthest a stored object may be from the hand base, m (the hand is about 0.45 m long).
 pub const MAX_OBJECT_DISTANCE_M: f64 = 0.5;
+/// How far the norm of a stored orientation may be from 1 (JSON keeps 17 digits).
+pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
+/// Largest magnitude of a stored joint position or actuator target, rad.
+pub const MAX_JOINT_POSITION_RAD: f64 = 10.0;
 /// States kept per object by default (paper: about 250).
 pub const DEFAULT_STATES_PER_OBJECT: usize = 250;
 
@@ -186,6 +190,30 @@ impl StateBank {
             return Err(TaskError::BankMismatch {
                 object: object.to_string(),
                 reason: "non-finite or degenerate state".into(),
+            });
+        }
+        let norm = DQuat::from_array(state.object_orientation_wxyz).length();
+        if (norm - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+            return Err(TaskError::BankMismatch {
+                object: object.to_string(),
+                reason: format!(
+                    "object_orientation_wxyz {:?} has norm {norm}, not 1 (a rotation is a unit quaternion)",
+                    state.object_orientation_wxyz
+                ),
+            });
+        }
+        if let Some((i, q)) = state
+            .joint_positions_rad
+            .iter()
+            .chain(state.actuator_targets_rad.iter().flatten())
+            .enumerate()
+            .find(|(_, q)| q.abs() > MAX_JOINT_POSITION_RAD)
+        {
+            return Err(TaskError::BankMismatch {
+                object: object.to_string(),
+                reason: format!(
+                    "joint value {i} is {q} rad (a hand joint stays within ±{MAX_JOINT_POSITION_RAD} rad)"
+                ),
             });
         }
         let distance_m = DVec3::from_array(state.object_position_m).length();
@@ -463,13 +491,24 @@ mod tests {
         assert!(bank.check_hand(&names()[..2], &ranges, 2).is_err());
         let mut far = bank.clone();
         let mut s = state(0.1);
-        s.joint_positions_rad[1] = 1000.0;
+        s.joint_positions_rad[1] = 5.0;
         far.push("mug", s).unwrap();
         let err = check(&far).unwrap_err().to_string();
-        assert!(
-            err.contains("`J1` at 1000 rad is outside its range"),
-            "{err}"
-        );
+        assert!(err.contains("`J1` at 5 rad is outside its range"), "{err}");
+        // Absurd joint values and targets, and non-unit orientations, never enter a bank.
+        let mut s = state(0.1);
+        s.joint_positions_rad[1] = 1000.0;
+        let err = bank.push("mug", s).unwrap_err().to_string();
+        assert!(err.contains("joint value 1 is 1000 rad"), "{err}");
+        let err = bank
+            .push("mug", state(0.1).with_targets(vec![0.0, -50.0]))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("joint value 4 is -50 rad"), "{err}");
+        let mut s = state(0.1);
+        s.object_orientation_wxyz = [2.0, 0.0, 0.0, 0.0];
+        let err = bank.push("mug", s).unwrap_err().to_string();
+        assert!(err.contains("has norm 2, not 1"), "{err}");
         let mut wrong_targets = bank.clone();
         wrong_targets
             .push("mug", state(0.2).with_targets(vec![0.0; 5]))
