@@ -102,7 +102,7 @@ pub struct CheckpointMeta {
     pub vision: Option<SparseImpalaConfig>,
     /// SHA-256 (lowercase hex) of every weight file of the checkpoint, by file name
     /// (`model.safetensors`, `optimizer.safetensors`), filled in by [`save`] and checked before
-    /// a file is loaded. Empty in checkpoints older than the field: those load with a warning.
+    /// a file is loaded. A checkpoint without them does not load.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub checksums: BTreeMap<String, String>,
 }
@@ -142,22 +142,19 @@ fn file_checksum(path: &Path) -> Result<String> {
     Ok(sha256_hex(&bytes))
 }
 
-/// Checks a weight file against the checksum `config.json` records for it. Checkpoints
-/// without checksums (older than the field) are loaded unverified, with a warning.
+/// Checks a weight file against the checksum `config.json` records for it. A checkpoint
+/// without checksums is an error: the file cannot be verified.
 pub fn verify_file(checkpoint: &Path, meta: &CheckpointMeta, file: &str) -> Result<()> {
     let path = checkpoint.join(file);
     let Some(expected) = meta.checksums.get(file) else {
-        if meta.checksums.is_empty() {
-            log::warn!(
-                "checkpoint {} records no checksums (saved by an older version): {file} is loaded unverified",
-                checkpoint.display()
-            );
-            return Ok(());
-        }
-        return Err(LearnError::Checkpoint {
-            path,
-            reason: format!("{META} records checksums but none for {file}"),
-        });
+        let reason = if meta.checksums.is_empty() {
+            format!(
+                "{META} records no `checksums`, so {file} cannot be verified (every checkpoint since the field was added has them; a removed field is refused, not trusted)"
+            )
+        } else {
+            format!("{META} records checksums but none for {file}")
+        };
+        return Err(LearnError::Checkpoint { path, reason });
     };
     let actual = file_checksum(&path)?;
     if !actual.eq_ignore_ascii_case(expected) {

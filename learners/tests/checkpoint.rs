@@ -137,7 +137,7 @@ fn flip_byte(path: &std::path::Path, at_fraction: f64) {
 }
 
 #[test]
-fn corrupt_weights_are_refused_naming_the_file_and_old_checkpoints_still_load() {
+fn corrupt_weights_and_missing_checksums_are_refused_naming_the_file() {
     use inhand_learners::LearnError;
     let dir = std::env::temp_dir().join(format!("inhand-ckpt-sum-{}", std::process::id()));
     let (ckpt, env) = small_checkpoint(&dir);
@@ -184,13 +184,21 @@ fn corrupt_weights_are_refused_naming_the_file_and_old_checkpoints_still_load() 
     std::fs::write(ckpt.join("optimizer.safetensors"), &optim).unwrap();
     load_optimizer(&ckpt, &mut ppo.optim, meta.optimizer_steps).unwrap();
 
-    // A checkpoint from before checksums (no `checksums` key) loads, with a warning.
+    let (again, _) = load_agent(&ckpt, env.spec(), &Device::Cpu).unwrap();
+    assert_eq!(again.net.spec, agent.net.spec);
+
+    // Removing the `checksums` field does not switch verification off: refused.
     let mut json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(ckpt.join("config.json")).unwrap()).unwrap();
     json.as_object_mut().unwrap().remove("checksums");
     std::fs::write(ckpt.join("config.json"), serde_json::to_vec(&json).unwrap()).unwrap();
-    let (old, _) = load_agent(&ckpt, env.spec(), &Device::Cpu).unwrap();
-    assert_eq!(old.net.spec, agent.net.spec);
+    match load_agent(&ckpt, env.spec(), &Device::Cpu).map(|_| ()).unwrap_err() {
+        LearnError::Checkpoint { path, reason } => {
+            assert!(path.ends_with("model.safetensors"), "{}", path.display());
+            assert!(reason.contains("records no `checksums`"), "{reason}");
+        }
+        other => panic!("{other}"),
+    }
 
     // A damaged `config.json` asking for a huge network is refused before it is built.
     json["net"]["hidden"] = serde_json::json!([16384, 16384]);
