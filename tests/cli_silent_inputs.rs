@@ -198,3 +198,16 @@ fn bank_show_checks_the_bank_against_the_hand() {
     let err = fails(&dir, &["bank", "show", "b.json"]);
     assert!(err.contains("has norm 0.5, not 1"), "{err}");
 }
+
+#[test]
+fn zero_columns_is_an_error_not_one() {
+    let dir = scratch("silent-columns");
+    let out = cli_support::inhand(
+        &dir,
+        &["objects", "show", "--columns", "0", "--out", "x.png"],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("--columns") && err.contains("0"), "{err}");
+    assert!(!dir.join("x.png").exists());
+}

@@ -138,8 +138,8 @@ pub enum ObjectsCommand {
         /// Most shapes drawn.
         #[arg(long, default_value_t = 48)]
         max_shapes: usize,
-        /// Pictures per row.
-        #[arg(long, default_value_t = 8)]
+        /// Pictures per row (at least 1).
+        #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..))]
         columns: u32,
         /// Picture size, pixels: 32 to 2048. The whole sheet may be at most 16384 pixels wide
         /// or high and 100 Mpx in all (checked before the set is built).
