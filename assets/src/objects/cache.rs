@@ -1,9 +1,12 @@
 //! A content-addressed on-disk cache with atomic writes and checksummed entries, plus the small
 //! binary encoding of meshes and hulls stored in it.
 //!
-//! Entry layout: magic `INHCACH1`, payload length (u64 LE), payload, SHA-256 of the payload.
-//! A truncated, altered or foreign file fails the check and is treated as a miss (and then
-//! overwritten), never trusted.
+//! Entry layout: magic `INHCACH2`, namespace length (u32 LE), namespace, the 32-byte key,
+//! payload length (u64 LE), payload, then the SHA-256 of everything before it. The key and
+//! namespace are inside the checksummed bytes, so an entry is bound to its key: a truncated,
+//! altered or foreign file, or another key's entry swapped in (or one forged from it), fails
+//! the check and is treated as a miss (logged, counted by [`DiskCache::rejected`], then
+//! rebuilt and overwritten), never trusted.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -13,12 +16,13 @@ use inhand_core::geometry::TriMesh;
 use inhand_core::scene::ConvexMesh;
 use sha2::{Digest, Sha256};
 
-const MAGIC: &[u8; 8] = b"INHCACH1";
+const MAGIC: &[u8; 8] = b"INHCACH2";
 
 /// A cache directory; entries live in `<dir>/<namespace>/<hex key>.bin`.
 #[derive(Clone, Debug)]
 pub struct DiskCache {
     dir: PathBuf,
+    rejected: std::sync::Arc<AtomicU64>,
 }
 
 /// Hex form of a 32-byte key.
@@ -31,7 +35,16 @@ impl DiskCache {
     pub fn new(dir: impl Into<PathBuf>) -> std::io::Result<Self> {
         let dir = dir.into();
         std::fs::create_dir_all(&dir)?;
-        Ok(Self { dir })
+        Ok(Self {
+            dir,
+            rejected: Default::default(),
+        })
+    }
+
+    /// Entries this cache (and its clones) found corrupt or bound to another key and
+    /// treated as misses.
+    pub fn rejected(&self) -> u64 {
+        self.rejected.load(Ordering::Relaxed)
     }
 
     /// The cache's root directory.
@@ -44,51 +57,72 @@ impl DiskCache {
         self.dir.join(namespace).join(format!("{}.bin", hex(key)))
     }
 
-    /// The payload stored under `key`, or `None` when absent or corrupt.
+    /// The payload stored under `key`, or `None` when absent, corrupt or another key's.
     pub fn get(&self, namespace: &str, key: &[u8; 32]) -> Option<Vec<u8>> {
         let path = self.entry_path(namespace, key);
         let bytes = std::fs::read(&path).ok()?;
-        let payload = unwrap_entry(&bytes);
-        if payload.is_none() {
-            log::warn!("cache entry {} is corrupt; recomputing", path.display());
+        match unwrap_entry(&bytes, namespace, key) {
+            Ok(payload) => Some(payload.to_vec()),
+            Err(why) => {
+                self.rejected.fetch_add(1, Ordering::Relaxed);
+                log::warn!("cache entry {} {why}; rebuilding it", path.display());
+                None
+            }
         }
-        payload.map(<[u8]>::to_vec)
     }
 
-    /// Stores `payload` atomically (unique temporary file, then rename).
+    /// Stores `payload` atomically (unique temporary file, fsync, then rename).
     pub fn put(&self, namespace: &str, key: &[u8; 32], payload: &[u8]) -> std::io::Result<()> {
-        static COUNTER: AtomicU64 = AtomicU64::new(0);
         let path = self.entry_path(namespace, key);
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent)?;
         }
-        let tmp = path.with_extension(format!(
-            "tmp.{}.{}",
-            std::process::id(),
-            COUNTER.fetch_add(1, Ordering::Relaxed)
-        ));
-        let mut bytes = Vec::with_capacity(payload.len() + 48);
-        bytes.extend_from_slice(MAGIC);
-        bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        let mut bytes = header(namespace, key, payload.len());
         bytes.extend_from_slice(payload);
-        bytes.extend_from_slice(&Sha256::digest(payload));
-        std::fs::write(&tmp, &bytes)?;
-        std::fs::rename(&tmp, &path).inspect_err(|_| {
-            let _ = std::fs::remove_file(&tmp);
-        })
+        let sum = Sha256::digest(&bytes);
+        bytes.extend_from_slice(&sum);
+        inhand_core::atomic_file::write(&path, &bytes)
     }
 }
 
-fn unwrap_entry(bytes: &[u8]) -> Option<&[u8]> {
-    if bytes.len() < 48 || &bytes[..8] != MAGIC {
-        return None;
+/// Everything of an entry before its payload.
+fn header(namespace: &str, key: &[u8; 32], payload_len: usize) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(payload_len + namespace.len() + 84);
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&(namespace.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(namespace.as_bytes());
+    bytes.extend_from_slice(key);
+    bytes.extend_from_slice(&(payload_len as u64).to_le_bytes());
+    bytes
+}
+
+/// The payload of an entry written by [`DiskCache::put`] for exactly this namespace and key.
+fn unwrap_entry<'a>(
+    bytes: &'a [u8],
+    namespace: &str,
+    key: &[u8; 32],
+) -> Result<&'a [u8], &'static str> {
+    const CORRUPT: &str = "is corrupt (truncated, altered or of another format)";
+    // Magic, namespace length and namespace, key.
+    let len_at = 12 + namespace.len() + 32;
+    if bytes.len() < len_at + 8 + 32 || &bytes[..8] != MAGIC {
+        return Err(CORRUPT);
     }
-    let len = u64::from_le_bytes(bytes[8..16].try_into().ok()?) as usize;
-    if bytes.len() != 16usize.checked_add(len)?.checked_add(32)? {
-        return None;
+    let len = u64::from_le_bytes(bytes[len_at..len_at + 8].try_into().map_err(|_| CORRUPT)?);
+    let end = usize::try_from(len)
+        .ok()
+        .and_then(|l| (len_at + 8).checked_add(l))
+        .ok_or(CORRUPT)?;
+    if bytes.len() != end + 32 {
+        return Err(CORRUPT);
     }
-    let payload = &bytes[16..16 + len];
-    (Sha256::digest(payload).as_slice() == &bytes[16 + len..]).then_some(payload)
+    if Sha256::digest(&bytes[..end]).as_slice() != &bytes[end..] {
+        return Err(CORRUPT);
+    }
+    if bytes[..len_at + 8] != header(namespace, key, end - len_at - 8)[..] {
+        return Err("holds the entry of another key (swapped or forged)");
+    }
+    Ok(&bytes[len_at + 8..end])
 }
 
 /// Little-endian writer for cache payloads.
@@ -228,6 +262,39 @@ mod tests {
         assert!(cache.get("t", &key).is_none());
         std::fs::write(&path, b"short").unwrap();
         assert!(cache.get("t", &key).is_none());
+        assert_eq!(cache.rejected(), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_entry_is_bound_to_its_key_and_namespace() {
+        let dir = std::env::temp_dir().join(format!("inhand-cache-bind-{}", std::process::id()));
+        let cache = DiskCache::new(&dir).unwrap();
+        let (a, b) = ([1u8; 32], [2u8; 32]);
+        cache.put("t", &a, b"object a").unwrap();
+        cache.put("t", &b, b"object b").unwrap();
+        // Swapped: b's file under a's name, checksum intact.
+        std::fs::copy(cache.entry_path("t", &b), cache.entry_path("t", &a)).unwrap();
+        assert!(cache.get("t", &a).is_none());
+        assert_eq!(cache.rejected(), 1);
+        // Forged: a's key in the name, b's key inside, a valid checksum over the new payload.
+        let mut forged = header("t", &b, 6);
+        forged.extend_from_slice(b"forged");
+        let sum = Sha256::digest(&forged);
+        forged.extend_from_slice(&sum);
+        std::fs::write(cache.entry_path("t", &a), &forged).unwrap();
+        assert!(cache.get("t", &a).is_none());
+        // Another namespace's entry of the same key.
+        cache.put("u", &b, b"u").unwrap();
+        std::fs::copy(cache.entry_path("u", &b), cache.entry_path("t", &b)).unwrap();
+        assert!(cache.get("t", &b).is_none());
+        assert_eq!(cache.rejected(), 3);
+        // Rebuilt: a fresh put is read back.
+        cache.put("t", &a, b"object a").unwrap();
+        assert_eq!(cache.get("t", &a).as_deref(), Some(&b"object a"[..]));
+        assert_eq!(cache.get("u", &b).as_deref(), Some(&b"u"[..]));
+        let left: Vec<_> = std::fs::read_dir(dir.join("t")).unwrap().collect();
+        assert_eq!(left.len(), 2, "no temporary file is left");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
