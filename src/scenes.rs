@@ -192,7 +192,8 @@ pub fn export_scene(scene: &Scene, format: ExportFormat) -> anyhow::Result<Scene
 }
 
 impl SceneExport {
-    /// Writes the main file to `path` and the side files beside it (directories created).
+    /// Writes the main file to `path` and the side files beside it (directories created),
+    /// each atomically: on error the previous main file is untouched.
     pub fn write(&self, path: &Path) -> anyhow::Result<()> {
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         for (relative, contents) in &self.side_files {
@@ -201,10 +202,11 @@ impl SceneExport {
                 std::fs::create_dir_all(parent)
                     .with_context(|| format!("creating {}", parent.display()))?;
             }
-            std::fs::write(&file, contents)
+            inhand_core::atomic_file::write(&file, contents.as_bytes())
                 .with_context(|| format!("writing {}", file.display()))?;
         }
-        std::fs::write(path, &self.text).with_context(|| format!("writing {}", path.display()))
+        inhand_core::atomic_file::write(path, self.text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))
     }
 }
 

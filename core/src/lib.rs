@@ -62,6 +62,7 @@
 
 #![warn(missing_docs)]
 
+pub mod atomic_file;
 #[cfg(feature = "conformance")]
 pub mod conformance;
 pub mod env;

@@ -121,7 +121,7 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 
 /// Writes tensors as safetensors and returns the SHA-256 of the bytes written; a failure
 /// (full disk, missing folder) names the file. The bytes are serialized in memory and written
-/// with one `std::fs::write`, so the error is the file's own I/O error.
+/// atomically ([`inhand_core::atomic_file`]), so the error is the file's own I/O error.
 pub fn save_tensors(
     path: &Path,
     tensors: &std::collections::HashMap<String, candle_core::Tensor>,
@@ -132,7 +132,7 @@ pub fn save_tensors(
             reason: format!("cannot serialize: {e}"),
         }
     })?;
-    std::fs::write(path, &bytes).map_err(|e| LearnError::io(path, e))?;
+    inhand_core::atomic_file::write(path, &bytes).map_err(|e| LearnError::io(path, e))?;
     Ok(sha256_hex(&bytes))
 }
 
@@ -258,7 +258,8 @@ pub fn save_vars(
     meta.checksums.insert(OPTIM.to_string(), optim_sum);
     let json =
         serde_json::to_string_pretty(&meta).map_err(|e| LearnError::Config(e.to_string()))?;
-    std::fs::write(tmp.join(META), json).map_err(|e| LearnError::io(tmp.join(META), e))?;
+    inhand_core::atomic_file::write(&tmp.join(META), json.as_bytes())
+        .map_err(|e| LearnError::io(tmp.join(META), e))?;
     if final_dir.exists() {
         // Same update saved twice (e.g. a resumed run): replace it, old copy removed last.
         let old = dir.join(format!(".{name}.old-{}", std::process::id()));
@@ -268,9 +269,7 @@ pub fn save_vars(
     } else {
         std::fs::rename(&tmp, &final_dir).map_err(|e| LearnError::io(&final_dir, e))?;
     }
-    let pointer_tmp = dir.join(format!(".{LATEST}.tmp-{}", std::process::id()));
-    std::fs::write(&pointer_tmp, &name).map_err(|e| LearnError::io(&pointer_tmp, e))?;
-    std::fs::rename(&pointer_tmp, dir.join(LATEST))
+    inhand_core::atomic_file::write(&dir.join(LATEST), name.as_bytes())
         .map_err(|e| LearnError::io(dir.join(LATEST), e))?;
     Ok(final_dir)
 }

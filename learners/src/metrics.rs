@@ -57,7 +57,8 @@ impl MetricsLog {
                 header.push_str(n);
             }
             header.push('\n');
-            std::fs::write(path, header).map_err(|e| LearnError::io(path, e))?;
+            inhand_core::atomic_file::write(path, header.as_bytes())
+                .map_err(|e| LearnError::io(path, e))?;
         }
         Ok(log)
     }
@@ -113,9 +114,8 @@ impl MetricsLog {
                 .map(|(_, l)| l)
                 .collect();
             text = keep.join("\n") + "\n";
-            let tmp = self.path.with_extension("csv.tmp");
-            std::fs::write(&tmp, text).map_err(|e| LearnError::io(&tmp, e))?;
-            std::fs::rename(&tmp, &self.path).map_err(|e| LearnError::io(&self.path, e))?;
+            inhand_core::atomic_file::write(&self.path, text.as_bytes())
+                .map_err(|e| LearnError::io(&self.path, e))?;
         }
         Ok(())
     }
@@ -166,9 +166,8 @@ fn repair_torn_tail(path: &Path) -> Result<()> {
         path.display(),
         &text[keep..]
     );
-    let tmp = path.with_extension("csv.tmp");
-    std::fs::write(&tmp, &text[..keep]).map_err(|e| LearnError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+    inhand_core::atomic_file::write(path, &text.as_bytes()[..keep])
+        .map_err(|e| LearnError::io(path, e))
 }
 
 fn read_rows(path: &Path) -> Result<Vec<MetricsRow>> {

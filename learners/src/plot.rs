@@ -218,11 +218,11 @@ pub fn plot_learning_curve(
     }
     let image = image::RgbImage::from_raw(WIDTH, height, buffer)
         .ok_or_else(|| LearnError::Config("learning-curve buffer has the wrong size".into()))?;
-    let tmp = path.with_extension("png.tmp");
+    let mut png = std::io::Cursor::new(Vec::new());
     image
-        .save_with_format(&tmp, image::ImageFormat::Png)
-        .map_err(|e| LearnError::Config(format!("writing {}: {e}", tmp.display())))?;
-    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+        .write_to(&mut png, image::ImageFormat::Png)
+        .map_err(|e| LearnError::Config(format!("encoding {}: {e}", path.display())))?;
+    inhand_core::atomic_file::write(path, png.get_ref()).map_err(|e| LearnError::io(path, e))
 }
 
 fn draw_panel<DB: DrawingBackend>(

@@ -3,7 +3,6 @@
 //! seeds, overall and per object (CSV), at one or more success thresholds θ̄. Pendulum, which
 //! has no objects, gets the learners' episode harness instead.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
@@ -629,11 +628,8 @@ fn eval_episodes(
             e.env_index, e.episode_return, e.length, e.success as u8
         ));
     }
-    let tmp = csv.with_extension("csv.tmp");
-    std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(text.as_bytes()))
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &csv).with_context(|| format!("writing {}", csv.display()))?;
+    inhand::core::atomic_file::write(&csv, text.as_bytes())
+        .with_context(|| format!("writing {}", csv.display()))?;
     println!("per-episode results: {}", csv.display());
     Ok(())
 }

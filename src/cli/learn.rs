@@ -341,10 +341,8 @@ fn write_run_config(
         "task": task_config_json(task_config)?,
     });
     let path = dir.join("run_config.json");
-    let tmp = dir.join(".run_config.json.tmp");
-    std::fs::write(&tmp, serde_json::to_string_pretty(&json)?)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+    inhand::core::atomic_file::write(&path, serde_json::to_string_pretty(&json)?.as_bytes())
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 

@@ -253,6 +253,6 @@ fn colour_map(x: f32) -> [u8; 3] {
 }
 
 fn save(img: &RgbImage, path: &Path) -> anyhow::Result<()> {
-    img.save_with_format(path, image::ImageFormat::Png)
+    inhand::assets::objects::render::save_png(img, path)
         .with_context(|| format!("writing {}", path.display()))
 }

@@ -280,17 +280,21 @@ fn write_gif(
     if count == 0 {
         bail!("no frames to write");
     }
-    let tmp = path.with_extension("gif.tmp");
-    {
-        let file =
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        let mut encoder = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 10);
-        encoder.set_repeat(Repeat::Infinite)?;
-        let delay = Delay::from_numer_denom_ms(frame_ms.max(10), 1);
+    let delay = Delay::from_numer_denom_ms(frame_ms.max(10), 1);
+    inhand::core::atomic_file::write_with(path, |w| {
+        let mut encoder = GifEncoder::new_with_speed(w, 10);
+        encoder.set_repeat(Repeat::Infinite).map_err(image_io)?;
         encoder
             .encode_frames(frames.map(|f| Frame::from_parts(f, 0, 0, delay)))
-            .with_context(|| format!("writing {}", tmp.display()))?;
+            .map_err(image_io)
+    })
+    .with_context(|| format!("writing {}", path.display()))
+}
+
+/// An encoder's error as the I/O error it carries (or wraps).
+fn image_io(e: image::ImageError) -> std::io::Error {
+    match e {
+        image::ImageError::IoError(e) => e,
+        other => std::io::Error::other(other),
     }
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }

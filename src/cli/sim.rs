@@ -130,17 +130,17 @@ pub fn compare(args: CompareArgs) -> anyhow::Result<()> {
         closure: args.closure,
     };
     let scene = args.scene.build()?;
-    let mut csv = match &args.out {
-        Some(path) => Some(std::io::BufWriter::new(
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
-        )),
-        None => None,
-    };
+    // The series is kept in memory and written atomically at the end.
+    let mut csv: Option<Vec<u8>> = args.out.as_ref().map(|_| Vec::new());
     let report = compare_engines(
         &scene,
         &settings,
         csv.as_mut().map(|f| f as &mut dyn std::io::Write),
     )?;
+    if let (Some(path), Some(bytes)) = (&args.out, &csv) {
+        inhand::core::atomic_file::write(path, bytes)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     println!("engines: {}", backend_builds());
     print!("{report}");
     Ok(())

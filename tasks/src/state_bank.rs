@@ -24,7 +24,6 @@
 //! rename), so a crash never leaves a half-written bank.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use glam::{DQuat, DVec3};
@@ -384,7 +383,7 @@ impl StateBank {
     }
 }
 
-/// Writes `bytes` to `path` via a temporary file in the same folder and a rename.
+/// Writes `bytes` to `path` atomically ([`inhand_core::atomic_file`]), creating its folder.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TaskError> {
     let io = |p: &Path| {
         let p: PathBuf = p.to_path_buf();
@@ -395,21 +394,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TaskError> {
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "bank".into());
-    let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-        f.write_all(bytes).map_err(io(&tmp))?;
-        f.sync_all().map_err(io(&tmp))?;
-        std::fs::rename(&tmp, path).map_err(io(path))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    inhand_core::atomic_file::write(path, bytes).map_err(io(path))
 }
 
 #[cfg(test)]

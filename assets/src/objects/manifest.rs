@@ -121,14 +121,12 @@ fn csv(s: &str) -> String {
     }
 }
 
-/// Writes a file through a temporary sibling and a rename.
+/// Writes a file atomically ([`inhand_core::atomic_file`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ObjectsError> {
     let io = |source| ObjectsError::Io {
         what: "writing",
         path: path.display().to_string(),
         source,
     };
-    let tmp = path.with_extension(format!("tmp.{}", std::process::id()));
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    inhand_core::atomic_file::write(path, bytes).map_err(io)
 }

@@ -235,9 +235,23 @@ pub fn palette(i: usize) -> [u8; 3] {
     [r, g, b].map(|c| (60.0 + 180.0 * c) as u8)
 }
 
-/// Writes a PNG.
+/// Writes a PNG atomically ([`inhand_core::atomic_file`]): encoded in memory first, so a
+/// write error of any size is returned, and the previous file is kept on error.
 pub fn save_png(img: &RgbImage, path: &Path) -> Result<(), image::ImageError> {
-    img.save_with_format(path, image::ImageFormat::Png)
+    let bytes = encode_png(img)?;
+    inhand_core::atomic_file::write(path, &bytes).map_err(image::ImageError::IoError)
+}
+
+/// A PNG file's bytes.
+pub fn encode_png<P, C>(img: &image::ImageBuffer<P, C>) -> Result<Vec<u8>, image::ImageError>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+    C: std::ops::Deref<Target = [P::Subpixel]>,
+{
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut bytes, image::ImageFormat::Png)?;
+    Ok(bytes.into_inner())
 }
 
 /// A contact sheet of a set's base shapes (the first `max_shapes`): the visual meshes
