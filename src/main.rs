@@ -55,7 +55,31 @@ enum Command {
 fn main() -> anyhow::Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,mujoco=warn"))
         .init();
-    match Cli::parse().command {
+    let command = Cli::parse().command;
+    let stoppable = match &command {
+        Command::Train(_) | Command::Distill(_) | Command::Eval(_) => {
+            cli::signals::install();
+            true
+        }
+        _ => false,
+    };
+    let result = dispatch(command);
+    if stoppable && cli::signals::stopped() {
+        // The run directory's lock was released when the command returned.
+        if let Err(e) = &result {
+            eprintln!("Error: {e:?}");
+        }
+        eprintln!(
+            "stopped by a signal; what was done is saved (train/distill: the final checkpoint, continue with the same command and --resume); exit status {}",
+            cli::signals::STOPPED_EXIT_CODE
+        );
+        std::process::exit(cli::signals::STOPPED_EXIT_CODE);
+    }
+    result
+}
+
+fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Export(args) => cli::sim::export(args),
         Command::Compare(args) => cli::sim::compare(args),
         Command::Bench(args) => cli::sim::bench(args),

@@ -45,6 +45,7 @@ pub mod rollout;
 pub mod run_dir;
 pub mod runner;
 pub mod sparse;
+pub mod stop;
 pub mod threads;
 pub mod vision_dagger;
 pub mod vision_student;

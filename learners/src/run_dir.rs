@@ -66,6 +66,12 @@ impl RunDir {
                 path.display()
             );
         }
+        if mode == RunMode::Fresh && holds_run(path) && crate::checkpoint::resolve(path).is_err() {
+            return Err(LearnError::RunDir {
+                path: path.to_path_buf(),
+                reason: interrupted_before_first_checkpoint(path),
+            });
+        }
         if mode == RunMode::Fresh && holds_run(path) {
             return Err(LearnError::RunDir {
                 path: path.to_path_buf(),
@@ -95,6 +101,16 @@ impl RunDir {
     }
 }
 
+/// What to say of a run directory that holds metrics but no finished checkpoint (a run
+/// stopped before its first save): nothing can be resumed, and the exact command that clears
+/// it.
+pub fn interrupted_before_first_checkpoint(path: &Path) -> String {
+    format!(
+        "it holds a run that stopped before its first finished checkpoint, so there is nothing to resume; clear it with `rm -r -- '{}'` and start again, or choose another --out",
+        path.display()
+    )
+}
+
 /// Whether a directory holds a run: metrics or at least one checkpoint entry. A directory with
 /// only `run_config.json` (a start that failed before its first update) holds none.
 pub fn holds_run(path: &Path) -> bool {
@@ -107,9 +123,10 @@ pub fn holds_run(path: &Path) -> bool {
 }
 
 /// Whether `name` is a temporary entry of an atomic write (`.NAME.tmp-PID`, `.NAME.old-PID`,
-/// `NAME.tmp`).
+/// `.NAME.tmp.PID.N` of [`inhand_core::atomic_file`], `NAME.tmp`).
 fn is_temporary(name: &str) -> bool {
-    (name.starts_with('.') && (name.contains(".tmp-") || name.contains(".old-")))
+    (name.starts_with('.')
+        && (name.contains(".tmp-") || name.contains(".tmp.") || name.contains(".old-")))
         || name.ends_with(".tmp")
 }
 

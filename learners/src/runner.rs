@@ -193,6 +193,9 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// The last checkpoint written, if any.
     pub last_checkpoint: Option<PathBuf>,
+    /// Whether the run ended early on a stop request ([`crate::stop`]), final checkpoint
+    /// written.
+    pub stopped: bool,
 }
 
 fn save_context(out: &RunOutput, env: &dyn VecEnv) -> SaveContext {
@@ -204,8 +207,9 @@ fn save_context(out: &RunOutput, env: &dyn VecEnv) -> SaveContext {
     }
 }
 
-/// Trains until the learner's `total_env_steps` (or [`RunOutput::max_wall_s`]). The environment
-/// must be reset by the caller.
+/// Trains until the learner's `total_env_steps` (or [`RunOutput::max_wall_s`], or a stop
+/// request of [`crate::stop`], checked between updates). The environment must be reset by the
+/// caller.
 pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> Result<RunSummary> {
     let start = Instant::now();
     let start_env_steps = learner.counters().env_steps;
@@ -234,7 +238,18 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
     let mut last_checkpoint = None;
     let ckpt_dir = out.dir.as_ref().map(|d| d.join("checkpoints"));
     let mut recent: Vec<EpisodeRecord> = Vec::new();
+    let mut stopped = false;
     while learner.counters().env_steps < learner.total_env_steps() {
+        if crate::stop::stop_requested() {
+            // A stop request (SIGTERM, SIGINT) after the last update finished: save as at the
+            // end of a run.
+            log::warn!(
+                "stop requested: writing the final checkpoint at {} env steps",
+                learner.counters().env_steps
+            );
+            stopped = true;
+            break;
+        }
         let t0 = Instant::now();
         let steps_before = learner.counters().env_steps;
         let episodes = learner.collect(env)?;
@@ -326,5 +341,6 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
         rows,
         wall_s: start.elapsed().as_secs_f64(),
         last_checkpoint,
+        stopped,
     })
 }

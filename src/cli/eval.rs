@@ -324,6 +324,10 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
         Policy::Random => "uniform random actions".to_string(),
     };
     for &threshold in &args.success_threshold_rad {
+        if super::signals::stopped() {
+            log::warn!("stop requested: thresholds from {threshold} rad on are not evaluated");
+            break;
+        }
         let config = evaluation_task_config(
             task_config
                 .clone()

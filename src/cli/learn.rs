@@ -366,8 +366,17 @@ pub(super) fn open_run(
     };
     let lock = RunDir::acquire(&dir, mode)?;
     let resumed = if args.resume {
-        let ckpt = checkpoint::resolve(&dir)
-            .with_context(|| format!("--resume: no checkpoint under {}", dir.display()))?;
+        let ckpt =
+            checkpoint::resolve(&dir).with_context(
+                || match inhand_learners::run_dir::holds_run(&dir) {
+                    true => format!(
+                        "--resume: {} {}",
+                        dir.display(),
+                        inhand_learners::run_dir::interrupted_before_first_checkpoint(&dir)
+                    ),
+                    false => format!("--resume: no checkpoint under {}", dir.display()),
+                },
+            )?;
         let meta = read_meta(&ckpt)?;
         Some(Resumed { ckpt, meta })
     } else {
@@ -535,6 +544,14 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         target.dir.join("metrics.csv").display(),
         target.dir.join("learning_curve.png").display()
     );
+    if summary.stopped {
+        println!(
+            "stopped early by a signal at update {}; continue with: inhand train --out {} --resume",
+            summary.counters.updates,
+            target.dir.display()
+        );
+        return Ok(());
+    }
     if let (Some(ckpt), true) = (&summary.last_checkpoint, task_config.is_some()) {
         super::eval::summary_after_training(
             ckpt,

@@ -13,6 +13,7 @@ pub mod objects;
 pub mod policies_table;
 pub mod render;
 pub mod render_policy;
+pub mod signals;
 pub mod sim;
 pub mod task_keys;
 pub mod tasks;
