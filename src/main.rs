@@ -43,7 +43,7 @@ enum Command {
     /// the task configurations; `--check` only compares.
     TaskKeys(cli::task_keys::TaskKeysArgs),
     /// Draw a run's learning curve from its metrics.csv (also for runs still going or stopped).
-    Plot(cli::learn::PlotArgs),
+    Plot(cli::plot::PlotArgs),
     /// PNGs of a task's initial state as the paper's two RGBD cameras see it (RGB and depth),
     /// and of the point cloud and voxels built from them, on any compiled backend.
     Render(cli::render::RenderArgs),
@@ -92,7 +92,7 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::Eval(args) => cli::eval::eval(args),
         Command::PoliciesTable(args) => cli::policies_table::policies_table(args),
         Command::TaskKeys(args) => cli::task_keys::task_keys(args),
-        Command::Plot(args) => cli::learn::plot(args),
+        Command::Plot(args) => cli::plot::plot(args),
         Command::Render(args) => cli::render::render(args),
         Command::Fuzz(args) => cli::fuzz::run(args),
     }

@@ -192,7 +192,10 @@ fn corrupt_weights_and_missing_checksums_are_refused_naming_the_file() {
         serde_json::from_slice(&std::fs::read(ckpt.join("config.json")).unwrap()).unwrap();
     json.as_object_mut().unwrap().remove("checksums");
     std::fs::write(ckpt.join("config.json"), serde_json::to_vec(&json).unwrap()).unwrap();
-    match load_agent(&ckpt, env.spec(), &Device::Cpu).map(|_| ()).unwrap_err() {
+    match load_agent(&ckpt, env.spec(), &Device::Cpu)
+        .map(|_| ())
+        .unwrap_err()
+    {
         LearnError::Checkpoint { path, reason } => {
             assert!(path.ends_with("model.safetensors"), "{}", path.display());
             assert!(reason.contains("records no `checksums`"), "{reason}");

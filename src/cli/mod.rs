@@ -10,6 +10,7 @@ pub mod harvest;
 pub mod learn;
 pub mod marked_block;
 pub mod objects;
+pub mod plot;
 pub mod policies_table;
 pub mod render;
 pub mod render_policy;
