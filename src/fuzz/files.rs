@@ -336,6 +336,8 @@ pub(super) struct CacheHarness {
 
 const CACHE_NS: &str = "fuzz";
 const CACHE_KEY: [u8; 32] = [0x5a; 32];
+/// Another object's key: its entries must never be read as `CACHE_KEY`'s.
+const OTHER_KEY: [u8; 32] = [0xa5; 32];
 
 impl CacheHarness {
     pub(super) fn new(scratch: &Path) -> Result<Self, String> {
@@ -396,13 +398,16 @@ impl Harness for CacheHarness {
                 }
             }
             seeds.push(tagged(1, p));
+            seeds.push(tagged(2, p));
         }
         seeds
     }
 
     fn tokens(&self) -> Vec<Vec<u8>> {
         vec![
-            b"INHCACH1".to_vec(),
+            b"INHCACH2".to_vec(),
+            b"fuzz".to_vec(),
+            OTHER_KEY.to_vec(),
             vec![0xff; 8],
             vec![0; 8],
             u32::MAX.to_le_bytes().to_vec(),
@@ -412,7 +417,27 @@ impl Harness for CacheHarness {
     fn run(&mut self, input: &[u8]) -> Outcome {
         let (tag, body) = split_tag(input);
         let path = self.cache.entry_path(CACHE_NS, &CACHE_KEY);
-        match tag % 2 {
+        match tag % 3 {
+            2 => {
+                // Another key's valid entry swapped in: always a miss.
+                if let Err(e) = self.cache.put(CACHE_NS, &OTHER_KEY, body) {
+                    return Outcome::Error(format!("scratch: {e}"));
+                }
+                if let Err(e) = std::fs::copy(self.cache.entry_path(CACHE_NS, &OTHER_KEY), &path) {
+                    return Outcome::Error(format!("scratch: {e}"));
+                }
+                if self.cache.get(CACHE_NS, &CACHE_KEY).is_some() {
+                    return Outcome::Lost("another key's entry was read as this key's".into());
+                }
+                // The miss is rebuilt: stored again under this key, it reads back.
+                match self.cache.put(CACHE_NS, &CACHE_KEY, body) {
+                    Err(e) => Outcome::Error(format!("scratch: {e}")),
+                    Ok(()) if self.cache.get(CACHE_NS, &CACHE_KEY).as_deref() == Some(body) => {
+                        Outcome::Ok
+                    }
+                    Ok(()) => Outcome::Lost("a rebuilt cache entry does not read back".into()),
+                }
+            }
             0 => {
                 // A damaged entry on disk: a miss, or a checksummed payload decoded.
                 if let Some(dir) = path.parent() {

@@ -81,6 +81,8 @@ impl Harness for ConfigHarness {
             "hidden=[16384,16384,16384]",
             "num_envs=0",
             "num_envs=1e300",
+            "minibatches=1000000",
+            "\"epochs\": 1, \"epochs\": 2,",
             "network=\"lstm\"",
             "task.kind=\"lift\"",
             "task.state_bank.path=\"/dev/null\"",
@@ -335,6 +337,9 @@ impl Harness for BankHarness {
             "\"actuator_targets_rad\":[]",
             "\"actuator_targets_rad\":null",
             "\"object_orientation_wxyz\":[0,0,0,0]",
+            "\"object_orientation_wxyz\":[2,0,0,0]",
+            "\"joint_positions_rad\":[1e30]",
+            "\"joint_names\":[\"x\"]",
             "\"object_position_m\":[1e300,0,0]",
             "\"joint_names\":[]",
         ]
@@ -345,6 +350,15 @@ impl Harness for BankHarness {
 
     fn run(&mut self, input: &[u8]) -> Outcome {
         let bank = attempt!(StateBank::from_json(input, Path::new("fuzz-bank.json")));
+        for (object, _) in bank.objects() {
+            for state in bank.states(object) {
+                let norm =
+                    inhand_core::glam::DQuat::from_array(state.object_orientation_wxyz).length();
+                if (norm - 1.0).abs() > 1e-6 {
+                    return Outcome::Lost(format!("a non-unit orientation (norm {norm}) loaded"));
+                }
+            }
+        }
         let checked = bank.check_hand(&self.names, &self.ranges, self.actuators);
         let bytes = match Self::to_bytes(&bank) {
             Ok(b) => b,
