@@ -32,11 +32,34 @@ pub fn write_with(
 }
 
 /// [`write_with`] whose file fails at byte `fail_at` (`None`: a real file only).
+///
+/// A target that exists and is not a regular file (a device such as `/dev/stdout` or
+/// `/dev/full`, a pipe) is written in place: renaming over it would replace the device. A
+/// symbolic link is followed, so the file it names is replaced, not the link.
 fn write_through(
     path: &Path,
     fill: impl FnOnce(&mut dyn Write) -> io::Result<()>,
     fail_at: Option<u64>,
 ) -> io::Result<()> {
+    let resolved;
+    let path = match std::fs::metadata(path) {
+        Ok(meta) if !meta.is_file() && !meta.is_dir() => {
+            let file = std::fs::OpenOptions::new().write(true).open(path)?;
+            let mut limited = FailAt {
+                inner: file,
+                written: 0,
+                fail_at,
+            };
+            let mut buffered = io::BufWriter::new(&mut limited);
+            fill(&mut buffered)?;
+            return buffered.flush();
+        }
+        Ok(_) if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) => {
+            resolved = std::fs::canonicalize(path)?;
+            resolved.as_path()
+        }
+        _ => path,
+    };
     let tmp = temporary_path(path);
     let result = (|| {
         let file = std::fs::File::create(&tmp)?;
@@ -145,6 +168,26 @@ mod tests {
         assert!(err.to_string().contains("encoder failed"));
         assert_eq!(std::fs::read(&path).unwrap(), new);
         assert_eq!(entries(&dir), ["out.bin"]);
+        // A link is followed: the file it names is replaced, the link stays.
+        #[cfg(unix)]
+        {
+            let link = dir.join("link.bin");
+            std::os::unix::fs::symlink(&path, &link).unwrap();
+            write(&link, b"through the link").unwrap();
+            assert!(std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink());
+            assert_eq!(std::fs::read(&path).unwrap(), b"through the link");
+            std::fs::remove_file(&link).unwrap();
+        }
+        // A device is written in place, never replaced (every write to /dev/full fails).
+        #[cfg(target_os = "linux")]
+        if Path::new("/dev/full").exists() {
+            let err = write(Path::new("/dev/full"), &new).unwrap_err();
+            assert_eq!(err.kind(), io::ErrorKind::StorageFull);
+            assert!(!std::fs::metadata("/dev/full").unwrap().is_file());
+        }
         // A missing directory is an error too, and nothing is created.
         assert!(write(&dir.join("missing/x"), b"x").is_err());
         assert_eq!(entries(&dir), ["out.bin"]);

@@ -198,7 +198,16 @@ mod tests {
         let err = RunDir::acquire(&dir, RunMode::Fresh)
             .unwrap_err()
             .to_string();
-        assert!(err.contains("--resume"), "{err}");
+        // Metrics without a finished checkpoint: nothing to resume, and the command that
+        // clears the directory.
+        assert!(
+            err.contains("before its first finished checkpoint"),
+            "{err}"
+        );
+        assert!(
+            err.contains(&format!("rm -r -- '{}'", dir.display())),
+            "{err}"
+        );
         RunDir::acquire(&dir, RunMode::Resume).unwrap();
         std::fs::remove_dir_all(&dir).ok();
     }
