@@ -141,3 +141,34 @@ fn a_run_without_a_finished_checkpoint_names_the_command_that_clears_it() {
         );
     }
 }
+
+#[test]
+fn sigterm_abandons_an_evaluation_with_exit_75() {
+    let dir = scratch("signal-eval");
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube");
+    let child = command(
+        &dir,
+        &[
+            "eval",
+            policy.to_str().unwrap(),
+            "--backend",
+            "rapier",
+            "--episodes-per-object",
+            "100000",
+            "--out",
+            "ev",
+        ],
+    )
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&child, libc::SIGTERM);
+    let t = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(75), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(30), "slow stop");
+    assert!(err.contains("stopped on request"), "{err}");
+}

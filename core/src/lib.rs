@@ -76,6 +76,7 @@ pub mod overrides;
 pub mod scene;
 pub mod simulator;
 pub mod state;
+pub mod stop;
 pub mod strict_json;
 pub mod trajectory;
 

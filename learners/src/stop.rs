@@ -1,18 +1,5 @@
-//! A process-wide stop request: set from a signal handler (SIGTERM, SIGINT) by the CLI, read
-//! by [`crate::runner::run`] after every update, which then writes its final checkpoint,
-//! metrics and curve as at the end of a run and returns. Setting an atomic flag is all a
-//! signal handler may safely do.
+//! The process-wide stop request of [`inhand_core::stop`], read by [`crate::runner::run`]
+//! after every update, which then writes its final checkpoint, metrics and curve as at the
+//! end of a run and returns.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-/// Asks running loops to stop at their next safe point (async-signal-safe).
-pub fn request_stop() {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-/// Whether a stop was requested.
-pub fn stop_requested() -> bool {
-    STOP.load(Ordering::SeqCst)
-}
+pub use inhand_core::stop::{request_stop, stop_requested};

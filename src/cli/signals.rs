@@ -1,10 +1,10 @@
 //! Graceful stops of `train`, `distill` and `eval` on SIGTERM and SIGINT (what `timeout`, a
 //! scheduler's pre-emption and Ctrl-C send).
 //!
-//! The first signal asks the run to stop ([`inhand_learners::stop`]): training finishes the
+//! The first signal asks the run to stop ([`inhand_core::stop`]): training finishes the
 //! update in progress, writes its final checkpoint, metrics and curve, releases the run
-//! directory's lock and the process exits with [`STOPPED_EXIT_CODE`]; `eval` stops after the
-//! threshold being evaluated (its files written). A second signal exits at once with the
+//! directory's lock and the process exits with [`STOPPED_EXIT_CODE`]; `eval` abandons the
+//! threshold in progress (the files of the thresholds before it are written). A second signal exits at once with the
 //! usual 128 + signal number (130 for SIGINT, 143 for SIGTERM), as without a handler.
 
 /// Exit status of a command stopped by a signal after saving what it had (`EX_TEMPFAIL`:
@@ -22,7 +22,7 @@ mod imp {
             // SAFETY: `_exit` is async-signal-safe.
             unsafe { libc::_exit(128 + signal) }
         }
-        inhand_learners::stop::request_stop();
+        inhand_core::stop::request_stop();
         let note = b"\ninhand: stopping after the current step and saving (a second signal exits at once)\n";
         // SAFETY: `write` is async-signal-safe; the buffer is a static byte string.
         unsafe {
@@ -52,5 +52,5 @@ pub fn install() {
 
 /// Whether a signal asked the command to stop.
 pub fn stopped() -> bool {
-    inhand_learners::stop::stop_requested()
+    inhand_core::stop::stop_requested()
 }

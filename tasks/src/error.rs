@@ -9,6 +9,13 @@ use thiserror::Error;
 /// Errors of task construction and stepping.
 #[derive(Debug, Error)]
 pub enum TaskError {
+    /// A stop was requested ([`inhand_core::stop`], e.g. by SIGTERM): the work in progress
+    /// was abandoned.
+    #[error("stopped on request (a signal) before {what} finished")]
+    Stopped {
+        /// What was abandoned.
+        what: &'static str,
+    },
     /// No task has this name.
     #[error("unknown task `{name}`; known tasks: {known:?}")]
     UnknownTask {

@@ -317,6 +317,11 @@ pub fn evaluate(
         let mut starts = vec![true; num_envs];
         let mut steps = 0;
         while counts.iter().any(|c| c.1 < config.episodes_per_object) {
+            if inhand_core::stop::stop_requested() {
+                return Err(TaskError::Stopped {
+                    what: "the evaluation",
+                });
+            }
             if steps >= step_budget {
                 return Err(TaskError::InvalidConfig {
                     field: "eval",
