@@ -43,7 +43,7 @@ enum Command {
     /// the task configurations; `--check` only compares.
     TaskKeys(cli::task_keys::TaskKeysArgs),
     /// Draw a run's learning curve from its metrics.csv (also for runs still going or stopped).
-    Plot(cli::learn::PlotArgs),
+    Plot(cli::plot::PlotArgs),
     /// PNGs of a task's initial state as the paper's two RGBD cameras see it (RGB and depth),
     /// and of the point cloud and voxels built from them, on any compiled backend.
     Render(cli::render::RenderArgs),
@@ -55,7 +55,31 @@ enum Command {
 fn main() -> anyhow::Result<()> {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,mujoco=warn"))
         .init();
-    match Cli::parse().command {
+    let command = Cli::parse().command;
+    let stoppable = match &command {
+        Command::Train(_) | Command::Distill(_) | Command::Eval(_) => {
+            cli::signals::install();
+            true
+        }
+        _ => false,
+    };
+    let result = dispatch(command);
+    if stoppable && cli::signals::stopped() {
+        // The run directory's lock was released when the command returned.
+        if let Err(e) = &result {
+            eprintln!("Error: {e:?}");
+        }
+        eprintln!(
+            "stopped by a signal; what was done is saved (train/distill: the final checkpoint, continue with the same command and --resume); exit status {}",
+            cli::signals::STOPPED_EXIT_CODE
+        );
+        std::process::exit(cli::signals::STOPPED_EXIT_CODE);
+    }
+    result
+}
+
+fn dispatch(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Export(args) => cli::sim::export(args),
         Command::Compare(args) => cli::sim::compare(args),
         Command::Bench(args) => cli::sim::bench(args),
@@ -68,7 +92,7 @@ fn main() -> anyhow::Result<()> {
         Command::Eval(args) => cli::eval::eval(args),
         Command::PoliciesTable(args) => cli::policies_table::policies_table(args),
         Command::TaskKeys(args) => cli::task_keys::task_keys(args),
-        Command::Plot(args) => cli::learn::plot(args),
+        Command::Plot(args) => cli::plot::plot(args),
         Command::Render(args) => cli::render::render(args),
         Command::Fuzz(args) => cli::fuzz::run(args),
     }

@@ -62,6 +62,7 @@
 
 #![warn(missing_docs)]
 
+pub mod atomic_file;
 #[cfg(feature = "conformance")]
 pub mod conformance;
 pub mod env;
@@ -75,6 +76,8 @@ pub mod overrides;
 pub mod scene;
 pub mod simulator;
 pub mod state;
+pub mod stop;
+pub mod strict_json;
 pub mod trajectory;
 
 pub use error::{SceneError, SimError};

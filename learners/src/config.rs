@@ -205,7 +205,8 @@ pub fn parse_config_text(text: &str, is_toml: bool, origin: &str) -> Result<serd
         }
         serde_json::to_value(table).map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
     } else {
-        serde_json::from_str(text).map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
+        inhand_core::strict_json::from_str(text)
+            .map_err(|e| LearnError::Config(format!("{origin}: {e}")))?
     };
     if !value.is_object() {
         return Err(LearnError::Config(format!(
@@ -368,6 +369,24 @@ impl Config {
         if self.rollout_steps == Some(0) {
             return bad("rollout_steps must be ≥ 1".into());
         }
+        // A minibatch needs at least one row (an MLP) or one sequence (a GRU) of the rollout;
+        // more minibatches than that would silently be fewer.
+        let batch = [self.network, self.student_network]
+            .iter()
+            .map(|&k| match k {
+                NetworkKind::Mlp => self.rollout_steps_for(k).saturating_mul(self.num_envs),
+                NetworkKind::Gru => self.num_envs,
+            })
+            .max()
+            .unwrap_or(1);
+        if self.minibatches > batch {
+            return bad(format!(
+                "minibatches = {} is more than the {batch} rows (or sequences, for a GRU) of one rollout (num_envs = {} × rollout_steps = {})",
+                self.minibatches,
+                self.num_envs,
+                self.rollout_steps_for(self.network)
+            ));
+        }
         self.student_vision
             .validate()
             .map_err(|e| LearnError::Config(format!("student_vision: {e}")))?;
@@ -510,85 +529,5 @@ pub const MAX_LAYER_WIDTH: usize = 16_384;
 pub const LOG_STD_RANGE: (f32, f32) = (-20.0, 2.0);
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn defaults_are_the_paper_table() {
-        let c = Config::default();
-        assert_eq!(
-            (c.actor_lr, c.critic_lr, c.epochs, c.minibatches),
-            (3e-4, 1e-3, 8, 5)
-        );
-        assert_eq!(
-            (c.clip, c.gae_lambda, c.gamma, c.value_coef),
-            (0.1, 0.95, 0.99, 0.0005)
-        );
-        assert_eq!(c.rollout_steps_for(NetworkKind::Mlp), 8);
-        assert_eq!(c.rollout_steps_for(NetworkKind::Gru), 50);
-    }
-
-    #[test]
-    fn overrides_and_files() {
-        let c = Config::default()
-            .with_overrides(&["network=gru", "hidden=[64, 64]", "actor_lr=1e-3"])
-            .unwrap();
-        assert_eq!(c.network, NetworkKind::Gru);
-        assert_eq!(c.hidden, vec![64, 64]);
-        assert_eq!(c.actor_lr, 1e-3);
-        assert!(Config::default().with_overrides(&["nope=1"]).is_err());
-        assert!(Config::default().with_overrides(&["epochs=0"]).is_err());
-        assert!(Config::default().with_overrides(&["epochs"]).is_err());
-        let dir = std::env::temp_dir().join(format!("inhand-config-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let toml_path = dir.join("c.toml");
-        std::fs::write(&toml_path, "num_envs = 8\nnetwork = \"gru\"\n").unwrap();
-        let t = Config::from_file(&toml_path).unwrap();
-        assert_eq!((t.num_envs, t.network), (8, NetworkKind::Gru));
-        let json_path = dir.join("c.json");
-        std::fs::write(&json_path, "{\"num_envs\": 4, \"typo\": 1}").unwrap();
-        assert!(matches!(
-            Config::from_file(&json_path),
-            Err(LearnError::Config(_))
-        ));
-        std::fs::remove_dir_all(&dir).ok();
-    }
-
-    #[test]
-    fn bad_sizes_and_numbers_are_errors_that_name_the_key() {
-        let err = |items: &[&str]| {
-            Config::default()
-                .with_overrides(items)
-                .expect_err("must be refused")
-                .to_string()
-        };
-        assert!(err(&["hidden=[]"]).contains("hidden"));
-        assert!(err(&["num_envs=100000000"]).contains("num_envs = 100000000"));
-        assert!(err(&["threads=100000"]).contains("threads = 100000"));
-        let one_update = err(&["rollout_steps=100000", "total_env_steps=128"]);
-        assert!(one_update.contains("total_env_steps = 128"), "{one_update}");
-        assert!(err(&["total_env_steps=0"]).contains("total_env_steps = 0"));
-        assert!(err(&["adam_beta1=1.5"]).contains("adam_beta1"));
-        assert!(err(&["init_log_std=1e30"]).contains("init_log_std"));
-        assert!(err(&["max_log_std=5.0"]).contains("max_log_std"));
-        assert!(err(&["student_aux_coef=-1.0"]).contains("student_aux_coef"));
-        assert!(err(&["student_replay_rollouts=0"]).contains("student_replay_rollouts = 0"));
-        let crossed = err(&["min_log_std=-1.0", "max_log_std=-2.0"]);
-        assert!(crossed.contains("is above max_log_std"), "{crossed}");
-        assert!(err(&["actor_lr=-1"]).contains("actor_lr"));
-        let dir = std::env::temp_dir().join(format!("inhand-config-inf-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("c.toml");
-        std::fs::write(
-            &path,
-            "actor_lr = inf\n[task.rewards]\nsuccess_bonus = nan\n",
-        )
-        .unwrap();
-        let text = Config::from_file(&path).unwrap_err().to_string();
-        assert!(text.contains("`actor_lr` is not a finite number"), "{text}");
-        std::fs::write(&path, "[task.rewards]\nsuccess_bonus = nan\n").unwrap();
-        let text = read_config_file(&path).unwrap_err().to_string();
-        assert!(text.contains("task.rewards.success_bonus"), "{text}");
-        std::fs::remove_dir_all(&dir).ok();
-    }
-}
+#[path = "config_tests.rs"]
+mod tests;

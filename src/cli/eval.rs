@@ -3,7 +3,6 @@
 //! seeds, overall and per object (CSV), at one or more success thresholds θ̄. Pendulum, which
 //! has no objects, gets the learners' episode harness instead.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
@@ -16,7 +15,7 @@ use inhand_tasks::HandVecEnv;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::envs::{hand_task_kind, make_env, make_hand_env, Preset};
+use super::envs::{make_env, make_hand_env, Preset};
 use super::learn::{resolve_task_config, split_overrides};
 use inhand_tasks::goals::{GoalConfig, GoalDistribution};
 use inhand_tasks::TaskConfig;
@@ -239,6 +238,14 @@ impl EvalArgs {
                 );
             }
         }
+        let mut thresholds = self.success_threshold_rad.clone();
+        thresholds.sort_by(f64::total_cmp);
+        if let Some(w) = thresholds.windows(2).find(|w| w[0] == w[1]) {
+            bail!(
+                "--success-threshold-rad lists {} twice: it would evaluate (and write) the same threshold twice",
+                w[0]
+            );
+        }
         Ok(())
     }
 }
@@ -278,18 +285,7 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
             }
             let task = args.task.clone().unwrap_or(meta.task.clone());
             let saved = meta.task_config.clone();
-            let saved_kind = saved
-                .get("kind")
-                .and_then(|k| k.as_str())
-                .map(str::to_string);
-            if let (Some(saved_kind), Some(kind)) = (saved_kind, hand_task_kind(&task)?) {
-                if saved_kind != kind.name() {
-                    bail!(
-                        "{} was trained on the `{saved_kind}` task; `--task {task}` is another task (its observations mean other things): evaluate it on a `{saved_kind}@…` task",
-                        path.display()
-                    );
-                }
-            }
+            super::envs::check_same_task_kind(&path, &saved, &task, "evaluate it")?;
             (
                 Policy::Checkpoint {
                     path,
@@ -328,6 +324,10 @@ pub fn eval(mut args: EvalArgs) -> anyhow::Result<()> {
         Policy::Random => "uniform random actions".to_string(),
     };
     for &threshold in &args.success_threshold_rad {
+        if super::signals::stopped() {
+            log::warn!("stop requested: thresholds from {threshold} rad on are not evaluated");
+            break;
+        }
         let config = evaluation_task_config(
             task_config
                 .clone()
@@ -632,11 +632,8 @@ fn eval_episodes(
             e.env_index, e.episode_return, e.length, e.success as u8
         ));
     }
-    let tmp = csv.with_extension("csv.tmp");
-    std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(text.as_bytes()))
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, &csv).with_context(|| format!("writing {}", csv.display()))?;
+    inhand::core::atomic_file::write(&csv, text.as_bytes())
+        .with_context(|| format!("writing {}", csv.display()))?;
     println!("per-episode results: {}", csv.display());
     Ok(())
 }

@@ -24,7 +24,6 @@
 //! rename), so a crash never leaves a half-written bank.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use glam::{DQuat, DVec3};
@@ -45,6 +44,10 @@ pub const BANK_VERSION: u32 = 1;
 pub const JOINT_RANGE_MARGIN_RAD: f64 = 0.05;
 /// Farthest a stored object may be from the hand base, m (the hand is about 0.45 m long).
 pub const MAX_OBJECT_DISTANCE_M: f64 = 0.5;
+/// How far the norm of a stored orientation may be from 1 (JSON keeps 17 digits).
+pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
+/// Largest magnitude of a stored joint position or actuator target, rad.
+pub const MAX_JOINT_POSITION_RAD: f64 = 10.0;
 /// States kept per object by default (paper: about 250).
 pub const DEFAULT_STATES_PER_OBJECT: usize = 250;
 
@@ -186,6 +189,30 @@ impl StateBank {
             return Err(TaskError::BankMismatch {
                 object: object.to_string(),
                 reason: "non-finite or degenerate state".into(),
+            });
+        }
+        let norm = DQuat::from_array(state.object_orientation_wxyz).length();
+        if (norm - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+            return Err(TaskError::BankMismatch {
+                object: object.to_string(),
+                reason: format!(
+                    "object_orientation_wxyz {:?} has norm {norm}, not 1 (a rotation is a unit quaternion)",
+                    state.object_orientation_wxyz
+                ),
+            });
+        }
+        if let Some((i, q)) = state
+            .joint_positions_rad
+            .iter()
+            .chain(state.actuator_targets_rad.iter().flatten())
+            .enumerate()
+            .find(|(_, q)| q.abs() > MAX_JOINT_POSITION_RAD)
+        {
+            return Err(TaskError::BankMismatch {
+                object: object.to_string(),
+                reason: format!(
+                    "joint value {i} is {q} rad (a hand joint stays within ±{MAX_JOINT_POSITION_RAD} rad)"
+                ),
             });
         }
         let distance_m = DVec3::from_array(state.object_position_m).length();
@@ -356,7 +383,7 @@ impl StateBank {
     }
 }
 
-/// Writes `bytes` to `path` via a temporary file in the same folder and a rename.
+/// Writes `bytes` to `path` atomically ([`inhand_core::atomic_file`]), creating its folder.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TaskError> {
     let io = |p: &Path| {
         let p: PathBuf = p.to_path_buf();
@@ -367,21 +394,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), TaskError> {
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "bank".into());
-    let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
-        f.write_all(bytes).map_err(io(&tmp))?;
-        f.sync_all().map_err(io(&tmp))?;
-        std::fs::rename(&tmp, path).map_err(io(path))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    inhand_core::atomic_file::write(path, bytes).map_err(io(path))
 }
 
 #[cfg(test)]
@@ -463,13 +476,24 @@ mod tests {
         assert!(bank.check_hand(&names()[..2], &ranges, 2).is_err());
         let mut far = bank.clone();
         let mut s = state(0.1);
-        s.joint_positions_rad[1] = 1000.0;
+        s.joint_positions_rad[1] = 5.0;
         far.push("mug", s).unwrap();
         let err = check(&far).unwrap_err().to_string();
-        assert!(
-            err.contains("`J1` at 1000 rad is outside its range"),
-            "{err}"
-        );
+        assert!(err.contains("`J1` at 5 rad is outside its range"), "{err}");
+        // Absurd joint values and targets, and non-unit orientations, never enter a bank.
+        let mut s = state(0.1);
+        s.joint_positions_rad[1] = 1000.0;
+        let err = bank.push("mug", s).unwrap_err().to_string();
+        assert!(err.contains("joint value 1 is 1000 rad"), "{err}");
+        let err = bank
+            .push("mug", state(0.1).with_targets(vec![0.0, -50.0]))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("joint value 4 is -50 rad"), "{err}");
+        let mut s = state(0.1);
+        s.object_orientation_wxyz = [2.0, 0.0, 0.0, 0.0];
+        let err = bank.push("mug", s).unwrap_err().to_string();
+        assert!(err.contains("has norm 2, not 1"), "{err}");
         let mut wrong_targets = bank.clone();
         wrong_targets
             .push("mug", state(0.2).with_targets(vec![0.0; 5]))
