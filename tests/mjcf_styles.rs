@@ -1,7 +1,7 @@
 //! MJCF as people write it (issue 40): several joints in one body (the planar root of a
 //! hopper), joint `armature` and `damping` from default classes, `<flag>`s that switch parts
-//! of the physics off, and a free body whose limb capsules overlap the torso and each other at
-//! the joints. The fixtures `mjcf_hopper.xml` and `mjcf_ant.xml` in `assets/tests/fixtures/`
+//! of the physics off, a free body whose limb capsules overlap the torso and each other at the
+//! joints, joint springs, fluid forces and `<equality>` (the last two MuJoCo only). The fixtures `mjcf_hopper.xml` and `mjcf_ant.xml` in `assets/tests/fixtures/`
 //! are this project's own, written in the style of the usual locomotion models.
 //!
 //! Measured (release, this machine, `compare`'s sweep for 10 s): hopper joints agree to
@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use common::{backends, build, record_sweep, SweepSample as Sample};
 use inhand::assets::mjcf::import::{scene_from_mjcf, scene_from_mjcf_file, MjcfImportOptions};
 use inhand::assets::urdf::load_mesh_hulls;
-use inhand::core::scene::Joint;
+use inhand::core::scene::{Equality, Joint};
 use inhand::core::Scene;
 
 fn fixture(file: &str) -> Scene {
@@ -130,13 +130,11 @@ fn physics_flags_map_onto_the_scene_or_are_refused_by_name() {
     assert!(matches!(&s.bodies[0].joint, Joint::Revolute(j) if j.range_rad.is_none()));
     let s = flagged("gravity", "").expect("gravity");
     assert_eq!(s.options.gravity_m_s2.length(), 0.0);
-    let equality = r#"<equality><joint joint1="hinge" joint2="hinge"/></equality>"#;
-    assert!(
-        flagged("equality", equality).is_ok(),
-        "skipped when disabled"
-    );
-    let err = flagged("gravity", equality).expect_err("equality is not supported");
-    assert!(err.contains("equality"), "{err}");
+    let equality = r#"<equality><joint joint1="hinge" polycoef="0.1"/></equality>"#;
+    let skipped = flagged("equality", equality).expect("skipped when disabled");
+    assert!(skipped.equalities.is_empty());
+    let kept = flagged("gravity", equality).expect("an equality");
+    assert_eq!(kept.equalities.len(), 1);
     for refused in ["passive", "constraint"] {
         let err = flagged(refused, "").expect_err(refused);
         assert!(err.contains(refused) && err.contains("line 2"), "{err}");
@@ -238,4 +236,65 @@ fn fluid_forces_run_on_mujoco_and_rapier_refuses_them() {
             }
         }
     }
+}
+
+/// `<equality>`: a joint coupling (`q_b = −q_a`) holds on MuJoCo while a servo sweeps `a`;
+/// `connect` imports, an inactive `weld` is skipped; they survive an export and re-import;
+/// Rapier refuses the scene by the constraint's name; site-based forms are errors naming the
+/// line.
+#[test]
+fn equalities_run_on_mujoco_and_rapier_refuses_them_by_name() {
+    let text = r#"<mujoco model="mirror">
+      <compiler angle="radian"/>
+      <option timestep="0.002"><flag gravity="disable"/></option>
+      <worldbody>
+        <body name="a"><joint name="ja" type="hinge" axis="0 0 1" range="-1 1" limited="true"/>
+          <geom type="capsule" fromto="0 0 0 0.2 0 0" size="0.02" mass="0.5"/></body>
+        <body name="b" pos="0 0.5 0"><joint name="jb" type="hinge" axis="0 0 1"/>
+          <geom type="capsule" fromto="0 0 0 0.2 0 0" size="0.02" mass="0.5"/></body>
+        <body name="c" pos="0 -0.5 0"><joint name="jc" type="hinge" axis="0 0 1"/>
+          <geom type="sphere" size="0.03" mass="0.1"/></body>
+      </worldbody>
+      <equality>
+        <joint name="mirror" joint1="jb" joint2="ja" polycoef="0 -1 0 0 0"/>
+        <connect name="pin" body1="c" anchor="0 0 0"/>
+        <weld name="glue" body1="c" body2="a" active="false"/>
+      </equality>
+      <actuator><position joint="ja" kp="5" ctrlrange="-1 1" ctrllimited="true"/></actuator>
+    </mujoco>"#;
+    let scene = scene_from_mjcf(text, &MjcfImportOptions::default(), None).expect("equalities");
+    assert_eq!(scene.equalities.len(), 2, "the inactive weld is skipped");
+    assert!(matches!(&scene.equalities[0],
+        Equality::Joint { joint1, joint2: Some(j2), polycoef, .. }
+            if joint1 == "jb" && j2 == "ja" && polycoef[1] == -1.0));
+    let exported = inhand::assets::mjcf::scene_to_mjcf(&scene).expect("export");
+    let back = scene_from_mjcf(&exported, &MjcfImportOptions::default(), None).expect("back");
+    assert_eq!(back.equalities, scene.equalities);
+    for backend in backends() {
+        if backend == "rapier" {
+            let make = inhand::backends::factory(backend).expect("rapier");
+            let err = make(&scene)
+                .err()
+                .expect("rapier refuses equalities")
+                .to_string();
+            assert!(err.contains("`mirror`") && err.contains("MuJoCo"), "{err}");
+            continue;
+        }
+        let samples = record_sweep(build(backend, &scene).as_mut(), 4.0).expect("stable");
+        let worst = samples
+            .iter()
+            .map(|s| (s.q[1] + s.q[0]).abs())
+            .fold(0.0, f64::max);
+        let swing = samples.iter().map(|s| s.q[0].abs()).fold(0.0, f64::max);
+        println!("{backend}: ja swings to {swing:.3} rad, |jb + ja| <= {worst:.2e} rad");
+        assert!(swing > 0.3 && worst < 0.02 * swing, "{swing} {worst}");
+    }
+    let site = text.replace(
+        r#"<connect name="pin" body1="c" anchor="0 0 0"/>"#,
+        r#"<connect site1="s" site2="t"/>"#,
+    );
+    let err = scene_from_mjcf(&site, &MjcfImportOptions::default(), None)
+        .expect_err("site-based")
+        .to_string();
+    assert!(err.contains("site1") && err.contains("line"), "{err}");
 }

@@ -33,7 +33,7 @@ use std::fmt::Write as _;
 use inhand_core::error::SceneError;
 use inhand_core::math::Pose;
 use inhand_core::scene::{
-    BallJoint, Body, Geom, Joint, JointKind, JointSpring, ScalarJoint, Scene, Shape,
+    BallJoint, Body, Equality, Geom, Joint, JointKind, JointSpring, ScalarJoint, Scene, Shape,
 };
 
 use collision::{filter_fixups, MjBody};
@@ -101,6 +101,7 @@ pub fn scene_to_mjcf(scene: &Scene) -> Result<String, SceneError> {
 
     write_contact_filters(&mut w, scene);
     write_tendons(&mut w, scene);
+    write_equalities(&mut w, scene);
     write_actuators(&mut w, scene);
     w.close("mujoco");
     Ok(w.out)
@@ -348,6 +349,51 @@ fn write_tendons(w: &mut Writer, scene: &Scene) {
         w.close("fixed");
     }
     w.close("tendon");
+}
+
+fn write_equalities(w: &mut Writer, scene: &Scene) {
+    if scene.equalities.is_empty() {
+        return;
+    }
+    w.open("equality", &[], "");
+    for eq in &scene.equalities {
+        let mut attrs = vec![("name", eq.name().to_string())];
+        match eq {
+            Equality::Joint {
+                joint1,
+                joint2,
+                polycoef,
+                ..
+            } => {
+                attrs.push(("joint1", joint1.clone()));
+                if let Some(j) = joint2 {
+                    attrs.push(("joint2", j.clone()));
+                }
+                let coef: Vec<String> = polycoef.iter().map(|c| num(*c)).collect();
+                attrs.push(("polycoef", coef.join(" ")));
+            }
+            Equality::Connect {
+                body1,
+                body2,
+                anchor_m,
+                ..
+            } => {
+                attrs.push(("body1", body1.clone()));
+                if let Some(b) = body2 {
+                    attrs.push(("body2", b.clone()));
+                }
+                attrs.push(("anchor", vec3(anchor_m.to_array())));
+            }
+            Equality::Weld { body1, body2, .. } => {
+                attrs.push(("body1", body1.clone()));
+                if let Some(b) = body2 {
+                    attrs.push(("body2", b.clone()));
+                }
+            }
+        }
+        w.empty(eq.kind(), &attrs);
+    }
+    w.close("equality");
 }
 
 fn write_actuators(w: &mut Writer, scene: &Scene) {

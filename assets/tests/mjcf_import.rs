@@ -439,8 +439,8 @@ fn bad_references_and_unsupported_features_name_the_thing_and_the_line() {
             vec!["<composite> at line 4"],
         ),
         (
-            "<mujoco>\n<equality/>\n</mujoco>".to_string(),
-            vec!["<equality> at line 2"],
+            "<mujoco>\n<equality>\n<tendon/></equality>\n</mujoco>".to_string(),
+            vec!["<tendon> at line 3", "joint, connect and weld"],
         ),
         (
             "<mujoco>\n<include file=\"x.xml\"/>\n</mujoco>".to_string(),

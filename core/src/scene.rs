@@ -51,6 +51,9 @@ pub struct Scene {
     /// Passive springs on single joints (MJCF joint `stiffness` and `springref`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub joint_springs: Vec<JointSpring>,
+    /// Equality constraints (MJCF `<equality>`); backends without a counterpart refuse them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub equalities: Vec<Equality>,
 }
 
 /// Integration settings and gravity.
@@ -468,6 +471,7 @@ impl Scene {
             options: PhysicsOptions::default(),
             collision_excludes: Vec::new(),
             joint_springs: Vec::new(),
+            equalities: Vec::new(),
         }
     }
 
@@ -536,6 +540,8 @@ impl Scene {
     }
 }
 
+mod equality;
 mod filter;
+pub use equality::Equality;
 pub use filter::BodyFilter;
 mod validate;

@@ -204,6 +204,17 @@ fn child_joint_frame(axis: DVec3) -> Pose {
 pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     scene.validate()?;
     let opts = &scene.options;
+    if let Some(eq) = scene.equalities.first() {
+        return Err(SceneError::Unsupported {
+            backend: BACKEND,
+            reason: format!(
+                "equality constraint `{}` (<{}>): the Rapier backend has no equality \
+                 constraints yet; run this scene on MuJoCo",
+                eq.name(),
+                eq.kind()
+            ),
+        });
+    }
     if opts.fluid_density_kg_m3 != 0.0 || opts.fluid_viscosity_pa_s != 0.0 {
         return Err(SceneError::Unsupported {
             backend: BACKEND,

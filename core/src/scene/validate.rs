@@ -179,6 +179,63 @@ impl Scene {
                 });
             }
         }
+        for eq in &self.equalities {
+            let unknown = |target_kind: &'static str, target: &str| SceneError::UnknownReference {
+                kind: "equality",
+                name: eq.name().to_string(),
+                target_kind,
+                target: target.to_string(),
+            };
+            let has_joint = |j: &str| self.scalar_joints().any(|(_, s)| s.name() == j);
+            let has_body = |b: &str| self.body_id(b).is_some();
+            match eq {
+                Equality::Joint {
+                    joint1,
+                    joint2,
+                    polycoef,
+                    ..
+                } => {
+                    for j in std::iter::once(joint1).chain(joint2) {
+                        if !has_joint(j) {
+                            return Err(unknown("revolute or prismatic joint", j));
+                        }
+                    }
+                    if polycoef.iter().any(|c| !c.is_finite()) {
+                        return Err(SceneError::InvalidValue {
+                            what: "equality polycoef",
+                            name: eq.name().to_string(),
+                            reason: format!("must be finite, got {polycoef:?}"),
+                        });
+                    }
+                }
+                Equality::Connect {
+                    body1,
+                    body2,
+                    anchor_m,
+                    ..
+                } => {
+                    for b in std::iter::once(body1).chain(body2) {
+                        if !has_body(b) {
+                            return Err(unknown("body", b));
+                        }
+                    }
+                    if !is_finite_vec(*anchor_m) {
+                        return Err(SceneError::InvalidValue {
+                            what: "equality anchor",
+                            name: eq.name().to_string(),
+                            reason: "not finite".into(),
+                        });
+                    }
+                }
+                Equality::Weld { body1, body2, .. } => {
+                    for b in std::iter::once(body1).chain(body2) {
+                        if !has_body(b) {
+                            return Err(unknown("body", b));
+                        }
+                    }
+                }
+            }
+        }
         for &[a, b] in &self.collision_excludes {
             if a == b || a >= self.bodies.len() || b >= self.bodies.len() {
                 return Err(SceneError::InvalidValue {

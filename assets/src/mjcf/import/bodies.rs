@@ -217,6 +217,11 @@ fn read_body(
     };
     let moving = !matches!(joint, Joint::Fixed);
     let inertial = finish_inertial(ctx, inertial, &geoms, &name, moving);
+    if anchor != DVec3::ZERO {
+        ctx.body_frame_shift_m
+            .borrow_mut()
+            .insert(name.clone(), anchor);
+    }
     let id = scene.add_body(Body {
         name,
         parent,

@@ -17,7 +17,7 @@
 //! | MJCF | scene |
 //! |---|---|
 //! | `<compiler angle meshdir assetdir eulerseq autolimits inertiafromgeom boundmass boundinertia>` | angles to rad, mesh search, frames, limits, mass rules |
-//! | `<option timestep gravity iterations>`, `<flag filterparent>` | [`PhysicsOptions`] (substeps from [`MjcfImportOptions::substeps`]), collision bits |
+//! | `<option timestep gravity iterations density viscosity>`, `<flag filterparent gravity contact limit equality>` | [`PhysicsOptions`] (substeps from [`MjcfImportOptions::substeps`]), parent filter, parts switched off |
 //! | `<default>` classes, nested, `class` / `childclass` | values per element kind ([`defaults`]) |
 //! | `<body pos quat/axisangle/euler/xyaxes/zaxis childclass>` | [`Body`]; no joint = welded |
 //! | `<joint type="hinge">` / `type="slide"` | [`RevoluteJoint`] / [`PrismaticJoint`] (`range`, `limited`, `damping`, `armature`, `frictionloss`) |
@@ -29,24 +29,25 @@
 //! | `<actuator><position>` (`kp`, `kv`, `ctrlrange`, `forcerange`, `gear`) | [`Actuator`] |
 //! | `<actuator><motor>` | a position servo with derived gains (with a warning, see below) |
 //! | `<tendon><fixed>` of two joints with `stiffness` | [`JointCoupling`] |
+//! | joint `stiffness`, `springref` on hinges and slides | `Scene::joint_springs` |
+//! | `<equality>` `joint`, `connect`, `weld` | `Scene::equalities` (MuJoCo only) |
 //!
 //! Frames: a hinge's or ball joint's `pos` (its anchor) becomes the body's origin (the body frame is moved
 //! there and everything in it shifted back), since a scene hinge turns about the body origin.
-//! A slide's `pos` does not matter. A body may have at most one joint.
+//! A slide's `pos` does not matter. Several joints in one body act in order, each in the frame
+//! the ones before it moved (MuJoCo's rule): all but the last become massless helper bodies
+//! named `BODY/JOINT`, so joint space keeps MuJoCo's joint order.
 //!
 //! Units: hinge `range` and the angles of `axisangle`/`euler` follow `<compiler angle>`
 //! (MuJoCo's default is degrees); `ctrlrange` is taken as written (rad on hinges, m on
 //! slides), as MuJoCo does.
 //!
 //! Collision: `contype` → `collision_group`, `conaffinity` → `collision_mask` (the bit
-//! patterns). Under MuJoCo's own rule (`contype` of one against `conaffinity` of the other,
-//! either way round) parent and child bodies never collide unless `<flag filterparent=
-//! "disable">`; when every geom keeps the default bits, that is rebuilt with one bit per body
-//! ([`filter`]). Geoms with `contype = conaffinity = 0` are visual: they add mass, not
-//! collision shapes. `<contact><exclude body1 body2>` clears the two bodies' bits from each
-//! other's masks in that rebuild (exact when each is a weld of its own; a warning otherwise);
-//! with custom bits the excludes are skipped with a warning (for a file `inhand export` wrote,
-//! they are derived from those same bits). `<pair>` is skipped with a warning.
+//! patterns). Under MuJoCo's own rule parent and child bodies never collide unless `<flag
+//! filterparent="disable">`: those pairs, and every `<contact><exclude body1 body2>`, become
+//! `Scene::collision_excludes` ([`filter`]), which every backend honours. Geoms with `contype =
+//! conaffinity = 0` are visual: they add mass, not collision shapes. `<pair>` is skipped with a
+//! warning.
 //!
 //! `<include file>` pastes the included `<mujoco>` file's children in place, at any depth,
 //! relative to the model's directory ([`include`]); errors inside name the file.
@@ -100,6 +101,7 @@ use inhand_core::scene::{
 mod actuators;
 mod bodies;
 pub mod defaults;
+mod equality;
 pub mod filter;
 mod frames;
 mod geoms;
@@ -300,6 +302,9 @@ struct Ctx<'a> {
     pub mesh_loader: Option<&'a MeshLoader>,
     /// `actuatorfrcrange` of joints that have one: joint name → limit.
     pub joint_force_limits: std::cell::RefCell<HashMap<String, f64>>,
+    /// How far each body's frame moved from its MJCF frame (to its hinge's anchor), m: points
+    /// given in a body's MJCF frame shift back by it.
+    pub body_frame_shift_m: std::cell::RefCell<HashMap<String, glam::DVec3>>,
     /// Joint `stiffness`/`springref` of hinges and slides, in joint order.
     pub joint_springs: std::cell::RefCell<Vec<inhand_core::scene::JointSpring>>,
 }
@@ -364,6 +369,7 @@ pub fn scene_from_mjcf(
         mesh_loader,
         joint_force_limits: Default::default(),
         joint_springs: Default::default(),
+        body_frame_shift_m: Default::default(),
     };
     let mut motors = Vec::new();
     let mut contact_sections = Vec::new();
@@ -375,15 +381,13 @@ pub fn scene_from_mjcf(
             "actuator" => motors.extend(actuators::read_actuators(&ctx, child, &mut scene)?),
             "contact" => contact_sections.push(child),
             "equality" if disabled.equality => {}
+            "equality" => equality::read_equalities(&ctx, child, &mut scene)?,
             s if SKIPPED_SECTIONS.contains(&s) => {}
             other => {
                 return Err(MjcfError::UnsupportedElement {
                     element: other.to_string(),
                     line: child.line,
-                    hint: match other {
-                        "equality" => ": the scene has no equality constraints".into(),
-                        _ => String::new(),
-                    },
+                    hint: String::new(),
                 })
             }
         }
