@@ -1,8 +1,8 @@
 //! Robots described the way public URDFs describe them (issue 40): collision meshes in
 //! millimetres scaled by 0.001, adjacent links whose hulls overlap at the joint, a `world`
 //! link, mesh-free frames on fixed joints, one mesh reused by every leg, mimic fingers. The
-//! fixtures in `assets/tests/fixtures/` (`arm6_meshes`, `quadruped_meshes`, `gripper_meshes`)
-//! and their meshes are this project's own.
+//! fixtures in `assets/tests/fixtures/` (`arm6_meshes`, `quadruped_meshes`, `gripper_meshes`,
+//! `humanoid_meshes`) and their meshes are this project's own.
 //!
 //! What blew up, and why: URDF imports let every link collide with every other. A link's hull
 //! overlaps its parent's at rest (a joint housing sits inside the parent's); Rapier pushes the
@@ -19,7 +19,8 @@
 //! overlapping parent–child pairs are filtered, and no other pair touches over the sweep.
 //!
 //! Measured (release, this machine, 10 s): arm6 joints ≤ 0.079 rad over the whole run (the
-//! start-up jump), quadruped ≤ 2.7 mrad, gripper fingers ≤ 3.1 mm whole run.
+//! start-up jump), quadruped ≤ 2.7 mrad, gripper fingers ≤ 3.1 mm whole run, humanoid servoed
+//! joints ≤ 3.1e-6 rad (unfiltered, Rapier diverges at 8 ms: `waist_yaw` at q = −80 993).
 
 mod common;
 
@@ -182,5 +183,48 @@ fn parent_contacts_blow_up_rapier() {
             }
             (_, Err(e)) => panic!("{backend}: {e}"),
         }
+    }
+}
+
+/// The humanoid of `tests/ball_joints.rs` with public-style collision meshes: limb hulls run
+/// through their joints (upper arm into forearm, thigh into pelvis and shin) and the torso
+/// reaches into the pelvis. Without the parent filter those pairs touch at rest; with it the
+/// sweep is contact-free and the engines agree.
+#[test]
+fn the_mesh_humanoid_runs_ten_seconds_and_the_engines_agree() {
+    let overlapping = import_with("humanoid_meshes.urdf", false);
+    for backend in backends() {
+        match (
+            backend,
+            record_sweep(build(backend, &overlapping).as_mut(), 0.05),
+        ) {
+            ("rapier", Err(SimError::Unstable { time_s, reason })) => {
+                println!(
+                    "humanoid_meshes unfiltered on rapier: unstable at {time_s:.4} s: {reason}"
+                );
+            }
+            ("rapier", other) => panic!(
+                "rapier without the parent filter should diverge, got {:?}",
+                other.map(|s| s.len())
+            ),
+            (_, Ok(samples)) => {
+                assert!(
+                    samples[0].touching > 0,
+                    "{backend}: the hulls must overlap at rest"
+                )
+            }
+            (_, Err(e)) => panic!("{backend}: {e}"),
+        }
+    }
+    let scene = import_with("humanoid_meshes.urdf", true);
+    assert_eq!(scene.ball_joints().count(), 4);
+    let runs = sweep_everywhere(&scene);
+    if let [a, b] = &runs[..] {
+        let gap = joint_gap(a, b, 0.0);
+        println!(
+            "humanoid_meshes rapier vs mujoco: servoed joints max {:.2e} rad",
+            max_of(&gap)
+        );
+        assert!(max_of(&gap) < JOINT_TOLERANCE_RAD, "{gap:?}");
     }
 }
