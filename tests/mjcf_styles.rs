@@ -13,7 +13,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{backends, build, record_sweep, SweepSample as Sample};
+use common::{backends, build, joint_gap, max_of, record_sweep, SweepSample as Sample};
 use inhand::assets::mjcf::import::{scene_from_mjcf, scene_from_mjcf_file, MjcfImportOptions};
 use inhand::assets::urdf::load_mesh_hulls;
 use inhand::core::scene::{Equality, Joint};
@@ -42,14 +42,6 @@ fn sweep_everywhere(scene: &Scene, seconds: f64) -> Vec<Vec<Sample>> {
             samples
         })
         .collect()
-}
-
-fn max_joint_gap(a: &[Sample], b: &[Sample], from_s: f64) -> f64 {
-    a.iter()
-        .zip(b)
-        .filter(|(x, _)| x.time_s > from_s)
-        .flat_map(|(x, y)| x.q.iter().zip(&y.q).map(|(p, q)| (p - q).abs()))
-        .fold(0.0, f64::max)
 }
 
 /// Three joints in the torso become two massless helper bodies and the torso, in MuJoCo's
@@ -93,7 +85,7 @@ fn the_hopper_and_the_ant_run_ten_seconds_and_the_engines_agree() {
         let scene = fixture(file);
         let runs = sweep_everywhere(&scene, 10.0);
         if let [a, b] = &runs[..] {
-            let gap = max_joint_gap(a, b, from_s);
+            let gap = max_of(&joint_gap(a, b, from_s));
             println!("{file}: joints max {gap:.2e} rad after {from_s} s");
             assert!(gap < bound_rad, "{file}: {gap}");
         }

@@ -36,7 +36,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{backends, build, record_sweep, SweepSample as Sample};
+use common::{backends, build, joint_gap, max_of, record_sweep, SweepSample as Sample};
 use inhand::assets::urdf::{
     load_mesh_hulls, read_gains_file, scene_from_urdf_file, ServoGains, UrdfImportOptions,
 };
@@ -140,21 +140,6 @@ fn sweep_everywhere(scene: &Scene) -> Vec<(&'static str, Vec<Sample>)> {
             (backend, samples)
         })
         .collect()
-}
-
-/// Largest joint difference between two runs over the samples after `from_s`, per joint.
-fn joint_gap(a: &[Sample], b: &[Sample], from_s: f64) -> Vec<f64> {
-    let mut gap = vec![0.0f64; a[0].q.len()];
-    for (x, y) in a.iter().zip(b).filter(|(x, _)| x.time_s > from_s) {
-        for (g, (p, q)) in gap.iter_mut().zip(x.q.iter().zip(&y.q)) {
-            *g = g.max((p - q).abs());
-        }
-    }
-    gap
-}
-
-fn max_of(v: &[f64]) -> f64 {
-    v.iter().copied().fold(0.0, f64::max)
 }
 
 #[test]

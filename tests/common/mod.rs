@@ -122,3 +122,19 @@ pub fn record_sweep(
     }
     Ok(samples)
 }
+
+/// Largest difference of each joint between two sweeps over the samples after `from_s`.
+pub fn joint_gap(a: &[SweepSample], b: &[SweepSample], from_s: f64) -> Vec<f64> {
+    let mut gap = vec![0.0f64; a[0].q.len()];
+    for (x, y) in a.iter().zip(b).filter(|(x, _)| x.time_s > from_s) {
+        for (g, (p, q)) in gap.iter_mut().zip(x.q.iter().zip(&y.q)) {
+            *g = g.max((p - q).abs());
+        }
+    }
+    gap
+}
+
+/// The largest value (0 for none).
+pub fn max_of(v: &[f64]) -> f64 {
+    v.iter().copied().fold(0.0, f64::max)
+}
