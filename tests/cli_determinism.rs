@@ -7,10 +7,7 @@ mod cli_support;
 
 use std::path::Path;
 
-use cli_support::{command, scratch};
-
-/// Columns of metrics.csv that measure time, not learning.
-const CLOCK_COLUMNS: [&str; 2] = ["wall_s", "env_steps_per_s"];
+use cli_support::{command, learning_columns, scratch, weights};
 
 fn train_on(dir: &Path, backend: &str, threads: usize, out: &str) {
     let threads = format!("threads={threads}");
@@ -44,34 +41,6 @@ fn train_on(dir: &Path, backend: &str, threads: usize, out: &str) {
         "inhand {args:?} failed:\n{}",
         String::from_utf8_lossy(&output.stderr)
     );
-}
-
-/// metrics.csv without its clock columns, as rows of fields.
-fn learning_columns(csv: &Path) -> Vec<Vec<String>> {
-    let text = std::fs::read_to_string(csv).expect("metrics.csv");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
-    for column in CLOCK_COLUMNS {
-        assert!(header.contains(&column), "no `{column}` in {header:?}");
-    }
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !CLOCK_COLUMNS.contains(&header[i]))
-        .collect();
-    let rows: Vec<Vec<String>> = lines
-        .map(|line| {
-            let fields: Vec<&str> = line.split(',').collect();
-            keep.iter().map(|&i| fields[i].to_string()).collect()
-        })
-        .collect();
-    assert!(rows.len() >= 4, "too few updates in {}", csv.display());
-    rows
-}
-
-/// The final checkpoint's weights (`checkpoints/latest` names its directory).
-fn weights(run: &Path) -> Vec<u8> {
-    let checkpoints = run.join("checkpoints");
-    let latest = std::fs::read_to_string(checkpoints.join("latest")).expect("checkpoints/latest");
-    std::fs::read(checkpoints.join(latest.trim()).join("model.safetensors")).expect("final weights")
 }
 
 #[test]

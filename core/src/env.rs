@@ -54,7 +54,7 @@ impl EnvSpec {
 }
 
 /// A finished episode, reported once.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeRecord {
     /// Instance (row) the episode ran in.
     pub env_index: usize,
@@ -195,6 +195,27 @@ pub trait VecEnv: Send {
     fn restore_training_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
         let _ = state;
         Ok(())
+    }
+
+    /// Everything the environment needs to continue exactly where it stands (every
+    /// instance's simulator state, episode counters, random streams, sampled physics, the
+    /// observation buffers), as JSON with exact floats: a checkpoint stores it and a resumed
+    /// run restores it, so that it continues as if it had never stopped. `None` for
+    /// environments that cannot (a resumed run then restarts them from a derived seed).
+    /// Curricula stay in [`training_state`](Self::training_state).
+    fn run_state(&self) -> Result<Option<serde_json::Value>, EnvError> {
+        Ok(None)
+    }
+
+    /// Restores what [`run_state`](Self::run_state) returned, on an environment built with the
+    /// same task, instance count and thread count, after
+    /// [`restore_training_state`](Self::restore_training_state). A state that does not fit is
+    /// an error and leaves the environment as it was.
+    fn restore_run_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
+        let _ = state;
+        Err(EnvError::Setup(
+            "this environment cannot restore a saved run state".into(),
+        ))
     }
 
     /// The voxel clouds the current observations see, one per instance, for environments

@@ -73,6 +73,7 @@ pub mod kinematics;
 pub mod layout;
 pub mod math;
 pub mod overrides;
+pub mod rng;
 pub mod scene;
 pub mod simulator;
 pub mod state;

@@ -46,7 +46,7 @@ pub struct StepReport {
 ///
 /// Start from [`DynamicsParams::nominal`], change what you want, pass it to
 /// [`Simulator::set_dynamics`]. Vectors are in the layout's canonical orders.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DynamicsParams {
     /// Per body; the inertia tensor is scaled by the same factor as the mass.
     pub body_mass_kg: Vec<f64>,

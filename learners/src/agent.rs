@@ -41,6 +41,38 @@ pub struct ActState {
     pub keep: Vec<f32>,
 }
 
+/// An [`ActState`] as plain numbers, for a checkpoint's run state (a resumed run carries the
+/// recurrent state and previous actions of the episodes in flight).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SavedActState {
+    /// Actor GRU state, row-major `[envs × gru_hidden]`.
+    pub actor_hidden: Option<Vec<f32>>,
+    /// Critic GRU state, row-major `[envs × gru_hidden]`.
+    pub critic_hidden: Option<Vec<f32>>,
+    /// See [`ActState::prev_action`].
+    pub prev_action: Vec<f32>,
+    /// See [`ActState::keep`].
+    pub keep: Vec<f32>,
+}
+
+fn host_rows(t: &Option<Tensor>) -> Result<Option<Vec<f32>>> {
+    t.as_ref()
+        .map(|t| Ok(t.flatten_all()?.to_vec1::<f32>()?))
+        .transpose()
+}
+
+impl ActState {
+    /// The state as plain numbers.
+    pub fn to_saved(&self) -> Result<SavedActState> {
+        Ok(SavedActState {
+            actor_hidden: host_rows(&self.hidden.actor)?,
+            critic_hidden: host_rows(&self.hidden.critic)?,
+            prev_action: self.prev_action.clone(),
+            keep: self.keep.clone(),
+        })
+    }
+}
+
 /// Host copies of a forward pass over `rows` inputs.
 pub struct HostOut {
     /// Action means, normalized units, `[rows × action_dim]`.
@@ -119,6 +151,42 @@ impl Agent {
             hidden: self.net.zero_hidden(envs, &self.device)?,
             prev_action: vec![0.0; envs * self.action_dim()],
             keep: vec![0.0; envs],
+        })
+    }
+
+    /// An acting state for `envs` environments from its saved numbers; every part must have
+    /// the shape [`start`](Self::start) gives.
+    pub fn restore_state(&self, saved: &SavedActState, envs: usize) -> Result<ActState> {
+        let fresh = self.start(envs)?;
+        let tensor = |part: &str, zero: &Option<Tensor>, saved: &Option<Vec<f32>>| {
+            match (
+            zero, saved,
+        ) {
+            (None, None) => Ok(None),
+            (Some(z), Some(v)) if z.elem_count() == v.len() => {
+                Ok(Some(Tensor::from_vec(v.clone(), z.shape(), &self.device)?))
+            }
+            _ => Err(LearnError::Mismatch(format!(
+                "saved acting state: the {part} hidden state does not fit this network on {envs} environments"
+            ))),
+        }
+        };
+        let hidden = Hidden {
+            actor: tensor("actor", &fresh.hidden.actor, &saved.actor_hidden)?,
+            critic: tensor("critic", &fresh.hidden.critic, &saved.critic_hidden)?,
+        };
+        if saved.prev_action.len() != fresh.prev_action.len() || saved.keep.len() != envs {
+            return Err(LearnError::Mismatch(format!(
+                "saved acting state: {} previous-action values and {} episode flags, want {} and {envs}",
+                saved.prev_action.len(),
+                saved.keep.len(),
+                fresh.prev_action.len()
+            )));
+        }
+        Ok(ActState {
+            hidden,
+            prev_action: saved.prev_action.clone(),
+            keep: saved.keep.clone(),
         })
     }
 

@@ -1,6 +1,7 @@
 //! Checkpoints: one directory per save with `model.safetensors` (weights), `config.json`
-//! (hyperparameters, network spec, counters, sampling-stream position) and
-//! `optimizer.safetensors` (Adam moments). A save is written into a hidden temporary directory
+//! (hyperparameters, network spec, counters, sampling-stream position),
+//! `optimizer.safetensors` (Adam moments) and, in the newest checkpoint of a run whose
+//! environment can save it, `run_state.json.gz` ([`RunState`]: what an exact resume restores). A save is written into a hidden temporary directory
 //! and renamed into place, then the `latest` pointer is replaced atomically, so a kill mid-write
 //! leaves the previous checkpoint intact and `latest` always names a complete one.
 
@@ -9,7 +10,6 @@ use std::path::{Path, PathBuf};
 
 use candle_core::Device;
 use inhand_core::env::EnvSpec;
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
@@ -22,36 +22,7 @@ use crate::normalizer::RunningNorm;
 use crate::optim::Adam;
 use crate::ppo::Counters;
 
-/// Position of a ChaCha8 stream.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RngState {
-    /// The 32-byte ChaCha8 seed.
-    pub seed: [u8; 32],
-    /// Stream number.
-    pub stream: u64,
-    /// Position in the stream, in 32-bit words.
-    pub word_pos: u128,
-}
-
-impl RngState {
-    /// Captures where `rng` stands.
-    pub fn of(rng: &ChaCha8Rng) -> Self {
-        Self {
-            seed: rng.get_seed(),
-            stream: rng.get_stream(),
-            word_pos: rng.get_word_pos(),
-        }
-    }
-
-    /// A generator at exactly the captured position.
-    pub fn restore(&self) -> ChaCha8Rng {
-        use rand::SeedableRng;
-        let mut rng = ChaCha8Rng::from_seed(self.seed);
-        rng.set_stream(self.stream);
-        rng.set_word_pos(self.word_pos);
-        rng
-    }
-}
+pub use inhand_core::rng::RngState;
 
 /// What `config.json` holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -217,13 +188,33 @@ fn chain_products(widths: &[u64]) -> u64 {
 
 /// The weights file of a checkpoint.
 pub const MODEL: &str = "model.safetensors";
+/// The run-state file of a checkpoint ([`RunState`] as gzip-compressed JSON), when the
+/// environment can save one.
+pub const RUN_STATE: &str = "run_state.json.gz";
 const META: &str = "config.json";
 const OPTIM: &str = "optimizer.safetensors";
 const LATEST: &str = "latest";
 
+/// What a resumed run needs, besides the weights, the optimizer and `config.json`, to continue
+/// exactly as the run would have gone on (the [`RUN_STATE`] file, checksummed like the weights).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    /// The environment's `VecEnv::run_state`: simulators, episodes, random streams, buffers.
+    pub env: serde_json::Value,
+    /// The learner's acting state of the episodes in flight (recurrent state, previous
+    /// actions); `null` before the first rollout.
+    pub learner: serde_json::Value,
+}
+
 /// Writes a checkpoint `dir/update_NNNNNNNN` and points `dir/latest` at it.
-pub fn save(dir: &Path, agent: &Agent, optim: &Adam, meta: &CheckpointMeta) -> Result<PathBuf> {
-    save_vars(dir, &agent.varmap, optim, meta)
+pub fn save(
+    dir: &Path,
+    agent: &Agent,
+    optim: &Adam,
+    meta: &CheckpointMeta,
+    run_state: Option<&RunState>,
+) -> Result<PathBuf> {
+    save_vars(dir, &agent.varmap, optim, meta, run_state)
 }
 
 /// [`save`] for any network's variables (the vision student has no [`Agent`]).
@@ -232,6 +223,7 @@ pub fn save_vars(
     varmap: &candle_nn::VarMap,
     optim: &Adam,
     meta: &CheckpointMeta,
+    run_state: Option<&RunState>,
 ) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| LearnError::io(dir, e))?;
     let name = format!("update_{:08}", meta.counters.updates);
@@ -256,6 +248,13 @@ pub fn save_vars(
     meta.checksums.insert(MODEL.to_string(), model_sum);
     let optim_sum = save_tensors(&tmp.join(OPTIM), &optim.state_tensors()?)?;
     meta.checksums.insert(OPTIM.to_string(), optim_sum);
+    if let Some(state) = run_state {
+        let path = tmp.join(RUN_STATE);
+        let bytes = encode_run_state(state).map_err(|e| LearnError::io(&path, e))?;
+        inhand_core::atomic_file::write(&path, &bytes).map_err(|e| LearnError::io(&path, e))?;
+        meta.checksums
+            .insert(RUN_STATE.to_string(), sha256_hex(&bytes));
+    }
     let json =
         serde_json::to_string_pretty(&meta).map_err(|e| LearnError::Config(e.to_string()))?;
     inhand_core::atomic_file::write(&tmp.join(META), json.as_bytes())
@@ -271,7 +270,34 @@ pub fn save_vars(
     }
     inhand_core::atomic_file::write(&dir.join(LATEST), name.as_bytes())
         .map_err(|e| LearnError::io(dir.join(LATEST), e))?;
+    if run_state.is_some() {
+        prune_run_states(dir, &name);
+    }
     Ok(final_dir)
+}
+
+/// Removes the run states of every checkpoint under `dir` but `keep` (the newest, which
+/// `latest` names): a resume continues from the newest, and a run state (whole simulator
+/// worlds) can outweigh the weights. Their weights stay; a resume from one of them restarts
+/// its episodes from a derived seed. Failures are logged, not fatal: the new checkpoint is
+/// complete.
+fn prune_run_states(dir: &Path, keep: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        if name == keep || !name.starts_with("update_") {
+            continue;
+        }
+        let path = entry.path().join(RUN_STATE);
+        if path.is_file() {
+            if let Err(e) = std::fs::remove_file(&path) {
+                log::warn!("cannot remove the older run state {}: {e}", path.display());
+            }
+        }
+    }
 }
 
 /// Resolves a checkpoint path: a checkpoint directory, or a directory with a `latest` pointer
@@ -315,6 +341,41 @@ fn is_plain_name(name: &str) -> bool {
         (parts.next(), parts.next()),
         (Some(std::path::Component::Normal(_)), None)
     ) && !name.contains(['/', '\\'])
+}
+
+/// The run state a checkpoint holds, checked against its recorded checksum; `None` for
+/// checkpoints saved without one (older versions, environments that cannot save theirs).
+pub fn read_run_state(checkpoint: &Path, meta: &CheckpointMeta) -> Result<Option<RunState>> {
+    let path = checkpoint.join(RUN_STATE);
+    if !meta.checksums.contains_key(RUN_STATE) {
+        return Ok(None);
+    }
+    if !path.exists() {
+        log::warn!(
+            "{} had a run state, removed when a newer checkpoint was saved",
+            checkpoint.display()
+        );
+        return Ok(None);
+    }
+    verify_file(checkpoint, meta, RUN_STATE)?;
+    let bytes = std::fs::read(&path).map_err(|e| LearnError::io(&path, e))?;
+    let json = flate2::read::GzDecoder::new(bytes.as_slice());
+    serde_json::from_reader(json)
+        .map(Some)
+        .map_err(|e| LearnError::Checkpoint {
+            path,
+            reason: e.to_string(),
+        })
+}
+
+/// [`RunState`] as gzip-compressed JSON (level 1: the checkpoint is written in the training
+/// loop, and higher levels gain little on packed simulator worlds).
+fn encode_run_state(state: &RunState) -> std::io::Result<Vec<u8>> {
+    use std::io::Write;
+    let json = serde_json::to_vec(state)?;
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    gz.write_all(&json)?;
+    gz.finish()
 }
 
 /// Reads `config.json` of a checkpoint.

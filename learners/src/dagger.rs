@@ -8,7 +8,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::agent::{ActState, Agent};
+use crate::agent::{ActState, Agent, SavedActState};
 use crate::config::Config;
 use crate::distributions;
 use crate::error::{LearnError, Result};
@@ -152,6 +152,24 @@ impl Dagger {
     /// Replaces the sampling stream (a resumed run restores the saved one).
     pub fn set_rng(&mut self, rng: ChaCha8Rng) {
         self.rng = rng;
+    }
+
+    /// The student's and the teacher's acting states of the episodes in flight (`None` before
+    /// the first rollout).
+    pub fn acting_state(&self) -> Result<Option<[SavedActState; 2]>> {
+        self.states
+            .as_ref()
+            .map(|(student, teacher)| Ok([student.to_saved()?, teacher.to_saved()?]))
+            .transpose()
+    }
+
+    /// Continues the episodes in flight from saved acting states (a resumed run).
+    pub fn restore_acting_state(&mut self, saved: &[SavedActState; 2], envs: usize) -> Result<()> {
+        self.states = Some((
+            self.student.restore_state(&saved[0], envs)?,
+            self.teacher.restore_state(&saved[1], envs)?,
+        ));
+        Ok(())
     }
 
     /// Forgets the acting states (call after resetting the environment).

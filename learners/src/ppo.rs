@@ -10,7 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use crate::agent::{ActState, Agent};
+use crate::agent::{ActState, Agent, SavedActState};
 use crate::config::Config;
 use crate::distributions;
 use crate::error::{LearnError, Result};
@@ -191,6 +191,17 @@ impl Ppo {
     /// Replaces the sampling stream (a resumed run restores the saved one).
     pub fn set_rng(&mut self, rng: ChaCha8Rng) {
         self.rng = rng;
+    }
+
+    /// The acting state of the episodes in flight (`None` before the first rollout).
+    pub fn acting_state(&self) -> Result<Option<SavedActState>> {
+        self.state.as_ref().map(ActState::to_saved).transpose()
+    }
+
+    /// Continues the episodes in flight from a saved acting state (a resumed run).
+    pub fn restore_acting_state(&mut self, saved: &SavedActState, envs: usize) -> Result<()> {
+        self.state = Some(self.agent.restore_state(saved, envs)?);
+        Ok(())
     }
 
     /// Forgets the acting state (call after resetting the environment).

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use inhand_core::env::{EpisodeRecord, VecEnv};
 
-use crate::checkpoint::{self, CheckpointMeta, RngState};
+use crate::checkpoint::{self, CheckpointMeta, RngState, RunState};
 use crate::dagger::Dagger;
 use crate::error::Result;
 use crate::metrics::{MetricsLog, MetricsRow};
@@ -43,6 +43,23 @@ pub struct SaveContext {
     pub task_config: serde_json::Value,
     /// [`VecEnv::training_state`] at the save.
     pub env_state: serde_json::Value,
+    /// [`VecEnv::run_state`] at the save (`None`: the checkpoint gets no run state).
+    pub env_run_state: Option<serde_json::Value>,
+}
+
+impl SaveContext {
+    /// The checkpoint's [`RunState`]: the environment's with the learner's acting state.
+    pub fn run_state(&self, learner: serde_json::Value) -> Option<RunState> {
+        self.env_run_state.as_ref().map(|env| RunState {
+            env: env.clone(),
+            learner,
+        })
+    }
+}
+
+/// A learner's acting state as the JSON of a [`RunState`].
+pub fn acting_json<T: serde::Serialize>(state: Option<T>) -> Result<serde_json::Value> {
+    serde_json::to_value(state).map_err(|e| crate::error::LearnError::Config(e.to_string()))
 }
 
 impl Learner for Ppo {
@@ -109,7 +126,8 @@ impl Learner for Ppo {
             vision: None,
             checksums: Default::default(),
         };
-        checkpoint::save(dir, &self.agent, &self.optim, &meta)
+        let run_state = ctx.run_state(acting_json(self.acting_state()?)?);
+        checkpoint::save(dir, &self.agent, &self.optim, &meta, run_state.as_ref())
     }
 }
 
@@ -153,7 +171,8 @@ impl Learner for Dagger {
             vision: None,
             checksums: Default::default(),
         };
-        checkpoint::save(dir, &self.student, &self.optim, &meta)
+        let run_state = ctx.run_state(acting_json(self.acting_state()?)?);
+        checkpoint::save(dir, &self.student, &self.optim, &meta, run_state.as_ref())
     }
 }
 
@@ -198,13 +217,14 @@ pub struct RunSummary {
     pub stopped: bool,
 }
 
-fn save_context(out: &RunOutput, env: &dyn VecEnv) -> SaveContext {
-    SaveContext {
+fn save_context(out: &RunOutput, env: &dyn VecEnv) -> Result<SaveContext> {
+    Ok(SaveContext {
         task: out.task.clone(),
         backend: out.backend.clone(),
         task_config: out.task_config.clone(),
         env_state: env.training_state(),
-    }
+        env_run_state: env.run_state()?,
+    })
 }
 
 /// Trains until the learner's `total_env_steps` (or [`RunOutput::max_wall_s`], or a stop
@@ -308,7 +328,7 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
             let every = learner.checkpoint_every();
             #[allow(clippy::manual_is_multiple_of)] // keeps the workspace's rust-version 1.86
             if every > 0 && c.updates % every == 0 {
-                last_checkpoint = Some(learner.save(dir, &save_context(out, env))?);
+                last_checkpoint = Some(learner.save(dir, &save_context(out, env)?)?);
             }
         }
         if out
@@ -326,7 +346,7 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
     progress.finish();
     if let (Some(dir), Some(log)) = (&out.dir, &log) {
         if let Some(ckpt) = &ckpt_dir {
-            last_checkpoint = Some(learner.save(ckpt, &save_context(out, env))?);
+            last_checkpoint = Some(learner.save(ckpt, &save_context(out, env)?)?);
         }
         plot_learning_curve(
             log.rows(),

@@ -416,6 +416,14 @@ impl Learner for VisionDagger {
         self.cfg.checkpoint_every
     }
     fn save(&self, dir: &Path, ctx: &SaveContext) -> Result<PathBuf> {
-        checkpoint::save_vars(dir, &self.student.varmap, &self.optim, &self.meta(ctx))
+        // The vision environment has no run state yet: a resumed vision run restarts its
+        // episodes from a derived seed.
+        checkpoint::save_vars(
+            dir,
+            &self.student.varmap,
+            &self.optim,
+            &self.meta(ctx),
+            None,
+        )
     }
 }

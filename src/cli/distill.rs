@@ -11,6 +11,7 @@ use inhand_learners::{Config, Dagger, VisionDagger};
 use inhand_tasks::TaskConfig;
 
 use super::learn::{open_run, prepare_run, reads_points, run_output, Resumed, RunArgs, RunTarget};
+use super::resume::{continue_episodes, Continuation};
 
 #[derive(Args, Clone, Debug)]
 pub struct DistillArgs {
@@ -68,13 +69,19 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     }
     let mut dagger = Dagger::new(cfg.clone(), env.spec(), teacher, &device)?;
     dagger.teacher_path = Some(teacher_path);
-    if let Some(Resumed { ckpt, meta }) = &resumed {
+    if let Some(resumed_run @ Resumed { ckpt, meta }) = &resumed {
         load_weights(ckpt, &mut dagger.student)?;
         load_optimizer(ckpt, &mut dagger.optim, meta.optimizer_steps)?;
         dagger.counters = meta.counters;
         dagger.set_rng(meta.rng.restore());
         env.restore_training_state(&meta.env_state)?;
-        env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
+        if let Continuation::Exact(acting) = continue_episodes(env.as_mut(), resumed_run, &cfg)? {
+            if let Some(saved) = serde_json::from_value(acting)
+                .context("--resume: the checkpoint's acting states")?
+            {
+                dagger.restore_acting_state(&saved, cfg.num_envs)?;
+            }
+        }
     }
     let out = run_output(a, &target, &task_config)?;
     let summary = run(&mut dagger, env.as_mut(), &out)?;

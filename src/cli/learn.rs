@@ -15,6 +15,7 @@ use inhand_tasks::TaskConfig;
 use inhand_tasks::POINTS_SPACE;
 
 use super::envs::{hand_task_kind, make_env, preset_task_config, Preset};
+use super::resume::{continue_episodes, Continuation};
 
 /// Options shared by `train` and `distill`.
 #[derive(Args, Clone, Debug)]
@@ -480,7 +481,7 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
     let meta = resumed.as_ref().map(|r| &r.meta);
     let (cfg, task_config, device, mut env) = prepare_run(a, &target, meta, None)?;
     let mut ppo = Ppo::new(cfg.clone(), env.spec(), &device)?;
-    if let Some(Resumed { ckpt, meta }) = &resumed {
+    if let Some(resumed_run @ Resumed { ckpt, meta }) = &resumed {
         load_weights(ckpt, &mut ppo.agent)?;
         load_optimizer(ckpt, &mut ppo.optim, meta.optimizer_steps)?;
         ppo.counters = meta.counters;
@@ -488,8 +489,13 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         ppo.value_norm = meta.value_norm.clone();
         ppo.lr_scale = meta.lr_scale.unwrap_or(1.0);
         env.restore_training_state(&meta.env_state)?;
-        // The environment cannot be saved: it restarts from a seed derived from the position.
-        env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
+        if let Continuation::Exact(acting) = continue_episodes(env.as_mut(), resumed_run, &cfg)? {
+            if let Some(saved) =
+                serde_json::from_value(acting).context("--resume: the checkpoint's acting state")?
+            {
+                ppo.restore_acting_state(&saved, cfg.num_envs)?;
+            }
+        }
         log::info!(
             "resuming {} at update {}",
             ckpt.display(),

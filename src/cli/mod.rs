@@ -14,6 +14,7 @@ pub mod plot;
 pub mod policies_table;
 pub mod render;
 pub mod render_policy;
+mod resume;
 pub mod signals;
 pub mod sim;
 pub mod task_keys;

@@ -16,9 +16,11 @@
 use inhand_core::env::{
     check_reset_mask, EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv,
 };
+use inhand_core::rng::RngState;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
 
 const MAX_SPEED_RAD_S: f64 = 8.0;
 const MAX_TORQUE_NM: f64 = 2.0;
@@ -102,6 +104,28 @@ impl Instance {
             noisy[k] = (values[k] + stds[k] * noise.sample(&mut self.rng)) as f32;
         }
     }
+}
+
+/// One instance as [`PendulumVecEnv::run_state`] saves it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct SavedInstance {
+    angle_rad: f64,
+    velocity_rad_s: f64,
+    steps: usize,
+    episode_return: f64,
+    rng: RngState,
+}
+
+/// The whole environment as [`VecEnv::run_state`] saves it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct SavedEnv {
+    instances: Vec<SavedInstance>,
+    observations: [Vec<f32>; 2],
+    final_observations: [Vec<f32>; 2],
+    rewards: Vec<f32>,
+    truncated: Vec<bool>,
+    finished: Vec<EpisodeRecord>,
+    non_finite_actions: u64,
 }
 
 /// `num_envs` Pendulum-v1 instances with automatic resets.
@@ -272,6 +296,69 @@ impl VecEnv for PendulumVecEnv {
     fn take_finished_episodes(&mut self) -> Vec<EpisodeRecord> {
         std::mem::take(&mut self.finished)
     }
+
+    fn run_state(&self) -> Result<Option<serde_json::Value>, EnvError> {
+        let saved = SavedEnv {
+            instances: self
+                .instances
+                .iter()
+                .map(|i| SavedInstance {
+                    angle_rad: i.angle_rad,
+                    velocity_rad_s: i.velocity_rad_s,
+                    steps: i.steps,
+                    episode_return: i.episode_return,
+                    rng: RngState::of(&i.rng),
+                })
+                .collect(),
+            observations: self.observations.clone(),
+            final_observations: self.final_observations.clone(),
+            rewards: self.rewards.clone(),
+            truncated: self.truncated.clone(),
+            finished: self.finished.clone(),
+            non_finite_actions: self.non_finite_actions,
+        };
+        serde_json::to_value(saved)
+            .map(Some)
+            .map_err(|e| EnvError::Setup(format!("cannot save the run state: {e}")))
+    }
+
+    fn restore_run_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
+        let saved = SavedEnv::deserialize(state)
+            .map_err(|e| EnvError::Setup(format!("saved run state: {e}")))?;
+        let n = self.spec.num_envs;
+        let fits = saved.instances.len() == n
+            && saved.rewards.len() == n
+            && saved.truncated.len() == n
+            && saved
+                .observations
+                .iter()
+                .chain(&saved.final_observations)
+                .all(|b| b.len() == n * OBS_DIM);
+        if !fits {
+            return Err(EnvError::Setup(format!(
+                "saved run state: it does not hold {n} pendulums"
+            )));
+        }
+        self.instances = saved
+            .instances
+            .iter()
+            .map(|s| Instance {
+                angle_rad: s.angle_rad,
+                velocity_rad_s: s.velocity_rad_s,
+                steps: s.steps,
+                episode_return: s.episode_return,
+                rng: s.rng.restore(),
+            })
+            .collect();
+        self.observations = saved.observations;
+        self.final_observations = saved.final_observations;
+        self.rewards = saved.rewards;
+        self.terminated.fill(false);
+        self.truncated = saved.truncated;
+        self.finished = saved.finished;
+        self.non_finite_actions = saved.non_finite_actions;
+        Ok(())
+    }
 }
 
 #[cfg(test)]
@@ -311,6 +398,28 @@ mod tests {
         let fin = &env.final_observations(FULL_SPACE)[0..3];
         assert!((fin[0].powi(2) + fin[1].powi(2) - 1.0).abs() < 1e-5);
         assert_ne!(fin, &env.observations(FULL_SPACE)[0..3]);
+    }
+
+    #[test]
+    fn a_restored_run_state_continues_bit_for_bit() {
+        let mut a = PendulumVecEnv::new(3, 5).unwrap();
+        for _ in 0..150 {
+            a.step(&[0.5, -1.0, 1.5]).unwrap();
+        }
+        let saved = a.run_state().unwrap().unwrap();
+        let json = serde_json::to_string(&saved).unwrap();
+        let mut b = PendulumVecEnv::new(3, 99).unwrap();
+        b.restore_run_state(&serde_json::from_str(&json).unwrap())
+            .unwrap();
+        for _ in 0..100 {
+            a.step(&[0.5, -1.0, 1.5]).unwrap();
+            b.step(&[0.5, -1.0, 1.5]).unwrap();
+            assert_eq!(a.observations(NOISY_SPACE), b.observations(NOISY_SPACE));
+            assert_eq!(a.rewards(), b.rewards());
+        }
+        assert_eq!(a.take_finished_episodes(), b.take_finished_episodes());
+        let mut c = PendulumVecEnv::new(2, 5).unwrap();
+        assert!(c.restore_run_state(&saved).is_err());
     }
 
     #[test]

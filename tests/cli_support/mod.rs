@@ -80,3 +80,40 @@ pub fn fails(dir: &Path, args: &[&str]) -> String {
     assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     err
 }
+
+/// Columns of metrics.csv that measure time, not learning.
+pub const CLOCK_COLUMNS: [&str; 2] = ["wall_s", "env_steps_per_s"];
+
+/// metrics.csv without its clock columns, as rows of fields (at least four updates).
+pub fn learning_columns(csv: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(csv).expect("metrics.csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    for column in CLOCK_COLUMNS {
+        assert!(header.contains(&column), "no `{column}` in {header:?}");
+    }
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !CLOCK_COLUMNS.contains(&header[i]))
+        .collect();
+    let rows: Vec<Vec<String>> = lines
+        .map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            keep.iter().map(|&i| fields[i].to_string()).collect()
+        })
+        .collect();
+    assert!(rows.len() >= 4, "too few updates in {}", csv.display());
+    rows
+}
+
+/// A file of a run's final checkpoint (`checkpoints/latest` names its directory).
+pub fn latest_file(run: &Path, file: &str) -> Vec<u8> {
+    let checkpoints = run.join("checkpoints");
+    let latest = std::fs::read_to_string(checkpoints.join("latest")).expect("checkpoints/latest");
+    std::fs::read(checkpoints.join(latest.trim()).join(file))
+        .unwrap_or_else(|e| panic!("{file} of the final checkpoint: {e}"))
+}
+
+/// The final checkpoint's weights.
+pub fn weights(run: &Path) -> Vec<u8> {
+    latest_file(run, "model.safetensors")
+}

@@ -1,9 +1,11 @@
 //! `HandVecEnv` through the [`VecEnv`] interface: Gymnasium step semantics, the curricula run
 //! once per update, and their saved training state.
 
+use serde::Deserialize;
+
 use inhand_core::env::{check_reset_mask, EnvError, EnvSpec, EpisodeRecord, VecEnv};
 
-use super::{apply_goal_level, HandVecEnv, ITERATION_METRICS};
+use super::{apply_goal_level, EnvSnapshot, HandVecEnv, ITERATION_METRICS};
 use crate::curriculum::{CurriculumStep, GravityCurriculum};
 use crate::goal_curriculum::GoalCurriculumState;
 use crate::goals::GoalDistribution;
@@ -143,5 +145,17 @@ impl VecEnv for HandVecEnv {
             }
         }
         Ok(())
+    }
+
+    fn run_state(&self) -> Result<Option<serde_json::Value>, EnvError> {
+        serde_json::to_value(self.snapshot())
+            .map(Some)
+            .map_err(|e| EnvError::Setup(format!("cannot save the run state: {e}")))
+    }
+
+    fn restore_run_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
+        let snapshot = EnvSnapshot::deserialize(state)
+            .map_err(|e| EnvError::Setup(format!("saved run state: {e}")))?;
+        self.restore_snapshot(&snapshot).map_err(EnvError::from)
     }
 }

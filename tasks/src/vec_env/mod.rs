@@ -30,6 +30,8 @@ use crate::state_bank::{BankState, StateBank};
 use crate::worker_pool::WorkerPool;
 
 mod interface;
+mod snapshot;
+pub use snapshot::EnvSnapshot;
 
 /// Name of the full (teacher) observation space.
 pub const FULL_SPACE: &str = "full";
@@ -42,7 +44,7 @@ pub const FULL_GOAL_ERROR_SPACE: &str = "full_goal_error";
 pub const POINTS_SPACE: &str = "points";
 
 /// Counters over the life of an environment.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct EnvStats {
     /// Control steps taken, summed over instances.
     pub steps: u64,

@@ -24,6 +24,9 @@ use crate::scene_setup::SceneHandles;
 use crate::spawn::{default_joint_positions, sample_goal, sample_object_start};
 use crate::state_bank::{BankState, StateBank};
 
+mod snapshot;
+pub use snapshot::InstanceSnapshot;
+
 /// Full observation length (state + previous action).
 pub const FULL_OBS_DIM: usize = FULL_STATE_DIM + NUM_ACTIONS;
 /// Reduced observation length (state + previous action).
