@@ -172,3 +172,37 @@ fn sigterm_abandons_an_evaluation_with_exit_75() {
     assert!(t.elapsed() < Duration::from_secs(30), "slow stop");
     assert!(err.contains("stopped on request"), "{err}");
 }
+
+#[test]
+fn sigterm_abandons_a_pendulum_evaluation_with_exit_75() {
+    let dir = scratch("signal-eval-pendulum");
+    ok(
+        &dir,
+        &[
+            "train",
+            "--task",
+            "pendulum",
+            "--num-envs",
+            "8",
+            "--total-steps",
+            "512",
+            "--quiet",
+            "--final-eval-episodes=0",
+            "--out",
+            "run",
+        ],
+    );
+    let child = command(&dir, &["eval", "run", "--episodes-per-object", "100000000"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(&child, libc::SIGTERM);
+    let t = Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(75), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(10), "slow stop");
+    assert!(err.contains("stopped on request"), "{err}");
+}

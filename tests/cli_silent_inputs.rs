@@ -211,3 +211,52 @@ fn zero_columns_is_an_error_not_one() {
     assert!(err.contains("--columns") && err.contains("0"), "{err}");
     assert!(!dir.join("x.png").exists());
 }
+
+#[test]
+fn cache_entries_that_fail_their_check_are_reported_and_rebuilt() {
+    let dir = scratch("silent-cache-rejected");
+    let args = [
+        "objects",
+        "generate",
+        "--set",
+        "daily",
+        "--count",
+        "2",
+        "--variants",
+        "1",
+        "--fast",
+        "--cache",
+        "cache",
+        "--out",
+        "set",
+    ];
+    let first = ok(&dir, &args);
+    assert!(first.contains("0 cache entries rejected"), "{first}");
+    // Damage every entry: flip a byte in the middle of each cache file.
+    let mut damaged = 0;
+    let mut stack = vec![dir.join("cache")];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+                continue;
+            }
+            let mut bytes = std::fs::read(&path).unwrap();
+            let middle = bytes.len() / 2;
+            bytes[middle] ^= 0x5a;
+            std::fs::write(&path, bytes).unwrap();
+            damaged += 1;
+        }
+    }
+    assert!(damaged >= 2, "{damaged} cache files");
+    let second = ok(&dir, &args);
+    assert!(
+        second.contains(&format!("{damaged} cache entries under"))
+            && second.contains("failed their check"),
+        "{second}"
+    );
+    // Rebuilt and rewritten: a third run finds them whole.
+    let third = ok(&dir, &args);
+    assert!(third.contains("0 cache entries rejected"), "{third}");
+}

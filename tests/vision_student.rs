@@ -368,3 +368,53 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
     );
     assert!(err.contains("distill a vision student"), "{err}");
 }
+
+/// A vision rollout takes minutes at the paper's settings, longer than a scheduler's grace
+/// period: SIGTERM abandons it (its samples only; the environment has no run state to keep)
+/// and the run saves its final checkpoint and exits 75 without finishing the rollout.
+#[cfg(target_os = "linux")]
+#[test]
+fn sigterm_abandons_a_vision_rollout_and_saves() {
+    let dir = scratch("vision-signal");
+    let teacher = teacher_path();
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        teacher.to_str().unwrap(),
+        "--num-envs",
+        "2",
+        "--total-steps",
+        "100000",
+        "--out",
+        "vs",
+        "--quiet",
+        "--set",
+        "student_space=\"points\"",
+        // One rollout is 2 × 3 000 camera steps: far longer than the test waits.
+        "--set",
+        "rollout_steps=3000",
+    ];
+    args.extend_from_slice(SMALL);
+    let child = cli_support::command(&dir, &args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(2500));
+    // SAFETY: plain kill(2) of our own child.
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    let t = std::time::Instant::now();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(75), "{err}");
+    assert!(
+        t.elapsed() < std::time::Duration::from_secs(20),
+        "slow stop: {:?}",
+        t.elapsed()
+    );
+    assert!(err.contains("the vision rollout abandoned"), "{err}");
+    assert!(
+        dir.join("vs/checkpoints/latest").is_file(),
+        "no final checkpoint: {err}"
+    );
+}

@@ -44,6 +44,12 @@ pub enum LearnError {
     /// A loss or parameter became NaN or infinite.
     #[error("training diverged: {0}")]
     NonFinite(String),
+    /// A stop request ([`crate::stop`]: SIGTERM, SIGINT) abandoned work in progress.
+    #[error("stopped on request (a signal) before {what} finished")]
+    Stopped {
+        /// What was abandoned.
+        what: &'static str,
+    },
     /// Sparse3D-IMPALA-Net could not be built or run.
     #[error(transparent)]
     Vision(#[from] crate::nets::sparse_impala::SparseImpalaError),

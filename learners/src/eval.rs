@@ -3,7 +3,7 @@
 use inhand_core::env::{EpisodeRecord, VecEnv};
 
 use crate::agent::{ActState, Agent};
-use crate::error::Result;
+use crate::error::{LearnError, Result};
 use crate::rollout::to_env_actions;
 
 /// Episode statistics of an evaluation.
@@ -96,6 +96,11 @@ pub fn evaluate<P: MeanPolicy + ?Sized>(
     let mut counts = vec![0usize; n];
     let max_steps = (per_env + 1) * env.spec().max_episode_steps.max(1);
     for _ in 0..max_steps {
+        if crate::stop::stop_requested() {
+            return Err(LearnError::Stopped {
+                what: "the evaluation",
+            });
+        }
         let mean = policy.mean_actions(env, &mut state)?;
         let applied: Vec<f32> = mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect();
         to_env_actions(&applied, &low, &high, &mut env_actions);

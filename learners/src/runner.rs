@@ -8,7 +8,7 @@ use inhand_core::env::{EpisodeRecord, VecEnv};
 
 use crate::checkpoint::{self, CheckpointMeta, RngState, RunState};
 use crate::dagger::Dagger;
-use crate::error::Result;
+use crate::error::{LearnError, Result};
 use crate::metrics::{MetricsLog, MetricsRow};
 use crate::plot::plot_learning_curve;
 use crate::ppo::{Counters, Ppo};
@@ -16,7 +16,9 @@ use crate::progress::Progress;
 
 /// A learner the loop can drive.
 pub trait Learner {
-    /// Collects one rollout from `env`; returns the episodes that finished during it.
+    /// Collects one rollout from `env`; returns the episodes that finished during it. A learner
+    /// whose rollouts are slow may return [`LearnError::Stopped`] on a stop request to abandon
+    /// the rollout; the loop then saves as at the end of a run.
     fn collect(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>>;
     /// One update; returns the values named by [`Learner::extra_names`].
     fn update(&mut self) -> Result<Vec<f64>>;
@@ -59,7 +61,7 @@ impl SaveContext {
 
 /// A learner's acting state as the JSON of a [`RunState`].
 pub fn acting_json<T: serde::Serialize>(state: Option<T>) -> Result<serde_json::Value> {
-    serde_json::to_value(state).map_err(|e| crate::error::LearnError::Config(e.to_string()))
+    serde_json::to_value(state).map_err(|e| LearnError::Config(e.to_string()))
 }
 
 impl Learner for Ppo {
@@ -272,7 +274,17 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
         }
         let t0 = Instant::now();
         let steps_before = learner.counters().env_steps;
-        let episodes = learner.collect(env)?;
+        let episodes = match learner.collect(env) {
+            Err(LearnError::Stopped { what }) => {
+                log::warn!(
+                    "stop requested: {what} abandoned, writing the final checkpoint at {} env steps",
+                    learner.counters().env_steps
+                );
+                stopped = true;
+                break;
+            }
+            other => other?,
+        };
         let mut extra = learner.update()?;
         let errors: Vec<f64> = episodes.iter().filter_map(|e| e.final_error).collect();
         extra.push(if errors.is_empty() {

@@ -210,6 +210,15 @@ impl VisionDagger {
         let mut env_actions = Vec::new();
         let aux = self.student.config().aux_outputs;
         for t in 0..self.steps {
+            if crate::stop::stop_requested() {
+                // A vision rollout takes minutes, longer than a scheduler's grace period. Its
+                // environment has no run state (a resume starts new episodes), so abandoning
+                // the rollout loses only its samples; weights and counters stay those of the
+                // last update.
+                return Err(LearnError::Stopped {
+                    what: "the vision rollout",
+                });
+            }
             let base = (t * self.slots + slot) * n;
             let clock = std::time::Instant::now();
             // Rendering happens in the first `voxel_clouds` call of the step.

@@ -92,7 +92,7 @@ impl SetOptions {
         }?;
         let s = &set.stats;
         log::info!(
-            "{} objects from {} shapes ({} skipped); meshes {:.2} s ({} built), decomposition {:.2} s ({} computed, {} cached)",
+            "{} objects from {} shapes ({} skipped); meshes {:.2} s ({} built), decomposition {:.2} s ({} computed, {} cached, {} cache entries rejected)",
             set.objects.len(),
             s.shapes,
             set.skipped.len(),
@@ -100,7 +100,8 @@ impl SetOptions {
             s.meshes_built,
             s.decomposition_s,
             s.decompositions_computed,
-            s.decompositions_cached
+            s.decompositions_cached,
+            s.cache_entries_rejected
         );
         Ok(set)
     }

@@ -156,6 +156,9 @@ pub struct BuildStats {
     pub decompositions_computed: usize,
     /// Convex decompositions read from the cache.
     pub decompositions_cached: usize,
+    /// Cache entries refused by their check (damaged, altered, or another key's entry) and
+    /// rebuilt.
+    pub cache_entries_rejected: u64,
     /// Wall time of mesh generation / loading, s.
     pub mesh_s: f64,
     /// Wall time of decomposition (including cache reads), s.
@@ -410,6 +413,14 @@ fn finish(
     let meshes: Vec<&TriMesh> = prepared.iter().map(|p| &p.mesh).collect();
     let hulls = decompose_all(&meshes, &config.decomposition, cache);
     stats.decomposition_s = t0.elapsed().as_secs_f64();
+    if let Some(c) = cache.filter(|c| c.rejected() > 0) {
+        stats.cache_entries_rejected = c.rejected();
+        log::warn!(
+            "{} cache entries under {} failed their check (damaged, altered, or another key's entry) and were rebuilt",
+            c.rejected(),
+            c.dir().display()
+        );
+    }
     let mut objects = Vec::new();
     for (shape_index, (p, result)) in prepared.into_iter().zip(hulls).enumerate() {
         let hulls = match result {
