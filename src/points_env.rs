@@ -22,6 +22,7 @@ use inhand_core::geometry::camera::RgbdImage;
 use inhand_core::geometry::cloud::{observation, scene_cloud, CloudConfig, GoalCloud, VoxelCloud};
 use inhand_core::glam::DQuat;
 use inhand_core::kinematics::body_poses;
+use inhand_core::rng::RngState;
 use inhand_core::scene::BodyId;
 use inhand_core::state::SimState;
 use inhand_tasks::observation::{NUM_ACTIONS, NUM_JOINTS, REDUCED_STATE_DIM};
@@ -29,6 +30,7 @@ use inhand_tasks::{HandVecEnv, TaskConfig, POINTS_SPACE, REDUCED_SPACE};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use serde::Deserialize;
 
 use crate::envs::{make_hand_env_threads, parse_hand_task};
 use crate::vision::VisionRig;
@@ -66,6 +68,19 @@ pub struct PointsEnv {
     final_vectors: Vec<f32>,
     clouds: Vec<VoxelCloud>,
     fresh: bool,
+    /// The sampling streams before the clouds of the current observations were rendered: a
+    /// saved run state restores these and renders again, to the same clouds and streams.
+    streams_before_render: Vec<RngState>,
+}
+
+/// What [`PointsEnv`] adds to its hand environment's run state.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SavedPointsEnv {
+    inner: serde_json::Value,
+    /// Cloud sampling streams, before the render of the current clouds when `rendered`.
+    streams: Vec<RngState>,
+    /// Whether the current observations' clouds had been rendered.
+    rendered: bool,
 }
 
 /// Stream of instance `i`'s cloud sampling under a reset seed.
@@ -149,6 +164,24 @@ impl PointsRenderer {
     /// Wall time spent rendering, sampling and voxelizing, s, and the instance frames made.
     pub fn vision_time(&self) -> (f64, u64) {
         (self.vision_s, self.frames)
+    }
+
+    /// Where every instance's sampling stream stands.
+    pub fn streams(&self) -> Vec<RngState> {
+        self.rngs.iter().map(RngState::of).collect()
+    }
+
+    /// Puts every instance's sampling stream where `streams` says (one per instance).
+    pub fn set_streams(&mut self, streams: &[RngState]) -> Result<(), EnvError> {
+        if streams.len() != self.rngs.len() {
+            return Err(vision_error(format!(
+                "saved run state: {} cloud streams for {} instances",
+                streams.len(),
+                self.rngs.len()
+            )));
+        }
+        self.rngs = streams.iter().map(RngState::restore).collect();
+        Ok(())
     }
 
     /// The voxel cloud every instance of `env` sees now, into `clouds` (one per instance).
@@ -244,6 +277,7 @@ impl PointsEnv {
             final_vectors: vec![0.0; n * POINTS_VECTOR_DIM],
             clouds: Vec::with_capacity(n),
             fresh: false,
+            streams_before_render: Vec::new(),
         };
         env.refresh_vectors();
         Ok(env)
@@ -359,9 +393,42 @@ impl VecEnv for PointsEnv {
 
     fn voxel_clouds(&mut self) -> Result<Option<&[VoxelCloud]>, EnvError> {
         if !self.fresh {
+            self.streams_before_render = self.renderer.streams();
             self.renderer.render(&self.inner, &mut self.clouds)?;
             self.fresh = true;
         }
         Ok(Some(&self.clouds))
+    }
+
+    fn run_state(&self) -> Result<Option<serde_json::Value>, EnvError> {
+        let Some(inner) = self.inner.run_state()? else {
+            return Ok(None);
+        };
+        let saved = SavedPointsEnv {
+            inner,
+            streams: if self.fresh {
+                self.streams_before_render.clone()
+            } else {
+                self.renderer.streams()
+            },
+            rendered: self.fresh,
+        };
+        serde_json::to_value(saved)
+            .map(Some)
+            .map_err(|e| EnvError::Setup(format!("cannot save the run state: {e}")))
+    }
+
+    fn restore_run_state(&mut self, state: &serde_json::Value) -> Result<(), EnvError> {
+        let saved = SavedPointsEnv::deserialize(state)
+            .map_err(|e| EnvError::Setup(format!("saved run state: {e}")))?;
+        self.inner.restore_run_state(&saved.inner)?;
+        self.refresh_vectors();
+        self.renderer.set_streams(&saved.streams)?;
+        if saved.rendered {
+            // Rendering again from the same states and streams gives the same clouds and
+            // leaves the streams where the saved run had them.
+            self.voxel_clouds()?;
+        }
+        Ok(())
     }
 }

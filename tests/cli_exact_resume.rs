@@ -1,14 +1,15 @@
 //! Exact resume: a run killed with -9 and continued with `--resume` is the run that would have
 //! happened. Its metrics (clock columns aside), its final weights and its optimizer state are
 //! byte-identical to an uninterrupted run with the same seed: PPO on the pendulum, PPO with a
-//! GRU on the hand with randomization and short episodes on every compiled backend, and DAgger.
+//! GRU on the hand with randomization and short episodes on every compiled backend, DAgger, and
+//! the vision student (cameras, cloud sampling streams, its GRU).
 
 mod cli_support;
 
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use cli_support::{command, latest_file, learning_columns, ok, scratch, weights};
+use cli_support::{command, latest_file, learning_columns, ok, scratch, weights, SMALL_VISION};
 
 /// Starts `args` (which must write `--out run`), waits until `checkpoints/update_{at}` is
 /// complete and `extra_ms` more, and kills the process with SIGKILL.
@@ -155,4 +156,36 @@ fn dagger_resumes_exactly() {
     ];
     let resume = ["distill", "--teacher", teacher_arg];
     assert_resume_is_exact(&dir, "dagger", (&args, &resume), 6, 23);
+}
+
+#[test]
+fn vision_dagger_resumes_exactly() {
+    let dir = scratch("exact-resume-vision");
+    let teacher = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube");
+    let teacher = teacher.to_str().expect("utf-8 path");
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        teacher,
+        "--backend",
+        "rapier",
+        "--num-envs",
+        "2",
+        "--total-steps",
+        "192",
+        "--seed",
+        "8",
+        "--quiet",
+        "--set",
+        "student_space=\"points\"",
+    ];
+    args.extend_from_slice(SMALL_VISION);
+    args.extend_from_slice(&[
+        "--set",
+        "checkpoint_every=1",
+        "--set",
+        "task.termination.max_episode_steps=20",
+    ]);
+    let resume = ["distill", "--teacher", teacher];
+    assert_resume_is_exact(&dir, "vision dagger", (&args, &resume), 2, 150);
 }

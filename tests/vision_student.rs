@@ -7,7 +7,7 @@
 mod cli_support;
 mod common;
 
-use cli_support::{fails, ok, scratch};
+use cli_support::{fails, ok, scratch, SMALL_VISION};
 use inhand::core::env::VecEnv;
 use inhand::envs::{preset_task_config, Preset};
 use inhand::points_env::{PointsEnv, POINTS_VECTOR_DIM};
@@ -31,38 +31,6 @@ fn small_task() -> TaskConfig {
     config.points.cloud.voxel_m = 0.006;
     config
 }
-
-/// The `--set` keys of [`small_task`] and a small network.
-const SMALL: &[&str] = &[
-    "--set",
-    "task.points.width_px=80",
-    "--set",
-    "task.points.height_px=60",
-    "--set",
-    "task.points.cloud.scene_points=2000",
-    "--set",
-    "task.points.cloud.goal_points=500",
-    "--set",
-    "task.points.cloud.voxel_m=0.006",
-    "--set",
-    "student_vision.stem_channels=8",
-    "--set",
-    "student_vision.stage_channels=[8,16]",
-    "--set",
-    "student_vision.cloud_embedding=32",
-    "--set",
-    "student_vision.gru_width=32",
-    "--set",
-    "student_vision.vector_hidden=[32]",
-    "--set",
-    "rollout_steps=16",
-    "--set",
-    "epochs=1",
-    "--set",
-    "minibatches=1",
-    "--set",
-    "threads=2",
-];
 
 fn small_net() -> SparseImpalaConfig {
     SparseImpalaConfig {
@@ -147,6 +115,47 @@ fn vision_dagger_from_a_pool_of_rollouts_trains_through_the_ring() {
         apart > 0.05,
         "the pool's updates did not move the student: {learned:?} / {control:?}"
     );
+}
+
+#[test]
+fn a_restored_points_env_renders_the_same_clouds_on_every_backend() {
+    for backend in common::backends() {
+        let build =
+            |seed| PointsEnv::for_task("up@cube", backend, 2, seed, small_task(), 1).unwrap();
+        let actions = |t: usize| -> Vec<f32> {
+            (0..40)
+                .map(|k| (((t * 13 + k * 5) % 11) as f32 / 5.0 - 1.0) * 0.5)
+                .collect()
+        };
+        let mut original = build(3);
+        for t in 0..6 {
+            original.voxel_clouds().unwrap();
+            original.step(&actions(t)).unwrap();
+        }
+        // Saved once with the current clouds rendered, once before they are.
+        let unrendered = original.run_state().unwrap().expect("a run state");
+        original.voxel_clouds().unwrap();
+        let rendered = original.run_state().unwrap().expect("a run state");
+        for (what, saved) in [("rendered", &rendered), ("unrendered", &unrendered)] {
+            let mut reference = build(3);
+            reference.restore_run_state(&rendered).unwrap();
+            let mut restored = build(9);
+            restored.restore_run_state(saved).unwrap();
+            for t in 6..10 {
+                let a = reference.voxel_clouds().unwrap().unwrap().to_vec();
+                let b = restored.voxel_clouds().unwrap().unwrap().to_vec();
+                assert_eq!(a, b, "{backend}, saved {what}: clouds at step {t}");
+                reference.step(&actions(t)).unwrap();
+                restored.step(&actions(t)).unwrap();
+                let points = reference.spec().space(POINTS_SPACE).unwrap();
+                assert_eq!(
+                    reference.observations(points),
+                    restored.observations(points),
+                    "{backend}, saved {what}: vectors after step {t}"
+                );
+            }
+        }
+    }
 }
 
 /// The KL to the teacher per update of a small vision DAgger run on Rapier.
@@ -257,7 +266,7 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
         "--set",
         "student_aux_coef=1.0",
     ];
-    args.extend_from_slice(SMALL);
+    args.extend_from_slice(SMALL_VISION);
     let text = ok(&dir, &args);
     assert!(
         text.contains("env steps/s: environment and cameras"),
@@ -390,11 +399,11 @@ fn sigterm_abandons_a_vision_rollout_and_saves() {
         "--quiet",
         "--set",
         "student_space=\"points\"",
-        // One rollout is 2 × 3 000 camera steps: far longer than the test waits.
-        "--set",
-        "rollout_steps=3000",
     ];
-    args.extend_from_slice(SMALL);
+    args.extend_from_slice(SMALL_VISION);
+    // One rollout is 2 × 3 000 camera steps (after SMALL_VISION: the last `--set` of a key wins), far
+    // longer than the test waits.
+    args.extend_from_slice(&["--set", "rollout_steps=3000"]);
     let child = cli_support::command(&dir, &args)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

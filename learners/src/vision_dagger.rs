@@ -29,7 +29,7 @@ use inhand_core::geometry::cloud::VoxelCloud;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::agent::{ActState, Agent};
+use crate::agent::{ActState, Agent, SavedActState};
 use crate::checkpoint::{self, CheckpointMeta, RngState};
 use crate::config::Config;
 use crate::dagger::label_and_act;
@@ -38,7 +38,7 @@ use crate::error::{LearnError, Result};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::ppo::Counters;
 use crate::rollout::{gather, minibatches, to_env_actions};
-use crate::runner::{Learner, SaveContext};
+use crate::runner::{acting_json, Learner, SaveContext};
 use crate::vision_student::{VisionActState, VisionStudent};
 
 /// Wall time of the parts of a run, s (reported by the CLI next to env steps/s).
@@ -175,6 +175,24 @@ impl VisionDagger {
     /// Forgets the acting states (call after resetting the environment).
     pub fn restart_episodes(&mut self) {
         self.states = None;
+    }
+
+    /// The student's and the teacher's acting states of the episodes in flight (`None` before
+    /// the first rollout).
+    pub fn acting_state(&self) -> Result<Option<[SavedActState; 2]>> {
+        self.states
+            .as_ref()
+            .map(|(student, teacher)| Ok([student.to_saved()?, teacher.to_saved()?]))
+            .transpose()
+    }
+
+    /// Continues the episodes in flight from saved acting states (a resumed run).
+    pub fn restore_acting_state(&mut self, saved: &[SavedActState; 2], envs: usize) -> Result<()> {
+        self.states = Some((
+            self.student.restore_state(&saved[0], envs)?,
+            self.teacher.restore_state(&saved[1], envs)?,
+        ));
+        Ok(())
     }
 
     /// Restores the student's weights and optimizer moments from one of its checkpoints.
@@ -425,14 +443,18 @@ impl Learner for VisionDagger {
         self.cfg.checkpoint_every
     }
     fn save(&self, dir: &Path, ctx: &SaveContext) -> Result<PathBuf> {
-        // The vision environment has no run state yet: a resumed vision run restarts its
-        // episodes from a derived seed.
+        // With more than one replayed rollout the update also reads earlier rollouts, which
+        // the checkpoint does not keep: no run state, and a resume restarts its episodes.
+        let run_state = match self.slots {
+            1 => ctx.run_state(acting_json(self.acting_state()?)?),
+            _ => None,
+        };
         checkpoint::save_vars(
             dir,
             &self.student.varmap,
             &self.optim,
             &self.meta(ctx),
-            None,
+            run_state.as_ref(),
         )
     }
 }

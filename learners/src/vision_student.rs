@@ -14,6 +14,7 @@ use candle_nn::VarMap;
 use inhand_core::env::{EnvSpec, VecEnv};
 use inhand_core::geometry::cloud::VoxelCloud;
 
+use crate::agent::SavedActState;
 use crate::checkpoint::{read_meta, verify_file, CheckpointMeta, MODEL};
 use crate::config::NetworkKind;
 use crate::error::{LearnError, Result};
@@ -105,6 +106,23 @@ impl VisionStudent {
             hidden: self.net.zero_hidden(envs)?,
             keep: vec![0.0; envs],
         })
+    }
+
+    /// An acting state for `envs` environments from its saved numbers (the hidden state in
+    /// `actor_hidden`, no previous actions: they are part of the environment's vector).
+    pub fn restore_state(&self, saved: &SavedActState, envs: usize) -> Result<VisionActState> {
+        let zero = self.net.zero_hidden(envs)?;
+        match &saved.actor_hidden {
+            Some(h) if h.len() == zero.elem_count() && saved.keep.len() == envs => {
+                Ok(VisionActState {
+                    hidden: Tensor::from_vec(h.clone(), zero.shape(), zero.device())?,
+                    keep: saved.keep.clone(),
+                })
+            }
+            _ => Err(LearnError::Mismatch(format!(
+                "saved acting state: it does not fit this vision student on {envs} environments"
+            ))),
+        }
     }
 
     /// One step for every environment from its current observations; advances the hidden
@@ -209,6 +227,16 @@ impl VisionStudent {
 }
 
 impl VisionActState {
+    /// The state as plain numbers (the hidden state as `actor_hidden`).
+    pub fn to_saved(&self) -> Result<SavedActState> {
+        Ok(SavedActState {
+            actor_hidden: Some(self.hidden.flatten_all()?.to_vec1::<f32>()?),
+            critic_hidden: None,
+            prev_action: Vec::new(),
+            keep: self.keep.clone(),
+        })
+    }
+
     /// After an environment step: mark the episode starts.
     pub fn advance(&mut self, dones: &[bool]) {
         for (k, &done) in self.keep.iter_mut().zip(dones) {

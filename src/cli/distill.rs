@@ -112,12 +112,18 @@ fn distill_vision(
 ) -> anyhow::Result<()> {
     let mut dagger = VisionDagger::new(cfg.clone(), env.spec(), teacher)?;
     dagger.teacher_path = Some(teacher_path);
-    if let Some(Resumed { ckpt, meta }) = &resumed {
+    if let Some(resumed_run @ Resumed { ckpt, meta }) = &resumed {
         dagger
             .resume_from(ckpt, meta)
             .with_context(|| format!("--resume from {}", ckpt.display()))?;
         env.restore_training_state(&meta.env_state)?;
-        env.reset(cfg.seed.wrapping_add(meta.counters.updates))?;
+        if let Continuation::Exact(acting) = continue_episodes(env.as_mut(), resumed_run, &cfg)? {
+            if let Some(saved) = serde_json::from_value(acting)
+                .context("--resume: the checkpoint's acting states")?
+            {
+                dagger.restore_acting_state(&saved, cfg.num_envs)?;
+            }
+        }
     }
     log::info!(
         "distilling a vision student ({} parameters) on `{}` ({}), {} envs",

@@ -81,8 +81,14 @@ pub fn fails(dir: &Path, args: &[&str]) -> String {
     err
 }
 
-/// Columns of metrics.csv that measure time, not learning.
+/// Columns of metrics.csv that measure time, not learning (every run has them).
 pub const CLOCK_COLUMNS: [&str; 2] = ["wall_s", "env_steps_per_s"];
+
+/// Whether a metrics column measures time: the clock columns, and the vision student's
+/// running totals of seconds (`env_s_total`, `act_s_total`, `update_s_total`).
+fn is_clock(column: &str) -> bool {
+    CLOCK_COLUMNS.contains(&column) || column.ends_with("_s_total")
+}
 
 /// metrics.csv without its clock columns, as rows of fields (at least four updates).
 pub fn learning_columns(csv: &Path) -> Vec<Vec<String>> {
@@ -93,7 +99,7 @@ pub fn learning_columns(csv: &Path) -> Vec<Vec<String>> {
         assert!(header.contains(&column), "no `{column}` in {header:?}");
     }
     let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !CLOCK_COLUMNS.contains(&header[i]))
+        .filter(|&i| !is_clock(header[i]))
         .collect();
     let rows: Vec<Vec<String>> = lines
         .map(|line| {
@@ -117,3 +123,36 @@ pub fn latest_file(run: &Path, file: &str) -> Vec<u8> {
 pub fn weights(run: &Path) -> Vec<u8> {
     latest_file(run, "model.safetensors")
 }
+
+/// The `--set` keys of a vision task with 80×60 cameras, 2 000 + 500 points and 6 mm voxels,
+/// and a small vision student: each vision run of a test takes seconds.
+pub const SMALL_VISION: &[&str] = &[
+    "--set",
+    "task.points.width_px=80",
+    "--set",
+    "task.points.height_px=60",
+    "--set",
+    "task.points.cloud.scene_points=2000",
+    "--set",
+    "task.points.cloud.goal_points=500",
+    "--set",
+    "task.points.cloud.voxel_m=0.006",
+    "--set",
+    "student_vision.stem_channels=8",
+    "--set",
+    "student_vision.stage_channels=[8,16]",
+    "--set",
+    "student_vision.cloud_embedding=32",
+    "--set",
+    "student_vision.gru_width=32",
+    "--set",
+    "student_vision.vector_hidden=[32]",
+    "--set",
+    "rollout_steps=16",
+    "--set",
+    "epochs=1",
+    "--set",
+    "minibatches=1",
+    "--set",
+    "threads=2",
+];
