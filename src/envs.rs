@@ -97,8 +97,12 @@ impl ObjectSource {
     }
 }
 
-/// Splits `TASK[@SET[:COUNT][#INDEX]]` into the task kind, its objects and the set's file label
-/// (`egad-8`, `egad-8-1` for `egad:8#1`).
+/// Splits `TASK[@SET[:COUNT[:SEED]]][#INDEX]` into the task kind, its objects and the set's file
+/// label (`egad-8`, `egad-8-1` for `egad:8#1`, `egad-8-s1` for `egad:8:1`).
+///
+/// `SEED` (default 0) picks the generation stream of a procedural set: `egad:40:1` is 40
+/// objects whose shapes were drawn from another stream than `egad:40`'s, a held-out set for a
+/// policy trained on `egad:N` (the shapes are continuous random draws: two streams share none).
 ///
 /// `cube` takes no count. `egad:N` and `daily:N` need `1 <= N <=` the paper's set size
 /// ([`SetKind::paper_count`]: 11410 EGAD objects, 2282 shapes x 5 variants; 390 daily objects,
@@ -119,22 +123,32 @@ pub fn parse_hand_task(task: &str) -> anyhow::Result<(TaskKind, ObjectSource, St
         ),
         None => (set, None),
     };
-    let (set_name, count) =
-        match set.split_once(':') {
-            Some((s, n)) => (
-                s,
-                Some(n.parse::<usize>().with_context(|| {
-                    format!("object count `{n}` in task `{task}` is not a number")
-                })?),
-            ),
-            None => (set, None),
-        };
+    let (set_name, count, object_seed) = match set.split_once(':') {
+        Some((s, rest)) => {
+            let (n, seed) = match rest.split_once(':') {
+                Some((n, seed)) => (
+                    n,
+                    seed.parse::<u64>().with_context(|| {
+                        format!(
+                            "object seed `{seed}` in task `{task}` is not a number (write `{name}@{s}:{n}:1`)"
+                        )
+                    })?,
+                ),
+                None => (rest, 0),
+            };
+            let count = n
+                .parse::<usize>()
+                .with_context(|| format!("object count `{n}` in task `{task}` is not a number"))?;
+            (s, Some(count), seed)
+        }
+        None => (set, None, 0),
+    };
     let set_kind = match set_name {
         "cube" => None,
         "egad" => Some(SetKind::Egad),
         "daily" => Some(SetKind::Daily),
         other => {
-            bail!("unknown object set `{other}` in task `{task}`; known: cube, egad:N, daily:N")
+            bail!("unknown object set `{other}` in task `{task}`; known: cube, egad:N[:SEED], daily:N[:SEED]")
         }
     };
     let count = match (set_kind, count) {
@@ -171,17 +185,26 @@ pub fn parse_hand_task(task: &str) -> anyhow::Result<(TaskKind, ObjectSource, St
             "object index {i} in task `{task}` is outside its {count} objects (0..={})",
             count - 1
         ),
-        Some(i) => format!("{}-{i}", set.replace(':', "-")),
-        None => set.replace(':', "-"),
+        Some(i) => format!("{}-{i}", set_label(set, object_seed)),
+        None => set_label(set, object_seed),
     };
     let source = ObjectSource {
         set: set_kind,
         count,
         pick,
-        object_seed: 0,
+        object_seed,
         cache: PathBuf::from(".inhand-cache/objects"),
     };
     Ok((kind, source, label))
+}
+
+/// The file label of an object set as written in a task (`egad:8` → `egad-8`), the seed of a
+/// seeded set as `-sS` (`egad:8:1` → `egad-8-s1`, apart from `egad:8#1` → `egad-8-1`).
+fn set_label(set: &str, object_seed: u64) -> String {
+    match set.rsplit_once(':') {
+        Some((rest, _)) if object_seed != 0 => format!("{}-s{object_seed}", rest.replace(':', "-")),
+        _ => set.replace(':', "-"),
+    }
 }
 
 /// [`parse_hand_task`] with the list of known tasks in the error.
@@ -308,6 +331,27 @@ mod tests {
             outside.specs().is_err(),
             "an index outside the set is an error"
         );
+
+        // Another generation stream: a held-out set with none of the first set's shapes.
+        let (held_out, label) = with_cache("up@egad:3:1");
+        assert_eq!(label, "egad-3-s1");
+        assert_eq!(held_out.object_seed, 1);
+        let (_, label) = with_cache("up@egad:3:1#2");
+        assert_eq!(label, "egad-3-s1-2");
+        let held_out_specs = held_out.specs().unwrap();
+        assert_eq!(held_out_specs.len(), 3);
+        for spec in &held_out_specs {
+            let shapes = format!("{:?}", spec.shapes);
+            assert!(
+                all_specs
+                    .iter()
+                    .all(|a| format!("{:?}", a.shapes) != shapes),
+                "{} of the seeded set is also in the first set",
+                spec.name
+            );
+        }
+        assert!(parse_hand_task("up@egad:3:x").is_err());
+        assert!(parse_hand_task("up@cube:1:1").is_err());
         let _ = std::fs::remove_dir_all(&cache);
     }
 }

@@ -21,7 +21,8 @@ use super::resume::{continue_episodes, Continuation};
 #[derive(Args, Clone, Debug)]
 pub struct RunArgs {
     /// Task: `up`, `down-table`, `down-air`, `lift` (optionally `TASK@egad:N`,
-    /// `TASK@daily:N`, `TASK@cube`, `TASK@egad:N#I` for object I of the set alone; a bare task
+    /// `TASK@daily:N`, `TASK@cube`, `TASK@egad:N#I` for object I of the set alone,
+    /// `TASK@egad:N:S` for the set drawn from generation stream S, held out from `egad:N`; a bare task
     /// uses `@egad:8`) or `pendulum`; see `src/envs.rs`. The default is the cube stage of the
     /// palm-up task (`up@cube`); a resumed run continues its own task.
     #[arg(long)]
