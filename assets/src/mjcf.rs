@@ -31,9 +31,11 @@ pub mod import;
 use std::fmt::Write as _;
 
 use inhand_core::error::SceneError;
+use inhand_core::glam::DVec3;
 use inhand_core::math::Pose;
 use inhand_core::scene::{
-    BallJoint, Body, Equality, Geom, Joint, JointKind, JointSpring, ScalarJoint, Scene, Shape,
+    BallJoint, Body, Equality, Geom, HeightField, Joint, JointKind, JointSpring, ScalarJoint,
+    Scene, Shape,
 };
 
 use collision::{filter_fixups, MjBody};
@@ -113,7 +115,7 @@ fn write_assets(w: &mut Writer, scene: &Scene) {
         .iter()
         .flat_map(|b| b.geoms.iter())
         .chain(scene.static_geoms.iter())
-        .filter(|g| matches!(g.shape, Shape::ConvexHull(_)))
+        .filter(|g| matches!(g.shape, Shape::ConvexHull(_) | Shape::HeightField(_)))
         .collect();
     if hulls.is_empty() {
         return;
@@ -121,8 +123,13 @@ fn write_assets(w: &mut Writer, scene: &Scene) {
     w.open(
         "asset",
         &[],
-        "convex hulls: MuJoCo collides with the hull of the vertices",
+        "convex hulls (MuJoCo collides with the hull of the vertices) and height fields",
     );
+    for g in &hulls {
+        if let Shape::HeightField(field) = &g.shape {
+            write_hfield(w, &g.name, field);
+        }
+    }
     for g in hulls {
         if let Shape::ConvexHull(mesh) = &g.shape {
             let mut vertex = String::new();
@@ -269,14 +276,65 @@ fn write_geom(w: &mut Writer, g: &Geom) {
             attrs.push(("type", "plane".into()));
             attrs.push(("size", "0 0 1".into()));
         }
+        Shape::HeightField(_) => {
+            attrs.push(("type", "hfield".into()));
+            attrs.push(("hfield", g.name.clone()));
+        }
     }
-    attrs.extend(pose_attrs(&g.pose));
+    match &g.shape {
+        // MuJoCo's elevation starts at the geom origin: lift it to the lowest height.
+        Shape::HeightField(field) => {
+            let lowest = DVec3::new(0.0, 0.0, field.height_range_m()[0]);
+            attrs.extend(pose_attrs(&g.pose.compose(&Pose::from_position(lowest))));
+        }
+        _ => attrs.extend(pose_attrs(&g.pose)),
+    }
     attrs.push(("friction", friction(g.friction)));
     attrs.push(("condim", "3".into()));
     // MuJoCo stores the bit masks as C ints; the bit pattern is what matters.
     attrs.push(("contype", (g.collision_group as i32).to_string()));
     attrs.push(("conaffinity", (g.collision_mask as i32).to_string()));
     w.empty("geom", &attrs);
+}
+
+/// A height field as MuJoCo's `<hfield>`: elevation normalized to [0, 1] (what MuJoCo does
+/// with any elevation data) over `size[2]` = the height range, its rows from +y down (MuJoCo
+/// stores the attribute's first row at +y, measured); the base box below it is a tenth of the
+/// range deep (at least 1 cm).
+fn write_hfield(w: &mut Writer, name: &str, field: &HeightField) {
+    let [lo, hi] = field.height_range_m();
+    let range = hi - lo;
+    // MJCF lists the rows from +y down (as an image's rows): the scene's last row first.
+    let elevation = field
+        .heights_m
+        .chunks(field.ncol)
+        .rev()
+        .flatten()
+        .map(|h| num(if range > 0.0 { (h - lo) / range } else { 0.0 }))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let [hx, hy] = field.half_extents_m;
+    // A flat field still needs a positive elevation scale.
+    let scale = if range > 0.0 { range } else { 1e-3 };
+    w.empty(
+        "hfield",
+        &[
+            ("name", name.to_string()),
+            ("nrow", field.nrow.to_string()),
+            ("ncol", field.ncol.to_string()),
+            (
+                "size",
+                format!(
+                    "{} {} {} {}",
+                    num(hx),
+                    num(hy),
+                    num(scale),
+                    num((0.1 * range).max(0.01_f64))
+                ),
+            ),
+            ("elevation", elevation),
+        ],
+    );
 }
 
 fn write_contact_filters(w: &mut Writer, scene: &Scene) {

@@ -88,7 +88,7 @@ pub fn shape_mass_properties(shape: &Shape) -> Option<UnitMassProperties> {
                 inertia_per_density: inertia,
             })
         }
-        Shape::Plane => None,
+        Shape::Plane | Shape::HeightField(_) => None,
     }
 }
 

@@ -366,6 +366,8 @@ pub enum Shape {
     ConvexHull(Arc<ConvexMesh>),
     /// An infinite plane through the geom origin with normal +z; static geoms only.
     Plane,
+    /// Terrain: heights over a rectangle of the geom's xy plane; static geoms only.
+    HeightField(Arc<HeightField>),
 }
 
 /// Vertices and outward-facing triangles (counter-clockwise seen from outside) of a convex hull.
@@ -542,6 +544,8 @@ impl Scene {
 
 mod equality;
 mod filter;
+mod heightfield;
 pub use equality::Equality;
 pub use filter::BodyFilter;
+pub use heightfield::{HeightField, MAX_HEIGHT_FIELD_SAMPLES};
 mod validate;

@@ -93,7 +93,7 @@ pub fn scene_to_urdf(scene: &Scene) -> Result<UrdfExport, UrdfError> {
                     meshes.push((path.clone(), hull_obj(mesh)));
                     format!("<mesh filename=\"{}\"/>", xml_escape(&path))
                 }
-                Shape::Plane => continue,
+                Shape::Plane | Shape::HeightField(_) => continue,
             };
             let _ = writeln!(
                 out,

@@ -20,7 +20,7 @@
 use inhand_core::glam::{DMat3, DQuat, DVec3};
 use inhand_core::inertia::inertia_tensor;
 use inhand_core::math::Pose;
-use inhand_core::scene::{Body, Geom, Inertial, Joint, JointKind, Scene, Shape};
+use inhand_core::scene::{Body, Geom, HeightField, Inertial, Joint, JointKind, Scene, Shape};
 use inhand_core::SceneError;
 use rapier3d::prelude::*;
 
@@ -162,9 +162,19 @@ fn collider(geom: &Geom, geom_index: usize) -> Result<Collider, SceneError> {
             })?
         }
         Shape::Plane => ColliderBuilder::new(SharedShape::halfspace(Vector::Z)),
+        Shape::HeightField(field) => heightfield(field),
+    };
+    let pose = match geom.shape {
+        // parry's height field is y-up over its xz plane: a quarter turn about x puts its
+        // heights along the geom's z (and its z, the rows, along −y).
+        Shape::HeightField(_) => geom.pose.compose(&Pose::new(
+            DVec3::ZERO,
+            DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+        )),
+        _ => geom.pose,
     };
     Ok(builder
-        .position(pose_to_rapier(&geom.pose))
+        .position(pose_to_rapier(&pose))
         .density(0.0)
         .friction(geom.friction as f32)
         .friction_combine_rule(CoefficientCombineRule::Max)
@@ -172,6 +182,24 @@ fn collider(geom: &Geom, geom_index: usize) -> Result<Collider, SceneError> {
         .collision_groups(interaction_groups(geom))
         .user_data(geom_index as u128)
         .build())
+}
+
+/// The scene's height field as parry's, in parry's frame: row `i` of parry's grid runs along its
+/// +z, which the quarter turn of [`collider`] maps to the geom's −y, so it is the scene's row
+/// `nrow − 1 − i`; columns run along x in both. parry stores its grid column-major.
+fn heightfield(field: &HeightField) -> ColliderBuilder {
+    let (nrow, ncol) = (field.nrow, field.ncol);
+    let mut heights = vec![0.0f32; nrow * ncol];
+    for i in 0..nrow {
+        for j in 0..ncol {
+            heights[i + j * nrow] = field.heights_m[(nrow - 1 - i) * ncol + j] as f32;
+        }
+    }
+    let [hx, hy] = field.half_extents_m;
+    ColliderBuilder::heightfield(
+        rapier3d::parry::utils::Array2::new(nrow, ncol, heights),
+        Vector::new(2.0 * hx as f32, 1.0, 2.0 * hy as f32),
+    )
 }
 
 fn body_builder(kind: BodyKind, world_pose: &Pose, body: &Body) -> RigidBodyBuilder {

@@ -357,6 +357,10 @@ fn check_geom(geom: &Geom, is_static: bool) -> Result<(), SceneError> {
             Ok(())
         }
         Shape::Plane if !is_static => Err(bad("planes must be static geoms".into())),
+        Shape::HeightField(_) if !is_static => {
+            Err(bad("height fields must be static geoms".into()))
+        }
+        Shape::HeightField(field) => field.problem().map_or(Ok(()), |p| Err(bad(p))),
         _ => Ok(()),
     }
 }

@@ -15,7 +15,7 @@ use std::sync::Arc;
 use glam::{DMat3, DQuat, DVec3};
 use inhand_core::inertia::shape_mass_properties;
 use inhand_core::math::Pose;
-use inhand_core::scene::{ConvexMesh, Geom, Shape};
+use inhand_core::scene::{ConvexMesh, Geom, HeightField, Shape};
 
 use super::xml::{Attrs, Element, IGNORED_EVERYWHERE};
 use super::{frames::Compiler, Ctx, MjcfError};
@@ -42,11 +42,13 @@ pub(super) struct MeshAssets {
     /// `meshdir` against the model's directory.
     mesh_root: Option<PathBuf>,
     loaded: RefCell<HashMap<String, Arc<Vec<ConvexMesh>>>>,
+    /// `<hfield>` assets by name.
+    hfields: HashMap<String, Arc<HeightField>>,
 }
 
 impl MeshAssets {
-    /// Reads every `<asset>`: meshes are kept; textures, materials, skins and heightfields
-    /// skipped (a geom that uses a heightfield is an error).
+    /// Reads every `<asset>`: meshes and height fields are kept; textures, materials and skins
+    /// skipped.
     pub fn read(
         sections: &[&Element],
         compiler: &Compiler,
@@ -71,7 +73,14 @@ impl MeshAssets {
                             return Err(a.invalid("name", format!("mesh `{name}` defined twice")));
                         }
                     }
-                    "texture" | "material" | "hfield" | "skin" => {}
+                    "hfield" => {
+                        let a = Attrs::new(el, None);
+                        let (name, field) = super::hfield::read_hfield_asset(&a)?;
+                        if out.hfields.insert(name.clone(), field).is_some() {
+                            return Err(a.invalid("name", format!("hfield `{name}` defined twice")));
+                        }
+                    }
+                    "texture" | "material" | "skin" => {}
                     other => {
                         return Err(MjcfError::UnsupportedElement {
                             element: other.to_string(),
@@ -343,6 +352,21 @@ pub(super) fn read_geom(
         ))))],
         "plane" if in_world => vec![Shape::Plane],
         "plane" => return Err(a.invalid("type", "planes may only be static (in <worldbody>)")),
+        "hfield" if in_world => {
+            let name = a
+                .str("hfield")
+                .ok_or_else(|| a.invalid("hfield", "an hfield geom names its hfield asset"))?;
+            let field = ctx.meshes.hfields.get(name).ok_or_else(|| MjcfError::UnknownReference {
+                element: a.element.clone(),
+                kind: "hfield",
+                name: name.to_string(),
+                line: a.line,
+            })?;
+            vec![Shape::HeightField(field.clone())]
+        }
+        "hfield" => {
+            return Err(a.invalid("type", "height fields may only be static (in <worldbody>)"))
+        }
         "mesh" => {
             let mesh = a
                 .str("mesh")
@@ -357,7 +381,7 @@ pub(super) fn read_geom(
         other => {
             return Err(a.invalid(
                 "type",
-                format!("{other} geoms are not supported (sphere, capsule, box, cylinder, ellipsoid, mesh, plane are)"),
+                format!("{other} geoms are not supported (sphere, capsule, box, cylinder, ellipsoid, mesh, plane, hfield are)"),
             ))
         }
     };

@@ -23,7 +23,8 @@
 //! | `<joint type="hinge">` / `type="slide"` | [`RevoluteJoint`] / [`PrismaticJoint`] (`range`, `limited`, `damping`, `armature`, `frictionloss`) |
 //! | `<joint type="ball">` | passive [`BallJoint`] (`range="0 MAX"` when limited, `damping`, `armature`, `frictionloss`); no actuator may drive it |
 //! | `<freejoint>`, `type="free"` | [`Joint::Free`] (bodies directly in `<worldbody>` only) |
-//! | `<geom>` sphere, capsule, box, cylinder, ellipsoid, mesh, plane (world only) | [`Shape`]s; cylinders and ellipsoids as convex hulls, meshes as convex pieces |
+//! | `<geom>` sphere, capsule, box, cylinder, ellipsoid, mesh, plane and hfield (world only) | [`Shape`]s; cylinders and ellipsoids as convex hulls, meshes as convex pieces |
+//! | `<asset><hfield nrow ncol size elevation>` (inline elevation) | [`Shape::HeightField`](inhand_core::scene::Shape::HeightField) (`hfield` module: normalization and row order as MuJoCo's) |
 //! | `<inertial>` or the geoms' mass properties | [`Inertial`] (see *Mass* below) |
 //! | `<site>` | [`Site`] |
 //! | `<actuator><position>` (`kp`, `kv`, `ctrlrange`, `forcerange`, `gear`) | [`Actuator`] |
@@ -82,7 +83,7 @@
 //! `<extension>`, `<contact><pair>`; textures, materials and other non-mesh assets; `camera` and
 //! `light`; visual and solver-tuning attributes (`rgba`, `material`, `group`, `solref`,
 //! `solimp`, `margin`, `condim`, …; see `xml::IGNORED_EVERYWHERE`). Everything else —
-//! `<equality>`, spatial tendons, actuators on ball joints, joint springs, heightfields,
+//! spatial tendons, tendon limits, actuators on ball joints or tendons, hfield files,
 //! `<composite>`, unknown attributes — is an [`MjcfError`] naming the element and its line.
 
 use std::collections::HashMap;
@@ -105,6 +106,7 @@ mod equality;
 pub mod filter;
 mod frames;
 mod geoms;
+mod hfield;
 mod include;
 mod xml;
 

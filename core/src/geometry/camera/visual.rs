@@ -200,7 +200,7 @@ impl VisualModel {
         }
         for g in &scene.static_geoms {
             let default = match g.shape {
-                Shape::Plane => colours.static_plane,
+                Shape::Plane | Shape::HeightField(_) => colours.static_plane,
                 _ => colours.static_solid,
             };
             parts.push(VisualPart {
@@ -314,6 +314,7 @@ fn part_shape(shape: &Shape, body: BodyId) -> Result<PartShape, CameraError> {
             half_extents_m: *half_extents_m,
         },
         Shape::Plane => PartShape::Plane,
+        Shape::HeightField(field) => PartShape::Mesh(Arc::new(parry_mesh(&field.surface(), body)?)),
         Shape::ConvexHull(hull) => {
             let mesh = TriMesh::new(hull.vertices_m.clone(), hull.triangles.clone());
             PartShape::Mesh(Arc::new(parry_mesh(&mesh, body)?))
