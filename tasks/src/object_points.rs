@@ -50,7 +50,7 @@ fn shape_area(shape: &Shape) -> f64 {
         Shape::ConvexHull(mesh) => {
             TriMesh::new(mesh.vertices_m.clone(), mesh.triangles.clone()).area_m2()
         }
-        Shape::Plane => 0.0,
+        Shape::Plane | Shape::HeightField(_) => 0.0,
     }
 }
 
@@ -82,7 +82,7 @@ fn sample_shape<R: Rng + ?Sized>(shape: &Shape, n: usize, rng: &mut R) -> Vec<DV
             n,
             rng,
         ),
-        Shape::Plane => Vec::new(),
+        Shape::Plane | Shape::HeightField(_) => Vec::new(),
     }
 }
 

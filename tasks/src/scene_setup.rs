@@ -149,7 +149,7 @@ fn shape_extent_from(shape: &Shape, position: DVec3, rotation: glam::DQuat, cent
             .iter()
             .map(|v| (position + rotation * *v - centre).length())
             .fold(0.0, f64::max),
-        Shape::Plane => 0.0,
+        Shape::Plane | Shape::HeightField(_) => 0.0,
     }
 }
 
