@@ -55,6 +55,7 @@ pub struct PointsRenderer {
     pool: rayon::ThreadPool,
     vision_s: f64,
     frames: u64,
+    empty_scene_frames: u64,
 }
 
 /// A hand environment with the `points` space (see the module docs).
@@ -81,6 +82,36 @@ struct SavedPointsEnv {
     streams: Vec<RngState>,
     /// Whether the current observations' clouds had been rendered.
     rendered: bool,
+}
+
+/// Refuses camera and crop settings under which the object, where it starts, is in no camera's
+/// image or outside the workspace box: the student would be trained blind.
+fn check_cameras_see(
+    rig: &VisionRig,
+    object_m: inhand_core::glam::DVec3,
+    cloud: &CloudConfig,
+    label: &str,
+) -> anyhow::Result<()> {
+    let p = object_m.to_array();
+    if (0..3).any(|k| p[k] < cloud.crop_min_m[k] || p[k] > cloud.crop_max_m[k]) {
+        anyhow::bail!(
+            "object `{label}` starts at {p:.3?} m, outside the workspace box task.points.cloud.crop_min_m {:?} .. crop_max_m {:?}: the cameras' points of it would all be cropped",
+            cloud.crop_min_m,
+            cloud.crop_max_m
+        );
+    }
+    let seen = rig.cameras.iter().any(|c| {
+        c.project(object_m).is_some_and(|(u, v, _)| {
+            (0.0..f64::from(c.width_px())).contains(&u)
+                && (0.0..f64::from(c.height_px())).contains(&v)
+        })
+    });
+    if !seen {
+        anyhow::bail!(
+            "no camera sees object `{label}` where it starts ({p:.3?} m): widen task.points.vertical_fov_rad or check the cameras' image size (task.points.width_px, height_px)"
+        );
+    }
+    Ok(())
 }
 
 /// Stream of instance `i`'s cloud sampling under a reset seed.
@@ -129,6 +160,12 @@ impl PointsRenderer {
                 .context("the task scene has no free object")?;
             let mesh = &meshes[object];
             let rig = VisionRig::paper(sim.scene(), Some((body, mesh)), &template)?;
+            check_cameras_see(
+                &rig,
+                inst.object_pose().0,
+                &config.cloud,
+                env.object_label(object),
+            )?;
             let colour = rig.model.body_colour(body).unwrap_or([0.8, 0.2, 0.2]);
             // A fixed stream per object: the goal cloud is part of the task definition.
             let mut rng = ChaCha8Rng::seed_from_u64(0x60A1_C10D ^ object as u64);
@@ -148,6 +185,7 @@ impl PointsRenderer {
             pool,
             vision_s: 0.0,
             frames: 0,
+            empty_scene_frames: 0,
         })
     }
 
@@ -164,6 +202,12 @@ impl PointsRenderer {
     /// Wall time spent rendering, sampling and voxelizing, s, and the instance frames made.
     pub fn vision_time(&self) -> (f64, u64) {
         (self.vision_s, self.frames)
+    }
+
+    /// Instance frames whose scene cloud was empty (no camera point inside the workspace box);
+    /// they carry the goal cloud alone.
+    pub fn empty_scene_frames(&self) -> u64 {
+        self.empty_scene_frames
     }
 
     /// Where every instance's sampling stream stands.
@@ -211,7 +255,7 @@ impl PointsRenderer {
         let vision = &self.vision;
         let cloud = &self.cloud;
         let rngs = &mut self.rngs;
-        let results: Vec<Result<VoxelCloud, EnvError>> = self.pool.install(|| {
+        let results: Vec<Result<(VoxelCloud, bool), EnvError>> = self.pool.install(|| {
             work.par_iter()
                 .zip(rngs.par_iter_mut())
                 .map(|((object, state, goal, scene), rng)| {
@@ -223,15 +267,25 @@ impl PointsRenderer {
                     let images: Vec<RgbdImage> = v.rig.render(&poses).map_err(vision_error)?;
                     let points =
                         scene_cloud(&v.rig.cameras, &images, cloud, rng).map_err(vision_error)?;
+                    let blind = points.is_empty();
                     let obs =
                         observation(points, &v.goal, *goal, cloud, rng).map_err(vision_error)?;
-                    Ok(obs.voxels)
+                    Ok((obs.voxels, blind))
                 })
                 .collect()
         });
         clouds.clear();
         for result in results {
-            clouds.push(result?);
+            let (voxels, blind) = result?;
+            if blind {
+                // The workspace box holds no camera point (the hand turned away, say): the
+                // student sees the goal cloud alone this step.
+                if self.empty_scene_frames == 0 {
+                    log::warn!("a camera frame had no scene points inside the workspace box (counted in empty_scene_frames)");
+                }
+                self.empty_scene_frames += 1;
+            }
+            clouds.push(voxels);
         }
         self.vision_s += start.elapsed().as_secs_f64();
         self.frames += clouds.len() as u64;

@@ -427,3 +427,56 @@ fn sigterm_abandons_a_vision_rollout_and_saves() {
         "no final checkpoint: {err}"
     );
 }
+
+/// Vision settings under which the student would see nothing are refused before any step,
+/// naming the key: no scene or goal points, voxels too small for the sparse index, a
+/// workspace box without the object, cameras that do not see it.
+#[test]
+fn vision_settings_that_see_nothing_are_refused_before_any_step() {
+    let dir = scratch("vision-blind");
+    let teacher = teacher_path();
+    let cases = [
+        (
+            "task.points.cloud.scene_points=0",
+            "scene_points must be at least 1",
+        ),
+        (
+            "task.points.cloud.goal_points=0",
+            "goal_points must be at least 1",
+        ),
+        (
+            "task.points.cloud.voxel_m=0.00001",
+            "beyond the sparse index",
+        ),
+        (
+            "task.points.cloud.crop_max_m=[0.26, 0.14, -0.05]",
+            "outside the workspace box",
+        ),
+        ("task.points.vertical_fov_rad=0.005", "no camera sees"),
+    ];
+    for (set, want) in cases {
+        let mut args = vec![
+            "distill",
+            "--teacher",
+            teacher.to_str().unwrap(),
+            "--num-envs",
+            "2",
+            "--total-steps",
+            "64",
+            "--out",
+            "vs",
+            "--quiet",
+            "--set",
+            "student_space=\"points\"",
+        ];
+        args.extend_from_slice(SMALL_VISION);
+        args.extend_from_slice(&["--set", set]);
+        let err = fails(&dir, &args);
+        assert!(err.contains(want), "{set}: {err}");
+        assert!(
+            !dir.join("vs/metrics.csv").exists(),
+            "{set}: a step was taken"
+        );
+        let _ = std::fs::remove_dir_all(dir.join("vs"));
+    }
+}

@@ -9,10 +9,10 @@ use std::hash::{BuildHasherDefault, Hasher};
 
 use super::{Result, SparseError};
 
-/// Smallest representable x/y/z coordinate (voxels).
-pub const COORD_MIN: i32 = i16::MIN as i32;
+/// Smallest representable x/y/z coordinate (voxels): the clouds' bound, one rule for both.
+pub const COORD_MIN: i32 = -inhand_core::geometry::cloud::MAX_VOXEL_COORD - 1;
 /// Largest representable x/y/z coordinate (voxels).
-pub const COORD_MAX: i32 = i16::MAX as i32;
+pub const COORD_MAX: i32 = inhand_core::geometry::cloud::MAX_VOXEL_COORD;
 /// Largest representable sample index.
 pub const SAMPLE_MAX: i32 = u16::MAX as i32;
 

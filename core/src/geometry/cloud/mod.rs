@@ -45,6 +45,16 @@ pub enum CloudError {
         /// Images given.
         images: usize,
     },
+    /// A depth image holds a non-finite depth (a renderer or sensor fault).
+    #[error("depth image has a non-finite depth ({depth_m}) at pixel ({u}, {v})")]
+    NonFiniteDepth {
+        /// Pixel column.
+        u: u32,
+        /// Pixel row.
+        v: u32,
+        /// The value found.
+        depth_m: f32,
+    },
     /// A point falls outside the voxel grid's `±32767` range.
     #[error("point {index} falls in voxel {voxel:?}, outside ±32767 voxels (or is not finite)")]
     OutOfRange {
@@ -57,6 +67,14 @@ pub enum CloudError {
     #[error("goal mesh has no surface to sample")]
     EmptyMesh,
 }
+
+/// Largest voxel coordinate magnitude a cloud may reach (per axis, in voxels): what the sparse
+/// engine's packed index holds (16 bits per axis).
+pub const MAX_VOXEL_COORD: i32 = i16::MAX as i32;
+
+/// Room for the goal cloud around its position when bounding voxel coordinates, m: no object
+/// of the sets reaches farther from its frame origin.
+const GOAL_EXTENT_M: f64 = 0.25;
 
 /// Settings of the vision observation. Lengths in m.
 ///
@@ -122,6 +140,33 @@ impl CloudConfig {
         const MAX_POINTS: usize = 10_000_000;
         if self.scene_points > MAX_POINTS || self.goal_points > MAX_POINTS {
             return bad(format!("at most {MAX_POINTS} scene and goal points"));
+        }
+        for (key, n) in [
+            ("scene_points", self.scene_points),
+            ("goal_points", self.goal_points),
+        ] {
+            if n == 0 {
+                return bad(format!(
+                    "{key} must be at least 1 (the student sees nothing)"
+                ));
+            }
+        }
+        // Every voxel coordinate must fit the sparse index: the crop box and the goal cloud
+        // around its position, in voxels.
+        let reach_m = self
+            .crop_min_m
+            .iter()
+            .chain(&self.crop_max_m)
+            .map(|v| v.abs())
+            .chain(self.goal_position_m.iter().map(|v| v.abs() + GOAL_EXTENT_M))
+            .fold(0.0, f64::max);
+        if reach_m / self.voxel_m > f64::from(MAX_VOXEL_COORD) {
+            return bad(format!(
+                "voxel_m = {} m puts points {reach_m:.3} m from the origin at {:.0} voxels, beyond the sparse index's ±{MAX_VOXEL_COORD}: use voxel_m ≥ {:.2e} m or a smaller crop box",
+                self.voxel_m,
+                reach_m / self.voxel_m,
+                reach_m / f64::from(MAX_VOXEL_COORD)
+            ));
         }
         self.augment.validate()?;
         self.depth_noise.validate()
@@ -238,7 +283,11 @@ pub fn back_project<R: Rng + ?Sized>(
     for v in 0..image.height_px {
         for u in 0..image.width_px {
             let k = image.index(u, v);
-            let mut depth = image.depth_m[k] as f64;
+            let raw = image.depth_m[k];
+            if !raw.is_finite() {
+                return Err(CloudError::NonFiniteDepth { u, v, depth_m: raw });
+            }
+            let mut depth = raw as f64;
             if depth <= 0.0 {
                 continue;
             }

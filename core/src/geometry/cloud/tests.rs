@@ -342,3 +342,47 @@ fn configs_reject_unknown_fields_and_bad_values() {
         ));
     }
 }
+
+#[test]
+fn a_non_finite_depth_and_blind_settings_are_errors() {
+    let camera = Camera::new(CameraConfig {
+        width_px: 4,
+        height_px: 3,
+        ..CameraConfig::default()
+    })
+    .unwrap();
+    let mut image = RgbdImage::empty(4, 3);
+    image.depth_m[5] = f32::NAN;
+    let err = back_project(&camera, &image, &DepthNoiseConfig::default(), &mut rng(0)).unwrap_err();
+    assert!(
+        matches!(err, CloudError::NonFiniteDepth { u: 1, v: 1, .. }),
+        "{err}"
+    );
+    for (config, want) in [
+        (
+            CloudConfig {
+                scene_points: 0,
+                ..CloudConfig::default()
+            },
+            "scene_points",
+        ),
+        (
+            CloudConfig {
+                goal_points: 0,
+                ..CloudConfig::default()
+            },
+            "goal_points",
+        ),
+        (
+            CloudConfig {
+                voxel_m: 1e-5,
+                ..CloudConfig::default()
+            },
+            "beyond the sparse index",
+        ),
+    ] {
+        let err = config.validate().unwrap_err().to_string();
+        assert!(err.contains(want), "{err}");
+    }
+    assert!(CloudConfig::default().validate().is_ok());
+}

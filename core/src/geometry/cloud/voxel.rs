@@ -12,7 +12,7 @@ pub const VOXEL_FEATURES: usize = 5;
 pub const VOXEL_FEATURE_NAMES: [&str; VOXEL_FEATURES] = ["r", "g", "b", "occupancy", "goal"];
 
 /// Largest voxel coordinate magnitude (the sparse engine packs coordinates in 16 bits).
-const COORD_LIMIT: i64 = i16::MAX as i64;
+const COORD_LIMIT: i64 = super::MAX_VOXEL_COORD as i64;
 
 /// Active voxels of one cloud.
 ///
