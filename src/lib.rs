@@ -33,7 +33,9 @@ pub mod vision;
 
 pub use inhand_assets as assets;
 pub use inhand_core as core;
+pub use inhand_learners as learners;
 #[cfg(feature = "mujoco")]
 pub use inhand_mujoco as mujoco;
 #[cfg(feature = "rapier")]
 pub use inhand_rapier as rapier;
+pub use inhand_tasks as tasks;

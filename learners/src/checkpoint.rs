@@ -24,11 +24,31 @@ use crate::ppo::Counters;
 
 pub use inhand_core::rng::RngState;
 
+/// What a checkpoint's policy is: a PPO teacher or a DAgger student (`"teacher"` /
+/// `"student"` in `config.json`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    /// A PPO teacher (actor-critic).
+    Teacher,
+    /// A DAgger student (vector or vision).
+    Student,
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Role::Teacher => "teacher",
+            Role::Student => "student",
+        })
+    }
+}
+
 /// What `config.json` holds.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CheckpointMeta {
-    /// `"teacher"` (PPO) or `"student"` (DAgger).
-    pub role: String,
+    /// A PPO teacher or a DAgger student.
+    pub role: Role,
     /// The task the policy was trained on (as given to `make_env`).
     pub task: String,
     /// The physics backend it was trained on (`None` in checkpoints older than the field and

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use inhand_core::env::{EpisodeRecord, VecEnv};
 
-use crate::checkpoint::{self, CheckpointMeta, RngState, RunState};
+use crate::checkpoint::{self, CheckpointMeta, RngState, Role, RunState};
 use crate::dagger::Dagger;
 use crate::error::{LearnError, Result};
 use crate::metrics::{MetricsLog, MetricsRow};
@@ -109,7 +109,7 @@ impl Learner for Ppo {
     }
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
         let meta = CheckpointMeta {
-            role: "teacher".into(),
+            role: Role::Teacher,
             task: ctx.task.clone(),
             backend: ctx.backend.clone(),
             config: self.cfg.clone(),
@@ -154,7 +154,7 @@ impl Learner for Dagger {
     }
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
         let meta = CheckpointMeta {
-            role: "student".into(),
+            role: Role::Student,
             task: ctx.task.clone(),
             backend: ctx.backend.clone(),
             config: self.cfg.clone(),

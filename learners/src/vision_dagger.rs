@@ -30,7 +30,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::agent::{ActState, Agent, SavedActState};
-use crate::checkpoint::{self, CheckpointMeta, RngState};
+use crate::checkpoint::{self, CheckpointMeta, RngState, Role};
 use crate::config::Config;
 use crate::dagger::label_and_act;
 use crate::distributions;
@@ -383,7 +383,7 @@ impl VisionDagger {
 
     fn meta(&self, ctx: &SaveContext) -> CheckpointMeta {
         CheckpointMeta {
-            role: "student".into(),
+            role: Role::Student,
             task: ctx.task.clone(),
             backend: ctx.backend.clone(),
             config: self.cfg.clone(),

@@ -283,7 +283,7 @@ impl Policy {
     /// `teacher` (PPO) or `student` (DAgger).
     #[getter]
     fn role(&self) -> String {
-        self.meta.role.clone()
+        self.meta.role.to_string()
     }
 
     /// The checkpoint directory that was loaded.

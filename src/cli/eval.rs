@@ -193,7 +193,10 @@ pub fn evaluation_task_config(
 
 /// What is evaluated.
 enum Policy {
-    Checkpoint { path: PathBuf, role: String },
+    Checkpoint {
+        path: PathBuf,
+        role: inhand_learners::checkpoint::Role,
+    },
     Random,
 }
 
