@@ -142,35 +142,38 @@ fn a_run_without_a_finished_checkpoint_names_the_command_that_clears_it() {
     }
 }
 
-#[test]
-fn sigterm_abandons_an_evaluation_with_exit_75() {
-    let dir = scratch("signal-eval");
-    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube");
-    let child = command(
-        &dir,
-        &[
-            "eval",
-            policy.to_str().unwrap(),
-            "--backend",
-            "rapier",
-            "--episodes-per-object",
-            "100000",
-            "--out",
-            "ev",
-        ],
-    )
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+/// Runs `eval args` in `dir`, sends SIGTERM after 1.5 s and checks that it stops within
+/// `within` with exit status 75, saying why.
+fn assert_eval_stops_on_sigterm(dir: &Path, args: &[&str], within: Duration) {
+    let child = command(dir, &[&["eval"], args].concat())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     signal(&child, libc::SIGTERM);
     let t = Instant::now();
     let out = child.wait_with_output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(75), "{err}");
-    assert!(t.elapsed() < Duration::from_secs(30), "slow stop");
-    assert!(err.contains("stopped on request"), "{err}");
+    assert_eq!(out.status.code(), Some(75), "{args:?}: {err}");
+    assert!(t.elapsed() < within, "{args:?}: slow stop");
+    assert!(err.contains("stopped on request"), "{args:?}: {err}");
+}
+
+#[test]
+fn sigterm_abandons_an_evaluation_with_exit_75() {
+    let dir = scratch("signal-eval");
+    let policy = Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube");
+    let args = [
+        policy.to_str().unwrap(),
+        "--backend",
+        "rapier",
+        "--episodes-per-object",
+        "100000",
+        "--out",
+        "ev",
+    ];
+    assert_eval_stops_on_sigterm(&dir, &args, Duration::from_secs(30));
 }
 
 #[test]
@@ -192,17 +195,6 @@ fn sigterm_abandons_a_pendulum_evaluation_with_exit_75() {
             "run",
         ],
     );
-    let child = command(&dir, &["eval", "run", "--episodes-per-object", "100000000"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(Duration::from_millis(1500));
-    signal(&child, libc::SIGTERM);
-    let t = Instant::now();
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(75), "{err}");
-    assert!(t.elapsed() < Duration::from_secs(10), "slow stop");
-    assert!(err.contains("stopped on request"), "{err}");
+    let args = ["run", "--episodes-per-object", "100000000"];
+    assert_eval_stops_on_sigterm(&dir, &args, Duration::from_secs(10));
 }
