@@ -30,7 +30,10 @@ pub(super) fn continue_episodes(
     let saved =
         read_run_state(ckpt, meta).with_context(|| format!("--resume from {}", ckpt.display()))?;
     let why_not = match &saved {
-        None => Some("the checkpoint holds no run state (saved by an older version)".to_string()),
+        None => Some(
+            "the checkpoint holds no run state (saved by an older version, or an older checkpoint whose run state the next one replaced)"
+                .to_string(),
+        ),
         Some(_) if meta.config.seed != cfg.seed => Some(format!(
             "--seed {} differs from the run's {}",
             cfg.seed, meta.config.seed
