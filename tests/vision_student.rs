@@ -21,6 +21,27 @@ fn teacher_path() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube")
 }
 
+/// `distill` of a small vision student from `teacher` on 2 instances for `total_steps`, into
+/// `vs` (callers append their own `--set`s: the last one of a key wins).
+fn vision_distill<'a>(teacher: &'a str, total_steps: &'a str) -> Vec<&'a str> {
+    let mut args = vec![
+        "distill",
+        "--teacher",
+        teacher,
+        "--num-envs",
+        "2",
+        "--total-steps",
+        total_steps,
+        "--out",
+        "vs",
+        "--quiet",
+        "--set",
+        "student_space=\"points\"",
+    ];
+    args.extend_from_slice(SMALL_VISION);
+    args
+}
+
 /// The teacher's task with 80×60 cameras, 2 000 + 500 points and 6 mm voxels.
 fn small_task() -> TaskConfig {
     let mut config = preset_task_config("up@cube", Preset::Default).expect("preset");
@@ -250,23 +271,8 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
     let dir = scratch("vision-student");
     let teacher = teacher_path();
     let teacher = teacher.to_str().unwrap();
-    let mut args = vec![
-        "distill",
-        "--teacher",
-        teacher,
-        "--num-envs",
-        "2",
-        "--total-steps",
-        "64",
-        "--out",
-        "vs",
-        "--quiet",
-        "--set",
-        "student_space=\"points\"",
-        "--set",
-        "student_aux_coef=1.0",
-    ];
-    args.extend_from_slice(SMALL_VISION);
+    let mut args = vision_distill(teacher, "64");
+    args.extend_from_slice(&["--set", "student_aux_coef=1.0"]);
     let text = ok(&dir, &args);
     assert!(
         text.contains("env steps/s: environment and cameras"),
@@ -386,21 +392,7 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
 fn sigterm_abandons_a_vision_rollout_and_saves() {
     let dir = scratch("vision-signal");
     let teacher = teacher_path();
-    let mut args = vec![
-        "distill",
-        "--teacher",
-        teacher.to_str().unwrap(),
-        "--num-envs",
-        "2",
-        "--total-steps",
-        "100000",
-        "--out",
-        "vs",
-        "--quiet",
-        "--set",
-        "student_space=\"points\"",
-    ];
-    args.extend_from_slice(SMALL_VISION);
+    let mut args = vision_distill(teacher.to_str().unwrap(), "100000");
     // One rollout is 2 × 3 000 camera steps (after SMALL_VISION: the last `--set` of a key wins), far
     // longer than the test waits.
     args.extend_from_slice(&["--set", "rollout_steps=3000"]);
@@ -455,21 +447,7 @@ fn vision_settings_that_see_nothing_are_refused_before_any_step() {
         ("task.points.vertical_fov_rad=0.005", "no camera sees"),
     ];
     for (set, want) in cases {
-        let mut args = vec![
-            "distill",
-            "--teacher",
-            teacher.to_str().unwrap(),
-            "--num-envs",
-            "2",
-            "--total-steps",
-            "64",
-            "--out",
-            "vs",
-            "--quiet",
-            "--set",
-            "student_space=\"points\"",
-        ];
-        args.extend_from_slice(SMALL_VISION);
+        let mut args = vision_distill(teacher.to_str().unwrap(), "64");
         args.extend_from_slice(&["--set", set]);
         let err = fails(&dir, &args);
         assert!(err.contains(want), "{set}: {err}");
