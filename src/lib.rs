@@ -23,7 +23,14 @@
 
 #![warn(missing_docs)]
 
+// The CLI's modules name the library `inhand::`, as the binary they were written for does.
+extern crate self as inhand;
+
 pub mod backends;
+/// The `inhand` command line's subcommands, in the library so that other front ends (the
+/// Python package's distributed trainer) run them with the same options and run directories.
+#[allow(missing_docs)]
+pub mod cli;
 pub mod compare;
 pub mod envs;
 pub mod fuzz;

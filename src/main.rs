@@ -1,8 +1,7 @@
 //! The `inhand` command line. Each subcommand lives in `cli/<topic>.rs`.
 
-mod cli;
-
 use clap::{Parser, Subcommand};
+use inhand::cli;
 
 /// Engine-independent in-hand object reorientation: simulate, compare engines, train, evaluate.
 #[derive(Parser)]

@@ -185,6 +185,31 @@ pub trait VecEnv: Send {
         Ok(Vec::new())
     }
 
+    /// Which of the [`end_iteration`](Self::end_iteration) values are running totals of this
+    /// environment's own episodes (e.g. falls so far), one flag per name: a trainer that runs
+    /// several environments as one (a cluster) sums those and takes the others from the
+    /// environment that decides the curricula. Default: none.
+    fn iteration_metric_totals(&self) -> Vec<bool> {
+        vec![false; self.iteration_metric_names().len()]
+    }
+
+    /// Hands this environment's curricula to someone else (`true`): its finished episodes no
+    /// longer feed them and [`end_iteration`](Self::end_iteration) decides nothing; their state
+    /// arrives through [`restore_training_state`](Self::restore_training_state). The
+    /// environments of a cluster's workers follow the one its learner leads with
+    /// [`record_outcomes`](Self::record_outcomes).
+    fn follow_curricula(&mut self, followed: bool) {
+        let _ = followed;
+    }
+
+    /// Feeds the success flags of episodes that ran elsewhere (a cluster's workers, in worker
+    /// order) to the curricula, exactly as this environment's own finished episodes would;
+    /// [`end_iteration`](Self::end_iteration) then decides on them.
+    fn record_outcomes(&mut self, successes: &[bool]) -> Result<(), EnvError> {
+        let _ = successes;
+        Ok(())
+    }
+
     /// Training-time state of the environment that a checkpoint must keep (curricula), as
     /// JSON; `null` when there is none.
     fn training_state(&self) -> serde_json::Value {

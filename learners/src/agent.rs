@@ -73,6 +73,17 @@ impl ActState {
     }
 }
 
+/// One variable of a network: name, shape and row-major values.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NamedWeights {
+    /// The variable's name in the network's `VarMap`.
+    pub name: String,
+    /// Its shape.
+    pub shape: Vec<usize>,
+    /// Its values, row-major.
+    pub values: Vec<f32>,
+}
+
 /// Host copies of a forward pass over `rows` inputs.
 pub struct HostOut {
     /// Action means, normalized units, `[rows × action_dim]`.
@@ -121,6 +132,67 @@ impl Agent {
             prev_action_input,
             obs_norm: None,
         })
+    }
+
+    /// The network's variables by name (sorted), with their shapes and values: what a
+    /// cluster's learner sends its workers after each update.
+    pub fn weights(&self) -> Result<Vec<NamedWeights>> {
+        let vars = self
+            .varmap
+            .data()
+            .lock()
+            .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
+        let mut out = vars
+            .iter()
+            .map(|(name, var)| {
+                Ok(NamedWeights {
+                    name: name.clone(),
+                    shape: var.dims().to_vec(),
+                    values: var.as_tensor().flatten_all()?.to_vec1::<f32>()?,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        out.sort_by(|a, b| a.name.cmp(&b.name));
+        Ok(out)
+    }
+
+    /// Sets every variable from [`weights`](Self::weights) of a network of the same spec; a
+    /// missing, extra or misshapen variable is an error that leaves the weights unchanged.
+    pub fn set_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
+        let vars = self
+            .varmap
+            .data()
+            .lock()
+            .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
+        if weights.len() != vars.len() {
+            return Err(LearnError::Mismatch(format!(
+                "{} weight tensors for a network of {}",
+                weights.len(),
+                vars.len()
+            )));
+        }
+        let mut tensors = Vec::with_capacity(weights.len());
+        for w in weights {
+            let var = vars.get(&w.name).ok_or_else(|| {
+                LearnError::Mismatch(format!("this network has no variable `{}`", w.name))
+            })?;
+            if var.dims() != w.shape.as_slice() || w.values.len() != var.elem_count() {
+                return Err(LearnError::Mismatch(format!(
+                    "variable `{}` is {:?} here, {:?} in the weights",
+                    w.name,
+                    var.dims(),
+                    w.shape
+                )));
+            }
+            tensors.push((
+                var,
+                Tensor::from_slice(&w.values, var.shape(), &self.device)?,
+            ));
+        }
+        for (var, t) in tensors {
+            var.set(&t)?;
+        }
+        Ok(())
     }
 
     /// Turns on running observation normalization (fresh statistics).

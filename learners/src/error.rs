@@ -50,6 +50,9 @@ pub enum LearnError {
         /// What was abandoned.
         what: &'static str,
     },
+    /// A cluster's worker, message or transport failed ([`crate::cluster`]).
+    #[error("cluster: {0}")]
+    Cluster(String),
     /// Sparse3D-IMPALA-Net could not be built or run.
     #[error(transparent)]
     Vision(#[from] crate::nets::sparse_impala::SparseImpalaError),

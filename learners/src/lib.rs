@@ -27,6 +27,7 @@
 pub mod agent;
 pub mod bench_support;
 pub mod checkpoint;
+pub mod cluster;
 pub mod config;
 pub mod dagger;
 pub mod device;

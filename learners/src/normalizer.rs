@@ -57,8 +57,14 @@ impl RunningNorm {
             }
         }
         batch_var.iter_mut().for_each(|v| *v /= n);
+        self.fold(&batch_mean, &batch_var, n);
+    }
+
+    /// Chan's parallel update with a batch of `n` rows of mean `batch_mean` and population
+    /// variance `batch_var`.
+    fn fold(&mut self, batch_mean: &[f64], batch_var: &[f64], n: f64) {
         let total = self.count + n;
-        for k in 0..dim {
+        for k in 0..self.dim() {
             let delta = batch_mean[k] - self.mean[k];
             let m2 = self.var[k] * self.count
                 + batch_var[k] * n
@@ -67,6 +73,40 @@ impl RunningNorm {
             self.var[k] = m2 / total;
         }
         self.count = total;
+    }
+
+    /// The statistics of the rows folded in since `earlier`, an older state of these same
+    /// statistics (a cluster worker's normalizer before its rollout): what another copy of
+    /// `earlier` must [`merge`](Self::merge) to catch up. `None` when no rows were added or
+    /// the two do not fit.
+    pub fn since(&self, earlier: &RunningNorm) -> Option<RunningNorm> {
+        let n = self.count - earlier.count;
+        if n.is_nan() || n <= 0.0 || earlier.dim() != self.dim() {
+            return None;
+        }
+        let (c0, c1) = (earlier.count, self.count);
+        let mut mean = vec![0.0; self.dim()];
+        let mut var = vec![0.0; self.dim()];
+        for k in 0..self.dim() {
+            mean[k] = (self.mean[k] * c1 - earlier.mean[k] * c0) / n;
+            let delta = mean[k] - earlier.mean[k];
+            let m2 = self.var[k] * c1 - earlier.var[k] * c0 - delta * delta * c0 * n / c1;
+            var[k] = (m2 / n).max(0.0);
+        }
+        Some(RunningNorm {
+            mean,
+            var,
+            count: n,
+            clip: self.clip,
+        })
+    }
+
+    /// Folds in the statistics of other rows (as if they had been [`update`](Self::update)d
+    /// here as one batch).
+    pub fn merge(&mut self, other: &RunningNorm) {
+        if other.dim() == self.dim() && other.count > 0.0 {
+            self.fold(&other.mean, &other.var, other.count);
+        }
     }
 
     /// Normalizes rows in place: `clip((x − mean) / sqrt(var + ε))`.
@@ -136,6 +176,25 @@ mod tests {
         let mut x = vec![50.5f32, 3.0];
         norm.normalize(&mut x);
         assert!(x[0].abs() < 1e-3 && x[1].abs() < 1.0);
+    }
+
+    #[test]
+    fn what_was_added_since_an_earlier_state_merges_into_another_copy() {
+        let rows: Vec<f32> = (0..60).map(|i| ((i * 37) % 11) as f32 - 2.5).collect();
+        let mut start = RunningNorm::new(2, 0.0);
+        start.update(&rows[..20]);
+        let mut worker = start.clone();
+        worker.update(&rows[20..40]);
+        worker.update(&rows[40..]);
+        let added = worker.since(&start).expect("rows were added");
+        assert!((added.count - 20.0).abs() < 1e-9);
+        let mut learner = start.clone();
+        learner.merge(&added);
+        for k in 0..2 {
+            assert!((learner.mean[k] - worker.mean[k]).abs() < 1e-9);
+            assert!((learner.var[k] - worker.var[k]).abs() < 1e-9);
+        }
+        assert!(start.since(&start).is_none());
     }
 
     #[test]

@@ -204,6 +204,42 @@ impl Ppo {
         Ok(())
     }
 
+    /// The last rollout and the hidden state it began from (what a cluster worker sends).
+    pub fn last_rollout(&self) -> (&RolloutBuffer, Option<&Hidden>) {
+        (&self.buffer, self.h0.as_ref())
+    }
+
+    /// Makes `buffer`, collected elsewhere (a cluster's workers, merged), the rollout the next
+    /// [`update`](Self::update) learns from, with what [`collect`](Self::collect) does after
+    /// its rollout: the value normalizer folds in its returns and its steps are counted.
+    /// `h0` is the hidden state it began from (recurrent networks).
+    pub fn install_rollout(&mut self, buffer: RolloutBuffer, h0: Option<Hidden>) -> Result<()> {
+        let own = &self.buffer;
+        if buffer.steps != own.steps
+            || buffer.input_dim != own.input_dim
+            || buffer.action_dim != own.action_dim
+            || buffer.envs == 0
+        {
+            return Err(LearnError::Mismatch(format!(
+                "a rollout of {} steps × {} envs with {}-wide inputs and {}-wide actions, this learner collects {} steps with {}-wide inputs and {}-wide actions",
+                buffer.steps, buffer.envs, buffer.input_dim, buffer.action_dim,
+                own.steps, own.input_dim, own.action_dim
+            )));
+        }
+        if self.agent.net.is_recurrent() && h0.is_none() {
+            return Err(LearnError::Mismatch(
+                "a recurrent learner's rollout needs the hidden state it began from".into(),
+            ));
+        }
+        if let Some(norm) = self.value_norm.as_mut() {
+            norm.update(&buffer.returns);
+        }
+        self.counters.env_steps += (buffer.steps * buffer.envs) as u64;
+        self.buffer = buffer;
+        self.h0 = h0;
+        Ok(())
+    }
+
     /// Forgets the acting state (call after resetting the environment).
     pub fn restart_episodes(&mut self) {
         self.state = None;

@@ -108,29 +108,40 @@ impl Learner for Ppo {
         self.cfg.checkpoint_every
     }
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
-        let meta = CheckpointMeta {
-            role: Role::Teacher,
-            task: ctx.task.clone(),
-            backend: ctx.backend.clone(),
-            config: self.cfg.clone(),
-            net: self.agent.net.spec.clone(),
-            space_name: self.agent.space_name.clone(),
-            prev_action_input: self.agent.prev_action_input,
-            counters: self.counters,
-            rng: RngState::of(self.rng()),
-            optimizer_steps: self.optim.step_count,
-            teacher: None,
-            obs_norm: self.agent.obs_norm.clone(),
-            value_norm: self.value_norm.clone(),
-            lr_scale: Some(self.lr_scale),
-            task_config: ctx.task_config.clone(),
-            env_state: ctx.env_state.clone(),
-            vision: None,
-            checksums: Default::default(),
-        };
-        let run_state = ctx.run_state(acting_json(self.acting_state()?)?);
-        checkpoint::save(dir, &self.agent, &self.optim, &meta, run_state.as_ref())
+        save_ppo(self, dir, ctx, acting_json(self.acting_state()?)?)
     }
+}
+
+/// Writes a PPO teacher's checkpoint; `acting` is the acting state of the episodes in flight
+/// (JSON of an optional [`crate::agent::SavedActState`]), kept when `ctx` has a run state.
+pub(crate) fn save_ppo(
+    ppo: &Ppo,
+    dir: &std::path::Path,
+    ctx: &SaveContext,
+    acting: serde_json::Value,
+) -> Result<PathBuf> {
+    let meta = CheckpointMeta {
+        role: Role::Teacher,
+        task: ctx.task.clone(),
+        backend: ctx.backend.clone(),
+        config: ppo.cfg.clone(),
+        net: ppo.agent.net.spec.clone(),
+        space_name: ppo.agent.space_name.clone(),
+        prev_action_input: ppo.agent.prev_action_input,
+        counters: ppo.counters,
+        rng: RngState::of(ppo.rng()),
+        optimizer_steps: ppo.optim.step_count,
+        teacher: None,
+        obs_norm: ppo.agent.obs_norm.clone(),
+        value_norm: ppo.value_norm.clone(),
+        lr_scale: Some(ppo.lr_scale),
+        task_config: ctx.task_config.clone(),
+        env_state: ctx.env_state.clone(),
+        vision: None,
+        checksums: Default::default(),
+    };
+    let run_state = ctx.run_state(acting);
+    checkpoint::save(dir, &ppo.agent, &ppo.optim, &meta, run_state.as_ref())
 }
 
 impl Learner for Dagger {

@@ -17,6 +17,7 @@ use pyo3::prelude::*;
 
 mod bank;
 mod bench;
+mod cluster;
 mod env;
 mod env_build;
 mod policy;
@@ -80,5 +81,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scene::export_scene, m)?)?;
     m.add_function(wrap_pyfunction!(scene::compare_engines, m)?)?;
     m.add_function(wrap_pyfunction!(policy::write_untrained_checkpoint, m)?)?;
+    m.add_class::<cluster::ClusterWorker>()?;
+    m.add_function(wrap_pyfunction!(cluster::train_cluster, m)?)?;
+    m.add_function(wrap_pyfunction!(cluster::worker_seed, m)?)?;
+    m.add_function(wrap_pyfunction!(cluster::request_stop, m)?)?;
     Ok(())
 }

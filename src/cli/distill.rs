@@ -75,7 +75,9 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
         dagger.counters = meta.counters;
         dagger.set_rng(meta.rng.restore());
         env.restore_training_state(&meta.env_state)?;
-        if let Continuation::Exact(acting) = continue_episodes(env.as_mut(), resumed_run, &cfg)? {
+        if let Continuation::Exact(acting) =
+            continue_episodes(env.as_mut(), resumed_run, &cfg, None)?
+        {
             if let Some(saved) = serde_json::from_value(acting)
                 .context("--resume: the checkpoint's acting states")?
             {
@@ -117,7 +119,9 @@ fn distill_vision(
             .resume_from(ckpt, meta)
             .with_context(|| format!("--resume from {}", ckpt.display()))?;
         env.restore_training_state(&meta.env_state)?;
-        if let Continuation::Exact(acting) = continue_episodes(env.as_mut(), resumed_run, &cfg)? {
+        if let Continuation::Exact(acting) =
+            continue_episodes(env.as_mut(), resumed_run, &cfg, None)?
+        {
             if let Some(saved) = serde_json::from_value(acting)
                 .context("--resume: the checkpoint's acting states")?
             {

@@ -5,8 +5,10 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
+use inhand::core::env::VecEnv;
 use inhand::points_env::PointsEnv;
 use inhand_learners::checkpoint::{self, load_optimizer, load_weights, read_meta, CheckpointMeta};
+use inhand_learners::cluster::{ClusterEnv, ClusterPlan, Transport};
 use inhand_learners::config::{read_config_file, TASK_TABLE};
 use inhand_learners::run_dir::{RunDir, RunMode};
 use inhand_learners::runner::{run, RunOutput};
@@ -409,6 +411,18 @@ pub(super) fn prepare_run(
     resumed: Option<&CheckpointMeta>,
     task_base: Option<&serde_json::Value>,
 ) -> anyhow::Result<PreparedRun> {
+    prepare_run_sized(args, target, resumed, task_base, None)
+}
+
+/// [`prepare_run`] with an environment of `instances` instead of the run's `num_envs` (a
+/// cluster's learner builds one instance: its workers build the run's environments).
+fn prepare_run_sized(
+    args: &RunArgs,
+    target: &RunTarget,
+    resumed: Option<&CheckpointMeta>,
+    task_base: Option<&serde_json::Value>,
+    instances: Option<usize>,
+) -> anyhow::Result<PreparedRun> {
     let (cfg, task_config) = config_of(args, &target.task, resumed, task_base)?;
     write_run_config(target, &cfg, &task_config)?;
     let device = inhand_learners::device::default_device()?;
@@ -441,7 +455,7 @@ pub(super) fn prepare_run(
         _ => make_env(
             &target.task,
             &target.backend,
-            cfg.num_envs,
+            instances.unwrap_or(cfg.num_envs),
             cfg.seed,
             task_config.as_ref(),
         )?,
@@ -475,13 +489,89 @@ pub(super) fn run_output(
     })
 }
 
+/// A cluster to train on instead of an environment in this process: the Python package's
+/// `python -m inhand.train` passes its Ray transport.
+pub struct ClusterLaunch {
+    /// Rollout workers.
+    pub workers: usize,
+    /// Environments per worker (`num_envs` of the run is workers × this).
+    pub envs_per_worker: usize,
+    /// How the learner reaches them.
+    pub transport: Box<dyn Transport>,
+}
+
+/// Where a run's rollouts come from.
+enum RunEnv {
+    Local(Box<dyn VecEnv>),
+    Cluster(ClusterEnv),
+}
+
+impl RunEnv {
+    fn as_mut(&mut self) -> &mut dyn VecEnv {
+        match self {
+            RunEnv::Local(env) => env.as_mut(),
+            RunEnv::Cluster(env) => env,
+        }
+    }
+}
+
 /// `inhand train`: PPO teacher.
 pub fn train(args: TrainArgs) -> anyhow::Result<()> {
+    train_with(args, None)
+}
+
+/// `inhand train` on this process's environment, or on a cluster's workers: the same
+/// options, learner, run directory and checkpoints either way.
+pub fn train_with(mut args: TrainArgs, cluster: Option<ClusterLaunch>) -> anyhow::Result<()> {
+    if let Some(c) = &cluster {
+        let total = c
+            .workers
+            .checked_mul(c.envs_per_worker)
+            .filter(|&n| n > 0)
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "--workers {} × --envs-per-worker {} must be at least one environment",
+                    c.workers,
+                    c.envs_per_worker
+                )
+            })?;
+        match args.run.num_envs {
+            Some(n) if n != total => anyhow::bail!(
+                "--num-envs {n} is not --workers × --envs-per-worker = {} × {} = {total}: give --envs-per-worker only",
+                c.workers,
+                c.envs_per_worker
+            ),
+            _ => args.run.num_envs = Some(total),
+        }
+    }
     let a = &args.run;
     let (target, _lock, resumed) = open_run(a, "train")?;
     let meta = resumed.as_ref().map(|r| &r.meta);
-    let (cfg, task_config, device, mut env) = prepare_run(a, &target, meta, None)?;
-    let mut ppo = Ppo::new(cfg.clone(), env.spec(), &device)?;
+    let instances = cluster.as_ref().map(|_| 1);
+    let (cfg, task_config, device, env) = prepare_run_sized(a, &target, meta, None, instances)?;
+    let mut env = match cluster {
+        None => RunEnv::Local(env),
+        Some(c) => RunEnv::Cluster(ClusterEnv::connect(
+            env,
+            c.transport,
+            ClusterPlan {
+                workers: c.workers,
+                envs_per_worker: c.envs_per_worker,
+                task: target.task.clone(),
+                backend: task_config.as_ref().map(|_| target.backend.clone()),
+                task_config: task_config_json(&task_config)?,
+                config: cfg.clone(),
+                stats_path: Some(target.dir.join("cluster.json")),
+            },
+        )?),
+    };
+    let exact_resume_refused = match &env {
+        RunEnv::Cluster(c) if !c.restores_run_states() => {
+            Some("a cluster of several workers has no single run state".to_string())
+        }
+        _ => None,
+    };
+    let mut ppo = Ppo::new(cfg.clone(), env.as_mut().spec(), &device)?;
     if let Some(resumed_run @ Resumed { ckpt, meta }) = &resumed {
         load_weights(ckpt, &mut ppo.agent)?;
         load_optimizer(ckpt, &mut ppo.optim, meta.optimizer_steps)?;
@@ -489,8 +579,13 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         ppo.set_rng(meta.rng.restore());
         ppo.value_norm = meta.value_norm.clone();
         ppo.lr_scale = meta.lr_scale.unwrap_or(1.0);
-        env.restore_training_state(&meta.env_state)?;
-        if let Continuation::Exact(acting) = continue_episodes(env.as_mut(), resumed_run, &cfg)? {
+        env.as_mut().restore_training_state(&meta.env_state)?;
+        if let Continuation::Exact(acting) = continue_episodes(
+            env.as_mut(),
+            resumed_run,
+            &cfg,
+            exact_resume_refused.as_deref(),
+        )? {
             if let Some(saved) =
                 serde_json::from_value(acting).context("--resume: the checkpoint's acting state")?
             {
@@ -535,7 +630,19 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
         target.dir.display()
     );
     let out = run_output(a, &target, &task_config)?;
-    let summary = run(&mut ppo, env.as_mut(), &out)?;
+    let summary = match &mut env {
+        RunEnv::Local(env) => run(&mut ppo, env.as_mut(), &out)?,
+        RunEnv::Cluster(cluster) => {
+            let mut learner = cluster.learner(ppo);
+            let summary = run(&mut learner, cluster, &out)?;
+            let stats = cluster.stats()?;
+            println!(
+                "cluster: {} workers, {} answered the last update; {} failed replies, {} refused batches (cluster.json)",
+                stats.workers, stats.live_workers, stats.failed_replies, stats.refused_batches
+            );
+            summary
+        }
+    };
     let sps =
         (summary.counters.env_steps - summary.start_env_steps) as f64 / summary.wall_s.max(1e-9);
     println!(

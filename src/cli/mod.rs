@@ -1,4 +1,4 @@
-//! Subcommands of the `inhand` binary.
+//! Subcommands of the `inhand` binary (`src/main.rs` parses and dispatches them).
 
 pub mod bench_table;
 pub mod distill;
@@ -14,7 +14,7 @@ pub mod plot;
 pub mod policies_table;
 pub mod render;
 pub mod render_policy;
-mod resume;
+pub mod resume;
 pub mod signals;
 pub mod sim;
 pub mod task_keys;

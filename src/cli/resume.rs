@@ -19,12 +19,14 @@ pub(super) enum Continuation {
 }
 
 /// Restores `env` (its curricula already restored) to where the checkpoint left it, when it
-/// can: same seed and instance count as the checkpoint's run. Otherwise resets it from
-/// `seed + updates` and says why in the log.
+/// can: same seed and instance count as the checkpoint's run, and no `refused` reason (an
+/// environment that cannot take one). Otherwise resets it from `seed + updates` and says why
+/// in the log.
 pub(super) fn continue_episodes(
     env: &mut dyn VecEnv,
     resumed: &Resumed,
     cfg: &Config,
+    refused: Option<&str>,
 ) -> anyhow::Result<Continuation> {
     let Resumed { ckpt, meta } = resumed;
     let saved =
@@ -42,7 +44,7 @@ pub(super) fn continue_episodes(
             "{} environments instead of the run's {}",
             cfg.num_envs, meta.config.num_envs
         )),
-        Some(_) => None,
+        Some(_) => refused.map(str::to_string),
     };
     match (saved, why_not) {
         (Some(state), None) => {

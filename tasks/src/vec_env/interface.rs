@@ -73,7 +73,8 @@ impl VecEnv for HandVecEnv {
     /// exploration noise, so `w` is a slight underestimate).
     fn end_iteration(&mut self) -> Result<Vec<f64>, EnvError> {
         let mut new_gravity = None;
-        if let Some(g) = self.gravity_curriculum.as_mut() {
+        let led_here = !self.curricula_followed;
+        if let Some(g) = self.gravity_curriculum.as_mut().filter(|_| led_here) {
             if g.end_iteration() == CurriculumStep::Evaluate {
                 let (wins, all) = std::mem::take(&mut self.gravity_window);
                 let rate = if all == 0 {
@@ -113,6 +114,24 @@ impl VecEnv for HandVecEnv {
             self.stats.instabilities as f64,
             self.stats.nan_actions as f64,
         ])
+    }
+
+    fn iteration_metric_totals(&self) -> Vec<bool> {
+        ITERATION_METRICS
+            .iter()
+            .map(|name| name.ends_with("_total"))
+            .collect()
+    }
+
+    fn follow_curricula(&mut self, followed: bool) {
+        self.curricula_followed = followed;
+    }
+
+    fn record_outcomes(&mut self, successes: &[bool]) -> Result<(), EnvError> {
+        for &success in successes {
+            self.record_outcome(success);
+        }
+        Ok(())
     }
 
     fn training_state(&self) -> serde_json::Value {

@@ -101,6 +101,8 @@ pub struct HandVecEnv {
     gravity_curriculum: Option<GravityCurriculum>,
     /// `(successful, all)` episodes since the gravity curriculum's last evaluation.
     gravity_window: (u64, u64),
+    /// The curricula are led from outside ([`VecEnv::follow_curricula`]).
+    curricula_followed: bool,
 }
 
 /// Names of [`HandVecEnv`]'s per-iteration values (metrics columns): the curricula, then running
@@ -297,6 +299,7 @@ impl HandVecEnv {
             goal_curriculum,
             gravity_curriculum,
             gravity_window: (0, 0),
+            curricula_followed: false,
         };
         env.reset_with_seed(0)?;
         Ok(env)
@@ -531,29 +534,8 @@ impl HandVecEnv {
                     final_error: (!o.unstable && o.error.is_finite()).then_some(o.error),
                     goals_reached: res.goals_reached,
                 });
-                self.gravity_window.0 += u64::from(success);
-                self.gravity_window.1 += 1;
-                // One difficulty at a time: goals harden only once gravity is final. With both
-                // running, each goal level kept the success rate near the goal curriculum's
-                // bar, below the gravity curriculum's, and gravity never moved (measured:
-                // down-air@cube stayed at g = +1 for 1.5 M steps while goals reached level 5).
-                let gravity_final = self
-                    .gravity_curriculum
-                    .as_ref()
-                    .is_none_or(|g| g.finished());
-                if let Some(c) = self.goal_curriculum.as_mut().filter(|_| gravity_final) {
-                    if c.record([success]) {
-                        let state = c.state().clone();
-                        apply_goal_level(&mut self.shared.config, &state);
-                        log::info!(
-                            "goal curriculum: level {} ({:?}, angle ≤ {:.2} rad, tilt ≤ {:.2} rad, θ̄ = {:.2} rad)",
-                            state.level,
-                            state.goals.distribution,
-                            state.goals.max_angle_rad,
-                            state.goals.max_axis_tilt_rad,
-                            state.threshold_rad
-                        );
-                    }
+                if !self.curricula_followed {
+                    self.record_outcome(success);
                 }
             }
             if let Some(s) = res.final_state {
@@ -566,6 +548,35 @@ impl HandVecEnv {
         match first_error {
             Some(e) => Err(e),
             None => Ok(()),
+        }
+    }
+
+    /// Feeds one finished episode's outcome to the curricula: the gravity curriculum's
+    /// window, and the goal curriculum once gravity is final.
+    pub(crate) fn record_outcome(&mut self, success: bool) {
+        self.gravity_window.0 += u64::from(success);
+        self.gravity_window.1 += 1;
+        // One difficulty at a time: goals harden only once gravity is final. With both
+        // running, each goal level kept the success rate near the goal curriculum's
+        // bar, below the gravity curriculum's, and gravity never moved (measured:
+        // down-air@cube stayed at g = +1 for 1.5 M steps while goals reached level 5).
+        let gravity_final = self
+            .gravity_curriculum
+            .as_ref()
+            .is_none_or(|g| g.finished());
+        if let Some(c) = self.goal_curriculum.as_mut().filter(|_| gravity_final) {
+            if c.record([success]) {
+                let state = c.state().clone();
+                apply_goal_level(&mut self.shared.config, &state);
+                log::info!(
+                    "goal curriculum: level {} ({:?}, angle ≤ {:.2} rad, tilt ≤ {:.2} rad, θ̄ = {:.2} rad)",
+                    state.level,
+                    state.goals.distribution,
+                    state.goals.max_angle_rad,
+                    state.goals.max_axis_tilt_rad,
+                    state.threshold_rad
+                );
+            }
         }
     }
 }

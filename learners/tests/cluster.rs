@@ -1,0 +1,198 @@
+//! The cluster learner on Pendulum through the in-process transport: with one worker it is
+//! `inhand train`'s loop bit for bit (MLP and GRU, normalizers on); with two it merges both
+//! rollouts; a refused NaN batch and a replaced worker lose no update and count none twice; a
+//! worker built on something else is refused at the handshake.
+
+use candle_core::Device;
+use inhand_core::env::VecEnv;
+use inhand_learners::cluster::{
+    ClusterEnv, ClusterPlan, Fault, LocalTransport, RolloutWorker, WorkerSpec,
+};
+use inhand_learners::metrics::MetricsRow;
+use inhand_learners::runner::{run, RunOutput, RunSummary};
+use inhand_learners::{Config, Ppo};
+use inhand_tasks::pendulum::PendulumVecEnv;
+
+fn config(network: &str, num_envs: usize) -> Config {
+    Config::default()
+        .with_overrides(&[
+            "seed=5",
+            &format!("num_envs={num_envs}"),
+            "rollout_steps=16",
+            &format!("total_env_steps={}", 6 * 16 * num_envs),
+            &format!("network=\"{network}\""),
+            "hidden=[16]",
+            "gru_hidden=8",
+            "post_gru=[8]",
+            "minibatches=2",
+            "epochs=2",
+            "normalize_observations=true",
+            "normalize_values=true",
+            "threads=1",
+        ])
+        .expect("valid test config")
+}
+
+fn pendulum_factory() -> LocalTransport {
+    LocalTransport::new(Box::new(|spec: &WorkerSpec| {
+        Ok(
+            Box::new(PendulumVecEnv::new(spec.config.num_envs, spec.config.seed)?)
+                as Box<dyn VecEnv>,
+        )
+    }))
+}
+
+fn plan(cfg: &Config, workers: usize) -> ClusterPlan {
+    ClusterPlan {
+        workers,
+        envs_per_worker: cfg.num_envs / workers,
+        task: "pendulum".into(),
+        backend: None,
+        task_config: serde_json::Value::Null,
+        config: cfg.clone(),
+        stats_path: None,
+    }
+}
+
+fn weights(ppo: &Ppo) -> Vec<(String, Vec<u32>)> {
+    ppo.agent
+        .weights()
+        .unwrap()
+        .into_iter()
+        .map(|w| (w.name, w.values.iter().map(|v| v.to_bits()).collect()))
+        .collect()
+}
+
+/// A metrics row without its clocks, floats as bits (NaN-safe equality).
+fn learned(row: &MetricsRow) -> (u64, u64, usize, Vec<u64>) {
+    let mut values = vec![row.mean_return.to_bits(), row.success_rate.to_bits()];
+    values.extend(row.extra.iter().map(|v| v.to_bits()));
+    (row.update, row.env_steps, row.episodes, values)
+}
+
+fn local_run(cfg: &Config) -> (Vec<(String, Vec<u32>)>, RunSummary) {
+    let mut env = PendulumVecEnv::new(cfg.num_envs, cfg.seed).unwrap();
+    let mut ppo = Ppo::new(cfg.clone(), env.spec(), &Device::Cpu).unwrap();
+    let summary = run(&mut ppo, &mut env, &RunOutput::default()).unwrap();
+    (weights(&ppo), summary)
+}
+
+fn cluster_run(
+    cfg: &Config,
+    workers: usize,
+    transport: LocalTransport,
+) -> (Vec<(String, Vec<u32>)>, RunSummary, ClusterEnv) {
+    let host = Box::new(PendulumVecEnv::new(1, cfg.seed).unwrap());
+    let mut cluster = ClusterEnv::connect(host, Box::new(transport), plan(cfg, workers)).unwrap();
+    let ppo = Ppo::new(cfg.clone(), cluster.spec(), &Device::Cpu).unwrap();
+    let mut learner = cluster.learner(ppo);
+    let summary = run(&mut learner, &mut cluster, &RunOutput::default()).unwrap();
+    (weights(&learner.ppo), summary, cluster)
+}
+
+#[test]
+fn one_worker_is_the_local_run_bit_for_bit() {
+    for network in ["mlp", "gru"] {
+        let cfg = config(network, 4);
+        let (local_weights, local) = local_run(&cfg);
+        let (cluster_weights, clustered, _) = cluster_run(&cfg, 1, pendulum_factory());
+        assert_eq!(local.rows.len(), 6);
+        assert_eq!(
+            local.rows.iter().map(learned).collect::<Vec<_>>(),
+            clustered.rows.iter().map(learned).collect::<Vec<_>>(),
+            "{network}: metrics"
+        );
+        assert!(
+            local_weights == cluster_weights,
+            "{network}: weights differ"
+        );
+    }
+}
+
+#[test]
+fn two_workers_merge_both_rollouts_and_differ_from_one() {
+    let cfg = config("mlp", 4);
+    let (one, _, _) = cluster_run(&cfg, 1, pendulum_factory());
+    let (two, summary, cluster) = cluster_run(&cfg, 2, pendulum_factory());
+    assert!(one != two, "two workers collect other episodes than one");
+    // Every update learned from both workers' 2 × 16 × 2 rows.
+    for (k, row) in summary.rows.iter().enumerate() {
+        assert_eq!(row.env_steps, (k as u64 + 1) * 64);
+    }
+    let stats = cluster.stats().unwrap();
+    assert_eq!((stats.workers, stats.live_workers), (2, 2));
+    assert_eq!((stats.refused_batches, stats.failed_replies), (0, 0));
+    // Deterministic: the same run again gives the same weights.
+    let (again, _, _) = cluster_run(&cfg, 2, pendulum_factory());
+    assert!(two == again);
+}
+
+#[test]
+fn a_nan_batch_is_refused_and_a_failed_worker_replaced_without_losing_an_update() {
+    let cfg = config("mlp", 4);
+    let mut transport = pendulum_factory();
+    transport.inject(1, 1, Fault::Poison);
+    transport.inject(3, 0, Fault::Fail);
+    let (_, summary, cluster) = cluster_run(&cfg, 2, transport);
+    let stats = cluster.stats().unwrap();
+    assert_eq!(stats.refused_batches, 1);
+    assert_eq!(stats.failed_replies, 1);
+    assert_eq!(stats.live_workers, 2, "the replacement answers");
+    // Updates 2 and 4 learned from one worker's 32 rows; every other from both (64).
+    let steps: Vec<u64> = summary.rows.iter().map(|r| r.env_steps).collect();
+    let per_update: Vec<u64> = steps
+        .iter()
+        .scan(0, |prev, &s| {
+            let d = s - *prev;
+            *prev = s;
+            Some(d)
+        })
+        .collect();
+    assert_eq!(&per_update[..5], &[64, 32, 64, 32, 64]);
+    assert!(summary
+        .rows
+        .iter()
+        .all(|r| r.extra.iter().all(|v| !v.is_infinite())));
+    let updates: Vec<u64> = summary.rows.iter().map(|r| r.update).collect();
+    assert_eq!(updates, (1..=updates.len() as u64).collect::<Vec<_>>());
+}
+
+#[test]
+fn the_handshake_refuses_a_worker_built_on_something_else() {
+    let cfg = config("mlp", 4);
+    // A worker whose environment has other sizes than the spec asked for.
+    let wrong = LocalTransport::new(Box::new(|_spec: &WorkerSpec| {
+        Ok(Box::new(PendulumVecEnv::new(3, 0)?) as Box<dyn VecEnv>)
+    }));
+    let host = Box::new(PendulumVecEnv::new(1, 0).unwrap());
+    let err = ClusterEnv::connect(host, Box::new(wrong), plan(&cfg, 2))
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("worker 0") && err.contains("3 instances"),
+        "{err}"
+    );
+    // A worker of another version refuses the spec.
+    let spec = WorkerSpec {
+        version: "0.0.0-other".into(),
+        worker: 1,
+        workers: 2,
+        restarts: 0,
+        run_seed: 0,
+        task: "pendulum".into(),
+        backend: None,
+        task_config: serde_json::Value::Null,
+        config: Config { num_envs: 2, ..cfg },
+        followed: true,
+    };
+    let env = Box::new(PendulumVecEnv::new(2, 0).unwrap());
+    let err = RolloutWorker::new(spec, env, &Device::Cpu)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("0.0.0-other") && err.contains("same version"),
+        "{err}"
+    );
+}
