@@ -299,3 +299,63 @@ mod nan_as_null {
         Ok(values.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn report() -> Report {
+        let buffer = RolloutBuffer::new(2, 3, 4, 1, 0).expect("small buffer");
+        Report {
+            header: ReportHeader {
+                worker: 1,
+                update: 7,
+                steps: 2,
+                envs: 3,
+                input_dim: 4,
+                action_dim: 1,
+                episodes: Vec::new(),
+                obs_norm: None,
+                obs_norm_added: None,
+                rng: RngState {
+                    seed: [3; 32],
+                    stream: 1,
+                    word_pos: 99,
+                },
+                training_state: serde_json::Value::Null,
+                iteration_metrics: vec![1.5, f64::NAN],
+                hidden: (false, false),
+            },
+            buffer,
+            h0_actor: Some(vec![0.25; 6]),
+            h0_critic: None,
+        }
+    }
+
+    #[test]
+    fn a_report_round_trips_with_its_nans_and_hidden_state() {
+        let mut r = report();
+        r.buffer.dones[4] = true;
+        r.buffer.rewards[2] = -3.0;
+        let back = Report::decode(&r.encode().unwrap()).unwrap();
+        assert_eq!(back.buffer.dones, r.buffer.dones);
+        assert_eq!(back.buffer.rewards, r.buffer.rewards);
+        assert_eq!(back.h0_actor, r.h0_actor);
+        assert_eq!(back.h0_critic, None);
+        assert_eq!(back.header.iteration_metrics[0], 1.5);
+        assert!(back.header.iteration_metrics[1].is_nan());
+        assert_eq!(back.header.rng, r.header.rng);
+        assert_eq!(back.non_finite(), None);
+        let mut bad = back;
+        bad.buffer.values[5] = f32::INFINITY;
+        assert_eq!(bad.non_finite(), Some("values"));
+    }
+
+    #[test]
+    fn a_report_whose_arrays_do_not_fit_its_header_is_refused() {
+        let mut r = report();
+        r.buffer.inputs.pop();
+        let err = Report::decode(&r.encode().unwrap()).unwrap_err().to_string();
+        assert!(err.contains("array 0 holds 23 values"), "{err}");
+    }
+}
