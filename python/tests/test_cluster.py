@@ -98,6 +98,27 @@ def test_one_worker_is_inhand_train_bit_for_bit(cluster, tmp_path: Path) -> None
 
 
 @needs_binary
+def test_one_worker_and_inhand_train_resume_each_other_exactly(cluster, tmp_path: Path) -> None:
+    # A fixed learning rate: a resumed run's larger --total-steps would change an annealed one.
+    args = PENDULUM + ["--set", "rollout_steps=64", "--set", "anneal_lr=false",
+                       "--set", "checkpoint_every=4"]
+    more = ["--resume", "--total-steps", "6144", "--quiet", "--final-eval-episodes", "0"]
+    whole, a, b = tmp_path / "whole", tmp_path / "a", tmp_path / "b"
+    subprocess.run([str(INHAND), "train", *args, "--num-envs", "8", "--total-steps", "6144",
+                    "--out", str(whole)], check=True, capture_output=True)
+    # Cluster first, then locally.
+    inhand.cluster.train(args + ["--total-steps", "4096", "--out", str(a)], workers=1, envs_per_worker=8)
+    subprocess.run([str(INHAND), "train", "--out", str(a), *more], check=True, capture_output=True)
+    # Locally first, then on the cluster.
+    subprocess.run([str(INHAND), "train", *args, "--num-envs", "8", "--total-steps", "4096",
+                    "--out", str(b)], check=True, capture_output=True)
+    inhand.cluster.train(["--out", str(b), *more], workers=1, envs_per_worker=8)
+    assert len(rows(whole)) == 12
+    assert learned(a) == learned(whole) == learned(b)
+    assert latest_weights(a) == latest_weights(whole) == latest_weights(b)
+
+
+@needs_binary
 def test_two_workers_solve_the_pendulum(cluster, tmp_path: Path) -> None:
     run = tmp_path / "solve"
     inhand.cluster.train(
