@@ -164,29 +164,45 @@ impl Learner for Dagger {
         self.cfg.checkpoint_every
     }
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
-        let meta = CheckpointMeta {
-            role: Role::Student,
-            task: ctx.task.clone(),
-            backend: ctx.backend.clone(),
-            config: self.cfg.clone(),
-            net: self.student.net.spec.clone(),
-            space_name: self.student.space_name.clone(),
-            prev_action_input: self.student.prev_action_input,
-            counters: self.counters,
-            rng: RngState::of(self.rng()),
-            optimizer_steps: self.optim.step_count,
-            teacher: self.teacher_path.clone(),
-            obs_norm: self.student.obs_norm.clone(),
-            value_norm: None,
-            lr_scale: None,
-            task_config: ctx.task_config.clone(),
-            env_state: ctx.env_state.clone(),
-            vision: None,
-            checksums: Default::default(),
-        };
-        let run_state = ctx.run_state(acting_json(self.acting_state()?)?);
-        checkpoint::save(dir, &self.student, &self.optim, &meta, run_state.as_ref())
+        save_dagger(self, dir, ctx, acting_json(self.acting_state()?)?)
     }
+}
+
+/// Writes a DAgger student's checkpoint; `acting` as for [`save_ppo`].
+pub(crate) fn save_dagger(
+    dagger: &Dagger,
+    dir: &std::path::Path,
+    ctx: &SaveContext,
+    acting: serde_json::Value,
+) -> Result<PathBuf> {
+    let meta = CheckpointMeta {
+        role: Role::Student,
+        task: ctx.task.clone(),
+        backend: ctx.backend.clone(),
+        config: dagger.cfg.clone(),
+        net: dagger.student.net.spec.clone(),
+        space_name: dagger.student.space_name.clone(),
+        prev_action_input: dagger.student.prev_action_input,
+        counters: dagger.counters,
+        rng: RngState::of(dagger.rng()),
+        optimizer_steps: dagger.optim.step_count,
+        teacher: dagger.teacher_path.clone(),
+        obs_norm: dagger.student.obs_norm.clone(),
+        value_norm: None,
+        lr_scale: None,
+        task_config: ctx.task_config.clone(),
+        env_state: ctx.env_state.clone(),
+        vision: None,
+        checksums: Default::default(),
+    };
+    let run_state = ctx.run_state(acting);
+    checkpoint::save(
+        dir,
+        &dagger.student,
+        &dagger.optim,
+        &meta,
+        run_state.as_ref(),
+    )
 }
 
 /// Where a run writes (all optional: tests run without files).

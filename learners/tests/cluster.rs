@@ -5,12 +5,13 @@
 
 use candle_core::Device;
 use inhand_core::env::VecEnv;
+use inhand_learners::checkpoint::{load_agent, resolve};
 use inhand_learners::cluster::{
     ClusterEnv, ClusterPlan, Fault, LocalTransport, RolloutWorker, WorkerSpec,
 };
 use inhand_learners::metrics::MetricsRow;
 use inhand_learners::runner::{run, RunOutput, RunSummary};
-use inhand_learners::{Config, Ppo};
+use inhand_learners::{Config, Dagger, Ppo};
 use inhand_tasks::pendulum::PendulumVecEnv;
 
 fn config(network: &str, num_envs: usize) -> Config {
@@ -51,6 +52,7 @@ fn plan(cfg: &Config, workers: usize) -> ClusterPlan {
         task_config: serde_json::Value::Null,
         config: cfg.clone(),
         stats_path: None,
+        teacher: None,
     }
 }
 
@@ -87,7 +89,7 @@ fn cluster_run(
     let ppo = Ppo::new(cfg.clone(), cluster.spec(), &Device::Cpu).unwrap();
     let mut learner = cluster.learner(ppo);
     let summary = run(&mut learner, &mut cluster, &RunOutput::default()).unwrap();
-    (weights(&learner.ppo), summary, cluster)
+    (weights(&learner.learner), summary, cluster)
 }
 
 #[test]
@@ -185,6 +187,7 @@ fn the_handshake_refuses_a_worker_built_on_something_else() {
         task_config: serde_json::Value::Null,
         config: Config { num_envs: 2, ..cfg },
         followed: true,
+        teacher: None,
     };
     let env = Box::new(PendulumVecEnv::new(2, 0).unwrap());
     let err = RolloutWorker::new(spec, env, &Device::Cpu)
@@ -195,4 +198,56 @@ fn the_handshake_refuses_a_worker_built_on_something_else() {
         err.contains("0.0.0-other") && err.contains("same version"),
         "{err}"
     );
+}
+
+#[test]
+fn a_dagger_student_on_one_worker_is_the_local_run_bit_for_bit() {
+    // A small teacher, saved where the workers load it from.
+    let dir = std::env::temp_dir().join(format!("inhand-cluster-dagger-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let cfg = config("mlp", 4);
+    let mut env = PendulumVecEnv::new(cfg.num_envs, cfg.seed).unwrap();
+    let mut teacher = Ppo::new(cfg.clone(), env.spec(), &Device::Cpu).unwrap();
+    let out = RunOutput {
+        dir: Some(dir.clone()),
+        task: "pendulum".into(),
+        ..RunOutput::default()
+    };
+    run(&mut teacher, &mut env, &out).unwrap();
+    let teacher_path = resolve(&dir).unwrap();
+    let student_cfg = Config {
+        total_env_steps: 4 * 16 * 4,
+        ..cfg.clone()
+    };
+    let dagger = |spec: &inhand_core::env::EnvSpec| {
+        let (teacher, _) = load_agent(&teacher_path, spec, &Device::Cpu).unwrap();
+        let mut d = Dagger::new(student_cfg.clone(), spec, teacher, &Device::Cpu).unwrap();
+        d.teacher_path = Some(teacher_path.clone());
+        d
+    };
+    let student_weights = |d: &Dagger| -> Vec<Vec<u32>> {
+        d.student
+            .weights()
+            .unwrap()
+            .into_iter()
+            .map(|w| w.values.iter().map(|v| v.to_bits()).collect())
+            .collect()
+    };
+    let mut env = PendulumVecEnv::new(4, student_cfg.seed).unwrap();
+    let mut local = dagger(env.spec());
+    let local_summary = run(&mut local, &mut env, &RunOutput::default()).unwrap();
+
+    let host = Box::new(PendulumVecEnv::new(1, student_cfg.seed).unwrap());
+    let mut plan = plan(&student_cfg, 1);
+    plan.teacher = Some(teacher_path.clone());
+    let mut cluster = ClusterEnv::connect(host, Box::new(pendulum_factory()), plan).unwrap();
+    let mut learner = cluster.learner(dagger(cluster.spec()));
+    let summary = run(&mut learner, &mut cluster, &RunOutput::default()).unwrap();
+    assert_eq!(local_summary.rows.len(), 4);
+    assert_eq!(
+        local_summary.rows.iter().map(learned).collect::<Vec<_>>(),
+        summary.rows.iter().map(learned).collect::<Vec<_>>()
+    );
+    assert!(student_weights(&local) == student_weights(&learner.learner));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -41,7 +41,7 @@ except ImportError as e:  # pragma: no cover - depends on the environment
 
 from . import _native
 
-__all__ = ["RayDriver", "connect", "train"]
+__all__ = ["RayDriver", "connect", "distill", "train"]
 
 #: Faults a test can inject: ``{"round": N, "worker": K, "kind": "exit" | "nan"}`` hits
 #: worker ``K`` (its first incarnation) at the driver's ``N``-th broadcast (1-based).
@@ -270,6 +270,28 @@ def train(
     environments each; ``num_envs`` of the run is their product. SIGTERM and SIGINT stop it
     after the update in progress, with its final checkpoint (as ``inhand train``). Returns the
     driver (its ``events`` list what failed)."""
+    return _run(_native.train_cluster, args, workers, envs_per_worker, address, driver,
+                driver_kwargs)
+
+
+def distill(
+    args: Sequence[str],
+    *,
+    workers: int,
+    envs_per_worker: int,
+    address: str | None = None,
+    driver: RayDriver | None = None,
+    **driver_kwargs: Any,
+) -> RayDriver:
+    """:func:`train` for ``inhand distill ARGS``: a DAgger student of the reduced state (or the
+    teacher's own space) from ``--teacher``, which every node loads from the same path (the
+    same checkout, or a shared file system). Vision students are refused."""
+    return _run(_native.distill_cluster, args, workers, envs_per_worker, address, driver,
+                driver_kwargs)
+
+
+def _run(native: Callable[..., None], args: Sequence[str], workers: int, envs_per_worker: int,
+         address: str | None, driver: RayDriver | None, driver_kwargs: dict) -> RayDriver:
     if workers < 1 or envs_per_worker < 1:
         raise ValueError(
             f"--workers {workers} and --envs-per-worker {envs_per_worker} must be at least 1"
@@ -290,7 +312,7 @@ def train(
             pass
     started = time.time()
     try:
-        _native.train_cluster(list(args), driver, workers, envs_per_worker)
+        native(list(args), driver, workers, envs_per_worker)
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)

@@ -1,6 +1,7 @@
 """``python -m inhand.train`` (console script ``inhand-train``): ``inhand train`` on a Ray
-cluster. The cluster's options come first; every other option is ``inhand train``'s own
-(``--task``, ``--backend``, ``--preset``, ``--config``, ``--set``, ``--out``, ``--resume``, …).
+cluster; ``python -m inhand.distill`` (``inhand-distill``) the same for ``inhand distill``. The
+cluster's options come first; every other option is the command's own (``--task``,
+``--backend``, ``--preset``, ``--config``, ``--set``, ``--out``, ``--resume``, ``--teacher``, …).
 
     python -m inhand.train --ray-address auto --workers 4 --envs-per-worker 64 \\
         --task up@cube --backend mujoco --out runs/up-cube
@@ -13,11 +14,11 @@ import sys
 from typing import Sequence
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, command: str = "train") -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m inhand.train",
-        description="inhand train with its rollouts collected by Ray workers; every option "
-        "not listed here is inhand train's own (see `inhand train --help`).",
+        prog=f"python -m inhand.{command}",
+        description=f"inhand {command} with its rollouts collected by Ray workers; every option "
+        f"not listed here is inhand {command}'s own (see `inhand {command} --help`).",
     )
     parser.add_argument("--ray-address", default=None,
                         help="HOST:PORT of the cluster's head, `auto` for the one `ray start` "
@@ -39,10 +40,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         rest = _without_num_envs(rest)
     from . import cluster  # Ray is imported only when a run starts
 
+    run = cluster.train if command == "train" else cluster.distill
     try:
-        cluster.train(rest, workers=ours.workers, envs_per_worker=envs,
-                      address=ours.ray_address, cpus_per_worker=ours.cpus_per_worker,
-                      max_restarts=ours.max_restarts)
+        run(rest, workers=ours.workers, envs_per_worker=envs, address=ours.ray_address,
+            cpus_per_worker=ours.cpus_per_worker, max_restarts=ours.max_restarts)
     except (ValueError, ConnectionError, RuntimeError) as e:
         print(f"Error: {e}", file=sys.stderr)
         return 2

@@ -8,6 +8,7 @@
 use std::sync::Mutex;
 
 use clap::Parser;
+use inhand::cli::distill::{distill_with, DistillArgs};
 use inhand::cli::learn::{train_with, ClusterLaunch, TrainArgs};
 use inhand_learners::cluster::{
     worker_seed as derived_seed, Hello, RolloutWorker, Transport, WorkerReply, WorkerSpec,
@@ -222,6 +223,37 @@ struct TrainCommand {
     args: TrainArgs,
 }
 
+/// `inhand distill`'s options, parsed as the CLI parses them.
+#[derive(Parser)]
+#[command(name = "python -m inhand.distill", no_binary_name = true)]
+struct DistillCommand {
+    #[command(flatten)]
+    args: DistillArgs,
+}
+
+/// Runs `run` (a CLI command on a cluster) with the GIL released and Rust's log on stderr.
+fn on_cluster(
+    py: Python<'_>,
+    what: &str,
+    driver: Py<PyAny>,
+    workers: usize,
+    envs_per_worker: usize,
+    run: impl FnOnce(ClusterLaunch) -> anyhow::Result<()> + Send,
+) -> PyResult<()> {
+    let _ = env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or("info,mujoco=warn"),
+    )
+    .try_init();
+    guard(what, || {
+        let launch = ClusterLaunch {
+            workers,
+            envs_per_worker,
+            transport: Box::new(PyTransport { driver }),
+        };
+        py.detach(|| run(launch)).map_err(runtime_error)
+    })
+}
+
 /// Runs `inhand train ARGV` with its rollouts collected by `workers` workers of
 /// `envs_per_worker` environments each, reached through `driver` (an object with `start`,
 /// `collect` and `run_state`, see `inhand/cluster.py`). Returns when the run ends; its run
@@ -234,19 +266,36 @@ pub fn train_cluster(
     workers: usize,
     envs_per_worker: usize,
 ) -> PyResult<()> {
-    let _ = env_logger::Builder::from_env(
-        env_logger::Env::default().default_filter_or("info,mujoco=warn"),
-    )
-    .try_init();
     let command =
         TrainCommand::try_parse_from(&argv).map_err(|e| value_error(anyhow::anyhow!("{e}")))?;
-    guard("train_cluster", || {
-        let launch = ClusterLaunch {
-            workers,
-            envs_per_worker,
-            transport: Box::new(PyTransport { driver }),
-        };
-        py.detach(|| train_with(command.args, Some(launch)))
-            .map_err(runtime_error)
-    })
+    on_cluster(
+        py,
+        "train_cluster",
+        driver,
+        workers,
+        envs_per_worker,
+        |launch| train_with(command.args, Some(launch)),
+    )
+}
+
+/// [`train_cluster`] for `inhand distill ARGV`: a DAgger student (reduced state; every node
+/// loads the teacher from the `--teacher` path).
+#[pyfunction]
+pub fn distill_cluster(
+    py: Python<'_>,
+    argv: Vec<String>,
+    driver: Py<PyAny>,
+    workers: usize,
+    envs_per_worker: usize,
+) -> PyResult<()> {
+    let command =
+        DistillCommand::try_parse_from(&argv).map_err(|e| value_error(anyhow::anyhow!("{e}")))?;
+    on_cluster(
+        py,
+        "distill_cluster",
+        driver,
+        workers,
+        envs_per_worker,
+        |launch| distill_with(command.args, Some(launch)),
+    )
 }

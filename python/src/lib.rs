@@ -83,6 +83,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(policy::write_untrained_checkpoint, m)?)?;
     m.add_class::<cluster::ClusterWorker>()?;
     m.add_function(wrap_pyfunction!(cluster::train_cluster, m)?)?;
+    m.add_function(wrap_pyfunction!(cluster::distill_cluster, m)?)?;
     m.add_function(wrap_pyfunction!(cluster::worker_seed, m)?)?;
     m.add_function(wrap_pyfunction!(cluster::request_stop, m)?)?;
     Ok(())

@@ -151,6 +151,27 @@ def test_two_workers_train_the_cube_stage_into_a_checkpoint_eval_reads(cluster, 
     assert "success" in out, out
 
 
+@needs_binary
+def test_dagger_students_train_on_the_cluster_as_inhand_distill(cluster, tmp_path: Path) -> None:
+    teacher = tmp_path / "teacher"
+    subprocess.run([str(INHAND), "train", *PENDULUM, "--num-envs", "8", "--total-steps", "4096",
+                    "--set", "rollout_steps=64", "--out", str(teacher)], check=True, capture_output=True)
+    args = ["--teacher", str(teacher), "--task", "pendulum", "--quiet", "--total-steps", "2048",
+            "--set", "rollout_steps=64", "--set", "threads=1"]
+    local, one, two = tmp_path / "local", tmp_path / "one", tmp_path / "two"
+    subprocess.run([str(INHAND), "distill", *args, "--num-envs", "8", "--out", str(local)],
+                   check=True, capture_output=True)
+    inhand.cluster.distill(args + ["--out", str(one)], workers=1, envs_per_worker=8)
+    assert len(rows(local)) == 4 and "kl_teacher_student" in rows(local)[0]
+    assert learned(local) == learned(one)
+    assert latest_weights(local) == latest_weights(one)
+    inhand.cluster.distill(args + ["--out", str(two)], workers=2, envs_per_worker=4)
+    assert set(steps_per_update(two)) == {2 * 4 * 64}
+    out = subprocess.run([str(INHAND), "eval", str(two), "--episodes-per-object", "2", "--seeds", "0"],
+                         check=True, capture_output=True, text=True).stdout
+    assert "return" in out, out
+
+
 def test_a_killed_worker_and_a_nan_batch_lose_no_update(cluster, tmp_path: Path) -> None:
     run = tmp_path / "faults"
     driver = inhand.cluster.train(

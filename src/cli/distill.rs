@@ -10,7 +10,10 @@ use inhand_learners::runner::run;
 use inhand_learners::{Config, Dagger, VisionDagger};
 use inhand_tasks::TaskConfig;
 
-use super::learn::{open_run, prepare_run, reads_points, run_output, Resumed, RunArgs, RunTarget};
+use super::learn::{
+    open_run, prepare_run, print_cluster_stats, reads_points, run_env, run_output,
+    set_cluster_envs, ClusterLaunch, Resumed, RunArgs, RunEnv, RunTarget,
+};
 use super::resume::{continue_episodes, Continuation};
 
 #[derive(Args, Clone, Debug)]
@@ -39,6 +42,13 @@ fn check_not_teacher_dir(out: &Path, teacher: &Path) -> anyhow::Result<()> {
 
 /// `inhand distill`: DAgger student from a teacher checkpoint.
 pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
+    distill_with(args, None)
+}
+
+/// `inhand distill` on this process's environment, or on a cluster's workers (vector
+/// students; every node loads the teacher from the same path).
+pub fn distill_with(mut args: DistillArgs, cluster: Option<ClusterLaunch>) -> anyhow::Result<()> {
+    set_cluster_envs(&mut args.run, cluster.as_ref())?;
     let a = &args.run;
     let teacher_path = checkpoint::resolve(&args.teacher)?;
     if let Some(out) = &a.out {
@@ -53,9 +63,16 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     if let Some(map) = teacher_task.as_object_mut() {
         map.insert("goal_curriculum".into(), serde_json::Value::Null);
     }
-    let (cfg, task_config, device, mut env) = prepare_run(a, &target, meta, Some(&teacher_task))?;
+    let instances = cluster.as_ref().map(|_| 1);
+    let (cfg, task_config, device, env) =
+        prepare_run(a, &target, meta, Some(&teacher_task), instances)?;
     let (teacher, _) = load_agent(&teacher_path, env.spec(), &device)?;
     if reads_points(&cfg) {
+        if cluster.is_some() {
+            anyhow::bail!(
+                "vision students do not train on a cluster yet: distill them with `inhand distill`"
+            );
+        }
         return distill_vision(
             a,
             &target,
@@ -67,16 +84,25 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
             teacher_path,
         );
     }
-    let mut dagger = Dagger::new(cfg.clone(), env.spec(), teacher, &device)?;
+    let mut env = run_env(
+        env,
+        cluster,
+        &target,
+        &task_config,
+        &cfg,
+        Some(teacher_path.clone()),
+    )?;
+    let exact_resume_refused = env.exact_resume_refused();
+    let mut dagger = Dagger::new(cfg.clone(), env.as_mut().spec(), teacher, &device)?;
     dagger.teacher_path = Some(teacher_path);
     if let Some(resumed_run @ Resumed { ckpt, meta }) = &resumed {
         load_weights(ckpt, &mut dagger.student)?;
         load_optimizer(ckpt, &mut dagger.optim, meta.optimizer_steps)?;
         dagger.counters = meta.counters;
         dagger.set_rng(meta.rng.restore());
-        env.restore_training_state(&meta.env_state)?;
+        env.as_mut().restore_training_state(&meta.env_state)?;
         if let Continuation::Exact(acting) =
-            continue_episodes(env.as_mut(), resumed_run, &cfg, None)?
+            continue_episodes(env.as_mut(), resumed_run, &cfg, exact_resume_refused)?
         {
             if let Some(saved) = serde_json::from_value(acting)
                 .context("--resume: the checkpoint's acting states")?
@@ -86,7 +112,15 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
         }
     }
     let out = run_output(a, &target, &task_config)?;
-    let summary = run(&mut dagger, env.as_mut(), &out)?;
+    let summary = match &mut env {
+        RunEnv::Local(env) => run(&mut dagger, env.as_mut(), &out)?,
+        RunEnv::Cluster(cluster) => {
+            let mut learner = cluster.learner(dagger);
+            let summary = run(&mut learner, cluster, &out)?;
+            print_cluster_stats(cluster)?;
+            summary
+        }
+    };
     println!(
         "distilled {} updates, {} env steps in {:.1} s; checkpoint {}",
         summary.counters.updates,

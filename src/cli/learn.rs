@@ -404,19 +404,10 @@ type PreparedRun = (
     Box<dyn inhand::core::env::VecEnv>,
 );
 
-/// Settings, recorded `run_config.json`, device and environment of a run.
+/// Settings, recorded `run_config.json`, device and environment of a run: `instances`
+/// instances instead of the run's `num_envs` when given (a cluster's learner builds one: its
+/// workers build the run's environments).
 pub(super) fn prepare_run(
-    args: &RunArgs,
-    target: &RunTarget,
-    resumed: Option<&CheckpointMeta>,
-    task_base: Option<&serde_json::Value>,
-) -> anyhow::Result<PreparedRun> {
-    prepare_run_sized(args, target, resumed, task_base, None)
-}
-
-/// [`prepare_run`] with an environment of `instances` instead of the run's `num_envs` (a
-/// cluster's learner builds one instance: its workers build the run's environments).
-fn prepare_run_sized(
     args: &RunArgs,
     target: &RunTarget,
     resumed: Option<&CheckpointMeta>,
@@ -501,18 +492,99 @@ pub struct ClusterLaunch {
 }
 
 /// Where a run's rollouts come from.
-enum RunEnv {
+pub(super) enum RunEnv {
     Local(Box<dyn VecEnv>),
     Cluster(ClusterEnv),
 }
 
 impl RunEnv {
-    fn as_mut(&mut self) -> &mut dyn VecEnv {
+    pub(super) fn as_mut(&mut self) -> &mut dyn VecEnv {
         match self {
             RunEnv::Local(env) => env.as_mut(),
             RunEnv::Cluster(env) => env,
         }
     }
+
+    /// Why `--resume` cannot continue the episodes exactly here (`None`: it can).
+    pub(super) fn exact_resume_refused(&self) -> Option<&'static str> {
+        match self {
+            RunEnv::Cluster(c) if !c.restores_run_states() => {
+                Some("a cluster of several workers has no single run state")
+            }
+            _ => None,
+        }
+    }
+}
+
+/// A cluster run's `num_envs`: workers × envs per worker (a different `--num-envs` is an
+/// error).
+pub(super) fn set_cluster_envs(
+    args: &mut RunArgs,
+    cluster: Option<&ClusterLaunch>,
+) -> anyhow::Result<()> {
+    let Some(c) = cluster else {
+        return Ok(());
+    };
+    let total = c
+        .workers
+        .checked_mul(c.envs_per_worker)
+        .filter(|&n| n > 0)
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "--workers {} × --envs-per-worker {} must be at least one environment",
+                c.workers,
+                c.envs_per_worker
+            )
+        })?;
+    match args.num_envs {
+        Some(n) if n != total => anyhow::bail!(
+            "--num-envs {n} is not --workers × --envs-per-worker = {} × {} = {total}: give --envs-per-worker only",
+            c.workers,
+            c.envs_per_worker
+        ),
+        _ => args.num_envs = Some(total),
+    }
+    Ok(())
+}
+
+/// The run's environment: `env` itself, or the cluster's workers with `env` (one instance) as
+/// the learner's host; `teacher` for a DAgger student's workers.
+pub(super) fn run_env(
+    env: Box<dyn VecEnv>,
+    cluster: Option<ClusterLaunch>,
+    target: &RunTarget,
+    task_config: &Option<TaskConfig>,
+    cfg: &Config,
+    teacher: Option<PathBuf>,
+) -> anyhow::Result<RunEnv> {
+    Ok(match cluster {
+        None => RunEnv::Local(env),
+        Some(c) => RunEnv::Cluster(ClusterEnv::connect(
+            env,
+            c.transport,
+            ClusterPlan {
+                workers: c.workers,
+                envs_per_worker: c.envs_per_worker,
+                task: target.task.clone(),
+                backend: task_config.as_ref().map(|_| target.backend.clone()),
+                task_config: task_config_json(task_config)?,
+                config: cfg.clone(),
+                stats_path: Some(target.dir.join("cluster.json")),
+                // Workers may run in another directory: give them the teacher's absolute path.
+                teacher: teacher.map(|p| p.canonicalize().unwrap_or(p)),
+            },
+        )?),
+    })
+}
+
+/// Prints what a cluster run went through.
+pub(super) fn print_cluster_stats(cluster: &ClusterEnv) -> anyhow::Result<()> {
+    let stats = cluster.stats()?;
+    println!(
+        "cluster: {} workers, {} answered the last update; {} failed replies, {} refused batches (cluster.json)",
+        stats.workers, stats.live_workers, stats.failed_replies, stats.refused_batches
+    );
+    Ok(())
 }
 
 /// `inhand train`: PPO teacher.
@@ -523,54 +595,14 @@ pub fn train(args: TrainArgs) -> anyhow::Result<()> {
 /// `inhand train` on this process's environment, or on a cluster's workers: the same
 /// options, learner, run directory and checkpoints either way.
 pub fn train_with(mut args: TrainArgs, cluster: Option<ClusterLaunch>) -> anyhow::Result<()> {
-    if let Some(c) = &cluster {
-        let total = c
-            .workers
-            .checked_mul(c.envs_per_worker)
-            .filter(|&n| n > 0)
-            .ok_or_else(|| {
-                anyhow::anyhow!(
-                    "--workers {} × --envs-per-worker {} must be at least one environment",
-                    c.workers,
-                    c.envs_per_worker
-                )
-            })?;
-        match args.run.num_envs {
-            Some(n) if n != total => anyhow::bail!(
-                "--num-envs {n} is not --workers × --envs-per-worker = {} × {} = {total}: give --envs-per-worker only",
-                c.workers,
-                c.envs_per_worker
-            ),
-            _ => args.run.num_envs = Some(total),
-        }
-    }
+    set_cluster_envs(&mut args.run, cluster.as_ref())?;
     let a = &args.run;
     let (target, _lock, resumed) = open_run(a, "train")?;
     let meta = resumed.as_ref().map(|r| &r.meta);
     let instances = cluster.as_ref().map(|_| 1);
-    let (cfg, task_config, device, env) = prepare_run_sized(a, &target, meta, None, instances)?;
-    let mut env = match cluster {
-        None => RunEnv::Local(env),
-        Some(c) => RunEnv::Cluster(ClusterEnv::connect(
-            env,
-            c.transport,
-            ClusterPlan {
-                workers: c.workers,
-                envs_per_worker: c.envs_per_worker,
-                task: target.task.clone(),
-                backend: task_config.as_ref().map(|_| target.backend.clone()),
-                task_config: task_config_json(&task_config)?,
-                config: cfg.clone(),
-                stats_path: Some(target.dir.join("cluster.json")),
-            },
-        )?),
-    };
-    let exact_resume_refused = match &env {
-        RunEnv::Cluster(c) if !c.restores_run_states() => {
-            Some("a cluster of several workers has no single run state".to_string())
-        }
-        _ => None,
-    };
+    let (cfg, task_config, device, env) = prepare_run(a, &target, meta, None, instances)?;
+    let mut env = run_env(env, cluster, &target, &task_config, &cfg, None)?;
+    let exact_resume_refused = env.exact_resume_refused();
     let mut ppo = Ppo::new(cfg.clone(), env.as_mut().spec(), &device)?;
     if let Some(resumed_run @ Resumed { ckpt, meta }) = &resumed {
         load_weights(ckpt, &mut ppo.agent)?;
@@ -580,12 +612,9 @@ pub fn train_with(mut args: TrainArgs, cluster: Option<ClusterLaunch>) -> anyhow
         ppo.value_norm = meta.value_norm.clone();
         ppo.lr_scale = meta.lr_scale.unwrap_or(1.0);
         env.as_mut().restore_training_state(&meta.env_state)?;
-        if let Continuation::Exact(acting) = continue_episodes(
-            env.as_mut(),
-            resumed_run,
-            &cfg,
-            exact_resume_refused.as_deref(),
-        )? {
+        if let Continuation::Exact(acting) =
+            continue_episodes(env.as_mut(), resumed_run, &cfg, exact_resume_refused)?
+        {
             if let Some(saved) =
                 serde_json::from_value(acting).context("--resume: the checkpoint's acting state")?
             {
@@ -635,11 +664,7 @@ pub fn train_with(mut args: TrainArgs, cluster: Option<ClusterLaunch>) -> anyhow
         RunEnv::Cluster(cluster) => {
             let mut learner = cluster.learner(ppo);
             let summary = run(&mut learner, cluster, &out)?;
-            let stats = cluster.stats()?;
-            println!(
-                "cluster: {} workers, {} answered the last update; {} failed replies, {} refused batches (cluster.json)",
-                stats.workers, stats.live_workers, stats.failed_replies, stats.refused_batches
-            );
+            print_cluster_stats(cluster)?;
             summary
         }
     };

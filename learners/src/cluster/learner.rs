@@ -10,15 +10,15 @@ use inhand_core::env::{EnvError, EnvSpec, EpisodeRecord, VecEnv};
 use inhand_core::rng::RngState;
 use serde::Serialize;
 
+use super::collector::Collector;
 use super::messages::{Broadcast, Hello, Report, WorkerRunState, WorkerSpec, VERSION};
-use crate::agent::SavedActState;
 use crate::checkpoint::RunState;
 use crate::config::Config;
 use crate::error::{LearnError, Result};
 use crate::nets::Hidden;
-use crate::ppo::{Counters, Ppo};
+use crate::ppo::Counters;
 use crate::rollout::RolloutBuffer;
-use crate::runner::{acting_json, save_ppo, Learner, SaveContext};
+use crate::runner::{Learner, SaveContext};
 
 /// A worker's answer to one broadcast.
 #[derive(Clone, Debug)]
@@ -64,6 +64,8 @@ pub struct ClusterPlan {
     pub config: Config,
     /// Where `cluster.json` (workers, failures, refused batches) is kept up to date.
     pub stats_path: Option<PathBuf>,
+    /// A DAgger run's teacher checkpoint, loaded by every worker; `None` for PPO.
+    pub teacher: Option<PathBuf>,
 }
 
 /// What the cluster has been through, written to `cluster.json` after every update.
@@ -92,7 +94,7 @@ struct Shared {
     metrics: Vec<f64>,
     pending_reset: Option<u64>,
     pending_restore: Option<serde_json::Value>,
-    acting: Option<SavedActState>,
+    acting: serde_json::Value,
     stats: ClusterStats,
 }
 
@@ -151,6 +153,7 @@ impl ClusterEnv {
                     ..plan.config.clone()
                 },
                 followed: plan.workers > 1,
+                teacher: plan.teacher.clone(),
             })
             .collect();
         let hellos = transport.start(&specs)?;
@@ -189,17 +192,18 @@ impl ClusterEnv {
                 metrics,
                 pending_reset: None,
                 pending_restore: None,
-                acting: None,
+                acting: serde_json::Value::Null,
                 stats,
             })),
         })
     }
 
-    /// The learner that trains on this cluster, from a PPO learner set up as `inhand train`
-    /// sets up its own (fresh, warm-started or resumed; its `num_envs` is the cluster's).
-    pub fn learner(&self, ppo: Ppo) -> ClusterPpo {
-        ClusterPpo {
-            ppo,
+    /// The learner that trains on this cluster, from a learner set up as `inhand train` (or
+    /// `inhand distill`) sets up its own: fresh, warm-started or resumed, its `num_envs` the
+    /// cluster's.
+    pub fn learner<L: Collector>(&self, learner: L) -> ClusterLearner<L> {
+        ClusterLearner {
+            learner,
             shared: Arc::clone(&self.shared),
         }
     }
@@ -360,34 +364,37 @@ impl VecEnv for ClusterEnv {
     }
 }
 
-/// PPO on a cluster: collects through the workers, updates here.
-pub struct ClusterPpo {
+/// A learner on a cluster: collects through the workers, updates here.
+pub struct ClusterLearner<L> {
     /// The learner: its weights, optimizer, normalizers and counters are the run's.
-    pub ppo: Ppo,
+    pub learner: L,
     shared: Arc<Mutex<Shared>>,
 }
 
-impl ClusterPpo {
+/// PPO on a cluster.
+pub type ClusterPpo = ClusterLearner<crate::ppo::Ppo>;
+
+impl<L: Collector> ClusterLearner<L> {
     /// One broadcast and the merge of its rollouts; returns the episodes that ended, with
     /// `env_index` counted over the workers in order (as rows of one environment).
     fn collect_remote(&mut self) -> Result<Vec<EpisodeRecord>> {
         let shared = Arc::clone(&self.shared);
         let mut guard = lock(&shared)?;
         let s = &mut *guard;
-        let weights = self.ppo.agent.weights()?;
+        let weights = self.learner.acting_agent().weights()?;
         let restore = match s.pending_restore.take() {
             Some(env) => Some(RunState {
                 env,
-                learner: acting_json(self.ppo.acting_state()?)?,
+                learner: self.learner.acting_json()?,
             }),
             None => None,
         };
         let broadcast = Broadcast {
-            update: self.ppo.counters.updates,
+            update: self.learner.counters().updates,
             weights: Vec::new(),
-            obs_norm: self.ppo.agent.obs_norm.clone(),
-            value_norm: self.ppo.value_norm.clone(),
-            rng: Some(RngState::of(self.ppo.rng())),
+            obs_norm: self.learner.acting_agent().obs_norm.clone(),
+            value_norm: self.learner.value_norm().cloned(),
+            rng: Some(RngState::of(self.learner.sampling_rng())),
             training_state: Some(s.training_state.clone()),
             reset_seed: s.pending_reset.take(),
             restore,
@@ -399,14 +406,14 @@ impl ClusterPpo {
                 match reply {
                     WorkerReply::Failed { worker, reason } => {
                         s.stats.failed_replies += 1;
-                        log::warn!("cluster: worker {worker} failed ({reason}); its rollout is not in update {}", self.ppo.counters.updates + 1);
+                        log::warn!("cluster: worker {worker} failed ({reason}); its rollout is not in update {}", self.learner.counters().updates + 1);
                     }
                     WorkerReply::Report(bytes) => {
                         let report = Report::decode(&bytes)?;
                         if report.header.worker == 0 {
                             // Worker 0 drew from the learner's stream: continue it, learned
                             // from or not.
-                            self.ppo.set_rng(report.header.rng.restore());
+                            self.learner.set_sampling_rng(report.header.rng.restore());
                         }
                         if let Some(what) = report.non_finite() {
                             s.stats.refused_batches += 1;
@@ -433,7 +440,7 @@ impl ClusterPpo {
         reports.sort_by_key(|r| r.header.worker);
         s.stats.live_workers = reports.len();
         let episodes = self.merge(&mut *s, &reports)?;
-        s.stats.updates = self.ppo.counters.updates + 1;
+        s.stats.updates = self.learner.counters().updates + 1;
         if let Some(path) = &s.plan.stats_path {
             let json = serde_json::to_vec_pretty(&s.stats)
                 .map_err(|e| LearnError::Cluster(e.to_string()))?;
@@ -451,16 +458,15 @@ impl ClusterPpo {
                     r.header.worker, r.header.envs, s.plan.envs_per_worker
                 )));
             }
-            if b.input_dim != self.ppo.agent.input_dim()
-                || b.action_dim != self.ppo.agent.action_dim()
-            {
+            let agent = self.learner.acting_agent();
+            if b.input_dim != agent.input_dim() || b.action_dim != agent.action_dim() {
                 return Err(LearnError::Cluster(format!(
                     "worker {} sent {}-wide inputs and {}-wide actions, the network takes {} and {}",
                     r.header.worker,
                     b.input_dim,
                     b.action_dim,
-                    self.ppo.agent.input_dim(),
-                    self.ppo.agent.action_dim()
+                    agent.input_dim(),
+                    agent.action_dim()
                 )));
             }
         }
@@ -474,11 +480,11 @@ impl ClusterPpo {
                 }
             }
         }
-        self.ppo.agent.obs_norm = obs_norm;
+        self.learner.acting_agent_mut().obs_norm = obs_norm;
         let buffers: Vec<&RolloutBuffer> = reports.iter().map(|r| &r.buffer).collect();
         let merged = merge_buffers(&buffers)?;
         let h0 = self.merged_hidden(reports)?;
-        self.ppo.install_rollout(merged, Some(h0))?;
+        self.learner.install_rollout(merged, Some(h0))?;
         let mut episodes = Vec::new();
         let mut offset = 0;
         for r in reports {
@@ -511,7 +517,7 @@ impl ClusterPpo {
 
     /// The hidden state every merged row began from, workers' rows in order.
     fn merged_hidden(&self, reports: &[Report]) -> Result<Hidden> {
-        let device = &self.ppo.agent.device;
+        let device = &self.learner.acting_agent().device;
         let envs: usize = reports.iter().map(|r| r.header.envs).sum();
         let cat = |part: fn(&Report) -> &Option<Vec<f32>>| -> Result<Option<Tensor>> {
             if reports.iter().all(|r| part(r).is_none()) {
@@ -542,11 +548,18 @@ pub fn merge_buffers(parts: &[&RolloutBuffer]) -> Result<RolloutBuffer> {
     let first = parts
         .first()
         .ok_or_else(|| LearnError::Cluster("no rollout to merge".into()))?;
-    let (steps, input_dim, action_dim) = (first.steps, first.input_dim, first.action_dim);
-    if parts
-        .iter()
-        .any(|p| p.steps != steps || p.input_dim != input_dim || p.action_dim != action_dim)
-    {
+    let (steps, input_dim, action_dim, target_dim) = (
+        first.steps,
+        first.input_dim,
+        first.action_dim,
+        first.target_dim,
+    );
+    if parts.iter().any(|p| {
+        p.steps != steps
+            || p.input_dim != input_dim
+            || p.action_dim != action_dim
+            || p.target_dim != target_dim
+    }) {
         return Err(LearnError::Cluster(
             "workers sent rollouts of different lengths or widths".into(),
         ));
@@ -560,7 +573,7 @@ pub fn merge_buffers(parts: &[&RolloutBuffer]) -> Result<RolloutBuffer> {
         envs,
         input_dim,
         action_dim,
-        target_dim: 0,
+        target_dim,
         ..RolloutBuffer::default()
     };
     for t in 0..steps {
@@ -576,33 +589,34 @@ pub fn merge_buffers(parts: &[&RolloutBuffer]) -> Result<RolloutBuffer> {
             out.keep.extend(wide(&p.keep, 1));
             out.advantages.extend(wide(&p.advantages, 1));
             out.returns.extend(wide(&p.returns, 1));
+            out.targets.extend(wide(&p.targets, target_dim));
         }
     }
     Ok(out)
 }
 
-impl Learner for ClusterPpo {
+impl<L: Collector> Learner for ClusterLearner<L> {
     fn collect(&mut self, _env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
         self.collect_remote()
     }
     fn update(&mut self) -> Result<Vec<f64>> {
-        Learner::update(&mut self.ppo)
+        self.learner.update()
     }
     fn extra_names(&self) -> &'static [&'static str] {
-        self.ppo.extra_names()
+        self.learner.extra_names()
     }
     fn counters(&self) -> Counters {
-        self.ppo.counters
+        self.learner.counters()
     }
     fn total_env_steps(&self) -> u64 {
-        self.ppo.cfg.total_env_steps
+        self.learner.total_env_steps()
     }
     fn checkpoint_every(&self) -> u64 {
-        self.ppo.cfg.checkpoint_every
+        self.learner.checkpoint_every()
     }
     /// With one worker, the checkpoint keeps its acting state (fetched with the run state).
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
         let acting = lock(&self.shared)?.acting.clone();
-        save_ppo(&self.ppo, dir, ctx, acting_json(acting)?)
+        self.learner.save_with_acting(dir, ctx, acting)
     }
 }

@@ -7,7 +7,7 @@ use inhand_core::rng::RngState;
 use serde::{Deserialize, Serialize};
 
 use super::wire;
-use crate::agent::{NamedWeights, SavedActState};
+use crate::agent::NamedWeights;
 use crate::checkpoint::RunState;
 use crate::config::Config;
 use crate::error::{LearnError, Result};
@@ -39,6 +39,10 @@ pub struct WorkerSpec {
     pub task_config: serde_json::Value,
     /// The learner's settings with this worker's `num_envs` and `seed`.
     pub config: Config,
+    /// A DAgger run's teacher checkpoint (every node must read it at this path: the same
+    /// checkout, or a shared file system); `None` for PPO.
+    #[serde(default)]
+    pub teacher: Option<std::path::PathBuf>,
     /// Whether the learner leads the curricula ([`inhand_core::env::VecEnv::follow_curricula`]);
     /// with one worker, that worker's environment decides them, as in `inhand train`.
     pub followed: bool,
@@ -138,6 +142,9 @@ pub struct ReportHeader {
     pub input_dim: usize,
     /// Action width.
     pub action_dim: usize,
+    /// Width of a label row (DAgger: the teacher's mean and log-std; 0 for PPO).
+    #[serde(default)]
+    pub target_dim: usize,
     /// Episodes that ended during the rollout (`env_index` is the worker's own row).
     pub episodes: Vec<EpisodeRecord>,
     /// The observation normalizer after the rollout.
@@ -185,6 +192,7 @@ impl Report {
             &b.keep,
             &b.advantages,
             &b.returns,
+            &b.targets,
         ];
         blobs.extend(self.h0_actor.as_deref());
         blobs.extend(self.h0_critic.as_deref());
@@ -198,7 +206,7 @@ impl Report {
     /// Reads a message of [`encode`](Self::encode), checking every array's size.
     pub fn decode(bytes: &[u8]) -> Result<Report> {
         let (header, blobs): (ReportHeader, Vec<Vec<f32>>) = wire::decode(bytes)?;
-        let want = 9 + usize::from(header.hidden.0) + usize::from(header.hidden.1);
+        let want = 10 + usize::from(header.hidden.0) + usize::from(header.hidden.1);
         if blobs.len() != want {
             return Err(LearnError::Cluster(format!(
                 "a report carries {} arrays, its header says {want}",
@@ -206,9 +214,20 @@ impl Report {
             )));
         }
         let rows = header.steps * header.envs;
-        let widths = [header.input_dim, header.action_dim, 1, 1, 1, 1, 1, 1, 1];
+        let widths = [
+            header.input_dim,
+            header.action_dim,
+            1,
+            1,
+            1,
+            1,
+            1,
+            1,
+            1,
+            header.target_dim,
+        ];
         let mut it = blobs.into_iter();
-        let mut parts = Vec::with_capacity(9);
+        let mut parts = Vec::with_capacity(widths.len());
         for (k, width) in widths.into_iter().enumerate() {
             let v = it.next().unwrap_or_default();
             if v.len() != rows * width {
@@ -237,8 +256,8 @@ impl Report {
             keep: next(),
             advantages: next(),
             returns: next(),
-            targets: Vec::new(),
-            target_dim: 0,
+            targets: next(),
+            target_dim: header.target_dim,
         };
         Ok(Report {
             header,
@@ -252,7 +271,7 @@ impl Report {
     /// policy went bad: its batch must not be learned from).
     pub fn non_finite(&self) -> Option<&'static str> {
         let b = &self.buffer;
-        let arrays: [(&'static str, &[f32]); 8] = [
+        let arrays: [(&'static str, &[f32]); 9] = [
             ("inputs", &b.inputs),
             ("actions", &b.actions),
             ("log_probs", &b.log_probs),
@@ -261,6 +280,7 @@ impl Report {
             ("keep", &b.keep),
             ("advantages", &b.advantages),
             ("returns", &b.returns),
+            ("targets", &b.targets),
         ];
         arrays
             .into_iter()
@@ -281,8 +301,8 @@ impl Report {
 pub struct WorkerRunState {
     /// Its environment's [`inhand_core::env::VecEnv::run_state`].
     pub env: Option<serde_json::Value>,
-    /// Its learner copy's acting state (`None` before the first rollout).
-    pub acting: Option<SavedActState>,
+    /// Its learner copy's acting state (JSON; `null` before the first rollout).
+    pub acting: serde_json::Value,
 }
 
 /// `f64`s whose NaNs travel as JSON `null` (JSON has no NaN).
@@ -314,6 +334,7 @@ mod tests {
                 envs: 3,
                 input_dim: 4,
                 action_dim: 1,
+                target_dim: 0,
                 episodes: Vec::new(),
                 obs_norm: None,
                 obs_norm_added: None,
@@ -355,7 +376,9 @@ mod tests {
     fn a_report_whose_arrays_do_not_fit_its_header_is_refused() {
         let mut r = report();
         r.buffer.inputs.pop();
-        let err = Report::decode(&r.encode().unwrap()).unwrap_err().to_string();
+        let err = Report::decode(&r.encode().unwrap())
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("array 0 holds 23 values"), "{err}");
     }
 }

@@ -19,14 +19,17 @@
 //! decides the curricula on every worker's episode outcomes at each update, and broadcasts
 //! them.
 
+mod collector;
 mod learner;
 mod local;
 pub mod messages;
 pub mod wire;
 mod worker;
 
+pub use collector::Collector;
 pub use learner::{
-    merge_buffers, ClusterEnv, ClusterPlan, ClusterPpo, ClusterStats, Transport, WorkerReply,
+    merge_buffers, ClusterEnv, ClusterLearner, ClusterPlan, ClusterPpo, ClusterStats, Transport,
+    WorkerReply,
 };
 pub use local::{EnvFactory, Fault, LocalTransport};
 pub use messages::{Broadcast, Hello, Report, WorkerRunState, WorkerSpec};

@@ -1,14 +1,16 @@
 //! A cluster's rollout worker: one vector environment and a copy of the learner that acts with
-//! the weights of every [`Broadcast`] and returns its rollout, collected by `Ppo::collect`,
-//! the code `inhand train` collects with.
+//! the weights of every [`Broadcast`] and returns its rollout, collected by `Ppo::collect` (or
+//! `Dagger::collect` for a student), the code `inhand train` (`inhand distill`) collects with.
 
 use candle_core::Device;
 use inhand_core::env::VecEnv;
 
+use super::collector::Collector;
 use super::messages::{
     Broadcast, Hello, Report, ReportHeader, WorkerRunState, WorkerSpec, VERSION,
 };
-use crate::agent::SavedActState;
+use crate::checkpoint::load_agent;
+use crate::dagger::Dagger;
 use crate::error::{LearnError, Result};
 use crate::nets::Hidden;
 use crate::ppo::Ppo;
@@ -25,7 +27,7 @@ pub fn worker_seed(seed: u64, worker: usize, restarts: u32) -> u64 {
 /// One worker: environment, learner copy, and its place in the cluster.
 pub struct RolloutWorker {
     env: Box<dyn VecEnv>,
-    ppo: Ppo,
+    learner: Box<dyn Collector>,
     spec: WorkerSpec,
     poison_next: bool,
     collected: bool,
@@ -43,15 +45,31 @@ impl RolloutWorker {
             )));
         }
         env.follow_curricula(spec.followed);
-        let ppo = Ppo::new(spec.config.clone(), env.spec(), device).map_err(|e| {
+        let cant_act = |e: LearnError| {
             LearnError::Cluster(format!(
                 "worker {} cannot act on the environment it built: {e}",
                 spec.worker
             ))
-        })?;
+        };
+        let learner: Box<dyn Collector> = match &spec.teacher {
+            None => Box::new(Ppo::new(spec.config.clone(), env.spec(), device).map_err(cant_act)?),
+            Some(path) => {
+                let (teacher, _) = load_agent(path, env.spec(), device).map_err(|e| {
+                    LearnError::Cluster(format!(
+                        "worker {} cannot load the teacher {} (every node must read it at that path): {e}",
+                        spec.worker,
+                        path.display()
+                    ))
+                })?;
+                let mut dagger = Dagger::new(spec.config.clone(), env.spec(), teacher, device)
+                    .map_err(cant_act)?;
+                dagger.teacher_path = Some(path.clone());
+                Box::new(dagger)
+            }
+        };
         Ok(Self {
             env,
-            ppo,
+            learner,
             spec,
             poison_next: false,
             collected: false,
@@ -82,11 +100,11 @@ impl RolloutWorker {
     pub fn collect(&mut self, broadcast: &[u8]) -> Result<Vec<u8>> {
         let (b, weights) = Broadcast::decode(broadcast)?;
         let first = self.spec.worker == 0;
-        self.ppo.agent.set_weights(&weights)?;
-        self.ppo.agent.obs_norm = b.obs_norm.clone();
-        self.ppo.value_norm = b.value_norm.clone();
+        self.learner.acting_agent_mut().set_weights(&weights)?;
+        self.learner.acting_agent_mut().obs_norm = b.obs_norm.clone();
+        self.learner.set_value_norm(b.value_norm.clone());
         if let (true, Some(rng)) = (first, &b.rng) {
-            self.ppo.set_rng(rng.restore());
+            self.learner.set_sampling_rng(rng.restore());
         }
         // Followers take the learner's curricula every time; a lone worker decides its own
         // (as `inhand train`'s environment does) and takes them only when it starts (a resumed
@@ -101,26 +119,20 @@ impl RolloutWorker {
         if let Some(seed) = b.reset_seed {
             self.env
                 .reset(worker_seed(seed, self.spec.worker, self.spec.restarts))?;
-            self.ppo.restart_episodes();
+            self.learner.restart_episodes();
         }
         if let (true, Some(restore)) = (first, &b.restore) {
             self.env.restore_run_state(&restore.env)?;
-            let acting: Option<SavedActState> = serde_json::from_value(restore.learner.clone())
-                .map_err(|e| LearnError::Cluster(format!("the run state's acting state: {e}")))?;
-            match acting {
-                Some(saved) => self
-                    .ppo
-                    .restore_acting_state(&saved, self.env.spec().num_envs)?,
-                None => self.ppo.restart_episodes(),
-            }
+            self.learner
+                .restore_acting_json(&restore.learner, self.env.spec().num_envs)?;
         }
         self.collected = true;
-        let before = self.ppo.agent.obs_norm.clone();
-        let episodes = self.ppo.collect(self.env.as_mut())?;
+        let before = self.learner.acting_agent().obs_norm.clone();
+        let episodes = self.learner.collect_here(self.env.as_mut())?;
         let iteration_metrics = self.env.end_iteration()?;
-        let (buffer, h0) = self.ppo.last_rollout();
+        let (buffer, h0) = self.learner.last_rollout();
         let (h0_actor, h0_critic) = hidden_rows(h0)?;
-        let obs_norm = self.ppo.agent.obs_norm.clone();
+        let obs_norm = self.learner.acting_agent().obs_norm.clone();
         let obs_norm_added = match (&obs_norm, &before) {
             (Some(after), Some(before)) => after.since(before),
             _ => None,
@@ -133,10 +145,11 @@ impl RolloutWorker {
                 envs: buffer.envs,
                 input_dim: buffer.input_dim,
                 action_dim: buffer.action_dim,
+                target_dim: buffer.target_dim,
                 episodes,
                 obs_norm,
                 obs_norm_added,
-                rng: RngState::of(self.ppo.rng()),
+                rng: RngState::of(self.learner.sampling_rng()),
                 training_state: self.env.training_state(),
                 iteration_metrics,
                 hidden: (false, false),
@@ -158,7 +171,7 @@ impl RolloutWorker {
     pub fn run_state(&self) -> Result<Vec<u8>> {
         let state = WorkerRunState {
             env: self.env.run_state()?,
-            acting: self.ppo.acting_state()?,
+            acting: self.learner.acting_json()?,
         };
         serde_json::to_vec(&state).map_err(|e| LearnError::Cluster(e.to_string()))
     }
