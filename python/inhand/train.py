@@ -38,7 +38,11 @@ def main(argv: Sequence[str] | None = None, command: str = "train") -> int:
             parser.error("give --envs-per-worker (or --num-envs divisible by --workers)")
         envs = num_envs // ours.workers
         rest = _without_num_envs(rest)
-    from . import cluster  # Ray is imported only when a run starts
+    try:
+        from . import cluster  # Ray is imported only when a run starts
+    except ImportError as e:
+        print(f"Error: {e}", file=sys.stderr)
+        return 2
 
     run = cluster.train if command == "train" else cluster.distill
     try:
