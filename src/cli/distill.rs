@@ -10,10 +10,8 @@ use inhand_learners::runner::run;
 use inhand_learners::{Config, Dagger, VisionDagger};
 use inhand_tasks::TaskConfig;
 
-use super::learn::{
-    open_run, prepare_run, print_cluster_stats, reads_points, run_env, run_output,
-    set_cluster_envs, ClusterLaunch, Resumed, RunArgs, RunEnv, RunTarget,
-};
+use super::cluster::{print_cluster_stats, run_env, set_cluster_envs, ClusterLaunch, RunEnv};
+use super::learn::{open_run, prepare_run, reads_points, run_output, Resumed, RunArgs, RunTarget};
 use super::resume::{continue_episodes, Continuation};
 
 #[derive(Args, Clone, Debug)]

@@ -1,6 +1,7 @@
 //! Subcommands of the `inhand` binary (`src/main.rs` parses and dispatches them).
 
 pub mod bench_table;
+pub mod cluster;
 pub mod distill;
 pub mod envs;
 pub mod eval;

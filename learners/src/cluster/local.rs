@@ -5,7 +5,7 @@
 use candle_core::Device;
 use inhand_core::env::VecEnv;
 
-use super::learner::{Transport, WorkerReply};
+use super::env::{Transport, WorkerReply};
 use super::messages::{Hello, WorkerSpec};
 use super::worker::{worker_seed, RolloutWorker};
 use crate::error::{LearnError, Result};

@@ -20,6 +20,7 @@
 //! them.
 
 mod collector;
+mod env;
 mod learner;
 mod local;
 pub mod messages;
@@ -27,10 +28,8 @@ pub mod wire;
 mod worker;
 
 pub use collector::Collector;
-pub use learner::{
-    merge_buffers, ClusterEnv, ClusterLearner, ClusterPlan, ClusterPpo, ClusterStats, Transport,
-    WorkerReply,
-};
+pub use env::{ClusterEnv, ClusterPlan, ClusterStats, Transport, WorkerReply};
+pub use learner::{merge_buffers, ClusterLearner, ClusterPpo};
 pub use local::{EnvFactory, Fault, LocalTransport};
 pub use messages::{Broadcast, Hello, Report, WorkerRunState, WorkerSpec};
 pub use worker::{worker_seed, RolloutWorker};
