@@ -182,24 +182,8 @@ impl Dagger {
     /// [`update`](Self::update) learns from, counting its steps as
     /// [`collect`](Self::collect) does.
     pub fn install_rollout(&mut self, buffer: RolloutBuffer, h0: Option<Hidden>) -> Result<()> {
-        let own = &self.buffer;
-        if buffer.steps != own.steps
-            || buffer.input_dim != own.input_dim
-            || buffer.action_dim != own.action_dim
-            || buffer.target_dim != own.target_dim
-            || buffer.envs == 0
-        {
-            return Err(LearnError::Mismatch(format!(
-                "a rollout of {} steps × {} envs ({}-wide inputs, {}-wide labels), this student collects {} steps ({}-wide inputs, {}-wide labels)",
-                buffer.steps, buffer.envs, buffer.input_dim, buffer.target_dim,
-                own.steps, own.input_dim, own.target_dim
-            )));
-        }
-        if self.student.net.is_recurrent() && h0.is_none() {
-            return Err(LearnError::Mismatch(
-                "a recurrent student's rollout needs the hidden state it began from".into(),
-            ));
-        }
+        self.buffer
+            .check_replacement(&buffer, self.student.net.is_recurrent(), h0.is_some())?;
         self.counters.env_steps += (buffer.steps * buffer.envs) as u64;
         self.buffer = buffer;
         self.h0 = h0;

@@ -214,23 +214,8 @@ impl Ppo {
     /// its rollout: the value normalizer folds in its returns and its steps are counted.
     /// `h0` is the hidden state it began from (recurrent networks).
     pub fn install_rollout(&mut self, buffer: RolloutBuffer, h0: Option<Hidden>) -> Result<()> {
-        let own = &self.buffer;
-        if buffer.steps != own.steps
-            || buffer.input_dim != own.input_dim
-            || buffer.action_dim != own.action_dim
-            || buffer.envs == 0
-        {
-            return Err(LearnError::Mismatch(format!(
-                "a rollout of {} steps × {} envs with {}-wide inputs and {}-wide actions, this learner collects {} steps with {}-wide inputs and {}-wide actions",
-                buffer.steps, buffer.envs, buffer.input_dim, buffer.action_dim,
-                own.steps, own.input_dim, own.action_dim
-            )));
-        }
-        if self.agent.net.is_recurrent() && h0.is_none() {
-            return Err(LearnError::Mismatch(
-                "a recurrent learner's rollout needs the hidden state it began from".into(),
-            ));
-        }
+        self.buffer
+            .check_replacement(&buffer, self.agent.net.is_recurrent(), h0.is_some())?;
         if let Some(norm) = self.value_norm.as_mut() {
             norm.update(&buffer.returns);
         }

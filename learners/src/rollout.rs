@@ -90,6 +90,35 @@ impl RolloutBuffer {
         })
     }
 
+    /// Checks that `incoming`, collected elsewhere (a cluster's merged workers), can replace
+    /// this buffer: same steps and row widths, at least one environment, and a starting hidden
+    /// state for a `recurrent` network.
+    pub fn check_replacement(
+        &self,
+        incoming: &RolloutBuffer,
+        recurrent: bool,
+        has_h0: bool,
+    ) -> Result<()> {
+        if incoming.steps != self.steps
+            || incoming.input_dim != self.input_dim
+            || incoming.action_dim != self.action_dim
+            || incoming.target_dim != self.target_dim
+            || incoming.envs == 0
+        {
+            return Err(LearnError::Mismatch(format!(
+                "a rollout of {} steps × {} envs with {}-wide inputs, {}-wide actions and {}-wide labels; this learner collects {} steps with {}, {} and {}",
+                incoming.steps, incoming.envs, incoming.input_dim, incoming.action_dim,
+                incoming.target_dim, self.steps, self.input_dim, self.action_dim, self.target_dim
+            )));
+        }
+        if recurrent && !has_h0 {
+            return Err(LearnError::Mismatch(
+                "a recurrent network's rollout needs the hidden state it began from".into(),
+            ));
+        }
+        Ok(())
+    }
+
     /// Generalized advantage estimation. `last_values[i]` is `V` of the observation after the
     /// last step. Truncated episodes were already bootstrapped through their reward, so every
     /// `done` cuts the recursion.
