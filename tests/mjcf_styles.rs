@@ -1,7 +1,8 @@
 //! MJCF as people write it (issue 40): several joints in one body (the planar root of a
 //! hopper), joint `armature` and `damping` from default classes, `<flag>`s that switch parts
 //! of the physics off, a free body whose limb capsules overlap the torso and each other at the
-//! joints, joint springs, fluid forces and `<equality>` (the last two MuJoCo only). The fixtures `mjcf_hopper.xml` and `mjcf_ant.xml` in `assets/tests/fixtures/`
+//! joints, joint springs and fluid forces (MuJoCo only); constraints are in
+//! `tests/mjcf_constraints.rs`. The fixtures `mjcf_hopper.xml` and `mjcf_ant.xml` in `assets/tests/fixtures/`
 //! are this project's own, written in the style of the usual locomotion models.
 //!
 //! Measured (release, this machine, `compare`'s sweep for 10 s): hopper joints agree to
@@ -16,7 +17,7 @@ use std::path::{Path, PathBuf};
 use common::{backends, build, joint_gap, max_of, record_sweep, SweepSample as Sample};
 use inhand::assets::mjcf::import::{scene_from_mjcf, scene_from_mjcf_file, MjcfImportOptions};
 use inhand::assets::urdf::load_mesh_hulls;
-use inhand::core::scene::{Equality, Joint};
+use inhand::core::scene::Joint;
 use inhand::core::Scene;
 
 fn fixture(file: &str) -> Scene {
@@ -97,7 +98,8 @@ const FLAGGED: &str = r#"<mujoco model="flags">
   <worldbody>
     <geom name="floor" type="plane" size="1 1 0.1"/>
     <body name="a" pos="0 0 0.5">
-      <joint name="hinge" type="hinge" axis="0 1 0" range="-0.5 0.5" limited="true"/>
+      <joint name="hinge" type="hinge" axis="0 1 0" range="-0.5 0.5" limited="true"
+             damping="0.3" frictionloss="0.1" stiffness="2"/>
       <geom name="ga" type="sphere" size="0.1" mass="1"/>
     </body>
   </worldbody>
@@ -110,7 +112,7 @@ fn flagged(flag: &str, extra: &str) -> Result<Scene, String> {
 }
 
 #[test]
-fn physics_flags_map_onto_the_scene_or_are_refused_by_name() {
+fn physics_flags_map_onto_the_scene() {
     let s = flagged("contact", "").expect("contact");
     assert!(s
         .bodies
@@ -127,10 +129,22 @@ fn physics_flags_map_onto_the_scene_or_are_refused_by_name() {
     assert!(skipped.equalities.is_empty());
     let kept = flagged("gravity", equality).expect("an equality");
     assert_eq!(kept.equalities.len(), 1);
-    for refused in ["passive", "constraint"] {
-        let err = flagged(refused, "").expect_err(refused);
-        assert!(err.contains(refused) && err.contains("line 2"), "{err}");
-    }
+    let hinge = |s: &Scene| match &s.bodies[0].joint {
+        Joint::Revolute(j) => (j.range_rad, j.damping_nm_s_per_rad, j.friction_loss_nm),
+        other => panic!("{other:?}"),
+    };
+    let s = flagged("gravity", equality).expect("nothing disabled");
+    assert_eq!(hinge(&s), (Some([-0.5, 0.5]), 0.3, 0.1));
+    assert_eq!(s.joint_springs.len(), 1);
+    // `passive`: no damping, springs or fluid; limits and friction loss stay.
+    let s = flagged("passive", equality).expect("passive");
+    assert_eq!(hinge(&s), (Some([-0.5, 0.5]), 0.0, 0.1));
+    assert!(s.joint_springs.is_empty() && s.equalities.len() == 1);
+    // `constraint`: no contacts, limits, equalities or friction loss; damping stays.
+    let s = flagged("constraint", equality).expect("constraint");
+    assert_eq!(hinge(&s), (None, 0.3, 0.0));
+    assert!(s.equalities.is_empty());
+    assert!(s.bodies[0].geoms.iter().all(|g| g.collision_mask == 0));
 }
 
 /// Joint `stiffness` and `springref` (degrees under `angle="degree"`): a damped spring hinge
@@ -228,65 +242,4 @@ fn fluid_forces_run_on_mujoco_and_rapier_refuses_them() {
             }
         }
     }
-}
-
-/// `<equality>`: a joint coupling (`q_b = −q_a`) holds on MuJoCo while a servo sweeps `a`;
-/// `connect` imports, an inactive `weld` is skipped; they survive an export and re-import;
-/// Rapier refuses the scene by the constraint's name; site-based forms are errors naming the
-/// line.
-#[test]
-fn equalities_run_on_mujoco_and_rapier_refuses_them_by_name() {
-    let text = r#"<mujoco model="mirror">
-      <compiler angle="radian"/>
-      <option timestep="0.002"><flag gravity="disable"/></option>
-      <worldbody>
-        <body name="a"><joint name="ja" type="hinge" axis="0 0 1" range="-1 1" limited="true"/>
-          <geom type="capsule" fromto="0 0 0 0.2 0 0" size="0.02" mass="0.5"/></body>
-        <body name="b" pos="0 0.5 0"><joint name="jb" type="hinge" axis="0 0 1"/>
-          <geom type="capsule" fromto="0 0 0 0.2 0 0" size="0.02" mass="0.5"/></body>
-        <body name="c" pos="0 -0.5 0"><joint name="jc" type="hinge" axis="0 0 1"/>
-          <geom type="sphere" size="0.03" mass="0.1"/></body>
-      </worldbody>
-      <equality>
-        <joint name="mirror" joint1="jb" joint2="ja" polycoef="0 -1 0 0 0"/>
-        <connect name="pin" body1="c" anchor="0 0 0"/>
-        <weld name="glue" body1="c" body2="a" active="false"/>
-      </equality>
-      <actuator><position joint="ja" kp="5" ctrlrange="-1 1" ctrllimited="true"/></actuator>
-    </mujoco>"#;
-    let scene = scene_from_mjcf(text, &MjcfImportOptions::default(), None).expect("equalities");
-    assert_eq!(scene.equalities.len(), 2, "the inactive weld is skipped");
-    assert!(matches!(&scene.equalities[0],
-        Equality::Joint { joint1, joint2: Some(j2), polycoef, .. }
-            if joint1 == "jb" && j2 == "ja" && polycoef[1] == -1.0));
-    let exported = inhand::assets::mjcf::scene_to_mjcf(&scene).expect("export");
-    let back = scene_from_mjcf(&exported, &MjcfImportOptions::default(), None).expect("back");
-    assert_eq!(back.equalities, scene.equalities);
-    for backend in backends() {
-        if backend == "rapier" {
-            let make = inhand::backends::factory(backend).expect("rapier");
-            let err = make(&scene)
-                .err()
-                .expect("rapier refuses equalities")
-                .to_string();
-            assert!(err.contains("`mirror`") && err.contains("MuJoCo"), "{err}");
-            continue;
-        }
-        let samples = record_sweep(build(backend, &scene).as_mut(), 4.0).expect("stable");
-        let worst = samples
-            .iter()
-            .map(|s| (s.q[1] + s.q[0]).abs())
-            .fold(0.0, f64::max);
-        let swing = samples.iter().map(|s| s.q[0].abs()).fold(0.0, f64::max);
-        println!("{backend}: ja swings to {swing:.3} rad, |jb + ja| <= {worst:.2e} rad");
-        assert!(swing > 0.3 && worst < 0.02 * swing, "{swing} {worst}");
-    }
-    let site = text.replace(
-        r#"<connect name="pin" body1="c" anchor="0 0 0"/>"#,
-        r#"<connect site1="s" site2="t"/>"#,
-    );
-    let err = scene_from_mjcf(&site, &MjcfImportOptions::default(), None)
-        .expect_err("site-based")
-        .to_string();
-    assert!(err.contains("site1") && err.contains("line"), "{err}");
 }

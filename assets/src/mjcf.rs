@@ -15,6 +15,8 @@
 //! - couplings are fixed tendons `q_follower − ratio·q_leader` with `stiffness`, `damping` and
 //!   `springlength="0 0"`: a spring-damper on the coupling error that pushes back on the
 //!   leader, which is exactly the `JointCoupling` semantics;
+//! - tendon limits are fixed tendons with `limited="true"` and their `range` (MuJoCo's soft
+//!   limit row at its default `solreflimit`);
 //! - friction: each geom's sliding coefficient; MuJoCo combines two geoms by the maximum,
 //!   which is the rule the scene documents;
 //! - collision filtering: `contype = group`, `conaffinity = mask`, plus the body exclusions and
@@ -376,13 +378,13 @@ fn write_contact_filters(w: &mut Writer, scene: &Scene) {
 }
 
 fn write_tendons(w: &mut Writer, scene: &Scene) {
-    if scene.couplings.is_empty() {
+    if scene.couplings.is_empty() && scene.tendon_limits.is_empty() {
         return;
     }
     w.open(
         "tendon",
         &[],
-        "couplings: length = q_follower - ratio*q_leader, spring-damper to 0",
+        "couplings: length = q_follower - ratio*q_leader, spring-damper to 0; then limits",
     );
     for c in &scene.couplings {
         w.open(
@@ -404,6 +406,34 @@ fn write_tendons(w: &mut Writer, scene: &Scene) {
             "joint",
             &[("joint", c.leader.clone()), ("coef", num(-c.ratio))],
         );
+        w.close("fixed");
+    }
+    for limit in &scene.tendon_limits {
+        // A tendon with a spring and a range imports as a coupling and a limit of one name;
+        // MuJoCo's tendon names are unique, so the limit's gets a suffix.
+        let name = if scene.couplings.iter().any(|c| c.name == limit.name) {
+            format!("{}/range", limit.name)
+        } else {
+            limit.name.clone()
+        };
+        w.open(
+            "fixed",
+            &[
+                ("name", name),
+                ("limited", "true".into()),
+                (
+                    "range",
+                    format!("{} {}", num(limit.range[0]), num(limit.range[1])),
+                ),
+            ],
+            "",
+        );
+        for term in &limit.terms {
+            w.empty(
+                "joint",
+                &[("joint", term.joint.clone()), ("coef", num(term.coef))],
+            );
+        }
         w.close("fixed");
     }
     w.close("tendon");
@@ -442,11 +472,17 @@ fn write_equalities(w: &mut Writer, scene: &Scene) {
                 }
                 attrs.push(("anchor", vec3(anchor_m.to_array())));
             }
-            Equality::Weld { body1, body2, .. } => {
+            Equality::Weld {
+                body1,
+                body2,
+                anchor_m,
+                ..
+            } => {
                 attrs.push(("body1", body1.clone()));
                 if let Some(b) = body2 {
                     attrs.push(("body2", b.clone()));
                 }
+                attrs.push(("anchor", vec3(anchor_m.to_array())));
             }
         }
         w.empty(eq.kind(), &attrs);

@@ -51,9 +51,12 @@ pub struct Scene {
     /// Passive springs on single joints (MJCF joint `stiffness` and `springref`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub joint_springs: Vec<JointSpring>,
-    /// Equality constraints (MJCF `<equality>`); backends without a counterpart refuse them.
+    /// Equality constraints (MJCF `<equality>`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub equalities: Vec<Equality>,
+    /// Fixed-tendon length limits (MJCF `<fixed range>`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tendon_limits: Vec<TendonLimit>,
 }
 
 /// Integration settings and gravity.
@@ -474,6 +477,7 @@ impl Scene {
             collision_excludes: Vec::new(),
             joint_springs: Vec::new(),
             equalities: Vec::new(),
+            tendon_limits: Vec::new(),
         }
     }
 
@@ -545,7 +549,9 @@ impl Scene {
 mod equality;
 mod filter;
 mod heightfield;
+mod tendon;
 pub use equality::Equality;
 pub use filter::BodyFilter;
 pub use heightfield::{HeightField, MAX_HEIGHT_FIELD_SAMPLES};
+pub use tendon::{TendonLimit, TendonTerm};
 mod validate;

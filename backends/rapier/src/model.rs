@@ -15,7 +15,8 @@
 //! - a `Joint::Free` body → an ordinary dynamic rigid body; when bodies hang from it (a
 //!   floating base), the free root of their multibody, whose first six generalized coordinates
 //!   are the root's pose (origin position and rotation, world frame) and whose first six
-//!   velocities are the origin's linear and the angular velocity, world frame.
+//!   velocities are the origin's linear and the angular velocity, world frame;
+//! - a `connect` or `weld` equality → an impulse joint closing the loop ([`loops`]).
 
 use inhand_core::glam::{DMat3, DQuat, DVec3};
 use inhand_core::inertia::inertia_tensor;
@@ -26,6 +27,8 @@ use rapier3d::prelude::*;
 
 use crate::contact_filter::ContactFilter;
 use crate::convert::{pose_to_rapier, quat_to_rapier, rotation_x_to, vec_to_rapier};
+
+mod loops;
 
 /// Name used in errors.
 pub const BACKEND: &str = "rapier";
@@ -232,17 +235,6 @@ fn child_joint_frame(axis: DVec3) -> Pose {
 pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
     scene.validate()?;
     let opts = &scene.options;
-    if let Some(eq) = scene.equalities.first() {
-        return Err(SceneError::Unsupported {
-            backend: BACKEND,
-            reason: format!(
-                "equality constraint `{}` (<{}>): the Rapier backend has no equality \
-                 constraints yet; run this scene on MuJoCo",
-                eq.name(),
-                eq.kind()
-            ),
-        });
-    }
     if opts.fluid_density_kg_m3 != 0.0 || opts.fluid_viscosity_pa_s != 0.0 {
         return Err(SceneError::Unsupported {
             backend: BACKEND,
@@ -370,6 +362,7 @@ pub fn build(scene: &Scene) -> Result<BuiltWorld, SceneError> {
             })?;
     }
     settle_multibodies(&mut world);
+    loops::insert_loop_joints(scene, &rest, &bodies, &mut world);
 
     // Joint tables (canonical order = body order of revolute and prismatic joints).
     let mut joints = Vec::new();

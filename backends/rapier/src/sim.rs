@@ -21,6 +21,9 @@ use crate::tuning::{IterationMapping, RapierTuning};
 
 mod ball_limits;
 mod joints;
+mod soft_rows;
+
+use soft_rows::SoftRow;
 
 /// Joint speeds above this (about 95 000 rpm, or 10 km/s on a prismatic joint) are a numerical
 /// blow-up.
@@ -69,6 +72,8 @@ type VisibleState = (Vec<f64>, Vec<f64>, Vec<FreeBodyState>, Vec<BallJointState>
 /// - couplings apply `τ_f = −(k·e + c·ė)`, `τ_l = +ratio·(k·e + c·ė)` (explicit);
 /// - joint springs apply `τ = −k·(q − q_ref)` (explicit, as MuJoCo's joint stiffness);
 /// - a ball joint's rotation-angle limit is a one-sided spring-damper (`sim::ball_limits`);
+/// - tendon limits and joint equalities are spring-dampers along their rows, sized by the
+///   row's effective mass (`sim::soft_rows`); `connect` and `weld` are impulse joints;
 /// - joint damping, armature and friction loss are Rapier's native multibody terms: damping
 ///   is implicit (`dt·d` on the mass-matrix diagonal, like MuJoCo's Euler integrator),
 ///   armature adds to the joint's own diagonal, friction loss is a bounded velocity
@@ -92,6 +97,8 @@ pub struct RapierSimulator {
     couplings: Vec<CouplingTerms>,
     /// Joint springs: (joint index, stiffness, reference), in the joint's units.
     springs: Vec<(usize, f64, f64)>,
+    /// Tendon limits and joint equalities (`sim::soft_rows`).
+    soft_rows: Vec<SoftRow>,
     gravity: DVec3,
     targets_rad: Vec<f64>,
     torques_nm: Vec<f64>,
@@ -185,6 +192,7 @@ impl RapierSimulator {
             actuators,
             couplings,
             springs,
+            soft_rows: SoftRow::of_scene(scene, &layout)?,
             gravity: scene.options.gravity_m_s2,
             torques_nm: vec![0.0; layout.num_actuators()],
             targets_rad,
@@ -443,6 +451,7 @@ impl Simulator for RapierSimulator {
         let dt = self.scene.options.timestep_s;
         for _ in 0..substeps {
             self.compute_joint_forces();
+            self.add_soft_row_forces();
             self.apply_joint_forces();
             self.apply_ball_limits();
             self.update_active_limits();

@@ -96,6 +96,7 @@ pub const CHECKS: &[(&str, Check)] = &[
         prismatic_joints_follow_the_scene,
     ),
     ("ball_joints_follow_the_scene", ball_joints_follow_the_scene),
+    ("constraints_hold", constraints_hold),
     ("simulators_are_send", simulators_are_send),
 ];
 
@@ -128,11 +129,12 @@ macro_rules! conformance_tests {
             blow_ups_are_unstable,
             prismatic_joints_follow_the_scene,
             ball_joints_follow_the_scene,
+            constraints_hold,
             simulators_are_send
         );
         #[test]
         fn every_conformance_check_has_a_test() {
-            assert_eq!($crate::conformance::CHECKS.len(), 12);
+            assert_eq!($crate::conformance::CHECKS.len(), 13);
         }
     };
     (@each $factory:path; $($check:ident),+) => {
@@ -150,6 +152,7 @@ pub fn assert_send<T: Send + ?Sized>() {}
 
 const _: fn() = assert_send::<dyn Simulator>;
 
+mod constraint_checks;
 mod faults;
 mod joint_checks;
 mod physics_checks;
@@ -157,6 +160,7 @@ mod scenes;
 mod state_checks;
 mod support;
 
+pub use constraint_checks::*;
 pub use faults::{Fault, FaultySimulator};
 pub use joint_checks::*;
 pub use physics_checks::*;

@@ -1,6 +1,6 @@
 //! Equality constraints as MJCF's `<equality>` writes them. MuJoCo enforces them (softly, with
-//! its default solver parameters); a backend without a counterpart refuses a scene that holds
-//! one, by name.
+//! its default solver parameters); Rapier closes `connect` and `weld` loops with impulse joints
+//! and runs joint equalities as spring-dampers along the row.
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
@@ -40,6 +40,10 @@ pub enum Equality {
         body1: String,
         /// The second body; `None` is the world.
         body2: Option<String>,
+        /// The weld point in `body2`'s frame (the world's when `None`), m: where MuJoCo
+        /// measures the position error, which sets how the soft weld yields under load.
+        #[serde(default)]
+        anchor_m: DVec3,
     },
 }
 

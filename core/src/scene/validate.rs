@@ -227,13 +227,65 @@ impl Scene {
                         });
                     }
                 }
-                Equality::Weld { body1, body2, .. } => {
+                Equality::Weld {
+                    body1,
+                    body2,
+                    anchor_m,
+                    ..
+                } => {
                     for b in std::iter::once(body1).chain(body2) {
                         if !has_body(b) {
                             return Err(unknown("body", b));
                         }
                     }
+                    if !is_finite_vec(*anchor_m) {
+                        return Err(SceneError::InvalidValue {
+                            what: "equality anchor",
+                            name: eq.name().to_string(),
+                            reason: "not finite".into(),
+                        });
+                    }
                 }
+            }
+        }
+        let mut limit_names = NameSet::default();
+        for limit in &self.tendon_limits {
+            limit_names.insert("tendon limit", &limit.name)?;
+            let invalid = |reason: String| SceneError::InvalidValue {
+                what: "tendon limit",
+                name: limit.name.clone(),
+                reason,
+            };
+            if limit.terms.is_empty() {
+                return Err(invalid("needs at least one joint term".into()));
+            }
+            for (i, term) in limit.terms.iter().enumerate() {
+                if !self.scalar_joints().any(|(_, j)| j.name() == term.joint) {
+                    return Err(SceneError::UnknownReference {
+                        kind: "tendon limit",
+                        name: limit.name.clone(),
+                        target_kind: "revolute or prismatic joint",
+                        target: term.joint.clone(),
+                    });
+                }
+                if limit.terms[..i].iter().any(|t| t.joint == term.joint) {
+                    return Err(invalid(format!("names joint `{}` twice", term.joint)));
+                }
+                if !term.coef.is_finite() {
+                    return Err(invalid(format!(
+                        "coef of `{}` is {}",
+                        term.joint, term.coef
+                    )));
+                }
+            }
+            if limit.terms.iter().all(|t| t.coef == 0.0) {
+                return Err(invalid("every coef is 0: its length never changes".into()));
+            }
+            let [lo, hi] = limit.range;
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(invalid(format!(
+                    "range [{lo}, {hi}] must be finite with lo <= hi"
+                )));
             }
         }
         for &[a, b] in &self.collision_excludes {

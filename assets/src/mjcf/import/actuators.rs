@@ -1,20 +1,26 @@
-//! `<actuator>` (position servos; motors as derived servos) and `<tendon><fixed>` couplings.
+//! `<actuator>` (position servos; motors as derived servos) and `<tendon><fixed>` couplings
+//! and limits.
 //!
 //! A fixed tendon of two joints `L = c_f·q_f + c_l·q_l` with `stiffness k`, `damping d` and
 //! spring length 0 stores `½·k·L² = ½·(k·c_f²)·(q_f − r·q_l)²` with `r = −c_l/c_f`: the
 //! [`JointCoupling`] with follower `q_f` (the first joint), leader `q_l`, ratio `r`,
 //! stiffness `k·c_f²` and damping `d·c_f²`. `inhand export` writes couplings exactly so.
+//!
+//! A fixed tendon with a `range` (limited as a joint is: `limited`, or `autolimits` and the
+//! range) of any number of joints is a [`TendonLimit`] on its length `Σ coef_i·q_i`, beside the
+//! coupling when it also has a spring.
 
-use inhand_core::scene::{Actuator, JointCoupling, JointKind, Scene};
+use inhand_core::scene::{Actuator, JointCoupling, JointKind, Scene, TendonLimit, TendonTerm};
 
+use super::bodies::limited_range;
 use super::defaults::{Defaults, MAIN};
 use super::xml::{Attrs, Element, IGNORED_EVERYWHERE};
 use super::{Ctx, MjcfError, MjcfImportOptions};
 use crate::urdf::joint_inertia_ranges;
 
-/// Reads `<tendon>`: fixed tendons become couplings; spatial ones are errors.
+/// Reads `<tendon>`: fixed tendons become couplings and limits; spatial ones are errors.
 pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result<(), MjcfError> {
-    for t in &el.children {
+    for (index, t) in el.children.iter().enumerate() {
         if t.name != "fixed" {
             return Err(MjcfError::UnsupportedElement {
                 element: t.name.clone(),
@@ -25,10 +31,9 @@ pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result
         let class = Defaults::class_of(t, MAIN);
         let a = Attrs::new(t, ctx.defaults.get(class, "tendon", t)?);
         a.str("class");
-        let name = a.str("name").map_or_else(
-            || format!("tendon{}", scene.couplings.len()),
-            str::to_string,
-        );
+        let name = a
+            .str("name")
+            .map_or_else(|| format!("tendon{index}"), str::to_string);
         let stiffness = a.non_negative("stiffness", 0.0)?;
         let damping = a.non_negative("damping", 0.0)?;
         if let Some(l) = a.list("springlength", 1, 2)? {
@@ -36,18 +41,14 @@ pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result
                 return Err(a.invalid("springlength", "only a rest length of 0 is supported"));
             }
         }
-        if a.tristate("limited")? == Some(true) || a.str("range").is_some() {
-            let key = if a.str("range").is_some() {
-                "range"
-            } else {
-                "limited"
-            };
-            return Err(a.invalid(key, "tendon limits are not supported"));
+        let range = limited_range(ctx, &a)?;
+        if range.is_some_and(|[lo, hi]| lo > hi) {
+            return Err(a.invalid("range", "a tendon range needs lo <= hi"));
         }
         if a.float("frictionloss")?.is_some_and(|f| f != 0.0) {
             return Err(a.invalid("frictionloss", "tendon friction is not supported"));
         }
-        a.finish(&[IGNORED_EVERYWHERE, &["limited"]].concat())?;
+        a.finish(IGNORED_EVERYWHERE)?;
         let mut terms = Vec::new();
         for j in &t.children {
             if j.name != "joint" {
@@ -74,11 +75,27 @@ pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result
             }
             terms.push((joint, coef));
         }
+        if let Some(range) = range {
+            scene.tendon_limits.push(TendonLimit {
+                name: name.clone(),
+                terms: terms
+                    .iter()
+                    .map(|(joint, coef)| TendonTerm {
+                        joint: joint.clone(),
+                        coef: *coef,
+                    })
+                    .collect(),
+                range,
+            });
+        }
         if stiffness == 0.0 && damping == 0.0 {
-            log::warn!(
-                "tendon `{name}` (line {}) has no stiffness or damping: it couples nothing, skipped",
-                t.line
-            );
+            if range.is_none() {
+                log::warn!(
+                    "tendon `{name}` (line {}) has no stiffness, damping or range: it does \
+                     nothing, skipped",
+                    t.line
+                );
+            }
             continue;
         }
         let [(follower, cf), (leader, cl)] =

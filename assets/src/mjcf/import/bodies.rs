@@ -374,7 +374,7 @@ fn read_ball_joint(
 }
 
 /// A joint's `range` when it is limited (`limited`, or `autolimits` and a range), as written.
-fn limited_range(ctx: &Ctx, a: &Attrs) -> Result<Option<[f64; 2]>, MjcfError> {
+pub(super) fn limited_range(ctx: &Ctx, a: &Attrs) -> Result<Option<[f64; 2]>, MjcfError> {
     let range = a.array::<2>("range")?;
     let limited = a
         .tristate("limited")?

@@ -70,11 +70,17 @@ pub(super) fn read_equalities(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Res
                 if a.float("torquescale")?.is_some_and(|t| t != 1.0) {
                     return Err(a.invalid("torquescale", "only torquescale 1 is supported"));
                 }
-                a.str("anchor");
+                let body2 = a.str("body2").map(str::to_string);
+                let anchor = glam::DVec3::from_array(a.array::<3>("anchor")?.unwrap_or_default());
+                // The anchor is in body2's MJCF frame (the world's without one).
+                let shift = body2
+                    .as_ref()
+                    .and_then(|b| ctx.body_frame_shift_m.borrow().get(b).copied());
                 Equality::Weld {
                     name,
                     body1: required("body1")?,
-                    body2: a.str("body2").map(str::to_string),
+                    body2,
+                    anchor_m: anchor - shift.unwrap_or_default(),
                 }
             }
             other => {

@@ -17,7 +17,7 @@
 //! | MJCF | scene |
 //! |---|---|
 //! | `<compiler angle meshdir assetdir eulerseq autolimits inertiafromgeom boundmass boundinertia>` | angles to rad, mesh search, frames, limits, mass rules |
-//! | `<option timestep gravity iterations density viscosity>`, `<flag filterparent gravity contact limit equality>` | [`PhysicsOptions`] (substeps from [`MjcfImportOptions::substeps`]), parent filter, parts switched off |
+//! | `<option timestep gravity iterations density viscosity>`, `<flag filterparent gravity contact limit equality frictionloss passive constraint>` | [`PhysicsOptions`] (substeps from [`MjcfImportOptions::substeps`]), parent filter, parts switched off |
 //! | `<default>` classes, nested, `class` / `childclass` | values per element kind ([`defaults`]) |
 //! | `<body pos quat/axisangle/euler/xyaxes/zaxis childclass>` | [`Body`]; no joint = welded |
 //! | `<joint type="hinge">` / `type="slide"` | [`RevoluteJoint`] / [`PrismaticJoint`] (`range`, `limited`, `damping`, `armature`, `frictionloss`) |
@@ -30,8 +30,9 @@
 //! | `<actuator><position>` (`kp`, `kv`, `ctrlrange`, `forcerange`, `gear`) | [`Actuator`] |
 //! | `<actuator><motor>` | a position servo with derived gains (with a warning, see below) |
 //! | `<tendon><fixed>` of two joints with `stiffness` | [`JointCoupling`] |
+//! | `<tendon><fixed>` with a `range` (limited) | `Scene::tendon_limits` |
 //! | joint `stiffness`, `springref` on hinges and slides | `Scene::joint_springs` |
-//! | `<equality>` `joint`, `connect`, `weld` | `Scene::equalities` (MuJoCo only) |
+//! | `<equality>` `joint`, `connect`, `weld` | `Scene::equalities` |
 //!
 //! Frames: a hinge's or ball joint's `pos` (its anchor) becomes the body's origin (the body frame is moved
 //! there and everything in it shifted back), since a scene hinge turns about the body origin.
@@ -83,7 +84,7 @@
 //! `<extension>`, `<contact><pair>`; textures, materials and other non-mesh assets; `camera` and
 //! `light`; visual and solver-tuning attributes (`rgba`, `material`, `group`, `solref`,
 //! `solimp`, `margin`, `condim`, …; see `xml::IGNORED_EVERYWHERE`). Everything else —
-//! spatial tendons, tendon limits, actuators on ball joints or tendons, hfield files,
+//! spatial tendons, tendon friction, actuators on ball joints or tendons, hfield files,
 //! `<composite>`, unknown attributes — is an [`MjcfError`] naming the element and its line.
 
 use std::collections::HashMap;
@@ -415,6 +416,11 @@ struct DisabledPhysics {
     limit: bool,
     /// No equality constraints: `<equality>` sections are skipped.
     equality: bool,
+    /// No friction loss: every joint's is zero.
+    frictionloss: bool,
+    /// No passive forces: no joint damping, joint springs, tendon springs (couplings) or
+    /// fluid forces.
+    passive: bool,
 }
 
 impl DisabledPhysics {
@@ -423,7 +429,16 @@ impl DisabledPhysics {
             "gravity" => self.gravity = disabled,
             "contact" => self.contact = disabled,
             "limit" => self.limit = disabled,
-            _ => self.equality = disabled,
+            "equality" => self.equality = disabled,
+            "frictionloss" => self.frictionloss = disabled,
+            "passive" => self.passive = disabled,
+            // MuJoCo's `constraint` switches the whole constraint solver off: contacts,
+            // limits, equalities and friction loss.
+            _ => {
+                for key in ["contact", "limit", "equality", "frictionloss"] {
+                    self.set(key, disabled);
+                }
+            }
         }
     }
 
@@ -439,13 +454,55 @@ impl DisabledPhysics {
             }
         }
         if self.limit {
-            for body in &mut scene.bodies {
-                match &mut body.joint {
-                    Joint::Revolute(j) => j.range_rad = None,
-                    Joint::Prismatic(j) => j.range_m = None,
-                    Joint::Ball(j) => j.max_angle_rad = None,
-                    Joint::Fixed | Joint::Free(_) => {}
+            scene.tendon_limits.clear();
+        }
+        if self.passive {
+            scene.joint_springs.clear();
+            scene.couplings.clear();
+            scene.options.fluid_density_kg_m3 = 0.0;
+            scene.options.fluid_viscosity_pa_s = 0.0;
+        }
+        for body in &mut scene.bodies {
+            match &mut body.joint {
+                Joint::Revolute(j) => {
+                    if self.limit {
+                        j.range_rad = None;
+                    }
+                    if self.passive {
+                        j.damping_nm_s_per_rad = 0.0;
+                    }
+                    if self.frictionloss {
+                        j.friction_loss_nm = 0.0;
+                    }
                 }
+                Joint::Prismatic(j) => {
+                    if self.limit {
+                        j.range_m = None;
+                    }
+                    if self.passive {
+                        j.damping_n_s_per_m = 0.0;
+                    }
+                    if self.frictionloss {
+                        j.friction_loss_n = 0.0;
+                    }
+                }
+                Joint::Ball(j) => {
+                    if self.limit {
+                        j.max_angle_rad = None;
+                    }
+                    if self.passive {
+                        j.damping_nm_s_per_rad = 0.0;
+                    }
+                    if self.frictionloss {
+                        j.friction_loss_nm = 0.0;
+                    }
+                }
+                Joint::Free(j) => {
+                    if self.passive {
+                        j.damping = 0.0;
+                    }
+                }
+                Joint::Fixed => {}
             }
         }
     }
@@ -520,18 +577,17 @@ fn read_option(
         if let Some(v) = f.keyword("filterparent", &["enable", "disable"])? {
             *filter_parent = v == "enable";
         }
-        for key in ["gravity", "contact", "limit", "equality"] {
+        for key in [
+            "gravity",
+            "contact",
+            "limit",
+            "equality",
+            "frictionloss",
+            "passive",
+            "constraint",
+        ] {
             if let Some(v) = f.keyword(key, &["enable", "disable"])? {
                 disabled.set(key, v == "disable");
-            }
-        }
-        for key in ["passive", "constraint"] {
-            if f.keyword(key, &["enable", "disable"])?.as_deref() == Some("disable") {
-                return Err(f.invalid(
-                    key,
-                    "disabling this part of the physics is not supported (gravity, contact, \
-                     limit and equality are)",
-                ));
             }
         }
         // The remaining flags tune MuJoCo's solver or its bookkeeping.
