@@ -124,9 +124,14 @@ fn bad_hfields_are_errors_naming_the_attribute() {
             "at least 2",
         ),
         (
-            r#"<hfield name="h" file="terrain.png" size="1 1 1 0"/>"#,
+            r#"<hfield name="h" file="no_such_terrain.png" size="1 1 1 0"/>"#,
             geom,
-            "files are not read",
+            "cannot read",
+        ),
+        (
+            r#"<hfield name="h" file="t.png" nrow="2" ncol="2" size="1 1 1 0"/>"#,
+            geom,
+            "not both",
         ),
         (
             r#"<hfield name="h" nrow="2" ncol="2" size="1 0 1 0"/>"#,
@@ -154,4 +159,70 @@ fn bad_hfields_are_errors_naming_the_attribute() {
             "{hfield}: the error names no line: {err}"
         );
     }
+}
+
+/// Elevation files as MuJoCo 3.17 reads them (measured through its Python bindings on the same
+/// bytes): a PNG's rows run from +y down, like the inline attribute; the binary format's rows
+/// (little-endian `i32 nrow, i32 ncol`, then `f32`s) from −y up, as MuJoCo stores them; both
+/// are normalized to [0, 1]. A PNG of grey levels 50 … 200 written `[[50 100 125] [150 175
+/// 200]]` and a binary file of `0 1 2 / 3 4 6` give MuJoCo's `hfield_data` `[0.667 0.833 1 0
+/// 0.333 0.5]` and `[0 0.167 0.333 0.5 0.667 1]`. A colour PNG's elevation is its red channel.
+#[test]
+fn elevation_files_are_read_as_mujoco_reads_them() {
+    let dir = std::env::temp_dir().join(format!("inhand_hfield_{}", std::process::id()));
+    let meshes = dir.join("terrain");
+    std::fs::create_dir_all(&meshes).unwrap();
+    image::GrayImage::from_raw(3, 2, vec![50, 100, 125, 150, 175, 200])
+        .unwrap()
+        .save(meshes.join("grey.png"))
+        .unwrap();
+    // Red carries the elevation; green and blue would give it reversed or flat.
+    let rgb: Vec<u8> = [50u8, 100, 125, 150, 175, 200]
+        .iter()
+        .flat_map(|&v| [v, 255 - v, 30])
+        .collect();
+    image::RgbImage::from_raw(3, 2, rgb)
+        .unwrap()
+        .save(meshes.join("colour.png"))
+        .unwrap();
+    let mut binary = Vec::new();
+    binary.extend_from_slice(&2i32.to_le_bytes());
+    binary.extend_from_slice(&3i32.to_le_bytes());
+    for v in [0f32, 1.0, 2.0, 3.0, 4.0, 6.0] {
+        binary.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(meshes.join("field.bin"), &binary).unwrap();
+    std::fs::write(meshes.join("short.bin"), &binary[..20]).unwrap();
+    let load = |file: &str| {
+        let path = dir.join("model.xml");
+        std::fs::write(
+            &path,
+            format!(
+                r#"<mujoco><compiler meshdir="terrain"/><asset><hfield name="h" file="{file}" size="1 1 2 0"/></asset><worldbody><geom type="hfield" hfield="h"/></worldbody></mujoco>"#
+            ),
+        )
+        .unwrap();
+        scene_from_mjcf_file(&path, &MjcfImportOptions::default(), None)
+            .map(|scene| field_of(&scene).heights_m.clone())
+            .map_err(|e| e.to_string())
+    };
+    let mujoco_png = [0.6667, 0.8333, 1.0, 0.0, 0.3333, 0.5];
+    let mujoco_bin = [0.0, 0.1667, 0.3333, 0.5, 0.6667, 1.0];
+    for (file, want) in [
+        ("grey.png", mujoco_png),
+        ("colour.png", mujoco_png),
+        ("field.bin", mujoco_bin),
+    ] {
+        let heights = load(file).unwrap_or_else(|e| panic!("{file}: {e}"));
+        for (h, w) in heights.iter().zip(want) {
+            // size[2] = 2 m scales MuJoCo's normalized data.
+            assert!(
+                (h - 2.0 * w).abs() < 1e-3,
+                "{file}: {heights:?} vs {want:?}"
+            );
+        }
+    }
+    let err = load("short.bin").expect_err("short");
+    assert!(err.contains("short.bin") && err.contains("line 1"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
 }

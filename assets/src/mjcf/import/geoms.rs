@@ -75,7 +75,8 @@ impl MeshAssets {
                     }
                     "hfield" => {
                         let a = Attrs::new(el, None);
-                        let (name, field) = super::hfield::read_hfield_asset(&a)?;
+                        let (name, field) =
+                            super::hfield::read_hfield_asset(&a, out.mesh_root.as_deref())?;
                         if out.hfields.insert(name.clone(), field).is_some() {
                             return Err(a.invalid("name", format!("hfield `{name}` defined twice")));
                         }
