@@ -243,3 +243,40 @@ fn fluid_forces_run_on_mujoco_and_rapier_refuses_them() {
         }
     }
 }
+
+/// Two links that are not adjacent touch inside one multibody: the folding arm's servos swing
+/// its last link back onto its first (a passive joint), ramping to (1.6, 2.2) rad over 2 s and
+/// holding for 2 s. Both engines keep the contact, stay stable and end within 10 mrad of each
+/// other. Measured: 4 mrad apart; the contact 2.7 mm deep on Rapier and 0.5 mm on MuJoCo (the
+/// servos press on; Rapier's contacts are softer).
+#[test]
+fn a_chain_folded_onto_itself_keeps_its_self_contact_on_both_engines() {
+    let scene = fixture("mjcf_folding_arm.xml");
+    let period_s = scene.options.control_period_s();
+    let mut finals = Vec::new();
+    for backend in backends() {
+        let mut sim = build(backend, &scene);
+        let mut contacts = Vec::new();
+        let mut q = vec![0.0; 3];
+        for step in 0..(4.0 / period_s).round() as usize {
+            let ramp = (step as f64 * period_s / 2.0).min(1.0);
+            sim.set_actuator_targets(&[1.6 * ramp, 2.2 * ramp])
+                .expect("targets");
+            sim.step()
+                .unwrap_or_else(|e| panic!("{backend}: step {step}: {e}"));
+        }
+        sim.joint_positions(&mut q);
+        sim.contacts(&mut contacts);
+        let depth = contacts.iter().map(|c| c.depth_m).fold(0.0, f64::max);
+        println!(
+            "{backend}: q = {q:.4?}, self-contact {:.2} mm deep",
+            depth * 1e3
+        );
+        assert!(depth > 0.0 && depth < 5e-3, "{backend}: depth {depth}");
+        finals.push(q);
+    }
+    if let [a, b] = &finals[..] {
+        let gap = common::max_abs_diff(a, b);
+        assert!(gap < 0.01, "{a:?} vs {b:?}");
+    }
+}
