@@ -73,7 +73,16 @@ pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result
                     line: j.line,
                 });
             }
+            if terms.iter().any(|(j, _)| *j == joint) {
+                return Err(ja.invalid("joint", "a tendon names each joint once"));
+            }
             terms.push((joint, coef));
+        }
+        if range.is_some() && terms.iter().all(|(_, coef)| *coef == 0.0) {
+            return Err(MjcfError::Structure {
+                line: t.line,
+                message: format!("tendon `{name}`: every coef is 0, so its length never changes"),
+            });
         }
         if let Some(range) = range {
             scene.tendon_limits.push(TendonLimit {
