@@ -153,6 +153,7 @@ fn servo_scene(link_inertia: f64, armature: f64, damping: f64, kp: f64) -> Scene
         kd_nm_s_per_rad: 0.0,
         force_limit_nm: 100.0,
         target_range_rad: [-1.0, 1.0],
+        tendon: Vec::new(),
     });
     scene
 }

@@ -302,3 +302,101 @@ fn welds_hold_bodies_at_their_rest_pose_on_both_engines() {
         assert!(slip < 3e-3 && sag < 3e-3, "{backend}: {slip} {sag}");
     }
 }
+
+const TENDON_SERVO: &str = r#"<mujoco model="tendon_servo">
+  <compiler angle="radian"/>
+  <option timestep="0.002"/>
+  <default>
+    <joint type="hinge" axis="0 1 0" damping="0.02" armature="0.0002" range="0 1.571"/>
+    <geom type="capsule" contype="0" conaffinity="0" density="1100"/>
+  </default>
+  <worldbody>
+    <body name="proximal" pos="0 0 0.5">
+      <joint name="J3"/>
+      <geom fromto="0 0 0 0.045 0 0" size="0.01"/>
+      <body name="middle" pos="0.045 0 0">
+        <joint name="J2"/>
+        <geom fromto="0 0 0 0.025 0 0" size="0.009"/>
+        <body name="distal" pos="0.025 0 0">
+          <joint name="J1"/>
+          <geom fromto="0 0 0 0.026 0 0" size="0.008"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <tendon>
+    <fixed name="J0"><joint joint="J1"/><joint joint="J2"/></fixed>
+  </tendon>
+  <actuator>
+    <position name="A_J3" joint="J3" kp="1" kv="0.02" ctrlrange="0 1.571"/>
+    <position name="A_J0" tendon="J0" kp="0.5" kv="0.01" ctrlrange="0 3.1"/>
+  </actuator>
+</mujoco>"#;
+
+/// A servo on a fixed tendon (`<position tendon>`, how the public Shadow hand models drive each
+/// finger's two distal joints as one): on both engines the tendon's length `J1 + J2` follows
+/// the sweep's targets, and the engines agree; it survives an export; a motor on a tendon, an
+/// unknown tendon and a tendon servo without a target range are errors naming the line.
+#[test]
+fn a_servo_on_a_fixed_tendon_drives_its_length_on_both_engines() {
+    let scene = import(TENDON_SERVO);
+    let servo = &scene.actuators[1];
+    assert_eq!(servo.joint, "J1");
+    assert_eq!(servo.tendon.len(), 2);
+    assert_eq!(servo.target_range_rad, [0.0, 3.1]);
+    let back = import(&scene_to_mjcf(&scene).expect("export"));
+    assert_eq!(back.actuators[1].tendon, servo.tendon);
+    let mut runs = Vec::new();
+    let mut results = Vec::new();
+    for backend in backends() {
+        let mut sim = build(backend, &scene);
+        let layout = sim.layout().clone();
+        let period_s = scene.options.control_period_s();
+        let mut q = vec![0.0; 3];
+        let mut worst: f64 = 0.0;
+        let mut samples = Vec::new();
+        for step in 0..(4.0 / period_s).round() as usize {
+            let time_s = step as f64 * period_s;
+            let targets = inhand::core::trajectory::open_close_targets(&layout, time_s, 2.0, 0.6);
+            sim.set_actuator_targets(&targets).expect("targets");
+            sim.step().unwrap_or_else(|e| panic!("{backend}: {e}"));
+            sim.joint_positions(&mut q);
+            // Joint order J3, J2, J1; the tendon is J1 + J2.
+            if time_s > 0.5 && (time_s % 1.0) > 0.75 {
+                worst = worst.max((q[1] + q[2] - targets[1]).abs());
+            }
+            samples.push(q.clone());
+        }
+        let swing = samples.iter().map(|q| q[1] + q[2]).fold(0.0, f64::max);
+        println!("{backend}: the tendon swings to {swing:.3} rad, settles within {worst:.3} rad of its target");
+        results.push((backend, swing, worst));
+        runs.push(samples);
+    }
+    for (backend, swing, worst) in results {
+        assert!(swing > 1.0 && worst < 0.1, "{backend}: {swing} {worst}");
+    }
+    if let [a, b] = &runs[..] {
+        let gap = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x[1] + x[2] - y[1] - y[2]).abs())
+            .fold(0.0, f64::max);
+        println!("engines apart on the tendon: {gap:.2e} rad");
+        assert!(gap < 0.02, "{gap}");
+    }
+    for (from, to, want) in [
+        (
+            r#"<position name="A_J0" tendon="J0" kp="0.5""#,
+            r#"<motor name="A_J0" tendon="J0""#,
+            "motor",
+        ),
+        (r#"tendon="J0" kp"#, r#"tendon="nowhere" kp"#, "nowhere"),
+        (r#" ctrlrange="0 3.1""#, "", "ctrlrange"),
+    ] {
+        let text = TENDON_SERVO.replace(from, to);
+        let err = scene_from_mjcf(&text, &MjcfImportOptions::default(), None)
+            .expect_err(want)
+            .to_string();
+        assert!(err.contains(want) && err.contains("line"), "{want}: {err}");
+    }
+}

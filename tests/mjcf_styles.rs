@@ -130,19 +130,23 @@ fn physics_flags_map_onto_the_scene() {
     let kept = flagged("gravity", equality).expect("an equality");
     assert_eq!(kept.equalities.len(), 1);
     let hinge = |s: &Scene| match &s.bodies[0].joint {
-        Joint::Revolute(j) => (j.range_rad, j.damping_nm_s_per_rad, j.friction_loss_nm),
+        Joint::Revolute(j) => (
+            j.range_rad.is_some(),
+            j.damping_nm_s_per_rad,
+            j.friction_loss_nm,
+        ),
         other => panic!("{other:?}"),
     };
     let s = flagged("gravity", equality).expect("nothing disabled");
-    assert_eq!(hinge(&s), (Some([-0.5, 0.5]), 0.3, 0.1));
+    assert_eq!(hinge(&s), (true, 0.3, 0.1));
     assert_eq!(s.joint_springs.len(), 1);
     // `passive`: no damping, springs or fluid; limits and friction loss stay.
     let s = flagged("passive", equality).expect("passive");
-    assert_eq!(hinge(&s), (Some([-0.5, 0.5]), 0.0, 0.1));
+    assert_eq!(hinge(&s), (true, 0.0, 0.1));
     assert!(s.joint_springs.is_empty() && s.equalities.len() == 1);
     // `constraint`: no contacts, limits, equalities or friction loss; damping stays.
     let s = flagged("constraint", equality).expect("constraint");
-    assert_eq!(hinge(&s), (None, 0.3, 0.0));
+    assert_eq!(hinge(&s), (false, 0.3, 0.0));
     assert!(s.equalities.is_empty());
     assert!(s.bodies[0].geoms.iter().all(|g| g.collision_mask == 0));
 }

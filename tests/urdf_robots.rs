@@ -419,6 +419,7 @@ fn slide_armature_sets_the_servo_period() {
         kd_nm_s_per_rad: 0.0,
         force_limit_nm: 100.0,
         target_range_rad: [-0.1, 0.1],
+        tendon: Vec::new(),
     });
     let want = std::f64::consts::TAU * (0.1f64 / 20.0).sqrt();
     for backend in backends() {

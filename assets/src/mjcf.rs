@@ -16,7 +16,8 @@
 //!   `springlength="0 0"`: a spring-damper on the coupling error that pushes back on the
 //!   leader, which is exactly the `JointCoupling` semantics;
 //! - tendon limits are fixed tendons with `limited="true"` and their `range` (MuJoCo's soft
-//!   limit row at its default `solreflimit`);
+//!   limit row at its default `solreflimit`); a tendon actuator's tendon is a fixed tendon
+//!   named `ACTUATOR/tendon`, which its `<position tendon>` drives;
 //! - friction: each geom's sliding coefficient; MuJoCo combines two geoms by the maximum,
 //!   which is the rule the scene documents;
 //! - collision filtering: `contype = group`, `conaffinity = mask`, plus the body exclusions and
@@ -377,8 +378,18 @@ fn write_contact_filters(w: &mut Writer, scene: &Scene) {
     w.close("contact");
 }
 
+/// The name of the fixed tendon the export writes for a tendon actuator.
+fn actuator_tendon_name(actuator: &str) -> String {
+    format!("{actuator}/tendon")
+}
+
 fn write_tendons(w: &mut Writer, scene: &Scene) {
-    if scene.couplings.is_empty() && scene.tendon_limits.is_empty() {
+    let driven: Vec<_> = scene
+        .actuators
+        .iter()
+        .filter(|a| !a.tendon.is_empty())
+        .collect();
+    if scene.couplings.is_empty() && scene.tendon_limits.is_empty() && driven.is_empty() {
         return;
     }
     w.open(
@@ -429,6 +440,23 @@ fn write_tendons(w: &mut Writer, scene: &Scene) {
             "",
         );
         for term in &limit.terms {
+            w.empty(
+                "joint",
+                &[("joint", term.joint.clone()), ("coef", num(term.coef))],
+            );
+        }
+        w.close("fixed");
+    }
+    for actuator in driven {
+        w.open(
+            "fixed",
+            &[
+                ("name", actuator_tendon_name(&actuator.name)),
+                ("limited", "false".into()),
+            ],
+            "",
+        );
+        for term in &actuator.tendon {
             w.empty(
                 "joint",
                 &[("joint", term.joint.clone()), ("coef", num(term.coef))],
@@ -497,11 +525,16 @@ fn write_actuators(w: &mut Writer, scene: &Scene) {
     w.open("actuator", &[], "");
     for a in &scene.actuators {
         let [lo, hi] = a.target_range_rad;
+        let transmission = if a.tendon.is_empty() {
+            ("joint", a.joint.clone())
+        } else {
+            ("tendon", actuator_tendon_name(&a.name))
+        };
         w.empty(
             "position",
             &[
                 ("name", a.name.clone()),
-                ("joint", a.joint.clone()),
+                transmission,
                 ("kp", num(a.kp_nm_per_rad)),
                 ("kv", num(a.kd_nm_s_per_rad)),
                 ("ctrllimited", "true".into()),

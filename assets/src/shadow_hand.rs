@@ -210,6 +210,7 @@ pub fn add_shadow_hand(scene: &mut Scene, options: &HandOptions) {
             kd_nm_s_per_rad: 0.0,
             force_limit_nm: a.force_limit_nm,
             target_range_rad: a.target_range_rad,
+            tendon: Vec::new(),
         });
     }
     for c in COUPLINGS {

@@ -22,9 +22,12 @@ pub struct ModelLayout {
     pub joint_ranges_rad: Vec<[f64; 2]>,
     /// Actuator names in scene order; actuator-target vectors use this order.
     pub actuator_names: Vec<String>,
-    /// Index into `joint_names` of each actuator's joint.
+    /// Index into `joint_names` of each actuator's joint (a tendon actuator's first term's).
     pub actuator_joints: Vec<usize>,
-    /// Allowed targets per actuator, in its joint's unit (rad or m).
+    /// Per actuator, the `(joint index, coef)` terms of the fixed tendon it drives; empty for
+    /// a joint servo (see [`crate::scene::Actuator::tendon`]).
+    pub actuator_tendons: Vec<Vec<(usize, f64)>>,
+    /// Allowed targets per actuator, in its joint's unit (rad or m; a tendon's length unit).
     pub actuator_target_ranges_rad: Vec<[f64; 2]>,
     /// Body names in scene order, indexed by [`BodyId`].
     pub body_names: Vec<String>,
@@ -57,6 +60,7 @@ impl ModelLayout {
             joint_ranges_rad: Vec::new(),
             actuator_names: Vec::new(),
             actuator_joints: Vec::new(),
+            actuator_tendons: Vec::new(),
             actuator_target_ranges_rad: Vec::new(),
             body_names: scene.bodies.iter().map(|b| b.name.clone()).collect(),
             free_bodies: scene.free_bodies().collect(),
@@ -110,6 +114,15 @@ impl ModelLayout {
             let joint = layout.index.get(&("joint", act.joint.clone())).copied();
             // Scene::validate guarantees the joint exists; an unknown one maps past the end.
             layout.actuator_joints.push(joint.unwrap_or(usize::MAX));
+            let tendon = act
+                .tendon
+                .iter()
+                .map(|t| {
+                    let j = layout.index.get(&("joint", t.joint.clone())).copied();
+                    (j.unwrap_or(usize::MAX), t.coef)
+                })
+                .collect();
+            layout.actuator_tendons.push(tendon);
             layout.actuator_target_ranges_rad.push(act.target_range_rad);
             layout
                 .index

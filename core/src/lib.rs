@@ -50,6 +50,7 @@
 //!     kd_nm_s_per_rad: 0.1,
 //!     force_limit_nm: 2.0,
 //!     target_range_rad: [-1.5, 1.5],
+//!     tendon: Vec::new(),
 //! });
 //! scene.validate()?;
 //!

@@ -400,11 +400,16 @@ pub struct Inertial {
 ///
 /// On a revolute joint: kp in N·m/rad, kd in N·m·s/rad, the limit in N·m, targets in rad. On a
 /// prismatic joint the same fields hold N/m, N·s/m, N and m.
+///
+/// With a `tendon` the servo drives a fixed tendon instead (MJCF `<position tendon>`, how the
+/// public Shadow hand models move each finger's two distal joints): the tendon's length
+/// `L = Σ coef·q` takes the place of `q`, the gains, limit and targets are in the tendon's
+/// units, and the force `f` reaches each term's joint as `coef·f`.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Actuator {
     /// Unique actuator name.
     pub name: String,
-    /// Name of the driven revolute or prismatic joint.
+    /// Name of the driven revolute or prismatic joint; with a `tendon`, its first term's joint.
     pub joint: String,
     /// Stiffness, N·m/rad (N/m on a prismatic joint).
     pub kp_nm_per_rad: f64,
@@ -414,6 +419,9 @@ pub struct Actuator {
     pub force_limit_nm: f64,
     /// Allowed targets, rad (m on a prismatic joint).
     pub target_range_rad: [f64; 2],
+    /// The fixed tendon driven instead of `joint` alone; empty for a joint servo.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tendon: Vec<TendonTerm>,
 }
 
 /// An elastic coupling that makes `follower ≈ ratio · leader`.

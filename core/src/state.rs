@@ -277,6 +277,7 @@ mod tests {
             kd_nm_s_per_rad: 0.0,
             force_limit_nm: 1.0,
             target_range_rad: [-0.5, 0.5],
+            tendon: Vec::new(),
         });
         ModelLayout::new(&scene)
     }

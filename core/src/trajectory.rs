@@ -24,18 +24,22 @@ pub fn open_close_targets(
         .collect()
 }
 
-/// Targets that hold every actuator at the joint position `q` (clamped into range).
+/// Targets that hold every actuator at the joint position `q` (a tendon actuator at its
+/// tendon's length), clamped into range.
 pub fn hold_targets(layout: &ModelLayout, joint_positions_rad: &[f64]) -> Vec<f64> {
+    let position = |joint: usize| joint_positions_rad.get(joint).copied().unwrap_or(0.0);
     layout
         .actuator_joints
         .iter()
+        .zip(&layout.actuator_tendons)
         .zip(&layout.actuator_target_ranges_rad)
-        .map(|(&joint, &[lo, hi])| {
-            joint_positions_rad
-                .get(joint)
-                .copied()
-                .unwrap_or(0.0)
-                .clamp(lo, hi)
+        .map(|((&joint, tendon), &[lo, hi])| {
+            let held = if tendon.is_empty() {
+                position(joint)
+            } else {
+                tendon.iter().map(|&(j, coef)| coef * position(j)).sum()
+            };
+            held.clamp(lo, hi)
         })
         .collect()
 }

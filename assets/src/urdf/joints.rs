@@ -195,6 +195,7 @@ pub(super) fn add_actuators_and_couplings(
                 default_limit
             },
             target_range_rad: range,
+            tendon: Vec::new(),
         });
     }
     Ok(())

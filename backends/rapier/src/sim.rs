@@ -38,12 +38,14 @@ const MAX_LIMIT_VIOLATION_M: f64 = 1.0;
 const MAX_ENERGY_GAIN_J_KG: f64 = 0.5 * 100.0 * 100.0;
 
 /// Position servo gains in force (see [`inhand_core::scene::Actuator`]).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub(crate) struct ActuatorGains {
     pub joint: usize,
     pub kp: f64,
     pub kd: f64,
     pub force_limit: f64,
+    /// `(joint, coef)` terms of the fixed tendon it drives; empty for a joint servo.
+    pub tendon: Vec<(usize, f64)>,
 }
 
 /// A coupling in joint indices (see [`inhand_core::scene::JointCoupling`]).
@@ -142,12 +144,13 @@ impl RapierSimulator {
         let actuators = scene
             .actuators
             .iter()
-            .zip(&layout.actuator_joints)
-            .map(|(a, &joint)| ActuatorGains {
+            .zip(layout.actuator_joints.iter().zip(&layout.actuator_tendons))
+            .map(|(a, (&joint, tendon))| ActuatorGains {
                 joint,
                 kp: a.kp_nm_per_rad,
                 kd: a.kd_nm_s_per_rad,
                 force_limit: a.force_limit_nm,
+                tendon: tendon.clone(),
             })
             .collect();
         let joint_index = |name: &str| layout.joint(name);

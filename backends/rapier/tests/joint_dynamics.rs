@@ -48,6 +48,7 @@ fn servo(joint: &str, kp: f64) -> Actuator {
         kd_nm_s_per_rad: 0.0,
         force_limit_nm: 100.0,
         target_range_rad: [-1.0, 1.0],
+        tendon: Vec::new(),
     }
 }
 

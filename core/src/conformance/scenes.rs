@@ -99,6 +99,7 @@ pub(super) fn servo(
         kd_nm_s_per_rad: kd,
         force_limit_nm: force_limit,
         target_range_rad: range,
+        tendon: Vec::new(),
     }
 }
 

@@ -123,6 +123,19 @@ impl Scene {
                     target: act.joint.clone(),
                 });
             }
+            if !act.tendon.is_empty() {
+                check_tendon_terms("actuator", &act.name, &act.tendon, &joint_range)?;
+                if act.tendon[0].joint != act.joint {
+                    return Err(SceneError::InvalidValue {
+                        what: "actuator",
+                        name: act.name.clone(),
+                        reason: format!(
+                            "a tendon actuator's joint must be its first term's, `{}`",
+                            act.tendon[0].joint
+                        ),
+                    });
+                }
+            }
             positive("actuator kp", &act.name, act.kp_nm_per_rad)?;
             non_negative("actuator kd", &act.name, act.kd_nm_s_per_rad)?;
             positive("actuator force limit", &act.name, act.force_limit_nm)?;
@@ -251,41 +264,14 @@ impl Scene {
         let mut limit_names = NameSet::default();
         for limit in &self.tendon_limits {
             limit_names.insert("tendon limit", &limit.name)?;
-            let invalid = |reason: String| SceneError::InvalidValue {
-                what: "tendon limit",
-                name: limit.name.clone(),
-                reason,
-            };
-            if limit.terms.is_empty() {
-                return Err(invalid("needs at least one joint term".into()));
-            }
-            for (i, term) in limit.terms.iter().enumerate() {
-                if !self.scalar_joints().any(|(_, j)| j.name() == term.joint) {
-                    return Err(SceneError::UnknownReference {
-                        kind: "tendon limit",
-                        name: limit.name.clone(),
-                        target_kind: "revolute or prismatic joint",
-                        target: term.joint.clone(),
-                    });
-                }
-                if limit.terms[..i].iter().any(|t| t.joint == term.joint) {
-                    return Err(invalid(format!("names joint `{}` twice", term.joint)));
-                }
-                if !term.coef.is_finite() {
-                    return Err(invalid(format!(
-                        "coef of `{}` is {}",
-                        term.joint, term.coef
-                    )));
-                }
-            }
-            if limit.terms.iter().all(|t| t.coef == 0.0) {
-                return Err(invalid("every coef is 0: its length never changes".into()));
-            }
+            check_tendon_terms("tendon limit", &limit.name, &limit.terms, &joint_range)?;
             let [lo, hi] = limit.range;
             if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-                return Err(invalid(format!(
-                    "range [{lo}, {hi}] must be finite with lo <= hi"
-                )));
+                return Err(SceneError::InvalidValue {
+                    what: "tendon limit",
+                    name: limit.name.clone(),
+                    reason: format!("range [{lo}, {hi}] must be finite with lo <= hi"),
+                });
             }
         }
         for &[a, b] in &self.collision_excludes {
@@ -302,6 +288,48 @@ impl Scene {
         }
         Ok(())
     }
+}
+
+/// A fixed tendon's terms (of a tendon limit or a tendon actuator `name`): at least one, each
+/// on a different revolute or prismatic joint (`joint_range` finds it), finite coefficients,
+/// not all zero.
+fn check_tendon_terms<R>(
+    kind: &'static str,
+    name: &str,
+    terms: &[TendonTerm],
+    joint_range: &dyn Fn(&str) -> Option<R>,
+) -> Result<(), SceneError> {
+    let invalid = |reason: String| SceneError::InvalidValue {
+        what: kind,
+        name: name.to_string(),
+        reason,
+    };
+    if terms.is_empty() {
+        return Err(invalid("needs at least one joint term".into()));
+    }
+    for (i, term) in terms.iter().enumerate() {
+        if joint_range(&term.joint).is_none() {
+            return Err(SceneError::UnknownReference {
+                kind,
+                name: name.to_string(),
+                target_kind: "revolute or prismatic joint",
+                target: term.joint.clone(),
+            });
+        }
+        if terms[..i].iter().any(|t| t.joint == term.joint) {
+            return Err(invalid(format!("names joint `{}` twice", term.joint)));
+        }
+        if !term.coef.is_finite() {
+            return Err(invalid(format!(
+                "coef of `{}` is {}",
+                term.joint, term.coef
+            )));
+        }
+    }
+    if terms.iter().all(|t| t.coef == 0.0) {
+        return Err(invalid("every coef is 0: its length never changes".into()));
+    }
+    Ok(())
 }
 
 /// Name, unit axis, range and non-negative dynamics of a revolute or prismatic joint.

@@ -78,6 +78,18 @@ pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result
             }
             terms.push((joint, coef));
         }
+        if a.str("name").is_some() {
+            ctx.fixed_tendons.borrow_mut().insert(
+                name.clone(),
+                terms
+                    .iter()
+                    .map(|(joint, coef)| TendonTerm {
+                        joint: joint.clone(),
+                        coef: *coef,
+                    })
+                    .collect(),
+            );
+        }
         if range.is_some() && terms.iter().all(|(_, coef)| *coef == 0.0) {
             return Err(MjcfError::Structure {
                 line: t.line,
@@ -100,8 +112,8 @@ pub(super) fn read_tendons(ctx: &Ctx, el: &Element, scene: &mut Scene) -> Result
         if stiffness == 0.0 && damping == 0.0 {
             if range.is_none() {
                 log::warn!(
-                    "tendon `{name}` (line {}) has no stiffness, damping or range: it does \
-                     nothing, skipped",
+                    "tendon `{name}` (line {}) has no stiffness, damping or range: no coupling or \
+                     limit (an actuator may still drive it)",
                     t.line
                 );
             }
@@ -161,22 +173,39 @@ pub(super) fn read_actuators(
             || format!("actuator{}", scene.actuators.len()),
             str::to_string,
         );
-        for key in [
-            "tendon",
-            "site",
-            "body",
-            "jointinparent",
-            "cranksite",
-            "slidersite",
-        ] {
+        for key in ["site", "body", "jointinparent", "cranksite", "slidersite"] {
             if a.str(key).is_some() {
-                return Err(a.invalid(key, "only joint transmissions are supported"));
+                return Err(a.invalid(
+                    key,
+                    "only joint and fixed-tendon transmissions are supported",
+                ));
             }
         }
-        let joint = a
-            .str("joint")
-            .ok_or_else(|| a.invalid("joint", "an actuator needs a joint"))?
-            .to_string();
+        let tendon = match a.str("tendon") {
+            None => Vec::new(),
+            Some(_) if motor => {
+                return Err(a.invalid(
+                    "tendon",
+                    "a <motor> on a tendon is not supported (a <position> on one is)",
+                ))
+            }
+            Some(t) => ctx.fixed_tendons.borrow().get(t).cloned().ok_or_else(|| {
+                MjcfError::UnknownReference {
+                    element: act.name.clone(),
+                    kind: "fixed tendon (defined before the actuator)",
+                    name: t.to_string(),
+                    line: act.line,
+                }
+            })?,
+        };
+        let joint = match (tendon.first(), a.str("joint")) {
+            (Some(_), Some(_)) => {
+                return Err(a.invalid("joint", "an actuator drives a joint or a tendon, not both"))
+            }
+            (Some(first), None) => first.joint.clone(),
+            (None, Some(j)) => j.to_string(),
+            (None, None) => return Err(a.invalid("joint", "an actuator needs a joint or a tendon")),
+        };
         let Some((kind, range)) = scene
             .scalar_joints()
             .find(|(_, j)| j.name() == joint)
@@ -189,7 +218,12 @@ pub(super) fn read_actuators(
                 line: act.line,
             });
         };
-        if scene.actuators.iter().any(|x| x.joint == joint) {
+        if tendon.is_empty()
+            && scene
+                .actuators
+                .iter()
+                .any(|x| x.tendon.is_empty() && x.joint == joint)
+        {
             return Err(a.invalid("joint", "a second actuator on this joint"));
         }
         let gear = match a.list("gear", 1, 6)? {
@@ -219,7 +253,29 @@ pub(super) fn read_actuators(
             (true, None) => return Err(a.invalid("forcelimited", "needs a forcerange")),
             (false, _) => None,
         };
-        let joint_limit = ctx.joint_force_limits.borrow().get(&joint).copied();
+        // A joint's `actuatorfrcrange` bounds the actuators on that joint, not a tendon's.
+        let joint_limit = if tendon.is_empty() {
+            ctx.joint_force_limits.borrow().get(&joint).copied()
+        } else {
+            None
+        };
+        // A tendon servo's targets are tendon lengths: its ctrlrange, else the tendon's range.
+        let range = if tendon.is_empty() {
+            range
+        } else {
+            let tendon_name = a.str("tendon").unwrap_or_default();
+            let limit = scene.tendon_limits.iter().find(|l| l.name == tendon_name);
+            match (ctrl_range, limit) {
+                (Some(_), _) => None,
+                (None, Some(l)) => Some(l.range),
+                (None, None) => {
+                    return Err(a.invalid(
+                        "tendon",
+                        "a servo on a tendon needs a ctrlrange (or a tendon range)",
+                    ))
+                }
+            }
+        };
         let unit = match kind {
             JointKind::Revolute => std::f64::consts::TAU,
             JointKind::Prismatic => 1.0,
@@ -272,6 +328,7 @@ pub(super) fn read_actuators(
             kd_nm_s_per_rad: kd,
             force_limit_nm: force.unwrap_or(ctx.options.unlimited_force),
             target_range_rad: targets,
+            tendon,
         });
     }
     Ok(motors)

@@ -27,7 +27,7 @@
 //! | `<asset><hfield size>` with `nrow ncol elevation` inline, or a PNG or binary `file` | [`Shape::HeightField`](inhand_core::scene::Shape::HeightField) (`hfield` module: normalization and row order as MuJoCo's) |
 //! | `<inertial>` or the geoms' mass properties | [`Inertial`] (see *Mass* below) |
 //! | `<site>` | [`Site`] |
-//! | `<actuator><position>` (`kp`, `kv`, `ctrlrange`, `forcerange`, `gear`) | [`Actuator`] |
+//! | `<actuator><position>` (`kp`, `kv`, `ctrlrange`, `forcerange`, `gear`) on a joint or a fixed `tendon` | [`Actuator`] |
 //! | `<actuator><motor>` | a position servo with derived gains (with a warning, see below) |
 //! | `<tendon><fixed>` of two joints with `stiffness` | [`JointCoupling`] |
 //! | `<tendon><fixed>` with a `range` (limited) | `Scene::tendon_limits` |
@@ -84,7 +84,7 @@
 //! `<extension>`, `<contact><pair>`; textures, materials and other non-mesh assets; `camera` and
 //! `light`; visual and solver-tuning attributes (`rgba`, `material`, `group`, `solref`,
 //! `solimp`, `margin`, `condim`, …; see `xml::IGNORED_EVERYWHERE`). Everything else —
-//! spatial tendons, tendon friction, actuators on ball joints or tendons,
+//! spatial tendons, tendon friction, actuators on ball joints, motors on tendons,
 //! `<composite>`, unknown attributes — is an [`MjcfError`] naming the element and its line.
 
 use std::collections::HashMap;
@@ -310,6 +310,8 @@ struct Ctx<'a> {
     pub body_frame_shift_m: std::cell::RefCell<HashMap<String, glam::DVec3>>,
     /// Joint `stiffness`/`springref` of hinges and slides, in joint order.
     pub joint_springs: std::cell::RefCell<Vec<inhand_core::scene::JointSpring>>,
+    /// Every named fixed tendon's terms, for the actuators that drive one.
+    pub fixed_tendons: std::cell::RefCell<HashMap<String, Vec<inhand_core::scene::TendonTerm>>>,
 }
 
 /// Top-level elements skipped without a word (nothing in them is physics the scene holds).
@@ -373,6 +375,7 @@ pub fn scene_from_mjcf(
         joint_force_limits: Default::default(),
         joint_springs: Default::default(),
         body_frame_shift_m: Default::default(),
+        fixed_tendons: Default::default(),
     };
     let mut motors = Vec::new();
     let mut contact_sections = Vec::new();

@@ -15,12 +15,26 @@ impl RapierSimulator {
     /// `self.tau` and its damping `kd` into `self.servo_damping`, which [`Self::step`] hands to
     /// Rapier's implicit per-DoF damping for one physics step (MuJoCo's `implicitfast` treats a
     /// position actuator's `kv` the same way). A saturated servo applies its clamped force
-    /// explicitly and no damping, as MuJoCo does (its force no longer depends on `q̇`).
+    /// explicitly and no damping, as MuJoCo does (its force no longer depends on `q̇`). A
+    /// servo on a fixed tendon acts on the tendon's length, explicitly.
     pub(super) fn compute_joint_forces(&mut self) {
         readout::joint_state(&self.world, &self.map, &mut self.q, &mut self.qd);
         self.tau.iter_mut().for_each(|t| *t = 0.0);
         self.servo_damping.iter_mut().for_each(|d| *d = 0.0);
         for (a, (gains, &target)) in self.actuators.iter().zip(&self.targets_rad).enumerate() {
+            if !gains.tendon.is_empty() {
+                // A tendon servo: explicit, its damping included (a rank-one damping across
+                // joints has no place in Rapier's per-DoF damping).
+                let length: f64 = gains.tendon.iter().map(|&(j, c)| c * self.q[j]).sum();
+                let rate: f64 = gains.tendon.iter().map(|&(j, c)| c * self.qd[j]).sum();
+                let force = (gains.kp * (target - length) - gains.kd * rate)
+                    .clamp(-gains.force_limit, gains.force_limit);
+                self.torques_nm[a] = force;
+                for &(j, c) in &gains.tendon {
+                    self.tau[j] += c * force;
+                }
+                continue;
+            }
             let j = gains.joint;
             let stiffness = gains.kp * (target - self.q[j]);
             let unclamped = stiffness - gains.kd * self.qd[j];

@@ -84,6 +84,7 @@ fn heavily_damped_hinge() -> Scene {
         kd_nm_s_per_rad: 0.9,
         force_limit_nm: 1e6,
         target_range_rad: [-1.0, 1.0],
+        tendon: Vec::new(),
     });
     scene
 }
