@@ -187,14 +187,15 @@ fn joint_equalities_and_connects_hold_on_both_engines() {
     let back = import(&scene_to_mjcf(&scene).expect("export"));
     assert_eq!(back.equalities, scene.equalities);
     let d = scene.body_id("d").expect("d");
+    // The connected point: the end of `d`'s capsule.
+    let tip = |sim: &dyn Simulator| {
+        sim.body_pose(d)
+            .transform_point(inhand::core::glam::DVec3::new(0.0, 0.0, -0.2))
+    };
     let mut runs = Vec::new();
     let mut results = Vec::new();
     for backend in backends() {
         let mut sim = build(backend, &scene);
-        let tip = |sim: &dyn Simulator| {
-            sim.body_pose(d)
-                .transform_point(inhand::core::glam::DVec3::new(0.0, 0.0, -0.2))
-        };
         let start = tip(sim.as_ref());
         let samples = record_sweep(sim.as_mut(), 4.0).expect("stable");
         let worst = samples
@@ -227,13 +228,9 @@ fn joint_equalities_and_connects_hold_on_both_engines() {
     unpinned.equalities.retain(|e| e.kind() != "connect");
     for backend in backends() {
         let mut sim = build(backend, &unpinned);
-        let start = sim
-            .body_pose(d)
-            .transform_point(inhand::core::glam::DVec3::new(0.0, 0.0, -0.2));
+        let start = tip(sim.as_ref());
         record_sweep(sim.as_mut(), 1.0).expect("stable");
-        let end = sim
-            .body_pose(d)
-            .transform_point(inhand::core::glam::DVec3::new(0.0, 0.0, -0.2));
+        let end = tip(sim.as_ref());
         assert!(
             (end - start).length() > 0.05,
             "{backend}: unpinned tip stays"

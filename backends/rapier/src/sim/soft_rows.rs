@@ -164,18 +164,21 @@ impl RapierSimulator {
             done.push(index);
             let mb = self.world.multibody_joints.get_multibody(index)?;
             let mut x = DVector::<f32>::zeros(mb.ndofs());
-            let mut b = Vec::new();
-            for &(jj, g) in jacobian {
-                let joint = &self.map.joints[jj];
-                if joint.multibody == index {
-                    x[joint.dof] += g as f32;
-                    b.push((joint.dof, g));
-                }
+            let in_this = || {
+                jacobian
+                    .iter()
+                    .map(|&(j, g)| (&self.map.joints[j], g))
+                    .filter(|(joint, _)| joint.multibody == index)
+            };
+            for (joint, g) in in_this() {
+                x[joint.dof] += g as f32;
             }
             if !solve_augmented_mass(mb, &mut x) {
                 return None;
             }
-            compliance += b.iter().map(|&(dof, g)| g * x[dof] as f64).sum::<f64>();
+            compliance += in_this()
+                .map(|(joint, g)| g * x[joint.dof] as f64)
+                .sum::<f64>();
         }
         (compliance.is_finite() && compliance > 0.0).then(|| 1.0 / compliance)
     }
