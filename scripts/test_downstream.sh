@@ -50,7 +50,7 @@ mujoco = ["inhand/mujoco"]
 [workspace]
 
 [profile.release]
-debug = "line-tables-only"
+debug = false
 TOML
 }
 
