@@ -1,4 +1,5 @@
-//! Batched voxel coordinates `(sample, x, y, z)` with a hash index.
+//! Batched voxel coordinates `(sample, x, y, z)` with a row index: dense cells over each
+//! sample's bounding box where that box is small, a hash of packed keys where it is not.
 //!
 //! Coordinates are integers in voxel units; a voxel `(x, y, z)` covers the cube
 //! `[x·s, (x+1)·s) × …` for a voxel size `s` in metres. The sample index keeps the voxel clouds
@@ -48,11 +49,148 @@ pub(crate) fn pack(c: [i64; 4]) -> Option<u64> {
     Some(((b as u64) << 48) | (u(x) << 32) | (u(y) << 16) | u(z))
 }
 
+/// No voxel in a dense cell.
+const EMPTY: u32 = u32::MAX;
+/// A batch is indexed densely while its boxes hold at most this many cells per voxel (plus
+/// [`DENSE_SLACK`]): a 3 mm object shell fills about a sixth of its bounding box.
+const DENSE_CELLS_PER_VOXEL: usize = 64;
+/// Cells a dense index may always use, however few the voxels.
+const DENSE_SLACK: usize = 1 << 16;
+/// Empty cells around each sample's bounding box, so that the 3×3×3 neighbourhood of every
+/// voxel lies inside its box.
+const BOX_PAD: i32 = 1;
+
+/// One sample's bounding box in a dense index: cells `start..start + dims.product()`, z fastest.
+#[derive(Clone, Debug)]
+struct SampleBox {
+    origin: [i32; 3],
+    dims: [i32; 3],
+    start: usize,
+}
+
+impl SampleBox {
+    /// Cell of `v` (absolute voxel coordinates), if inside the box.
+    #[inline]
+    fn cell(&self, v: [i64; 3]) -> Option<usize> {
+        let mut at = 0i64;
+        for ((&v, &origin), &dim) in v.iter().zip(&self.origin).zip(&self.dims) {
+            let d = v - i64::from(origin);
+            if d < 0 || d >= i64::from(dim) {
+                return None;
+            }
+            at = at * i64::from(dim) + d;
+        }
+        Some(self.start + at as usize)
+    }
+}
+
+/// Row lookup of a voxel set: a dense cell array over each sample's bounding box where that
+/// is small (a lookup is one bounds check and one load), a hash of the packed keys otherwise.
+#[derive(Clone, Debug)]
+enum Index {
+    Dense {
+        boxes: Vec<SampleBox>,
+        cells: Vec<u32>,
+    },
+    Hash(KeyMap),
+}
+
+impl Index {
+    fn find(&self, c: [i64; 4]) -> Option<usize> {
+        let row = match self {
+            Index::Dense { boxes, cells } => {
+                let b = usize::try_from(c[0]).ok()?;
+                cells[boxes.get(b)?.cell([c[1], c[2], c[3]])?]
+            }
+            Index::Hash(map) => *map.get(&pack(c)?)?,
+        };
+        (row != EMPTY).then_some(row as usize)
+    }
+}
+
+/// The distinct voxels of `coords` (in range, sample `< n_samples`), in order of first
+/// appearance, indexed.
+struct Unique {
+    index: Index,
+    /// Row among the distinct voxels of each input voxel.
+    rows: Vec<u32>,
+    /// Input position of each distinct voxel's first appearance.
+    firsts: Vec<usize>,
+}
+
+impl Unique {
+    fn of(coords: &[[i32; 4]], n_samples: usize) -> Result<Self> {
+        for (i, c) in coords.iter().enumerate() {
+            let wide = c.map(i64::from);
+            if pack(wide).is_none() {
+                return Err(SparseError::OutOfRange {
+                    index: i,
+                    coord: wide,
+                });
+            }
+        }
+        let mut bounds =
+            vec![[i32::MAX, i32::MAX, i32::MAX, i32::MIN, i32::MIN, i32::MIN]; n_samples];
+        for c in coords {
+            let b = &mut bounds[c[0] as usize];
+            for a in 0..3 {
+                b[a] = b[a].min(c[a + 1]);
+                b[a + 3] = b[a + 3].max(c[a + 1]);
+            }
+        }
+        let mut boxes = Vec::with_capacity(n_samples);
+        let mut cells = 0usize;
+        for b in &bounds {
+            let dims: [i32; 3] = if b[0] > b[3] {
+                [0; 3]
+            } else {
+                std::array::from_fn(|a| b[a + 3] - b[a] + 1 + 2 * BOX_PAD)
+            };
+            boxes.push(SampleBox {
+                origin: [b[0] - BOX_PAD, b[1] - BOX_PAD, b[2] - BOX_PAD],
+                dims,
+                start: cells,
+            });
+            cells = cells.saturating_add(dims.iter().map(|&d| d as usize).product());
+        }
+        let (mut rows, mut firsts) = (Vec::with_capacity(coords.len()), Vec::new());
+        let mut claim = |slot: &mut u32, i: usize| {
+            if *slot == EMPTY {
+                *slot = firsts.len() as u32;
+                firsts.push(i);
+            }
+            rows.push(*slot);
+        };
+        let index = if cells <= DENSE_CELLS_PER_VOXEL * coords.len() + DENSE_SLACK {
+            let mut cells = vec![EMPTY; cells];
+            for (i, c) in coords.iter().enumerate() {
+                let at = boxes[c[0] as usize]
+                    .cell([c[1], c[2], c[3]].map(i64::from))
+                    .expect("a voxel lies in its sample's box");
+                claim(&mut cells[at], i);
+            }
+            Index::Dense { boxes, cells }
+        } else {
+            let mut map = KeyMap::with_capacity_and_hasher(coords.len(), Default::default());
+            for (i, c) in coords.iter().enumerate() {
+                let key = pack(c.map(i64::from)).expect("checked above");
+                claim(map.entry(key).or_insert(EMPTY), i);
+            }
+            Index::Hash(map)
+        };
+        Ok(Self {
+            index,
+            rows,
+            firsts,
+        })
+    }
+}
+
 /// A set of active voxels, row `i` of a feature matrix belonging to voxel `coords()[i]`.
 #[derive(Clone, Debug)]
 pub struct Coords {
     coords: Vec<[i32; 4]>,
-    index: KeyMap,
+    index: Index,
     n_samples: usize,
 }
 
@@ -60,42 +198,61 @@ impl Coords {
     /// Indexes `(sample, x, y, z)` voxel coordinates (in voxels; sample in `0..=65535`, x/y/z in
     /// `COORD_MIN..=COORD_MAX`). Errors on out-of-range or duplicate coordinates.
     pub fn new(coords: Vec<[i32; 4]>) -> Result<Self> {
-        let mut index = KeyMap::with_capacity_and_hasher(coords.len(), Default::default());
-        let mut n_samples = 0;
-        for (i, c) in coords.iter().enumerate() {
-            let wide = c.map(i64::from);
-            let key = pack(wide).ok_or(SparseError::OutOfRange {
-                index: i,
-                coord: wide,
-            })?;
-            if index.insert(key, i as u32).is_some() {
-                return Err(SparseError::Duplicate {
-                    index: i,
-                    coord: *c,
-                });
-            }
-            n_samples = n_samples.max(c[0] as usize + 1);
-        }
-        Ok(Self {
-            coords,
-            index,
-            n_samples,
-        })
+        let n_samples = coords
+            .iter()
+            .map(|c| c[0].max(0) as usize + 1)
+            .max()
+            .unwrap_or(0);
+        Self::indexed(coords, n_samples)
     }
 
     /// As [`Coords::new`] for a batch of `n_samples` samples, some of which may have no voxel
     /// (trailing empty samples still count, so per-sample pooling keeps one row per sample).
     /// Errors on a sample index `≥ n_samples`.
     pub fn with_samples(coords: Vec<[i32; 4]>, n_samples: usize) -> Result<Self> {
-        if let Some(i) = coords.iter().position(|c| c[0] as usize >= n_samples) {
+        if let Some(i) = coords
+            .iter()
+            .position(|c| c[0] >= 0 && c[0] as usize >= n_samples)
+        {
             return Err(SparseError::Invalid(format!(
                 "voxel {i}: sample {} outside a batch of {n_samples}",
                 coords[i][0]
             )));
         }
-        let mut indexed = Self::new(coords)?;
-        indexed.n_samples = n_samples;
-        Ok(indexed)
+        Self::indexed(coords, n_samples)
+    }
+
+    fn indexed(coords: Vec<[i32; 4]>, n_samples: usize) -> Result<Self> {
+        let unique = Unique::of(&coords, n_samples)?;
+        if unique.firsts.len() < coords.len() {
+            let index = (0..coords.len())
+                .find(|&i| unique.firsts.get(i) != Some(&i))
+                .expect("a repeated voxel");
+            return Err(SparseError::Duplicate {
+                index,
+                coord: coords[index],
+            });
+        }
+        Ok(Self {
+            coords,
+            index: unique.index,
+            n_samples,
+        })
+    }
+
+    /// The distinct voxels of `coords` in order of first appearance, and the row among them of
+    /// each input voxel (e.g. the output voxels of a downsampling and each input's output).
+    pub(crate) fn distinct(coords: &[[i32; 4]], n_samples: usize) -> Result<(Self, Vec<u32>)> {
+        let unique = Unique::of(coords, n_samples)?;
+        let distinct = unique.firsts.iter().map(|&i| coords[i]).collect();
+        Ok((
+            Self {
+                coords: distinct,
+                index: unique.index,
+                n_samples,
+            },
+            unique.rows,
+        ))
     }
 
     /// Voxelizes point clouds, one per sample (points in metres, `voxel_m` the voxel edge in
@@ -105,32 +262,21 @@ impl Coords {
         if !(voxel_m.is_finite() && voxel_m > 0.0) {
             return Err(SparseError::Invalid(format!("voxel size {voxel_m} m")));
         }
-        let mut index = KeyMap::default();
-        let mut coords = Vec::new();
+        let mut voxels = Vec::new();
         for (b, points) in samples.iter().enumerate() {
             for p in points.iter() {
                 let v = p.map(|q| (q / voxel_m).floor());
                 let wide = [b as i64, v[0] as i64, v[1] as i64, v[2] as i64];
-                let key = match pack(wide) {
-                    Some(k) if v.iter().all(|q| q.is_finite()) => k,
-                    _ => {
-                        return Err(SparseError::OutOfRange {
-                            index: coords.len(),
-                            coord: wide,
-                        })
-                    }
-                };
-                if let std::collections::hash_map::Entry::Vacant(e) = index.entry(key) {
-                    e.insert(coords.len() as u32);
-                    coords.push(wide.map(|q| q as i32));
+                if pack(wide).is_none() || !v.iter().all(|q| q.is_finite()) {
+                    return Err(SparseError::OutOfRange {
+                        index: voxels.len(),
+                        coord: wide,
+                    });
                 }
+                voxels.push(wide.map(|q| q as i32));
             }
         }
-        Ok(Self {
-            coords,
-            index,
-            n_samples: samples.len(),
-        })
+        Ok(Self::distinct(&voxels, samples.len())?.0)
     }
 
     /// Number of active voxels.
@@ -154,14 +300,77 @@ impl Coords {
         &self.coords
     }
 
-    /// Row of the voxel with a packed key ([`pack`]), if active.
-    pub(crate) fn find_key(&self, key: u64) -> Option<usize> {
-        self.index.get(&key).map(|&i| i as usize)
-    }
-
     /// Row of voxel `(sample, x, y, z)`, if active (out-of-range coordinates are never active).
     pub fn find(&self, c: [i64; 4]) -> Option<usize> {
-        pack(c).and_then(|k| self.index.get(&k).map(|&i| i as usize))
+        self.index.find(c)
+    }
+
+    /// Calls `found(k, i, o)` for every output row `o` in `rows` and offset `k` whose voxel
+    /// `coords()[o] + offsets[k]` (same sample) is active at row `i`: by offset, then by output
+    /// row, both ascending (the order of a kernel map's tile).
+    pub(crate) fn for_each_pair_by_offset(
+        &self,
+        rows: std::ops::Range<usize>,
+        offsets: &[[i32; 3]],
+        mut found: impl FnMut(usize, usize, usize),
+    ) {
+        let reach = offsets
+            .iter()
+            .flatten()
+            .map(|d| i64::from(d.unsigned_abs()))
+            .max()
+            .unwrap_or(0);
+        let neighbour = |o: usize, d: &[i32; 3]| {
+            let [b, x, y, z] = self.coords[o].map(i64::from);
+            self.find([
+                b,
+                x + i64::from(d[0]),
+                y + i64::from(d[1]),
+                z + i64::from(d[2]),
+            ])
+        };
+        let Index::Dense { boxes, cells } = &self.index else {
+            for (k, d) in offsets.iter().enumerate() {
+                for o in rows.clone() {
+                    if let Some(i) = neighbour(o, d) {
+                        found(k, i, o);
+                    }
+                }
+            }
+            return;
+        };
+        // Per row: its cell and its box's strides, when the whole neighbourhood is inside the
+        // box (always, for a 3×3×3 kernel, in the padded boxes): then a neighbour's cell is the
+        // row's cell plus the offset's stride sum.
+        let inside: Vec<Option<(i64, i64, i64)>> = rows
+            .clone()
+            .map(|o| {
+                let c = self.coords[o];
+                let sample_box = &boxes[c[0] as usize];
+                let rel: [i64; 3] =
+                    std::array::from_fn(|a| i64::from(c[a + 1] - sample_box.origin[a]));
+                let fits = (0..3)
+                    .all(|a| rel[a] >= reach && rel[a] + reach < i64::from(sample_box.dims[a]));
+                let [_, d1, d2] = sample_box.dims.map(i64::from);
+                let cell = sample_box.start as i64 + (rel[0] * d1 + rel[1]) * d2 + rel[2];
+                fits.then_some((cell, d1 * d2, d2))
+            })
+            .collect();
+        for (k, d) in offsets.iter().enumerate() {
+            let d = d.map(i64::from);
+            for (o, at) in rows.clone().zip(&inside) {
+                let i = match at {
+                    Some((cell, s0, s1)) => {
+                        let row = cells[(cell + d[0] * s0 + d[1] * s1 + d[2]) as usize];
+                        (row != EMPTY).then_some(row as usize)
+                    }
+                    None => neighbour(o, &[d[0] as i32, d[1] as i32, d[2] as i32]),
+                };
+                if let Some(i) = i {
+                    found(k, i, o);
+                }
+            }
+        }
     }
 
     /// Rows of each sample as CSR: rows of sample `b` are `rows[ptr[b]..ptr[b + 1]]`, ascending.

@@ -1,16 +1,17 @@
 //! Kernel maps: for each kernel offset `k`, the pairs (input row, output row) with
 //! `input = output·stride + δ_k`, so that `out[o] = Σ_k Σ_(i,o) x[i] · W_k`.
 //!
-//! Pairs are stored twice, tiled by destination rows (fixed tiles of [`TILE_ROWS`] rows, within
-//! a tile grouped by offset): once by output row (forward), once by input row (input gradient).
-//! A tile owns its destination rows, so tiles run in parallel without atomics, and each
-//! destination row is summed in offset order whatever the thread count.
+//! Pairs are tiled by destination rows (fixed tiles of [`TILE_ROWS`] rows, within a tile grouped
+//! by offset), by output row (forward) and by input row (input gradient). A submanifold map
+//! stores the first only: its input side is its output side with the offsets mirrored. A tile
+//! owns its destination rows, so tiles run in parallel without atomics, and each destination
+//! row is summed in offset order whatever the thread count.
 
 use std::sync::Arc;
 
 use rayon::prelude::*;
 
-use super::coords::{Coords, KeyMap};
+use super::coords::Coords;
 use super::{Result, SparseError};
 
 /// Destination rows per tile (fixed, so results do not depend on the thread count).
@@ -33,9 +34,9 @@ impl Tiling {
 
     /// Builds the tiling from `(k, src, dst)` triples; each `(k, dst)` appears at most once.
     /// Two stable counting sorts (by destination, then by bucket `tile(dst) · K + k`) give
-    /// the order of a sort by `(bucket, dst)` in O(pairs).
+    /// the order of a sort by `(bucket, dst)` in O(pairs); the first is skipped when the
+    /// triples come by destination already (a map's pairs come so on one side).
     fn from_pairs(pairs: &[(u32, u32, u32)], volume: usize, n_dst: usize) -> Self {
-        let by_dst = stable_counting_order(pairs.len(), n_dst, |p| pairs[p].2 as usize);
         let bucket = |&(k, _, d): &(u32, u32, u32)| (d as usize / TILE_ROWS) * volume + k as usize;
         let n_buckets = n_dst.div_ceil(TILE_ROWS) * volume;
         let mut ptr = vec![0usize; n_buckets + 1];
@@ -47,12 +48,17 @@ impl Tiling {
         }
         let mut next = ptr.clone();
         let (mut src, mut dst) = (vec![0u32; pairs.len()], vec![0u32; pairs.len()]);
-        for &p in &by_dst {
-            let pair = &pairs[p];
+        let mut place = |pair: &(u32, u32, u32)| {
             let slot = &mut next[bucket(pair)];
             src[*slot] = pair.1;
             dst[*slot] = pair.2;
             *slot += 1;
+        };
+        if pairs.windows(2).all(|w| w[0].2 <= w[1].2) {
+            pairs.iter().for_each(place);
+        } else {
+            let by_dst = stable_counting_order(pairs.len(), n_dst, |p| pairs[p].2 as usize);
+            by_dst.iter().for_each(|&p| place(&pairs[p]));
         }
         Self {
             n_dst,
@@ -61,6 +67,55 @@ impl Tiling {
             dst,
         }
     }
+}
+
+/// One side of a map as the kernels walk it: the buckets of its tiling, or, for a submanifold
+/// map's input side, those of its output side mirrored. Pair `(i, o)` of offset `k` is pair
+/// `(o, i)` of the opposite offset `K − 1 − k` there, and both sides have the same rows, so the
+/// input side's bucket (tile, k) is the output side's (tile, K − 1 − k), stored once.
+#[derive(Clone, Copy)]
+pub(crate) struct Side<'a> {
+    pub tiling: &'a Tiling,
+    volume: usize,
+    mirrored: bool,
+}
+
+impl Side<'_> {
+    /// Positions in `tiling.src`/`tiling.dst` of the pairs of tile `tile`, offset `k`.
+    #[inline]
+    pub fn bucket(&self, tile: usize, k: usize) -> std::ops::Range<usize> {
+        let k = if self.mirrored {
+            self.volume - 1 - k
+        } else {
+            k
+        };
+        let b = tile * self.volume + k;
+        self.tiling.ptr[b]..self.tiling.ptr[b + 1]
+    }
+}
+
+/// The `src` and `dst` arrays of a tiling with bucket bounds `ptr` (`volume` buckets a tile),
+/// each tile's part filled by `fill(tile, src, dst)` in parallel.
+fn fill_by_tiles(
+    ptr: &[usize],
+    volume: usize,
+    fill: impl Fn(usize, &mut [u32], &mut [u32]) + Sync,
+) -> (Vec<u32>, Vec<u32>) {
+    let total = ptr[ptr.len() - 1];
+    let (mut src, mut dst) = (vec![0u32; total], vec![0u32; total]);
+    let mut parts = Vec::with_capacity(ptr.len() / volume.max(1));
+    let (mut src_rest, mut dst_rest) = (src.as_mut_slice(), dst.as_mut_slice());
+    for tile in 0..(ptr.len() - 1) / volume.max(1) {
+        let n = ptr[(tile + 1) * volume] - ptr[tile * volume];
+        let (s, s_rest) = std::mem::take(&mut src_rest).split_at_mut(n);
+        let (d, d_rest) = std::mem::take(&mut dst_rest).split_at_mut(n);
+        (src_rest, dst_rest) = (s_rest, d_rest);
+        parts.push((tile, s, d));
+    }
+    parts
+        .into_par_iter()
+        .for_each(|(tile, s, d)| fill(tile, s, d));
+    (src, dst)
 }
 
 /// The indices `0..n` ordered by `key(i) < n_keys`, ties in index order.
@@ -100,8 +155,9 @@ pub struct KernelMap {
     offsets: Vec<[i32; 3]>,
     n_in: usize,
     n_out: usize,
-    pub(crate) by_out: Tiling,
-    pub(crate) by_in: Tiling,
+    by_out: Tiling,
+    /// `None` for a submanifold map, whose input side is its output side mirrored.
+    by_in: Option<Tiling>,
 }
 
 impl KernelMap {
@@ -123,73 +179,81 @@ impl KernelMap {
                     .flat_map(move |y| (-h..=h).map(move |z| [x, y, z]))
             })
             .collect();
-        let c = coords.coords();
-        // Away from the coordinate limits a neighbour's packed key is the voxel's key plus the
-        // packed offset, so the 27 lookups skip the range checks of `pack`.
-        let packed: Vec<i64> = offsets
-            .iter()
-            .map(|d| (i64::from(d[0]) << 32) + (i64::from(d[1]) << 16) + i64::from(d[2]))
-            .collect();
-        let interior =
-            |v: i32| v - h >= super::coords::COORD_MIN && v + h <= super::coords::COORD_MAX;
-        let pairs: Vec<(u32, u32, u32)> = (0..c.len())
+        let n = coords.len();
+        let volume = offsets.len();
+        // Each tile's pairs come out of the lookups in its (offset, output row) order, so the
+        // output-side tiling is built tile by tile in parallel, then laid end to end.
+        let tiles: Vec<(Vec<usize>, Vec<u32>, Vec<u32>)> = (0..n.div_ceil(TILE_ROWS))
             .into_par_iter()
-            .flat_map_iter(|o| {
-                let v = c[o];
-                let fast = interior(v[1]) && interior(v[2]) && interior(v[3]);
-                let key = super::coords::pack(v.map(i64::from)).unwrap_or(0) as i64;
-                let [b, x, y, z] = v.map(i64::from);
-                let (offsets, packed) = (&offsets, &packed);
-                (0..offsets.len()).filter_map(move |k| {
-                    let found = if fast {
-                        coords.find_key((key + packed[k]) as u64)
-                    } else {
-                        let d = offsets[k];
-                        coords.find([
-                            b,
-                            x + i64::from(d[0]),
-                            y + i64::from(d[1]),
-                            z + i64::from(d[2]),
-                        ])
-                    };
-                    found.map(|i| (k as u32, i as u32, o as u32))
-                })
+            .map(|tile| {
+                let rows = tile * TILE_ROWS..((tile + 1) * TILE_ROWS).min(n);
+                let mut ends = Vec::with_capacity(volume);
+                let (mut src, mut dst) = (Vec::new(), Vec::new());
+                coords.for_each_pair_by_offset(rows, &offsets, |k, i, o| {
+                    while ends.len() < k {
+                        ends.push(src.len());
+                    }
+                    src.push(i as u32);
+                    dst.push(o as u32);
+                });
+                ends.resize(volume, src.len());
+                (ends, src, dst)
             })
             .collect();
-        Ok(Self::from_pairs(
-            MapKind::Submanifold { size },
+        let mut ptr = Vec::with_capacity(tiles.len() * volume + 1);
+        ptr.push(0);
+        for (ends, src, _) in &tiles {
+            let base = ptr[ptr.len() - 1];
+            ptr.extend(ends.iter().map(|e| base + e));
+            debug_assert_eq!(ptr[ptr.len() - 1], base + src.len());
+        }
+        let (src, dst) = fill_by_tiles(&ptr, volume, |tile, src, dst| {
+            src.copy_from_slice(&tiles[tile].1);
+            dst.copy_from_slice(&tiles[tile].2);
+        });
+        let by_out = Tiling {
+            n_dst: n,
+            ptr,
+            src,
+            dst,
+        };
+        Ok(Self {
+            kind: MapKind::Submanifold { size },
             offsets,
-            pairs,
-            c.len(),
-            c.len(),
-        ))
+            n_in: n,
+            n_out: n,
+            by_out,
+            by_in: None,
+        })
     }
 
     /// 2×2×2 stride-2 map and its output coordinates `⌊c/2⌋` (per sample, in order of first
     /// appearance). Offsets `δ ∈ {0,1}³`, x slowest: input `2·o + δ_k`.
     pub fn downsample(coords: &Coords) -> Result<(Self, Coords)> {
         let c = coords.coords();
-        let mut index = KeyMap::default();
-        let mut out = Vec::new();
-        let mut pairs = Vec::with_capacity(c.len());
-        for (i, v) in c.iter().enumerate() {
-            let half = [
-                v[0],
-                v[1].div_euclid(2),
-                v[2].div_euclid(2),
-                v[3].div_euclid(2),
-            ];
-            let key = super::coords::pack(half.map(i64::from))
-                .ok_or(SparseError::Invalid("downsampled coordinate".into()))?;
-            let o = *index.entry(key).or_insert_with(|| {
-                out.push(half);
-                out.len() as u32 - 1
-            });
-            let k = (v[1].rem_euclid(2) * 4 + v[2].rem_euclid(2) * 2 + v[3].rem_euclid(2)) as u32;
-            pairs.push((k, i as u32, o));
-        }
+        let half: Vec<[i32; 4]> = c
+            .iter()
+            .map(|v| {
+                [
+                    v[0],
+                    v[1].div_euclid(2),
+                    v[2].div_euclid(2),
+                    v[3].div_euclid(2),
+                ]
+            })
+            .collect();
+        let (out_coords, out_rows) = Coords::distinct(&half, coords.n_samples())?;
+        let pairs: Vec<(u32, u32, u32)> = c
+            .iter()
+            .zip(&out_rows)
+            .enumerate()
+            .map(|(i, (v, &o))| {
+                let k =
+                    (v[1].rem_euclid(2) * 4 + v[2].rem_euclid(2) * 2 + v[3].rem_euclid(2)) as u32;
+                (k, i as u32, o)
+            })
+            .collect();
         let offsets = (0..8).map(|k| [k >> 2 & 1, k >> 1 & 1, k & 1]).collect();
-        let out_coords = Coords::with_samples(out, coords.n_samples())?;
         let n_out = out_coords.len();
         let map = Self::from_pairs(MapKind::Downsample, offsets, pairs, c.len(), n_out);
         Ok((map, out_coords))
@@ -213,8 +277,33 @@ impl KernelMap {
             n_in,
             n_out,
             by_out,
-            by_in,
+            by_in: Some(by_in),
             offsets,
+        }
+    }
+
+    /// The pairs by output row (forward): `src` input rows, `dst` output rows.
+    pub(crate) fn output_side(&self) -> Side<'_> {
+        Side {
+            tiling: &self.by_out,
+            volume: self.volume(),
+            mirrored: false,
+        }
+    }
+
+    /// The pairs by input row (input gradient): `src` output rows, `dst` input rows.
+    pub(crate) fn input_side(&self) -> Side<'_> {
+        match &self.by_in {
+            Some(tiling) => Side {
+                tiling,
+                volume: self.volume(),
+                mirrored: false,
+            },
+            None => Side {
+                tiling: &self.by_out,
+                volume: self.volume(),
+                mirrored: true,
+            },
         }
     }
 
@@ -296,5 +385,83 @@ mod tests {
         assert_eq!(map.pairs(4), vec![(0, 0)]); // δ = (1, 0, 0)
         assert_eq!(map.pairs(3), vec![(1, 0)]); // δ = (0, 1, 1)
         assert_eq!(map.pairs(0), vec![(2, 1), (3, 2)]);
+    }
+
+    /// Pairs of every offset, by brute force over all voxel pairs.
+    fn brute_force_pairs(c: &[[i32; 4]], offsets: &[[i32; 3]]) -> Vec<Vec<(usize, usize)>> {
+        offsets
+            .iter()
+            .map(|d| {
+                let mut pairs = Vec::new();
+                for (o, v) in c.iter().enumerate() {
+                    let want = [v[0], v[1] + d[0], v[2] + d[1], v[3] + d[2]];
+                    if let Some(i) = c.iter().position(|u| *u == want) {
+                        pairs.push((i, o));
+                    }
+                }
+                pairs
+            })
+            .collect()
+    }
+
+    #[test]
+    fn dense_and_hashed_batches_give_the_brute_force_maps() {
+        // A compact blob (indexed densely) and the same blob beside two voxels 60 000 voxels
+        // apart on two axes, whose bounding box forces the hash index.
+        let mut blob = Vec::new();
+        for i in 0..300i32 {
+            let v = [(i * 7) % 9 - 4, (i * 5) % 7 - 3, (i * 3) % 11 - 5];
+            let c = [i % 2, v[0], v[1], v[2]];
+            if !blob.contains(&c) {
+                blob.push(c);
+            }
+        }
+        let mut spread = blob.clone();
+        spread.extend([
+            [2, -30000, -30000, 0],
+            [2, 30000, 30000, 0],
+            [2, 29999, 30000, 0],
+        ]);
+        for (c, far) in [(blob, false), (spread, true)] {
+            let coords = Coords::new(c.clone()).unwrap();
+            let map = KernelMap::submanifold(&coords, 3).unwrap();
+            let expected = brute_force_pairs(&c, map.offsets());
+            for (k, want) in expected.iter().enumerate() {
+                let mut got = map.pairs(k);
+                got.sort_by_key(|&(i, o)| (o, i));
+                assert_eq!(&got, want, "offset {k}");
+            }
+            // The input side, mirrored from the output side, is the one sorted afresh.
+            let swapped: Vec<(u32, u32, u32)> = (0..map.volume())
+                .flat_map(|k| {
+                    map.pairs(k)
+                        .into_iter()
+                        .map(move |(i, o)| (k as u32, o as u32, i as u32))
+                })
+                .collect();
+            let direct = Tiling::from_pairs(&swapped, map.volume(), map.n_in());
+            let mirrored = map.input_side();
+            for tile in 0..direct.n_tiles() {
+                for k in 0..map.volume() {
+                    let (d, m) = (tile * map.volume() + k, mirrored.bucket(tile, k));
+                    let want = direct.ptr[d]..direct.ptr[d + 1];
+                    assert_eq!(direct.src[want.clone()], mirrored.tiling.src[m.clone()]);
+                    assert_eq!(direct.dst[want], mirrored.tiling.dst[m]);
+                }
+            }
+            // Downsampling: each input goes to ⌊c/2⌋ at its parity offset.
+            let (down, out) = KernelMap::downsample(&coords).unwrap();
+            for (k, d) in down.offsets().iter().enumerate() {
+                for (i, o) in down.pairs(k) {
+                    let (v, w) = (c[i], out.coords()[o]);
+                    assert_eq!(v[0], w[0]);
+                    for a in 0..3 {
+                        assert_eq!(v[a + 1], 2 * w[a + 1] + d[a]);
+                    }
+                }
+            }
+            assert_eq!(down.n_pairs(), c.len());
+            assert_eq!(out.find([2, 15000, 15000, 0]).is_some(), far);
+        }
     }
 }

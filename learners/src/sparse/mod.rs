@@ -2,8 +2,9 @@
 //!
 //! No Rust crate offers sparse convolutions, so this module is a small engine of its own:
 //!
-//! * [`coords`]: batched voxel coordinates `(sample, x, y, z)` (integers, in voxels) with a hash
-//!   index, and voxelization of point clouds (metres → voxels).
+//! * [`coords`]: batched voxel coordinates `(sample, x, y, z)` (integers, in voxels) with a row
+//!   index (dense per-sample boxes, or a hash for spread-out batches), and voxelization of
+//!   point clouds (metres → voxels).
 //! * [`kernel_map`]: for every kernel offset, the (input row, output row) pairs of a
 //!   submanifold convolution (outputs = inputs, odd kernel) or of a 2×2×2 stride-2
 //!   downsampling (with its output coordinates).
