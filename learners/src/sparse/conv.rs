@@ -13,7 +13,7 @@ use candle_nn::{Init, VarBuilder};
 use rayon::prelude::*;
 
 use super::gemm::{gather, gemm, is_run, View};
-use super::kernel_map::{KernelMap, Side, TILE_ROWS};
+use super::kernel_map::{KernelMap, Tiling, TILE_ROWS};
 use super::{Result, SparseError};
 use crate::kernels::ops::contiguous_f32;
 
@@ -23,7 +23,7 @@ const TILES_PER_GROUP: usize = 8;
 /// `out = Σ_k gather(src)·W_k` (or `·W_kᵀ` when `transpose`) over the tiling, `out` row-major
 /// `[t.n_dst × c_dst]`, fully overwritten.
 fn tiled_product(
-    side: Side,
+    t: &Tiling,
     volume: usize,
     src: &[f32],
     w: &[f32],
@@ -51,9 +51,8 @@ fn tiled_product(
             |(gbuf, pbuf), (tile, o)| {
                 o.fill(0.0);
                 let base = tile * TILE_ROWS;
-                let t = side.tiling;
                 for k in 0..volume {
-                    let r = side.bucket(tile, k);
+                    let r = t.ptr[tile * volume + k]..t.ptr[tile * volume + k + 1];
                     let (si, di) = (&t.src[r.clone()], &t.dst[r]);
                     let n = si.len();
                     if n == 0 {
@@ -142,7 +141,7 @@ pub fn weight_grad_kernel(
     (ci, co): (usize, usize),
 ) -> Result<()> {
     check_lengths(map, x.len(), dw.len(), dy.len(), (ci, co))?;
-    let (t, vol, blk) = (map.output_side().tiling, map.volume(), ci * co);
+    let (t, vol, blk) = (map.output_side(), map.volume(), ci * co);
     let groups = t.n_tiles().div_ceil(TILES_PER_GROUP).max(1);
     let mut partial = vec![0.0f32; groups * vol * blk];
     partial.par_chunks_mut(blk).enumerate().for_each_init(

@@ -51,16 +51,22 @@ pub(crate) fn pack(c: [i64; 4]) -> Option<u64> {
 
 /// No voxel in a dense cell.
 const EMPTY: u32 = u32::MAX;
-/// A batch is indexed densely while its boxes hold at most this many cells per voxel (plus
-/// [`DENSE_SLACK`]): a 3 mm object shell fills about a sixth of its bounding box.
+/// A box is split while it holds more than this many cells per voxel (plus [`BOX_SLACK`]), and
+/// a batch is indexed densely while all its boxes together do (plus [`DENSE_SLACK`]): a 3 mm
+/// object shell fills about a sixth of its bounding box.
 const DENSE_CELLS_PER_VOXEL: usize = 64;
+/// Cells a box may always have, however few its voxels.
+const BOX_SLACK: usize = 512;
 /// Cells a dense index may always use, however few the voxels.
 const DENSE_SLACK: usize = 1 << 16;
+/// At most `2^MAX_SPLITS` boxes per sample.
+const MAX_SPLITS: usize = 6;
 /// Empty cells around each sample's bounding box, so that the 3×3×3 neighbourhood of every
 /// voxel lies inside its box.
 const BOX_PAD: i32 = 1;
 
-/// One sample's bounding box in a dense index: cells `start..start + dims.product()`, z fastest.
+/// A box of a dense index: the bounding box (padded) of one cluster of a sample's voxels, cells
+/// `start..start + dims.product()`, z fastest.
 #[derive(Clone, Debug)]
 struct SampleBox {
     origin: [i32; 3],
@@ -84,12 +90,22 @@ impl SampleBox {
     }
 }
 
-/// Row lookup of a voxel set: a dense cell array over each sample's bounding box where that
-/// is small (a lookup is one bounds check and one load), a hash of the packed keys otherwise.
+/// Row lookup of a voxel set: dense cell arrays over the bounding boxes of each sample's
+/// clusters where those are small (a lookup is one bounds check and one load), a hash of the
+/// packed keys otherwise.
+///
+/// A sample's voxels are split into clusters at empty slabs (e.g. a camera cloud and the goal
+/// cloud beside it), so no voxel is within one voxel of another cluster's box: a voxel's
+/// 3×3×3 neighbours are all in its own (padded) box, and a coordinate lies in at most one box
+/// that can hold it.
 #[derive(Clone, Debug)]
 enum Index {
     Dense {
         boxes: Vec<SampleBox>,
+        /// Boxes of sample `b`: `boxes[sample_boxes[b]..sample_boxes[b + 1]]`.
+        sample_boxes: Vec<usize>,
+        /// Box of each row.
+        row_box: Vec<u32>,
         cells: Vec<u32>,
     },
     Hash(KeyMap),
@@ -98,14 +114,96 @@ enum Index {
 impl Index {
     fn find(&self, c: [i64; 4]) -> Option<usize> {
         let row = match self {
-            Index::Dense { boxes, cells } => {
+            Index::Dense {
+                boxes,
+                sample_boxes,
+                cells,
+                ..
+            } => {
                 let b = usize::try_from(c[0]).ok()?;
-                cells[boxes.get(b)?.cell([c[1], c[2], c[3]])?]
+                let own = *sample_boxes.get(b)?..*sample_boxes.get(b + 1)?;
+                let cell = boxes[own]
+                    .iter()
+                    .find_map(|bx| bx.cell([c[1], c[2], c[3]]))?;
+                cells[cell]
             }
             Index::Hash(map) => *map.get(&pack(c)?)?,
         };
         (row != EMPTY).then_some(row as usize)
     }
+}
+
+/// Bounds `(min, max)` per axis of the voxels at input positions `items`.
+fn bounds_of(coords: &[[i32; 4]], items: &[usize]) -> ([i32; 3], [i32; 3]) {
+    let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+    for &i in items {
+        for a in 0..3 {
+            lo[a] = lo[a].min(coords[i][a + 1]);
+            hi[a] = hi[a].max(coords[i][a + 1]);
+        }
+    }
+    (lo, hi)
+}
+
+/// Cells of the padded box over `(lo, hi)`.
+fn box_cells(lo: [i32; 3], hi: [i32; 3]) -> usize {
+    (0..3)
+        .map(|a| (hi[a] - lo[a] + 1 + 2 * BOX_PAD) as usize)
+        .product()
+}
+
+/// Splits the voxels at input positions `items` (one sample's, reordered in place) into
+/// clusters whose boxes are dense enough: while a box is too sparse, at the widest empty slab
+/// across it (on any axis), at most [`MAX_SPLITS`] deep. Pushes each cluster's range of `items`
+/// (offset by `at`) with its bounds.
+fn split_clusters(
+    coords: &[[i32; 4]],
+    items: &mut [usize],
+    at: usize,
+    depth: usize,
+    clusters: &mut Vec<(std::ops::Range<usize>, [i32; 3], [i32; 3])>,
+) {
+    let (lo, hi) = bounds_of(coords, items);
+    let leaf = (at..at + items.len(), lo, hi);
+    if depth == MAX_SPLITS || box_cells(lo, hi) <= DENSE_CELLS_PER_VOXEL * items.len() + BOX_SLACK {
+        clusters.push(leaf);
+        return;
+    }
+    // (empty slab width, axis, first coordinate past it)
+    let mut widest: Option<(usize, usize, i32)> = None;
+    for axis in 0..3 {
+        let mut occupied = vec![false; (hi[axis] - lo[axis] + 1) as usize];
+        for &i in items.iter() {
+            occupied[(coords[i][axis + 1] - lo[axis]) as usize] = true;
+        }
+        let mut empty_from = None;
+        for (x, &occ) in occupied.iter().enumerate() {
+            match (occ, empty_from) {
+                (false, None) => empty_from = Some(x),
+                (true, Some(from)) => {
+                    if widest.is_none_or(|(width, _, _)| x - from > width) {
+                        widest = Some((x - from, axis, lo[axis] + x as i32));
+                    }
+                    empty_from = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    let Some((_, axis, cut)) = widest else {
+        clusters.push(leaf);
+        return;
+    };
+    let mut mid = 0;
+    for j in 0..items.len() {
+        if coords[items[j]][axis + 1] < cut {
+            items.swap(mid, j);
+            mid += 1;
+        }
+    }
+    let (below, above) = items.split_at_mut(mid);
+    split_clusters(coords, below, at, depth + 1, clusters);
+    split_clusters(coords, above, at + mid, depth + 1, clusters);
 }
 
 /// The distinct voxels of `coords` (in range, sample `< n_samples`), in order of first
@@ -129,52 +227,62 @@ impl Unique {
                 });
             }
         }
-        let mut bounds =
-            vec![[i32::MAX, i32::MAX, i32::MAX, i32::MIN, i32::MIN, i32::MIN]; n_samples];
-        for c in coords {
-            let b = &mut bounds[c[0] as usize];
-            for a in 0..3 {
-                b[a] = b[a].min(c[a + 1]);
-                b[a + 3] = b[a + 3].max(c[a + 1]);
-            }
+        // Input positions by sample, then each sample's clusters.
+        let mut by_sample: Vec<Vec<usize>> = vec![Vec::new(); n_samples];
+        for (i, c) in coords.iter().enumerate() {
+            by_sample[c[0] as usize].push(i);
         }
-        let mut boxes = Vec::with_capacity(n_samples);
+        let (mut boxes, mut sample_boxes) = (Vec::new(), vec![0usize]);
+        let mut box_of_input = vec![0u32; coords.len()];
         let mut cells = 0usize;
-        for b in &bounds {
-            let dims: [i32; 3] = if b[0] > b[3] {
-                [0; 3]
-            } else {
-                std::array::from_fn(|a| b[a + 3] - b[a] + 1 + 2 * BOX_PAD)
-            };
-            boxes.push(SampleBox {
-                origin: [b[0] - BOX_PAD, b[1] - BOX_PAD, b[2] - BOX_PAD],
-                dims,
-                start: cells,
-            });
-            cells = cells.saturating_add(dims.iter().map(|&d| d as usize).product());
+        let mut clusters = Vec::new();
+        for items in &mut by_sample {
+            clusters.clear();
+            split_clusters(coords, items, 0, 0, &mut clusters);
+            for (range, lo, hi) in clusters.drain(..) {
+                for &i in &items[range] {
+                    box_of_input[i] = boxes.len() as u32;
+                }
+                boxes.push(SampleBox {
+                    origin: lo.map(|v| v - BOX_PAD),
+                    dims: std::array::from_fn(|a| hi[a] - lo[a] + 1 + 2 * BOX_PAD),
+                    start: cells,
+                });
+                cells = cells.saturating_add(box_cells(lo, hi));
+            }
+            sample_boxes.push(boxes.len());
         }
         let (mut rows, mut firsts) = (Vec::with_capacity(coords.len()), Vec::new());
-        let mut claim = |slot: &mut u32, i: usize| {
-            if *slot == EMPTY {
-                *slot = firsts.len() as u32;
-                firsts.push(i);
-            }
-            rows.push(*slot);
-        };
+        let mut row_box = Vec::new();
         let index = if cells <= DENSE_CELLS_PER_VOXEL * coords.len() + DENSE_SLACK {
             let mut cells = vec![EMPTY; cells];
             for (i, c) in coords.iter().enumerate() {
-                let at = boxes[c[0] as usize]
+                let at = boxes[box_of_input[i] as usize]
                     .cell([c[1], c[2], c[3]].map(i64::from))
-                    .expect("a voxel lies in its sample's box");
-                claim(&mut cells[at], i);
+                    .expect("a voxel lies in its cluster's box");
+                if cells[at] == EMPTY {
+                    cells[at] = firsts.len() as u32;
+                    firsts.push(i);
+                    row_box.push(box_of_input[i]);
+                }
+                rows.push(cells[at]);
             }
-            Index::Dense { boxes, cells }
+            Index::Dense {
+                boxes,
+                sample_boxes,
+                row_box,
+                cells,
+            }
         } else {
             let mut map = KeyMap::with_capacity_and_hasher(coords.len(), Default::default());
             for (i, c) in coords.iter().enumerate() {
                 let key = pack(c.map(i64::from)).expect("checked above");
-                claim(map.entry(key).or_insert(EMPTY), i);
+                let slot = map.entry(key).or_insert(EMPTY);
+                if *slot == EMPTY {
+                    *slot = firsts.len() as u32;
+                    firsts.push(i);
+                }
+                rows.push(*slot);
             }
             Index::Hash(map)
         };
@@ -329,7 +437,13 @@ impl Coords {
                 z + i64::from(d[2]),
             ])
         };
-        let Index::Dense { boxes, cells } = &self.index else {
+        let Index::Dense {
+            boxes,
+            row_box,
+            cells,
+            ..
+        } = &self.index
+        else {
             for (k, d) in offsets.iter().enumerate() {
                 for o in rows.clone() {
                     if let Some(i) = neighbour(o, d) {
@@ -346,7 +460,7 @@ impl Coords {
             .clone()
             .map(|o| {
                 let c = self.coords[o];
-                let sample_box = &boxes[c[0] as usize];
+                let sample_box = &boxes[row_box[o] as usize];
                 let rel: [i64; 3] =
                     std::array::from_fn(|a| i64::from(c[a + 1] - sample_box.origin[a]));
                 let fits = (0..3)
@@ -421,6 +535,30 @@ mod tests {
         let batch = Coords::with_samples(vec![[0, 1, 2, 3], [1, 1, 2, 3]], 4).unwrap();
         assert_eq!(batch.n_samples(), 4);
         assert!(Coords::with_samples(vec![[4, 0, 0, 0]], 4).is_err());
+    }
+
+    #[test]
+    fn clusters_apart_get_boxes_of_their_own() {
+        // Two 10 × 10 sheets 3 000 voxels apart in one sample (a camera cloud and a goal cloud
+        // beside it): one box over both would be ~300 k cells for 200 voxels.
+        let mut c = Vec::new();
+        for x in 0..10 {
+            for y in 0..10 {
+                c.push([0, x, y, 0]);
+                c.push([0, x, y + 3000, 5]);
+            }
+        }
+        let coords = Coords::new(c.clone()).unwrap();
+        match &coords.index {
+            Index::Dense { boxes, .. } => assert_eq!(boxes.len(), 2),
+            Index::Hash(_) => panic!("the two sheets were hashed"),
+        }
+        for (i, v) in c.iter().enumerate() {
+            assert_eq!(coords.find(v.map(i64::from)), Some(i));
+        }
+        assert_eq!(coords.find([0, 0, 1500, 0]), None, "between the sheets");
+        assert_eq!(coords.find([0, 0, 10, 0]), None, "in a box's padding");
+        assert_eq!(coords.find([1, 0, 0, 0]), None, "another sample");
     }
 
     #[test]

@@ -3,11 +3,12 @@
 //!
 //! Pairs are tiled by destination rows (fixed tiles of [`TILE_ROWS`] rows, within a tile grouped
 //! by offset), by output row (forward) and by input row (input gradient). A submanifold map
-//! stores the first only: its input side is its output side with the offsets mirrored. A tile
+//! builds the second on first use, as its output side with the offsets mirrored (acting runs
+//! forward only and never needs it). A tile
 //! owns its destination rows, so tiles run in parallel without atomics, and each destination
 //! row is summed in offset order whatever the thread count.
 
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
 
@@ -69,28 +70,36 @@ impl Tiling {
     }
 }
 
-/// One side of a map as the kernels walk it: the buckets of its tiling, or, for a submanifold
-/// map's input side, those of its output side mirrored. Pair `(i, o)` of offset `k` is pair
-/// `(o, i)` of the opposite offset `K − 1 − k` there, and both sides have the same rows, so the
-/// input side's bucket (tile, k) is the output side's (tile, K − 1 − k), stored once.
-#[derive(Clone, Copy)]
-pub(crate) struct Side<'a> {
-    pub tiling: &'a Tiling,
-    volume: usize,
-    mirrored: bool,
-}
-
-impl Side<'_> {
-    /// Positions in `tiling.src`/`tiling.dst` of the pairs of tile `tile`, offset `k`.
-    #[inline]
-    pub fn bucket(&self, tile: usize, k: usize) -> std::ops::Range<usize> {
-        let k = if self.mirrored {
-            self.volume - 1 - k
-        } else {
-            k
-        };
-        let b = tile * self.volume + k;
-        self.tiling.ptr[b]..self.tiling.ptr[b + 1]
+impl Tiling {
+    /// The input side of a submanifold map whose output side this is: pair `(i, o)` of offset
+    /// `k` is pair `(o, i)` of the opposite offset `K − 1 − k`, and both sides have the same
+    /// rows, so each (tile, offset) bucket is this tiling's (tile, opposite offset) bucket.
+    fn mirrored(&self, volume: usize) -> Self {
+        let mut ptr = Vec::with_capacity(self.ptr.len());
+        ptr.push(0);
+        for tile in 0..self.n_tiles() {
+            for k in 0..volume {
+                let opposite = tile * volume + volume - 1 - k;
+                ptr.push(ptr[ptr.len() - 1] + self.ptr[opposite + 1] - self.ptr[opposite]);
+            }
+        }
+        // A tile keeps its range of pairs; within it the buckets come in the opposite order.
+        let (src, dst) = fill_by_tiles(&self.ptr, volume, |tile, src, dst| {
+            let mut at = 0;
+            for k in (0..volume).rev() {
+                let r = self.ptr[tile * volume + k]..self.ptr[tile * volume + k + 1];
+                let n = r.len();
+                src[at..at + n].copy_from_slice(&self.src[r.clone()]);
+                dst[at..at + n].copy_from_slice(&self.dst[r]);
+                at += n;
+            }
+        });
+        Self {
+            n_dst: self.n_dst,
+            ptr,
+            src,
+            dst,
+        }
     }
 }
 
@@ -156,8 +165,9 @@ pub struct KernelMap {
     n_in: usize,
     n_out: usize,
     by_out: Tiling,
-    /// `None` for a submanifold map, whose input side is its output side mirrored.
-    by_in: Option<Tiling>,
+    /// Built on first use for a submanifold map (its output side mirrored): acting, which only
+    /// runs forward, never needs it.
+    by_in: OnceLock<Tiling>,
 }
 
 impl KernelMap {
@@ -223,7 +233,7 @@ impl KernelMap {
             n_in: n,
             n_out: n,
             by_out,
-            by_in: None,
+            by_in: OnceLock::new(),
         })
     }
 
@@ -277,34 +287,20 @@ impl KernelMap {
             n_in,
             n_out,
             by_out,
-            by_in: Some(by_in),
+            by_in: OnceLock::from(by_in),
             offsets,
         }
     }
 
     /// The pairs by output row (forward): `src` input rows, `dst` output rows.
-    pub(crate) fn output_side(&self) -> Side<'_> {
-        Side {
-            tiling: &self.by_out,
-            volume: self.volume(),
-            mirrored: false,
-        }
+    pub(crate) fn output_side(&self) -> &Tiling {
+        &self.by_out
     }
 
     /// The pairs by input row (input gradient): `src` output rows, `dst` input rows.
-    pub(crate) fn input_side(&self) -> Side<'_> {
-        match &self.by_in {
-            Some(tiling) => Side {
-                tiling,
-                volume: self.volume(),
-                mirrored: false,
-            },
-            None => Side {
-                tiling: &self.by_out,
-                volume: self.volume(),
-                mirrored: true,
-            },
-        }
+    pub(crate) fn input_side(&self) -> &Tiling {
+        self.by_in
+            .get_or_init(|| self.by_out.mirrored(self.offsets.len()))
     }
 
     /// Shares the map between several layers and ops.
@@ -441,14 +437,9 @@ mod tests {
                 .collect();
             let direct = Tiling::from_pairs(&swapped, map.volume(), map.n_in());
             let mirrored = map.input_side();
-            for tile in 0..direct.n_tiles() {
-                for k in 0..map.volume() {
-                    let (d, m) = (tile * map.volume() + k, mirrored.bucket(tile, k));
-                    let want = direct.ptr[d]..direct.ptr[d + 1];
-                    assert_eq!(direct.src[want.clone()], mirrored.tiling.src[m.clone()]);
-                    assert_eq!(direct.dst[want], mirrored.tiling.dst[m]);
-                }
-            }
+            assert_eq!(direct.ptr, mirrored.ptr);
+            assert_eq!(direct.src, mirrored.src);
+            assert_eq!(direct.dst, mirrored.dst);
             // Downsampling: each input goes to ⌊c/2⌋ at its parity offset.
             let (down, out) = KernelMap::downsample(&coords).unwrap();
             for (k, d) in down.offsets().iter().enumerate() {

@@ -36,7 +36,7 @@ fn check_features(x: &Tensor, rows: usize) -> Result<()> {
 /// Max over the pairs of each output row and the input row it came from (outputs without
 /// pairs are 0 with argmax `u32::MAX`).
 fn map_max(map: &KernelMap, x: &[f32], c: usize) -> (Vec<f32>, Vec<u32>) {
-    let (t, vol) = (map.output_side().tiling, map.volume());
+    let (t, vol) = (map.output_side(), map.volume());
     let mut y = vec![f32::NEG_INFINITY; map.n_out() * c];
     let mut arg = vec![u32::MAX; map.n_out() * c];
     y.par_chunks_mut(TILE_ROWS * c)
@@ -102,14 +102,13 @@ impl CustomOp2 for MapMaxGradOp {
             bail!("sparse max-pool gradient: shape {:?}", l2.shape());
         }
         let (_, arg) = map_max(&self.0, x, c);
-        let (side, vol) = (self.0.input_side(), self.0.volume());
-        let t = side.tiling;
+        let (t, vol) = (self.0.input_side(), self.0.volume());
         let mut dx = vec![0.0f32; n * c];
         dx.par_chunks_mut(TILE_ROWS * c)
             .enumerate()
             .for_each(|(tile, dx)| {
                 let base = tile * TILE_ROWS;
-                for p in (0..vol).flat_map(|k| side.bucket(tile, k)) {
+                for p in t.ptr[tile * vol]..t.ptr[(tile + 1) * vol] {
                     let (o, i) = (t.src[p] as usize, t.dst[p] as usize);
                     for ch in 0..c {
                         if arg[o * c + ch] == i as u32 {
