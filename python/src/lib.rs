@@ -17,6 +17,7 @@ use pyo3::prelude::*;
 
 mod bank;
 mod bench;
+mod clouds;
 mod cluster;
 mod env;
 mod env_build;

@@ -3,8 +3,11 @@
 //! The checkpoint is loaded by the learners' own code (`checkpoint::resolve`, `load_agent`:
 //! SHA-256 checked, network rebuilt from `config.json`, the observation normalizer's frozen
 //! statistics applied to every input), and acting goes through `Agent::act`, the function
-//! training and `inhand eval` use. Per-environment acting state (GRU hidden state, previous
-//! action) lives here and is reset row by row with an `episode_start` mask.
+//! training and `inhand eval` use. A vision student (a checkpoint with a `vision` network) is
+//! loaded by `VisionStudent::load` and acts through `VisionStudent::act_on` on the vector part
+//! of the `points` space and the voxel clouds `voxel_clouds()` gives. Per-environment acting
+//! state (GRU hidden state, previous action) lives here and is reset row by row with an
+//! `episode_start` mask.
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -15,23 +18,39 @@ use inhand_learners::agent::{ActState, Agent};
 use inhand_learners::checkpoint::{self, CheckpointMeta};
 use inhand_learners::rollout::to_env_actions;
 use inhand_learners::runner::{Learner, SaveContext};
+use inhand_learners::vision_student::{VisionActState, VisionStudent};
 use inhand_learners::{Config, NetworkKind, Ppo};
 use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+use pyo3::types::PyList;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
+use crate::clouds::read_clouds;
 use crate::env::{array2, read_rows};
 use crate::env_build::MAX_NUM_ENVS;
 use crate::{guard, runtime_error, value_error};
 
-/// The agent and its acting state.
+/// The network and its acting state (`None` until the first `act`, or after `reset_state`).
+enum Model {
+    /// An MLP or GRU actor on a vector space.
+    Dense {
+        agent: Agent,
+        state: Option<ActState>,
+    },
+    /// A vision student on the `points` space: vector part and voxel clouds.
+    Vision {
+        student: VisionStudent,
+        state: Option<VisionActState>,
+        /// The voxel edge it was trained at (from its task config), m.
+        voxel_m: Option<f64>,
+    },
+}
+
+/// The model and the stream of the sampled actions' noise.
 struct Acting {
-    agent: Agent,
-    /// `None` until the first `act` (or after `reset_state`).
-    state: Option<ActState>,
-    /// Stream of the sampled actions' noise.
+    model: Model,
     rng: ChaCha8Rng,
 }
 
@@ -94,14 +113,26 @@ impl Policy {
                 let dir = checkpoint::resolve(&path)?;
                 let meta = checkpoint::read_meta(&dir)?;
                 let spec = spec_of(&meta)?;
-                let (agent, meta) = checkpoint::load_agent(&dir, &spec, &Device::Cpu)?;
-                let obs_dim = agent.obs_dim;
-                let action_dim = agent.action_dim();
-                let recurrent = agent.net.is_recurrent();
+                let (model, meta, obs_dim, action_dim, recurrent) = if meta.vision.is_some() {
+                    let (student, meta) = VisionStudent::load(&dir, &spec)?;
+                    let voxel_m = meta.task_config["points"]["cloud"]["voxel_m"].as_f64();
+                    let (obs_dim, action_dim) = (student.config().vector_dim, student.action_dim());
+                    let model = Model::Vision {
+                        student,
+                        state: None,
+                        voxel_m,
+                    };
+                    (model, meta, obs_dim, action_dim, true)
+                } else {
+                    let (agent, meta) = checkpoint::load_agent(&dir, &spec, &Device::Cpu)?;
+                    let (obs_dim, action_dim) = (agent.obs_dim, agent.action_dim());
+                    let recurrent = agent.net.is_recurrent();
+                    let model = Model::Dense { agent, state: None };
+                    (model, meta, obs_dim, action_dim, recurrent)
+                };
                 Ok(Self {
                     inner: Mutex::new(Acting {
-                        agent,
-                        state: None,
+                        model,
                         rng: ChaCha8Rng::seed_from_u64(seed),
                     }),
                     meta,
@@ -124,7 +155,10 @@ impl Policy {
     /// With `low` and `high` (an environment's action bounds, `float32 [action_dim]`) the
     /// actions are mapped from [−1, 1] to them exactly as `inhand eval` does (for the hand
     /// tasks' [−1, 1] bounds this only rounds; the pendulum's torque needs it).
-    #[pyo3(signature = (obs, episode_start = None, deterministic = true, low = None, high = None))]
+    /// A vision student (`vision`) also takes `clouds`, one per row, as `voxel_clouds()` of a
+    /// `points` environment returns them; `obs` is then that space's vector part.
+    #[pyo3(signature = (obs, episode_start = None, deterministic = true, low = None, high = None, clouds = None))]
+    #[allow(clippy::too_many_arguments)]
     fn act<'py>(
         &self,
         py: Python<'py>,
@@ -133,6 +167,7 @@ impl Policy {
         deterministic: bool,
         low: Option<Vec<f32>>,
         high: Option<Vec<f32>>,
+        clouds: Option<Bound<'py, PyList>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         guard("Policy.act", || {
             let bounds = match (low, high) {
@@ -178,39 +213,81 @@ impl Policy {
                 None => None,
             };
             let a = self.action_dim;
+            let trained_voxel_m = match &self.lock()?.model {
+                Model::Vision { voxel_m, .. } => Some(*voxel_m),
+                Model::Dense { .. } => None,
+            };
+            let clouds = match (trained_voxel_m, clouds) {
+                (Some(voxel_m), Some(list)) => Some(read_clouds(&list, rows, voxel_m)?),
+                (Some(_), None) => {
+                    return Err(value_error(anyhow::anyhow!(
+                        "this policy is a vision student: act needs `clouds` (voxel_clouds() of \
+                         a `points` environment), one per row"
+                    )))
+                }
+                (None, Some(_)) => {
+                    return Err(value_error(anyhow::anyhow!(
+                        "this policy acts on `{}` vectors only; `clouds` is for vision students",
+                        self.meta.space_name
+                    )))
+                }
+                (None, None) => None,
+            };
             let actions = py.detach(|| -> PyResult<Vec<f32>> {
                 let mut guard = self.lock()?;
                 let acting = &mut *guard;
-                let agent = &acting.agent;
-                let state = match acting.state.take() {
-                    Some(s) if s.keep.len() == rows => acting.state.insert(s),
-                    _ => acting
-                        .state
-                        .insert(agent.start(rows).map_err(runtime_error)?),
-                };
-                for (i, &start) in starts.iter().flatten().enumerate() {
-                    if start {
-                        state.keep[i] = 0.0;
-                        state.prev_action[i * a..(i + 1) * a].fill(0.0);
+                let starts = starts.iter().flatten().enumerate();
+                let (mean, log_std) = match &mut acting.model {
+                    Model::Dense { agent, state } => {
+                        let state = match state.take() {
+                            Some(s) if s.keep.len() == rows => state.insert(s),
+                            _ => state.insert(agent.start(rows).map_err(runtime_error)?),
+                        };
+                        for (i, &start) in starts {
+                            if start {
+                                state.keep[i] = 0.0;
+                                state.prev_action[i * a..(i + 1) * a].fill(0.0);
+                            }
+                        }
+                        let mut inputs = Vec::new();
+                        agent.inputs(&obs, state, &mut inputs);
+                        let out = agent.act(&inputs, state).map_err(value_error)?;
+                        (out.mean, out.log_std)
                     }
-                }
-                let mut inputs = Vec::new();
-                agent.inputs(&obs, state, &mut inputs);
-                let out = agent.act(&inputs, state).map_err(value_error)?;
+                    Model::Vision { student, state, .. } => {
+                        let state = match state.take() {
+                            Some(s) if s.keep.len() == rows => state.insert(s),
+                            _ => state.insert(student.start(rows).map_err(runtime_error)?),
+                        };
+                        for (i, &start) in starts {
+                            if start {
+                                state.keep[i] = 0.0;
+                            }
+                        }
+                        let clouds = clouds.as_deref().unwrap_or_default();
+                        let out = student.act_on(&obs, clouds, state).map_err(value_error)?;
+                        state.keep.fill(1.0);
+                        (out.mean, out.log_std)
+                    }
+                };
                 let applied: Vec<f32> = if deterministic {
-                    out.mean.iter().map(|m| m.clamp(-1.0, 1.0)).collect()
+                    mean.iter().map(|m| m.clamp(-1.0, 1.0)).collect()
                 } else {
-                    out.mean
-                        .iter()
-                        .zip(&out.log_std)
+                    mean.iter()
+                        .zip(&log_std)
                         .map(|(m, s)| {
                             let eps: f32 = StandardNormal.sample(&mut acting.rng);
                             (m + s.exp() * eps).clamp(-1.0, 1.0)
                         })
                         .collect()
                 };
-                state.prev_action.copy_from_slice(&applied);
-                state.keep.fill(1.0);
+                if let Model::Dense {
+                    state: Some(state), ..
+                } = &mut acting.model
+                {
+                    state.prev_action.copy_from_slice(&applied);
+                    state.keep.fill(1.0);
+                }
                 Ok(match &bounds {
                     Some((low, high)) => {
                         let mut env_actions = Vec::with_capacity(applied.len());
@@ -227,7 +304,10 @@ impl Policy {
     /// Forgets the acting state: the next `act` starts every row.
     fn reset_state(&self) -> PyResult<()> {
         guard("Policy.reset_state", || {
-            self.lock()?.state = None;
+            match &mut self.lock()?.model {
+                Model::Dense { state, .. } => *state = None,
+                Model::Vision { state, .. } => *state = None,
+            }
             Ok(())
         })
     }
@@ -254,6 +334,12 @@ impl Policy {
     #[getter]
     fn recurrent(&self) -> bool {
         self.recurrent
+    }
+
+    /// Whether the policy is a vision student (`act` then needs `clouds`).
+    #[getter]
+    fn vision(&self) -> bool {
+        self.meta.vision.is_some()
     }
 
     /// Whether the previous action is part of the network's input.

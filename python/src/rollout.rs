@@ -6,11 +6,14 @@
 //! `inhand eval`'s loop (`inhand_learners::eval::evaluate`: mean actions clipped to [−1, 1],
 //! recurrent state advanced with the episode ends).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use candle_core::Device;
+use inhand_core::env::{EnvSpec, VecEnv};
+use inhand_learners::agent::{ActState, Agent};
 use inhand_learners::checkpoint;
 use inhand_learners::rollout::to_env_actions;
+use inhand_learners::vision_student::{VisionActState, VisionStudent};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -18,6 +21,45 @@ use pyo3::types::PyDict;
 
 use crate::env_build::{build, EnvArgs};
 use crate::{guard, runtime_error, value_error};
+
+/// A checkpoint's actor with its acting state, as `inhand eval` runs it.
+enum Actor {
+    Dense(Agent, ActState, Vec<f32>),
+    Vision(VisionStudent, VisionActState),
+}
+
+impl Actor {
+    fn load(path: &Path, spec: &EnvSpec, n: usize) -> anyhow::Result<Self> {
+        let dir = checkpoint::resolve(path)?;
+        if checkpoint::read_meta(&dir)?.vision.is_some() {
+            let (student, _) = VisionStudent::load(&dir, spec)?;
+            let state = student.start(n)?;
+            return Ok(Self::Vision(student, state));
+        }
+        let agent = checkpoint::load_agent(&dir, spec, &Device::Cpu)?.0;
+        let state = agent.start(n)?;
+        Ok(Self::Dense(agent, state, Vec::new()))
+    }
+
+    /// Mean actions clipped to [−1, 1] for the environment's current observations.
+    fn mean_actions(&mut self, env: &mut dyn VecEnv) -> anyhow::Result<Vec<f32>> {
+        let mean = match self {
+            Self::Dense(agent, state, inputs) => {
+                agent.env_inputs(env, state, inputs);
+                agent.act(inputs, state)?.mean
+            }
+            Self::Vision(student, state) => student.act(env, state)?.mean,
+        };
+        Ok(mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect())
+    }
+
+    fn advance(&mut self, applied: &[f32], dones: &[bool]) {
+        match self {
+            Self::Dense(_, state, _) => state.advance(applied, dones),
+            Self::Vision(_, state) => state.advance(dones),
+        }
+    }
+}
 
 /// Everything a rollout records, step-major.
 struct Trace {
@@ -93,14 +135,10 @@ pub fn rust_rollout<'py>(
         let trace = py
             .detach(|| -> anyhow::Result<Trace> {
                 let env = built.inner.env_mut();
-                let agent = match &policy {
-                    Some(path) => {
-                        let dir = checkpoint::resolve(path)?;
-                        Some(checkpoint::load_agent(&dir, &spec, &Device::Cpu)?.0)
-                    }
+                let mut actor = match &policy {
+                    Some(path) => Some(Actor::load(path, &spec, n)?),
                     None => None,
                 };
-                let mut state = agent.as_ref().map(|ag| ag.start(n)).transpose()?;
                 let mut t = Trace {
                     obs: env.observations(space).to_vec(),
                     final_obs: Vec::with_capacity(steps * n * d),
@@ -109,18 +147,14 @@ pub fn rust_rollout<'py>(
                     terminated: Vec::with_capacity(steps * n),
                     truncated: Vec::with_capacity(steps * n),
                 };
-                let (mut inputs, mut env_actions) = (Vec::new(), Vec::new());
+                let mut env_actions = Vec::new();
                 for s in 0..steps {
-                    let applied: Vec<f32> = match (&given, &agent, state.as_mut()) {
-                        (Some((all, _)), _, _) => all[s * n * a_dim..(s + 1) * n * a_dim].to_vec(),
-                        (None, Some(ag), Some(st)) => {
-                            ag.env_inputs(env, st, &mut inputs);
-                            let out = ag.act(&inputs, st)?;
-                            out.mean.iter().map(|a| a.clamp(-1.0, 1.0)).collect()
-                        }
+                    let applied: Vec<f32> = match (&given, actor.as_mut()) {
+                        (Some((all, _)), _) => all[s * n * a_dim..(s + 1) * n * a_dim].to_vec(),
+                        (None, Some(actor)) => actor.mean_actions(env)?,
                         _ => unreachable!("actions or a policy, checked above"),
                     };
-                    if agent.is_some() {
+                    if actor.is_some() {
                         to_env_actions(
                             &applied,
                             &spec.action_low,
@@ -132,8 +166,8 @@ pub fn rust_rollout<'py>(
                     }
                     env.step(&env_actions)?;
                     let dones = env.dones();
-                    if let Some(st) = state.as_mut() {
-                        st.advance(&applied, &dones);
+                    if let Some(actor) = actor.as_mut() {
+                        actor.advance(&applied, &dones);
                     }
                     t.actions.extend_from_slice(&env_actions);
                     t.obs.extend_from_slice(env.observations(space));

@@ -11,6 +11,7 @@ import inhand
 
 REPO = Path(__file__).resolve().parents[2]
 UP_CUBE = REPO / "policies" / "up-cube"
+UP_CUBE_VISION = REPO / "policies" / "up-cube-vision"
 BACKENDS = inhand.compiled_backends()
 
 #: Short episodes so a few steps cross the autoreset (time limit 6 control steps), the goal

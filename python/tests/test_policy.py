@@ -1,6 +1,7 @@
 """Checkpoint policies from Python: policies/up-cube (MLP, observation normalizer) against a
 numpy re-computation from its files, sampled actions, recurrent state per instance, and its
-success over a few episodes against random actions."""
+success over a few episodes against random actions; the vision student policies/up-cube-vision
+on the voxel clouds of a `points` environment against the same student in a Rust loop."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 
 import inhand
 from inhand import _native
-from conftest import UP_CUBE
+from conftest import UP_CUBE, UP_CUBE_VISION
 
 
 def read_safetensors(path) -> dict[str, np.ndarray]:
@@ -168,3 +169,46 @@ def test_up_cube_beats_random_actions(backend: str) -> None:
     policy = success_count(backend, inhand.Policy.load(UP_CUBE))
     random = success_count(backend, None)
     assert policy >= 3 and policy > random + 1, (policy, random)
+
+
+def test_vision_student_acts_on_voxel_clouds_as_in_the_rust_loop(backend: str) -> None:
+    policy = inhand.Policy.load(UP_CUBE_VISION)
+    assert policy.vision and policy.recurrent and policy.observation_space == "points"
+    # Its own cameras and 3 mm voxels; 4-step episodes, so 6 steps cross an autoreset.
+    config = {"termination.max_episode_steps": 4}
+    envs = inhand.make_vec(
+        "up@cube", backend=backend, num_envs=2, seed=1, observation_space="points", config=config
+    )
+    assert envs.single_observation_space.shape == (policy.obs_dim,)
+    obs, _ = envs.reset(seed=1)
+    start, taken, ends, steps = np.ones(2, dtype=bool), [], 0, 6
+    # Mapped to the env's bounds as `inhand eval` maps them (for [-1, 1] this only rounds).
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    for _ in range(steps):
+        actions = policy.act(
+            obs, episode_start=start, clouds=envs.voxel_clouds(), low=low, high=high
+        )
+        assert actions.shape == (2, 20) and np.all(np.abs(actions) <= 1.0)
+        obs, _, terminated, truncated, _ = envs.step(actions)
+        start = terminated | truncated
+        ends += int(start.sum())
+        taken.append(actions)
+    assert ends >= 2, "both episodes ended within the 6 steps"
+    rust = _native.rust_rollout("up@cube", backend, 2, 1, json.dumps(config), "points", None,
+                                policy=str(UP_CUBE_VISION), steps=steps)
+    np.testing.assert_array_equal(np.stack(taken), rust["actions"])
+
+    clouds = envs.voxel_clouds()
+    with pytest.raises(ValueError, match="needs `clouds`"):
+        policy.act(obs)
+    with pytest.raises(ValueError, match="trained on 0.003 m voxels"):
+        policy.act(obs, clouds=[dict(c, voxel_m=0.006) for c in clouds])
+    with pytest.raises(ValueError, match="clouds has 1 entries"):
+        policy.act(obs, clouds=clouds[:1])
+    bad = dict(clouds[0], features=np.full_like(clouds[0]["features"], np.nan))
+    with pytest.raises(ValueError, match="non-finite"):
+        policy.act(obs, clouds=[bad, clouds[1]])
+    dense = inhand.Policy.load(UP_CUBE)
+    assert not dense.vision
+    with pytest.raises(ValueError, match="for vision students"):
+        dense.act(np.zeros((2, dense.obs_dim), np.float32), clouds=clouds)
