@@ -1,4 +1,4 @@
-"""PyTorch CPU counterpart of learners/examples/gemm_rate.rs: the same products, best of 15.
+"""PyTorch CPU counterpart of nn/examples/gemm_rate.rs: the same products, best of 15.
 
 python scripts/gemm_rate_torch.py   (needs a plain `pip install torch`)
 """

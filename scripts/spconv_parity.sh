@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Our sparse engine beside spconv (the field's sparse conv library) on the same layer and the
 # same voxels: a 3×3×3 submanifold convolution, 32 → 32 channels, over the 20 000-voxel shell
-# of learners/examples/sparse_conv.rs (3 mm voxels). Steps:
+# of nn/examples/sparse_conv.rs (3 mm voxels). Steps:
 #   1. torch + spconv 2.3.8 (CPU) from PyPI in a venv of their own (target/spconv-venv, made
 #      once; ≈ 3 GB with torch's CUDA libraries, which the CPU run does not load);
 #   2. `sparse_conv --export` writes the voxels, features, weights and our output;
@@ -20,7 +20,7 @@ if [[ ! -x "$venv/bin/python" ]] || ! "$venv/bin/python" -c "import spconv.pytor
   python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet --disable-pip-version-check torch "spconv==2.3.8" numpy
 fi
-cargo build --release -q -p inhand-learners --example sparse_conv
+cargo build --release -q -p inhand-nn --example sparse_conv
 bin=./target/release/examples/sparse_conv
 dir=target/spconv-parity
 "$bin" --export "$dir"

@@ -43,6 +43,7 @@ pub use inhand_core as core;
 pub use inhand_learners as learners;
 #[cfg(feature = "mujoco")]
 pub use inhand_mujoco as mujoco;
+pub use inhand_nn as nn;
 #[cfg(feature = "rapier")]
 pub use inhand_rapier as rapier;
 pub use inhand_tasks as tasks;

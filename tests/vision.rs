@@ -20,7 +20,7 @@ use inhand::core::math::{rotation_distance_rad, Pose};
 use inhand::core::state::SimState;
 use inhand::core::{Scene, Simulator};
 use inhand::vision::{paper_anchor, VisionRig};
-use inhand_learners::sparse::Coords;
+use inhand_nn::sparse::Coords;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -12,9 +12,9 @@ use inhand::core::env::VecEnv;
 use inhand::envs::{preset_task_config, Preset};
 use inhand::points_env::{PointsEnv, POINTS_VECTOR_DIM};
 use inhand_learners::checkpoint::load_agent;
-use inhand_learners::nets::sparse_impala::SparseImpalaConfig;
 use inhand_learners::runner::{run, RunOutput};
 use inhand_learners::{Config, VisionDagger};
+use inhand_nn::nets::sparse_impala::SparseImpalaConfig;
 use inhand_tasks::{TaskConfig, POINTS_SPACE, REDUCED_SPACE};
 
 fn teacher_path() -> std::path::PathBuf {

@@ -6,9 +6,9 @@ use candle_nn::VarMap;
 use inhand_core::env::{EnvSpec, VecEnv};
 
 use crate::error::{LearnError, Result};
-use crate::nets::{ActorCritic, Hidden, NetSpec};
 use crate::normalizer::RunningNorm;
 use crate::rollout::compose_inputs;
+use inhand_nn::nets::{ActorCritic, Hidden, NetSpec};
 
 /// Network, its variables, and how it reads an environment.
 pub struct Agent {

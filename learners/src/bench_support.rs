@@ -11,11 +11,12 @@ use candle_core::{Device, Tensor};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::config::{Config, NetworkKind};
+use crate::config::Config;
 use crate::error::Result;
-use crate::nets::{ActorCritic, Hidden};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::ppo::{ppo_step, ppo_step_with, teacher_spec, Batch, UpdateStats};
+use inhand_nn::nets::{ActorCritic, Hidden};
+use inhand_nn::NetworkKind;
 
 /// Rows of the feed-forward benchmark minibatch.
 pub const ROWS: usize = 4096;
@@ -60,7 +61,7 @@ impl UpdateBench {
     }
 
     fn build(device: &Device, kind: NetworkKind) -> Result<Self> {
-        crate::threads::configure(0);
+        inhand_nn::threads::configure(0);
         let cfg = Config {
             network: kind,
             ..Config::default()

@@ -14,13 +14,14 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::agent::Agent;
-use crate::config::{Config, NetworkKind, MAX_LAYER_WIDTH};
+use crate::config::{Config, MAX_LAYER_WIDTH};
 use crate::error::{LearnError, Result};
-use crate::nets::sparse_impala::SparseImpalaConfig;
-use crate::nets::NetSpec;
 use crate::normalizer::RunningNorm;
 use crate::optim::Adam;
 use crate::ppo::Counters;
+use inhand_nn::nets::sparse_impala::SparseImpalaConfig;
+use inhand_nn::nets::NetSpec;
+use inhand_nn::NetworkKind;
 
 pub use inhand_core::rng::RngState;
 

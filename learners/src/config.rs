@@ -9,17 +9,8 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnError, Result};
-use crate::nets::sparse_impala::SparseImpalaConfig;
-
-/// Which actor-critic architecture to build.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum NetworkKind {
-    /// Feed-forward MLP.
-    Mlp,
-    /// MLP, then a GRU and a post-GRU MLP.
-    Gru,
-}
+use inhand_nn::nets::sparse_impala::SparseImpalaConfig;
+use inhand_nn::nets::NetworkKind;
 
 /// Every hyperparameter of a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -12,10 +12,10 @@ use crate::agent::{ActState, Agent, SavedActState};
 use crate::config::Config;
 use crate::distributions;
 use crate::error::{LearnError, Result};
-use crate::nets::{Hidden, NetSpec, StdKind};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::ppo::Counters;
 use crate::rollout::{gather, minibatches, sequence_inputs, to_env_actions, RolloutBuffer};
+use inhand_nn::nets::{Hidden, NetSpec, StdKind};
 
 /// The student's network spec from a config.
 pub fn student_spec(cfg: &Config) -> NetSpec {
@@ -88,7 +88,7 @@ impl Dagger {
     /// `teacher` must read a space of `spec` (it was trained on this task).
     pub fn new(cfg: Config, spec: &EnvSpec, teacher: Agent, device: &Device) -> Result<Self> {
         cfg.validate()?;
-        crate::threads::configure(cfg.threads);
+        inhand_nn::threads::configure(cfg.threads);
         if teacher.action_dim() != spec.action_dim {
             return Err(LearnError::Mismatch(format!(
                 "teacher has {} actions, environment {}",
@@ -241,7 +241,7 @@ impl Dagger {
 
     /// Epochs of KL(teacher ‖ student) over the latest rollout; returns the mean KL.
     pub fn update(&mut self) -> Result<f32> {
-        let _flush = crate::threads::FlushSubnormals::enter();
+        let _flush = inhand_nn::threads::FlushSubnormals::enter();
         let dev = self.student.device.clone();
         let recurrent = self.student.net.is_recurrent();
         let a = self.student.action_dim();

@@ -55,7 +55,7 @@ pub enum LearnError {
     Cluster(String),
     /// Sparse3D-IMPALA-Net could not be built or run.
     #[error(transparent)]
-    Vision(#[from] crate::nets::sparse_impala::SparseImpalaError),
+    Vision(#[from] inhand_nn::nets::sparse_impala::SparseImpalaError),
 }
 
 impl LearnError {

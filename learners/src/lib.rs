@@ -1,8 +1,8 @@
 //! Learners: PPO (MLP and GRU actor-critics), online DAgger, checkpoints, metrics.
 //!
-//! Everything consumes an `inhand_core::env::VecEnv` and never names a physics engine. Networks
-//! are candle (`candle-core` + `candle-nn`); the CPU hot spots run on fused multithreaded
-//! kernels ([`kernels`]).
+//! Everything consumes an `inhand_core::env::VecEnv` and never names a physics engine. The
+//! networks, kernels and sparse conv engine are `inhand-nn`'s; this crate holds the algorithms
+//! and the run I/O around them.
 //!
 //! # Example
 //!
@@ -34,9 +34,7 @@ pub mod device;
 pub mod distributions;
 pub mod error;
 pub mod eval;
-pub mod kernels;
 pub mod metrics;
-pub mod nets;
 pub mod normalizer;
 pub mod optim;
 pub mod plot;
@@ -45,16 +43,15 @@ pub mod progress;
 pub mod rollout;
 pub mod run_dir;
 pub mod runner;
-pub mod sparse;
 pub mod stop;
-pub mod threads;
 pub mod vision_dagger;
 pub mod vision_student;
 
 pub use candle_core::Device;
-pub use config::{Config, NetworkKind};
+pub use config::Config;
 pub use dagger::Dagger;
 pub use error::{LearnError, Result};
+pub use inhand_nn::NetworkKind;
 pub use ppo::Ppo;
 pub use vision_dagger::VisionDagger;
 pub use vision_student::VisionStudent;

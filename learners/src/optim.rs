@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use candle_core::{backprop::GradStore, Device, Tensor, Var};
 
 use crate::error::{LearnError, Result};
-use crate::kernels::{self, simd::AdamStep};
+use inhand_nn::kernels::{self, simd::AdamStep};
 
 /// A named set of variables sharing a learning rate.
 pub struct ParamGroup {

@@ -14,12 +14,12 @@ use crate::agent::{ActState, Agent, SavedActState};
 use crate::config::Config;
 use crate::distributions;
 use crate::error::{LearnError, Result};
-use crate::nets::{Hidden, NetSpec, PolicyOut, StdKind, TrainPass};
 use crate::normalizer::RunningNorm;
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::rollout::{
     gather, minibatches, sequence_inputs, to_env_actions, MinibatchIndex, RolloutBuffer,
 };
+use inhand_nn::nets::{Hidden, NetSpec, PolicyOut, StdKind, TrainPass};
 
 /// Run counters, saved in checkpoints.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -106,7 +106,7 @@ impl Ppo {
     /// `cfg.num_envs`).
     pub fn new(cfg: Config, spec: &EnvSpec, device: &Device) -> Result<Self> {
         cfg.validate()?;
-        crate::threads::configure(cfg.threads);
+        inhand_nn::threads::configure(cfg.threads);
         if spec.num_envs != cfg.num_envs {
             return Err(LearnError::Mismatch(format!(
                 "environment has {} instances, config says {}",
@@ -334,7 +334,7 @@ impl Ppo {
 
     /// PPO epochs over the last rollout.
     pub fn update(&mut self) -> Result<UpdateStats> {
-        let _flush = crate::threads::FlushSubnormals::enter();
+        let _flush = inhand_nn::threads::FlushSubnormals::enter();
         let mut sum = UpdateStats::default();
         let mut count = 0usize;
         let recurrent = self.agent.net.is_recurrent();
@@ -483,9 +483,9 @@ pub struct Batch {
 
 /// Forward, clipped-surrogate + value + entropy loss, backward and one Adam step. On the CPU
 /// the forward pass is taped with hand-written backward passes, feed-forward or through time
-/// ([`crate::nets::ActorCritic::forward_train`]).
+/// ([`inhand_nn::nets::ActorCritic::forward_train`]).
 pub fn ppo_step(
-    net: &crate::nets::ActorCritic,
+    net: &inhand_nn::nets::ActorCritic,
     optim: &mut Adam,
     cfg: &Config,
     b: &Batch,

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::device::{available_memory_bytes, GIB};
 use crate::error::{LearnError, Result};
-use crate::nets::Hidden;
+use inhand_nn::nets::Hidden;
 
 /// One rollout of `steps × envs` transitions; per-step arrays are step-major.
 #[derive(Clone, Debug, Default)]
@@ -151,7 +151,7 @@ pub struct MinibatchIndex {
 }
 
 /// How a minibatch runs through a network: `(steps, batch, keep, h0)` for
-/// [`crate::nets::ActorCritic::forward_train`]. Whole sequences start from the hidden state
+/// [`inhand_nn::nets::ActorCritic::forward_train`]. Whole sequences start from the hidden state
 /// their environments had when the rollout began (`rollout_h0`), with `keep` (`[steps × batch
 /// × 1]`, from the buffer's per-row flags) zeroing it at episode starts; loose rows run as one
 /// step of a feed-forward network.

@@ -95,7 +95,7 @@ impl VisionDagger {
     /// whose clouds [`VecEnv::voxel_clouds`] renders) with the network `cfg.student_vision`.
     pub fn new(cfg: Config, spec: &EnvSpec, teacher: Agent) -> Result<Self> {
         cfg.validate()?;
-        crate::threads::configure(cfg.threads);
+        inhand_nn::threads::configure(cfg.threads);
         if teacher.action_dim() != spec.action_dim {
             return Err(LearnError::Mismatch(format!(
                 "teacher has {} actions, environment {}",
@@ -129,7 +129,7 @@ impl VisionDagger {
             cfg.adam_eps,
             cfg.max_grad_norm,
         );
-        let steps = cfg.rollout_steps_for(crate::config::NetworkKind::Gru);
+        let steps = cfg.rollout_steps_for(inhand_nn::NetworkKind::Gru);
         let envs = spec.num_envs;
         let slots = cfg.student_replay_rollouts;
         let rows = steps * envs * slots;
@@ -289,7 +289,7 @@ impl VisionDagger {
     /// mean auxiliary error (NaN when off).
     pub fn update(&mut self) -> Result<(f32, f32)> {
         let clock = std::time::Instant::now();
-        let _flush = crate::threads::FlushSubnormals::enter();
+        let _flush = inhand_nn::threads::FlushSubnormals::enter();
         let dev = Device::Cpu;
         let a = self.student.action_dim();
         let v = self.student.config().vector_dim;

@@ -16,11 +16,11 @@ use inhand_core::geometry::cloud::VoxelCloud;
 
 use crate::agent::SavedActState;
 use crate::checkpoint::{read_meta, verify_file, CheckpointMeta, MODEL};
-use crate::config::NetworkKind;
 use crate::error::{LearnError, Result};
 use crate::eval::MeanPolicy;
-use crate::nets::sparse_impala::{SparseImpalaConfig, SparseImpalaNet};
-use crate::nets::NetSpec;
+use inhand_nn::nets::sparse_impala::{SparseImpalaConfig, SparseImpalaNet};
+use inhand_nn::nets::NetSpec;
+use inhand_nn::NetworkKind;
 
 /// Sparse3D-IMPALA-Net bound to an environment's point-cloud space.
 pub struct VisionStudent {

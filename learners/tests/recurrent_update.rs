@@ -4,11 +4,11 @@
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::VarMap;
-use inhand_learners::config::{Config, NetworkKind};
 use inhand_learners::distributions;
-use inhand_learners::nets::{ActorCritic, Hidden, NetSpec, StdKind};
 use inhand_learners::optim::{vars_with_prefix, Adam, ParamGroup};
 use inhand_learners::ppo::{ppo_loss, ppo_step_with, Batch};
+use inhand_learners::{Config, NetworkKind};
+use inhand_nn::nets::{ActorCritic, Hidden, NetSpec, StdKind};
 
 const STEPS: usize = 7;
 const BATCH: usize = 3;

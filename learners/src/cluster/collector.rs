@@ -9,11 +9,11 @@ use rand_chacha::ChaCha8Rng;
 use crate::agent::{Agent, SavedActState};
 use crate::dagger::Dagger;
 use crate::error::{LearnError, Result};
-use crate::nets::Hidden;
 use crate::normalizer::RunningNorm;
 use crate::ppo::Ppo;
 use crate::rollout::RolloutBuffer;
 use crate::runner::{acting_json, save_dagger, save_ppo, Learner, SaveContext};
+use inhand_nn::nets::Hidden;
 
 /// A learner a cluster runs: its acting network goes to the workers, their rollouts come back.
 pub trait Collector: Learner + Send {

@@ -13,10 +13,10 @@ use super::env::{lock, Shared, WorkerReply};
 use super::messages::{Broadcast, Report};
 use crate::checkpoint::RunState;
 use crate::error::{LearnError, Result};
-use crate::nets::Hidden;
 use crate::ppo::Counters;
 use crate::rollout::RolloutBuffer;
 use crate::runner::{Learner, SaveContext};
+use inhand_nn::nets::Hidden;
 
 /// Broadcasts answered by no usable rollout before the run gives up.
 const MAX_EMPTY_ROUNDS: u64 = 3;

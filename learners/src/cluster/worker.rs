@@ -12,9 +12,9 @@ use super::messages::{
 use crate::checkpoint::load_agent;
 use crate::dagger::Dagger;
 use crate::error::{LearnError, Result};
-use crate::nets::Hidden;
 use crate::ppo::Ppo;
 use inhand_core::rng::RngState;
+use inhand_nn::nets::Hidden;
 
 /// The environment seed of worker `worker` after `restarts` replacements, for a run seed:
 /// worker 0's first start is the run's own seed (so one worker collects what `inhand train`

@@ -18,7 +18,7 @@ const COORD_LIMIT: i64 = super::MAX_VOXEL_COORD as i64;
 ///
 /// Voxel `(x, y, z)` covers `[x·s, (x+1)·s) × [y·s, (y+1)·s) × [z·s, (z+1)·s)` (world frame,
 /// `s` = `voxel_m`), computed in f32 as `floor(p / s)` — the same rule and order (first point
-/// first) as `inhand_learners::sparse::Coords::from_points`, so [`VoxelCloud::batch`] feeds
+/// first) as `inhand_nn::sparse::Coords::from_points`, so [`VoxelCloud::batch`] feeds
 /// `Coords::new` directly.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct VoxelCloud {
@@ -53,7 +53,7 @@ impl VoxelCloud {
         self.coords[i].map(|c| (c as f32 + 0.5) * s)
     }
 
-    /// A batch: `(sample, x, y, z)` rows (what `inhand_learners::sparse::Coords::new` takes)
+    /// A batch: `(sample, x, y, z)` rows (what `inhand_nn::sparse::Coords::new` takes)
     /// and the stacked features, sample `b` being `clouds[b]`.
     pub fn batch(clouds: &[&VoxelCloud]) -> (Vec<[i32; 4]>, Vec<f32>) {
         let n = clouds.iter().map(|c| c.len()).sum();

@@ -2,7 +2,7 @@
 //! of a random spherical shell (radius 0.1 m, 3 mm voxels), forward and forward + backward, on 1
 //! and 2 threads; effective GFLOP/s (2·pairs·C_in·C_out per pass) against the dense GEMM rate of
 //! the same product size measured in the same process:
-//! `cargo run --release -p inhand-learners --example sparse_conv`.
+//! `cargo run --release -p inhand-nn --example sparse_conv`.
 //!
 //! Two more modes serve `scripts/spconv_parity.sh`, which puts the layer beside spconv's:
 //! * `--export DIR` writes the shell's voxels and one forward pass of the layer as raw
@@ -17,9 +17,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use candle_core::{Device, Tensor, Var};
-use inhand_learners::kernels::matmul::{matmul, MatRef};
-use inhand_learners::sparse::conv::{forward_kernel, input_grad_kernel, weight_grad_kernel};
-use inhand_learners::sparse::{sparse_conv, Coords, KernelMap};
+use inhand_nn::kernels::matmul::{matmul, MatRef};
+use inhand_nn::sparse::conv::{forward_kernel, input_grad_kernel, weight_grad_kernel};
+use inhand_nn::sparse::{sparse_conv, Coords, KernelMap};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

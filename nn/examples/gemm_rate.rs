@@ -3,11 +3,11 @@
 //! 134-512-256-256-20 trunk on 4096 rows it times the forward product `x·W` and the two
 //! backward products `xᵀ·dy` (weight gradient) and `dy·Wᵀ` (input gradient), best of 15, through
 //! the same `matmul` the trunks train with:
-//! `cargo run --release -p inhand-learners --example gemm_rate`.
+//! `cargo run --release -p inhand-nn --example gemm_rate`.
 
 use std::time::Instant;
 
-use inhand_learners::kernels::matmul::{matmul, MatRef};
+use inhand_nn::kernels::matmul::{matmul, MatRef};
 
 const ROWS: usize = 4096;
 const WIDTHS: [usize; 5] = [134, 512, 256, 256, 20];
@@ -24,7 +24,7 @@ fn best_of(runs: usize, mut f: impl FnMut()) -> f64 {
 }
 
 fn main() {
-    inhand_learners::threads::configure(0);
+    inhand_nn::threads::configure(0);
     let filled =
         |n: usize| -> Vec<f32> { (0..n).map(|i| ((i % 97) as f32 - 48.0) / 97.0).collect() };
     let (mut total_flops, mut total_s) = (0.0f64, 0.0f64);

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{linear, loss, AdamW, Linear, Module, Optimizer, ParamsAdamW, VarBuilder, VarMap};
-use inhand_learners::sparse::{global_max_pool, Coords, KernelMap, SparseConv3d};
+use inhand_nn::sparse::{global_max_pool, Coords, KernelMap, SparseConv3d};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -122,7 +122,7 @@ fn tiny_sparse_net_tells_spheres_from_cubes() {
     };
     // candle's own initialization draws from an unseeded generator: reinitialize from a seed so
     // the test measures the same run every time.
-    inhand_learners::nets::init::initialize(&vm, 7, 0.0).unwrap();
+    inhand_nn::nets::init::initialize(&vm, 7, 0.0).unwrap();
     let params = ParamsAdamW {
         lr: 1e-2,
         weight_decay: 0.0,

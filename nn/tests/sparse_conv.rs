@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use candle_core::{Device, Tensor, Var};
-use inhand_learners::sparse::{
+use inhand_nn::sparse::{
     global_avg_pool, global_max_pool, sparse_conv, sparse_max_pool, Coords, KernelMap,
 };
 use rand::{Rng, SeedableRng};

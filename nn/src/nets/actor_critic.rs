@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use super::gru::{Trunk, TrunkTape};
 use super::mlp::Linear;
-use crate::config::NetworkKind;
 use crate::kernels::matmul::serial_products;
+use crate::nets::NetworkKind;
 
 /// How the policy's standard deviation is parameterized.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -10,10 +10,10 @@ use std::time::Instant;
 use candle_core::{DType, Device, Tensor};
 use candle_nn::{loss, AdamW, Optimizer, ParamsAdamW, VarMap};
 use inhand_core::geometry::cloud::{voxelize, PointCloud, VoxelCloud};
-use inhand_learners::nets::sparse_impala::{
+use inhand_nn::nets::sparse_impala::{
     Downsample, SparseImpalaConfig, SparseImpalaError, SparseImpalaNet,
 };
-use inhand_learners::nets::StdKind;
+use inhand_nn::nets::StdKind;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;

@@ -2,7 +2,7 @@
 //! forward + backward, on random spherical-shell clouds of a given voxel count (3 mm voxels,
 //! the paper's resolution), one step of the GRU per sample.
 //!
-//! `cargo run --release -p inhand-learners --example sparse_impala_time -- [--voxels 6000]
+//! `cargo run --release -p inhand-nn --example sparse_impala_time -- [--voxels 6000]
 //! [--batch 8] [--runs 5] [--paper] [--strided | --conv-max-pool]` (defaults: 6 000 voxels per
 //! sample, batch 8, 5 timed runs, the default config; `--paper` for the paper-size widths, the
 //! last two pick the downsampling). Reports the best run of each.
@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use candle_core::{Device, Tensor};
 use candle_nn::VarMap;
-use inhand_learners::nets::sparse_impala::{Downsample, SparseImpalaConfig, SparseImpalaNet};
+use inhand_nn::nets::sparse_impala::{Downsample, SparseImpalaConfig, SparseImpalaNet};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
