@@ -1,17 +1,6 @@
 //! With the `mujoco` feature, embeds an rpath to `libmujoco.so` in the `inhand` binary, its
-//! tests and benches (mujoco-rs links the library but emits no rpath, and `rustc-link-arg`
-//! from a dependency's build script does not reach this crate's binaries).
-
-use std::path::PathBuf;
+//! tests and benches (see `inhand-build`).
 
 fn main() {
-    println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    if std::env::var_os("CARGO_FEATURE_MUJOCO").is_none() {
-        return;
-    }
-    if let Some(dir) = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR") {
-        let dir = PathBuf::from(dir);
-        let dir = dir.canonicalize().unwrap_or(dir);
-        println!("cargo:rustc-link-arg=-Wl,-rpath,{}", dir.display());
-    }
+    inhand_build::mujoco_rpath(&[]);
 }

@@ -13,7 +13,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{self, Command};
 
-const VAR: &str = "MUJOCO_DYNAMIC_LINK_DIR";
+const VAR: &str = inhand_build::MUJOCO_DIR_VAR;
 const VERSION: &str = "3.17.0";
 
 fn main() {
@@ -23,9 +23,7 @@ fn main() {
         .as_deref()
         .filter(|dir| dir.join("libmujoco.so").is_file())
     {
-        // An absolute path: the binaries run from other working directories.
-        let dir = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
-        println!("cargo::rustc-link-arg=-Wl,-rpath,{}", dir.display());
+        inhand_build::link_rpath(&inhand_build::absolute(dir.to_path_buf()));
         return;
     }
     let what = match &given {
