@@ -7,7 +7,7 @@
 # Needs the `mujoco` feature: ./scripts/setup.sh first.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-cargo build --release --workspace --features "inhand/mujoco inhand-tasks/mujoco"
+cargo build --release --workspace --features inhand/mujoco
 inhand=./target/release/inhand
 both() { # policy, label, eval flags…: the policy, then random actions on its goals
   local policy="$1" label="$2"; shift 2

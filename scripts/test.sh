@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ./scripts/setup.sh
 cargo fmt --all -- --check
-cargo test --release --workspace --features "inhand/mujoco inhand-tasks/mujoco" "$@"
+cargo test --release --workspace --features inhand/mujoco "$@"
 ./scripts/test_downstream.sh
 ./scripts/test_python.sh
 if [[ "${INHAND_TEST_RLLIB:-0}" == "1" ]]; then

@@ -1,6 +1,6 @@
-//! With the `mujoco` feature, embeds an rpath to `libmujoco.so` in this crate's test binaries
+//! Embeds an rpath to `libmujoco.so` in this crate's test binaries, which run on both backends
 //! (see `inhand-build`).
 
 fn main() {
-    inhand_build::mujoco_rpath(&[]);
+    inhand_build::test_rpath();
 }

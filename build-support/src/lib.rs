@@ -30,6 +30,16 @@ pub fn mujoco_rpath(extra: &[&str]) {
     }
 }
 
+/// An rpath to `$MUJOCO_DYNAMIC_LINK_DIR` whatever the features: for a crate whose tests
+/// always load MuJoCo (a dev-dependency on the backend). A library links nothing, so only its
+/// test, example and bench binaries get it.
+pub fn test_rpath() {
+    println!("cargo:rerun-if-env-changed={MUJOCO_DIR_VAR}");
+    if let Some(dir) = std::env::var_os(MUJOCO_DIR_VAR) {
+        link_rpath(&absolute(PathBuf::from(dir)));
+    }
+}
+
 /// Embeds `dir` as an rpath of the calling crate's binaries.
 pub fn link_rpath(dir: &Path) {
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", dir.display());

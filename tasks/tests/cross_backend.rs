@@ -1,6 +1,5 @@
 //! The same scripted policy on Rapier and MuJoCo gives statistically comparable episode
-//! statistics (`--features mujoco`).
-#![cfg(feature = "mujoco")]
+//! statistics.
 
 mod common;
 

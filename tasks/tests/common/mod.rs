@@ -19,20 +19,15 @@ pub fn rapier() -> SimulatorFactory {
     })
 }
 
-#[cfg(feature = "mujoco")]
 pub fn mujoco() -> SimulatorFactory {
     Arc::new(|scene: &Scene| {
         Ok(Box::new(inhand_mujoco::MujocoSimulator::new(scene)?) as Box<dyn Simulator>)
     })
 }
 
-/// Every backend compiled into this test binary, with its name.
+/// Both backends, with their names.
 pub fn backends() -> Vec<(&'static str, SimulatorFactory)> {
-    #[allow(unused_mut)]
-    let mut v = vec![("rapier", rapier())];
-    #[cfg(feature = "mujoco")]
-    v.push(("mujoco", mujoco()));
-    v
+    vec![("rapier", rapier()), ("mujoco", mujoco())]
 }
 
 pub fn cube() -> ObjectSpec {
