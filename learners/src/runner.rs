@@ -5,8 +5,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use inhand_core::env::{EpisodeRecord, VecEnv};
+use inhand_nn::NetSpec;
+use rand_chacha::ChaCha8Rng;
 
 use crate::checkpoint::{self, CheckpointMeta, RngState, Role, RunState};
+use crate::config::Config;
 use crate::dagger::Dagger;
 use crate::error::{LearnError, Result};
 use crate::metrics::{MetricsLog, MetricsRow};
@@ -24,12 +27,18 @@ pub trait Learner {
     fn update(&mut self) -> Result<Vec<f64>>;
     /// Names of the learner's metrics columns, in the order `update` returns them.
     fn extra_names(&self) -> &'static [&'static str];
+    /// The run's settings.
+    fn config(&self) -> &Config;
     /// Updates and environment steps so far.
     fn counters(&self) -> Counters;
     /// Environment steps the run should reach.
-    fn total_env_steps(&self) -> u64;
+    fn total_env_steps(&self) -> u64 {
+        self.config().total_env_steps
+    }
     /// Save a checkpoint every this many updates (0: only at the end).
-    fn checkpoint_every(&self) -> u64;
+    fn checkpoint_every(&self) -> u64 {
+        self.config().checkpoint_every
+    }
     /// Writes a checkpoint under `dir`; returns its path.
     fn save(&self, dir: &std::path::Path, task: &SaveContext) -> Result<PathBuf>;
 }
@@ -50,6 +59,39 @@ pub struct SaveContext {
 }
 
 impl SaveContext {
+    /// The metadata every learner records alike: `role`, this context's task and curricula, the
+    /// run's settings, counters and sampling stream, and the network `net`. The rest (inputs,
+    /// normalizers, optimizer steps, teacher) is blank for the learner to fill in.
+    pub fn meta(
+        &self,
+        role: Role,
+        config: &Config,
+        counters: Counters,
+        rng: &ChaCha8Rng,
+        net: NetSpec,
+    ) -> CheckpointMeta {
+        CheckpointMeta {
+            role,
+            task: self.task.clone(),
+            backend: self.backend.clone(),
+            config: config.clone(),
+            net,
+            space_name: String::new(),
+            prev_action_input: false,
+            counters,
+            rng: RngState::of(rng),
+            optimizer_steps: 0,
+            teacher: None,
+            obs_norm: None,
+            value_norm: None,
+            lr_scale: None,
+            task_config: self.task_config.clone(),
+            env_state: self.env_state.clone(),
+            vision: None,
+            checksums: Default::default(),
+        }
+    }
+
     /// The checkpoint's [`RunState`]: the environment's with the learner's acting state.
     pub fn run_state(&self, learner: serde_json::Value) -> Option<RunState> {
         self.env_run_state.as_ref().map(|env| RunState {
@@ -98,14 +140,11 @@ impl Learner for Ppo {
             "actor_lr",
         ]
     }
+    fn config(&self) -> &Config {
+        &self.cfg
+    }
     fn counters(&self) -> Counters {
         self.counters
-    }
-    fn total_env_steps(&self) -> u64 {
-        self.cfg.total_env_steps
-    }
-    fn checkpoint_every(&self) -> u64 {
-        self.cfg.checkpoint_every
     }
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
         save_ppo(self, dir, ctx, acting_json(self.acting_state()?)?)
@@ -121,24 +160,19 @@ pub(crate) fn save_ppo(
     acting: serde_json::Value,
 ) -> Result<PathBuf> {
     let meta = CheckpointMeta {
-        role: Role::Teacher,
-        task: ctx.task.clone(),
-        backend: ctx.backend.clone(),
-        config: ppo.cfg.clone(),
-        net: ppo.agent.net.spec.clone(),
         space_name: ppo.agent.space_name.clone(),
         prev_action_input: ppo.agent.prev_action_input,
-        counters: ppo.counters,
-        rng: RngState::of(ppo.rng()),
         optimizer_steps: ppo.optim.step_count,
-        teacher: None,
         obs_norm: ppo.agent.obs_norm.clone(),
         value_norm: ppo.value_norm.clone(),
         lr_scale: Some(ppo.lr_scale),
-        task_config: ctx.task_config.clone(),
-        env_state: ctx.env_state.clone(),
-        vision: None,
-        checksums: Default::default(),
+        ..ctx.meta(
+            Role::Teacher,
+            &ppo.cfg,
+            ppo.counters,
+            ppo.rng(),
+            ppo.agent.net.spec.clone(),
+        )
     };
     let run_state = ctx.run_state(acting);
     checkpoint::save(dir, &ppo.agent, &ppo.optim, &meta, run_state.as_ref())
@@ -154,14 +188,11 @@ impl Learner for Dagger {
     fn extra_names(&self) -> &'static [&'static str] {
         &["kl_teacher_student"]
     }
+    fn config(&self) -> &Config {
+        &self.cfg
+    }
     fn counters(&self) -> Counters {
         self.counters
-    }
-    fn total_env_steps(&self) -> u64 {
-        self.cfg.total_env_steps
-    }
-    fn checkpoint_every(&self) -> u64 {
-        self.cfg.checkpoint_every
     }
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
         save_dagger(self, dir, ctx, acting_json(self.acting_state()?)?)
@@ -176,24 +207,18 @@ pub(crate) fn save_dagger(
     acting: serde_json::Value,
 ) -> Result<PathBuf> {
     let meta = CheckpointMeta {
-        role: Role::Student,
-        task: ctx.task.clone(),
-        backend: ctx.backend.clone(),
-        config: dagger.cfg.clone(),
-        net: dagger.student.net.spec.clone(),
         space_name: dagger.student.space_name.clone(),
         prev_action_input: dagger.student.prev_action_input,
-        counters: dagger.counters,
-        rng: RngState::of(dagger.rng()),
         optimizer_steps: dagger.optim.step_count,
         teacher: dagger.teacher_path.clone(),
         obs_norm: dagger.student.obs_norm.clone(),
-        value_norm: None,
-        lr_scale: None,
-        task_config: ctx.task_config.clone(),
-        env_state: ctx.env_state.clone(),
-        vision: None,
-        checksums: Default::default(),
+        ..ctx.meta(
+            Role::Student,
+            &dagger.cfg,
+            dagger.counters,
+            dagger.rng(),
+            dagger.student.net.spec.clone(),
+        )
     };
     let run_state = ctx.run_state(acting);
     checkpoint::save(

@@ -30,7 +30,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::agent::{ActState, Agent, SavedActState};
-use crate::checkpoint::{self, CheckpointMeta, RngState, Role};
+use crate::checkpoint::{self, CheckpointMeta, Role};
 use crate::config::Config;
 use crate::dagger::label_and_act;
 use crate::distributions;
@@ -383,24 +383,17 @@ impl VisionDagger {
 
     fn meta(&self, ctx: &SaveContext) -> CheckpointMeta {
         CheckpointMeta {
-            role: Role::Student,
-            task: ctx.task.clone(),
-            backend: ctx.backend.clone(),
-            config: self.cfg.clone(),
-            net: self.student.dense_spec(),
             space_name: self.student.space_name.clone(),
-            prev_action_input: false,
-            counters: self.counters,
-            rng: RngState::of(&self.rng),
             optimizer_steps: self.optim.step_count,
             teacher: self.teacher_path.clone(),
-            obs_norm: None,
-            value_norm: None,
-            lr_scale: None,
-            task_config: ctx.task_config.clone(),
-            env_state: ctx.env_state.clone(),
             vision: Some(self.student.config().clone()),
-            checksums: Default::default(),
+            ..ctx.meta(
+                Role::Student,
+                &self.cfg,
+                self.counters,
+                &self.rng,
+                self.student.dense_spec(),
+            )
         }
     }
 }
@@ -433,14 +426,11 @@ impl Learner for VisionDagger {
             &NAMES[..4]
         }
     }
+    fn config(&self) -> &Config {
+        &self.cfg
+    }
     fn counters(&self) -> Counters {
         self.counters
-    }
-    fn total_env_steps(&self) -> u64 {
-        self.cfg.total_env_steps
-    }
-    fn checkpoint_every(&self) -> u64 {
-        self.cfg.checkpoint_every
     }
     fn save(&self, dir: &Path, ctx: &SaveContext) -> Result<PathBuf> {
         // With more than one replayed rollout the update also reads earlier rollouts, which

@@ -12,6 +12,7 @@ use super::collector::Collector;
 use super::env::{lock, Shared, WorkerReply};
 use super::messages::{Broadcast, Report};
 use crate::checkpoint::RunState;
+use crate::config::Config;
 use crate::error::{LearnError, Result};
 use crate::ppo::Counters;
 use crate::rollout::RolloutBuffer;
@@ -266,14 +267,11 @@ impl<L: Collector> Learner for ClusterLearner<L> {
     fn extra_names(&self) -> &'static [&'static str] {
         self.learner.extra_names()
     }
+    fn config(&self) -> &Config {
+        self.learner.config()
+    }
     fn counters(&self) -> Counters {
         self.learner.counters()
-    }
-    fn total_env_steps(&self) -> u64 {
-        self.learner.total_env_steps()
-    }
-    fn checkpoint_every(&self) -> u64 {
-        self.learner.checkpoint_every()
     }
     /// With one worker, the checkpoint keeps its acting state (fetched with the run state).
     fn save(&self, dir: &std::path::Path, ctx: &SaveContext) -> Result<PathBuf> {
