@@ -26,7 +26,7 @@ fn train_on(dir: &Path, backend: &str, threads: usize, out: &str) {
         "--quiet",
         "--final-eval-episodes=0",
         "--set",
-        "rollout_steps=32",
+        "update.rollout_steps=32",
         "--set",
         &threads,
         "--out",

@@ -108,9 +108,9 @@ fn hand_ppo_resumes_exactly_on_every_backend() {
             "--quiet",
             "--final-eval-episodes=0",
             "--set",
-            "rollout_steps=32",
+            "update.rollout_steps=32",
             "--set",
-            "network=gru",
+            "network.kind=gru",
             "--set",
             "checkpoint_every=1",
             // Randomization (dynamics resampled at every reset, observation and action
@@ -151,7 +151,7 @@ fn dagger_resumes_exactly() {
         "--set",
         "checkpoint_every=2",
         "--set",
-        "student_space=\"noisy\"",
+        "student.space=\"noisy\"",
         "--quiet",
     ];
     let resume = ["distill", "--teacher", teacher_arg];
@@ -177,7 +177,7 @@ fn vision_dagger_resumes_exactly() {
         "8",
         "--quiet",
         "--set",
-        "student_space=\"points\"",
+        "student.space=\"points\"",
     ];
     args.extend_from_slice(SMALL_VISION);
     args.extend_from_slice(&[

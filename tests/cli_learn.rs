@@ -66,7 +66,12 @@ fn a_new_run_starts_from_another_runs_weights() {
         ok(&dir, &args)
     };
     pendulum("first", &[]);
-    let tiny_lr = ["--set", "actor_lr=1e-30", "--set", "critic_lr=1e-30"];
+    let tiny_lr = [
+        "--set",
+        "ppo.actor_lr=1e-30",
+        "--set",
+        "ppo.critic_lr=1e-30",
+    ];
     pendulum(
         "warm",
         &[&["--init-from", "first"][..], &tiny_lr[..]].concat(),
@@ -250,7 +255,7 @@ fn task_settings_from_file_and_set_reach_the_run_and_eval() {
     let dir = scratch("task-config");
     std::fs::write(
         dir.join("c.toml"),
-        "epochs = 2\n[task.goals]\ndistribution = \"palm_normal\"\nmin_angle_rad = 0.6\n",
+        "[update]\nepochs = 2\n[task.goals]\ndistribution = \"palm_normal\"\nmin_angle_rad = 0.6\n",
     )
     .unwrap();
     let text = ok(
@@ -280,7 +285,7 @@ fn task_settings_from_file_and_set_reach_the_run_and_eval() {
     let run_config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("run/run_config.json")).unwrap())
             .unwrap();
-    assert_eq!(run_config["learner"]["epochs"], 2);
+    assert_eq!(run_config["learner"]["update"]["epochs"], 2);
     assert_eq!(run_config["task"]["goals"]["distribution"], "palm_normal");
     assert_eq!(run_config["task"]["termination"]["max_episode_steps"], 40);
     assert_eq!(

@@ -184,16 +184,21 @@ fn a_second_writer_is_refused_and_kill_9_then_resume_continues_exactly() {
 fn bad_numbers_are_errors_before_anything_runs() {
     let dir = scratch("rundir-numbers");
     for (extra, expected) in [
-        (vec!["--set", "hidden=[]"], "hidden"),
+        (vec!["--set", "network.hidden=[]"], "hidden"),
         (vec!["--total-steps", "0"], "total_env_steps = 0"),
         (vec!["--num-envs", "100000000"], "num_envs = 100000000"),
         (vec!["--set", "threads=2000"], "threads = 2000"),
         (
-            vec!["--set", "rollout_steps=100000", "--total-steps", "128"],
+            vec![
+                "--set",
+                "update.rollout_steps=100000",
+                "--total-steps",
+                "128",
+            ],
             "less than one update",
         ),
-        (vec!["--set", "adam_beta2=1"], "adam_beta2"),
-        (vec!["--set", "init_log_std=1e30"], "init_log_std"),
+        (vec!["--set", "update.adam_beta2=1"], "adam_beta2"),
+        (vec!["--set", "network.init_log_std=1e30"], "init_log_std"),
     ] {
         // `--total-steps 10000` unless a case sets it: a mistake in a case must not train long.
         let mut args = vec!["train", "--task", "pendulum", "--quiet", "--out", "bad"];

@@ -69,7 +69,7 @@ fn resume_keeps_the_network_of_its_checkpoint() {
             "--total-steps",
             "1024",
             "--set",
-            "prev_action_input=false",
+            "network.prev_action_input=false",
         ],
     );
     assert!(
@@ -85,7 +85,7 @@ fn resume_keeps_the_network_of_its_checkpoint() {
             "--total-steps",
             "1024",
             "--set",
-            "hidden=[8]",
+            "network.hidden=[8]",
         ],
     );
     assert!(err.contains("hidden"), "{err}");

@@ -130,11 +130,11 @@ fn training_survives_injected_blow_ups_and_bad_actions_and_counts_them() {
     let cfg = Config::default()
         .with_overrides(&[
             format!("num_envs={ENVS}"),
-            "hidden=[16]".into(),
-            format!("rollout_steps={ROLLOUT}"),
+            "network.hidden=[16]".into(),
+            format!("update.rollout_steps={ROLLOUT}"),
             format!("total_env_steps={}", ENVS * ROLLOUT * UPDATES),
-            "epochs=1".into(),
-            "minibatches=1".into(),
+            "update.epochs=1".into(),
+            "update.minibatches=1".into(),
             "threads=1".into(),
         ])
         .unwrap();

@@ -1,7 +1,7 @@
 //! The vision student end to end: the `points` space of the hand tasks (cameras rendered from
 //! the instances, the same clouds for the same seed), online DAgger into Sparse3D-IMPALA-Net
 //! that really lowers KL(teacher ‖ student), and the CLI's `distill --set
-//! student_space="points"`, `--resume` and `eval` on its checkpoints. Small cameras, coarse
+//! student.space="points"`, `--resume` and `eval` on its checkpoints. Small cameras, coarse
 //! voxels and a small network keep each test to seconds.
 
 mod cli_support;
@@ -13,7 +13,7 @@ use inhand::envs::{preset_task_config, Preset};
 use inhand::points_env::{PointsEnv, POINTS_VECTOR_DIM};
 use inhand_learners::checkpoint::load_agent;
 use inhand_learners::runner::{run, RunOutput};
-use inhand_learners::{Config, VisionDagger};
+use inhand_learners::{Config, NetworkConfig, StudentConfig, UpdateConfig, VisionDagger};
 use inhand_nn::nets::sparse_impala::SparseImpalaConfig;
 use inhand_tasks::{TaskConfig, POINTS_SPACE, REDUCED_SPACE};
 
@@ -36,7 +36,7 @@ fn vision_distill<'a>(teacher: &'a str, total_steps: &'a str) -> Vec<&'a str> {
         "vs",
         "--quiet",
         "--set",
-        "student_space=\"points\"",
+        "student.space=\"points\"",
     ];
     args.extend_from_slice(SMALL_VISION);
     args
@@ -187,15 +187,24 @@ fn kl_per_update(replay_rollouts: usize, updates: usize, student_lr: f64) -> Vec
     let cfg = Config {
         num_envs: 2,
         total_env_steps: 16 * 2 * updates as u64,
-        rollout_steps: Some(16),
-        epochs: 2,
-        minibatches: 1,
-        student_space: Some(POINTS_SPACE.into()),
-        student_vision: small_net(),
-        student_lr,
-        student_replay_rollouts: replay_rollouts,
-        init_log_std: -1.0,
+        vision: small_net(),
         threads: 2,
+        update: UpdateConfig {
+            rollout_steps: Some(16),
+            epochs: 2,
+            minibatches: 1,
+            ..Default::default()
+        },
+        student: StudentConfig {
+            space: Some(POINTS_SPACE.into()),
+            lr: student_lr,
+            replay_rollouts,
+            ..Default::default()
+        },
+        network: NetworkConfig {
+            init_log_std: -1.0,
+            ..Default::default()
+        },
         ..Config::default()
     };
     let mut dagger = VisionDagger::new(cfg, env.spec(), teacher).unwrap();
@@ -239,15 +248,24 @@ fn the_auxiliary_head_learns_the_teachers_observation() {
     let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
     let cfg = Config {
         num_envs: 2,
-        rollout_steps: Some(16),
-        epochs: 1,
-        minibatches: 1,
-        student_space: Some(POINTS_SPACE.into()),
-        student_vision: small_net(),
-        student_lr: 3e-3,
-        student_aux_coef: 1.0,
-        init_log_std: -1.0,
+        vision: small_net(),
         threads: 2,
+        update: UpdateConfig {
+            rollout_steps: Some(16),
+            epochs: 1,
+            minibatches: 1,
+            ..Default::default()
+        },
+        student: StudentConfig {
+            space: Some(POINTS_SPACE.into()),
+            lr: 3e-3,
+            aux_coef: 1.0,
+            ..Default::default()
+        },
+        network: NetworkConfig {
+            init_log_std: -1.0,
+            ..Default::default()
+        },
         ..Config::default()
     };
     let mut dagger = VisionDagger::new(cfg, env.spec(), teacher).unwrap();
@@ -272,7 +290,7 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
     let teacher = teacher_path();
     let teacher = teacher.to_str().unwrap();
     let mut args = vision_distill(teacher, "64");
-    args.extend_from_slice(&["--set", "student_aux_coef=1.0"]);
+    args.extend_from_slice(&["--set", "student.aux_coef=1.0"]);
     let text = ok(&dir, &args);
     assert!(
         text.contains("env steps/s: environment and cameras"),
@@ -376,7 +394,7 @@ fn distill_points_writes_resumable_checkpoints_that_eval_runs() {
             "--out",
             "t",
             "--set",
-            "rollout_steps=16",
+            "update.rollout_steps=16",
             "--set",
             "observation_space=\"points\"",
         ],
@@ -395,7 +413,7 @@ fn sigterm_abandons_a_vision_rollout_and_saves() {
     let mut args = vision_distill(teacher.to_str().unwrap(), "100000");
     // One rollout is 2 × 3 000 camera steps (after SMALL_VISION: the last `--set` of a key wins), far
     // longer than the test waits.
-    args.extend_from_slice(&["--set", "rollout_steps=3000"]);
+    args.extend_from_slice(&["--set", "update.rollout_steps=3000"]);
     let child = cli_support::command(&dir, &args)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())

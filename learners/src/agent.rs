@@ -212,7 +212,7 @@ impl Agent {
         self.net.spec.action_dim
     }
 
-    /// Input width: observation width plus the action width when `prev_action_input`.
+    /// Input width: observation width plus the action width when `network.prev_action_input`.
     pub fn input_dim(&self) -> usize {
         self.net.spec.input_dim
     }

@@ -62,10 +62,8 @@ impl UpdateBench {
 
     fn build(device: &Device, kind: NetworkKind) -> Result<Self> {
         inhand_nn::threads::configure(0);
-        let cfg = Config {
-            network: kind,
-            ..Config::default()
-        };
+        let mut cfg = Config::default();
+        cfg.network.kind = kind;
         let mut spec = teacher_spec(&cfg);
         spec.input_dim = INPUT_DIM;
         spec.action_dim = ACTION_DIM;
@@ -73,13 +71,13 @@ impl UpdateBench {
         let net = ActorCritic::new(spec, &varmap, device, 0, 0.0)?;
         let optim = Adam::new(
             vec![
-                ParamGroup::new(cfg.actor_lr, vars_with_prefix(&varmap, "actor.")?)?,
-                ParamGroup::new(cfg.critic_lr, vars_with_prefix(&varmap, "critic.")?)?,
+                ParamGroup::new(cfg.ppo.actor_lr, vars_with_prefix(&varmap, "actor.")?)?,
+                ParamGroup::new(cfg.ppo.critic_lr, vars_with_prefix(&varmap, "critic.")?)?,
             ],
             0.9,
             0.999,
             1e-8,
-            cfg.max_grad_norm,
+            cfg.update.max_grad_norm,
         );
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let mut uniform =
@@ -101,7 +99,7 @@ impl UpdateBench {
                 let keep = (0..rows)
                     .map(|r| f32::from(u8::from(!episode_start(r / batch, r % batch))))
                     .collect();
-                let width = cfg.gru_hidden;
+                let width = cfg.network.gru_hidden;
                 let mut state = || -> Result<Tensor> {
                     let v = uniform(batch * width).iter().map(|v| 0.5 * v).collect();
                     Ok(Tensor::from_vec(v, (batch, width), device)?)

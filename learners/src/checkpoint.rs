@@ -56,7 +56,9 @@ pub struct CheckpointMeta {
     /// for tasks without physics).
     #[serde(default)]
     pub backend: Option<String>,
-    /// The run's hyperparameters.
+    /// The run's hyperparameters (a checkpoint in the flat layout of before their nesting
+    /// is read through [`crate::config::migrate_flat_keys`]).
+    #[serde(deserialize_with = "crate::config::deserialize_migrating")]
     pub config: Config,
     /// Network architecture, to rebuild it before loading the weights.
     pub net: NetSpec,

@@ -22,11 +22,11 @@ pub fn student_spec(cfg: &Config) -> NetSpec {
     NetSpec {
         input_dim: 0,
         action_dim: 0,
-        kind: cfg.student_network,
-        hidden: cfg.hidden.clone(),
-        gru_hidden: cfg.gru_hidden,
-        post_gru: cfg.post_gru.clone(),
-        std: if cfg.student_state_dependent_std {
+        kind: cfg.student.network,
+        hidden: cfg.network.hidden.clone(),
+        gru_hidden: cfg.network.gru_hidden,
+        post_gru: cfg.network.post_gru.clone(),
+        std: if cfg.student.state_dependent_std {
             StdKind::StateDependent
         } else {
             StdKind::StateIndependent
@@ -97,7 +97,8 @@ impl Dagger {
             )));
         }
         let student_space = cfg
-            .student_space
+            .student
+            .space
             .as_deref()
             .unwrap_or(&teacher.space_name)
             .to_string();
@@ -105,25 +106,25 @@ impl Dagger {
             spec,
             Some(&student_space),
             student_spec(&cfg),
-            cfg.prev_action_input,
+            cfg.network.prev_action_input,
             cfg.seed.wrapping_add(1),
-            cfg.init_log_std,
+            cfg.network.init_log_std,
             device,
         )?;
-        if cfg.normalize_observations {
-            student.enable_obs_norm(cfg.observation_clip);
+        if cfg.network.normalize_observations {
+            student.enable_obs_norm(cfg.network.observation_clip);
         }
         let optim = Adam::new(
             vec![ParamGroup::new(
-                cfg.student_lr,
+                cfg.student.lr,
                 vars_with_prefix(&student.varmap, "actor.")?,
             )?],
-            cfg.adam_beta1,
-            cfg.adam_beta2,
-            cfg.adam_eps,
-            cfg.max_grad_norm,
+            cfg.update.adam_beta1,
+            cfg.update.adam_beta2,
+            cfg.update.adam_eps,
+            cfg.update.max_grad_norm,
         );
-        let steps = cfg.rollout_steps_for(cfg.student_network);
+        let steps = cfg.rollout_steps_for(cfg.student.network);
         let a = spec.action_dim;
         let buffer = RolloutBuffer::new(steps, spec.num_envs, student.input_dim(), a, 2 * a)?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
@@ -223,7 +224,7 @@ impl Dagger {
                 (&t_out.mean, &t_out.log_std),
                 (&s_out.mean, &s_out.log_std),
                 a_dim,
-                (!self.cfg.student_deterministic).then_some(&mut self.rng),
+                (!self.cfg.student.deterministic).then_some(&mut self.rng),
                 &mut applied,
             );
             self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&s_in);
@@ -247,12 +248,12 @@ impl Dagger {
         let a = self.student.action_dim();
         let (mut total, mut count) = (0.0f32, 0usize);
         self.optim.groups[0].lr =
-            self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
-        for _ in 0..self.cfg.epochs {
+            self.cfg.student.lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
+        for _ in 0..self.cfg.update.epochs {
             for mb in minibatches(
                 self.buffer.steps,
                 self.buffer.envs,
-                self.cfg.minibatches,
+                self.cfg.update.minibatches,
                 recurrent,
                 &mut self.rng,
             ) {

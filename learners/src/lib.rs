@@ -12,9 +12,9 @@
 //! ```
 //! use inhand_learners::{Config, NetworkKind};
 //!
-//! let cfg = Config::default().with_overrides(&["num_envs=16", "network=gru"])?;
+//! let cfg = Config::default().with_overrides(&["num_envs=16", "network.kind=gru"])?;
 //! cfg.validate()?;
-//! assert_eq!(cfg.network, NetworkKind::Gru);
+//! assert_eq!(cfg.network.kind, NetworkKind::Gru);
 //! assert_eq!(cfg.rollout_steps_for(NetworkKind::Gru), 50);
 //!
 //! let bad = Config { num_envs: 0, ..Config::default() };
@@ -48,7 +48,7 @@ pub mod vision_dagger;
 pub mod vision_student;
 
 pub use candle_core::Device;
-pub use config::Config;
+pub use config::{Config, NetworkConfig, PpoConfig, StudentConfig, UpdateConfig};
 pub use dagger::Dagger;
 pub use error::{LearnError, Result};
 pub use inhand_nn::NetworkKind;

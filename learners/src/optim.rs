@@ -71,7 +71,7 @@ pub struct Adam {
 }
 
 impl Adam {
-    /// Adam over `groups`, with global-norm clipping at `max_grad_norm` (0 disables).
+    /// Adam over `groups`, with global-norm clipping at `update.max_grad_norm` (0 disables).
     pub fn new(
         groups: Vec<ParamGroup>,
         beta1: f64,

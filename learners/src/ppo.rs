@@ -35,7 +35,7 @@ pub struct Counters {
 pub struct UpdateStats {
     /// Clipped-surrogate policy loss (negated, so lower is better).
     pub policy_loss: f32,
-    /// Value loss, `½·mean((V − R)²)` (on normalized returns when `normalize_values`).
+    /// Value loss, `½·mean((V − R)²)` (on normalized returns when `ppo.normalize_values`).
     pub value_loss: f32,
     /// Mean entropy of the action distribution, nats.
     pub entropy: f32,
@@ -83,10 +83,10 @@ pub fn teacher_spec(cfg: &Config) -> NetSpec {
     NetSpec {
         input_dim: 0,
         action_dim: 0,
-        kind: cfg.network,
-        hidden: cfg.hidden.clone(),
-        gru_hidden: cfg.gru_hidden,
-        post_gru: cfg.post_gru.clone(),
+        kind: cfg.network.kind,
+        hidden: cfg.network.hidden.clone(),
+        gru_hidden: cfg.network.gru_hidden,
+        post_gru: cfg.network.post_gru.clone(),
         std: StdKind::StateIndependent,
         with_critic: true,
     }
@@ -94,7 +94,7 @@ pub fn teacher_spec(cfg: &Config) -> NetSpec {
 
 /// Learning-rate multiplier after `env_steps` (linear annealing when enabled; never below 1 %).
 pub fn lr_fraction(cfg: &Config, env_steps: u64) -> f64 {
-    if cfg.anneal_lr && cfg.total_env_steps > 0 {
+    if cfg.ppo.anneal_lr && cfg.total_env_steps > 0 {
         (1.0 - env_steps as f64 / cfg.total_env_steps as f64).max(0.01)
     } else {
         1.0
@@ -117,30 +117,33 @@ impl Ppo {
             spec,
             cfg.observation_space.as_deref(),
             teacher_spec(&cfg),
-            cfg.prev_action_input,
+            cfg.network.prev_action_input,
             cfg.seed,
-            cfg.init_log_std,
+            cfg.network.init_log_std,
             device,
         )?;
-        if cfg.normalize_observations {
-            agent.enable_obs_norm(cfg.observation_clip);
+        if cfg.network.normalize_observations {
+            agent.enable_obs_norm(cfg.network.observation_clip);
         }
         let optim = Adam::new(
             vec![
-                ParamGroup::new(cfg.actor_lr, vars_with_prefix(&agent.varmap, "actor.")?)?,
-                ParamGroup::new(cfg.critic_lr, vars_with_prefix(&agent.varmap, "critic.")?)?,
+                ParamGroup::new(cfg.ppo.actor_lr, vars_with_prefix(&agent.varmap, "actor.")?)?,
+                ParamGroup::new(
+                    cfg.ppo.critic_lr,
+                    vars_with_prefix(&agent.varmap, "critic.")?,
+                )?,
             ],
-            cfg.adam_beta1,
-            cfg.adam_beta2,
-            cfg.adam_eps,
-            cfg.max_grad_norm,
+            cfg.update.adam_beta1,
+            cfg.update.adam_beta2,
+            cfg.update.adam_eps,
+            cfg.update.max_grad_norm,
         );
-        let steps = cfg.rollout_steps_for(cfg.network);
+        let steps = cfg.rollout_steps_for(cfg.network.kind);
         let buffer =
             RolloutBuffer::new(steps, spec.num_envs, agent.input_dim(), spec.action_dim, 0)?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
         rng.set_stream(1);
-        let value_norm = cfg.normalize_values.then(|| RunningNorm::new(1, 0.0));
+        let value_norm = cfg.ppo.normalize_values.then(|| RunningNorm::new(1, 0.0));
         Ok(Self {
             cfg,
             agent,
@@ -160,27 +163,27 @@ impl Ppo {
     /// Holds the state-independent log-std within `min_log_std..=max_log_std` (after every
     /// optimizer step, and once after weights are loaded so a warm start acts within them).
     pub fn clamp_log_std(&mut self) -> Result<()> {
-        if self.cfg.min_log_std.is_some() || self.cfg.max_log_std.is_some() {
-            let floor = self.cfg.min_log_std.unwrap_or(f32::MIN);
-            let ceiling = self.cfg.max_log_std.unwrap_or(f32::MAX);
+        if self.cfg.ppo.min_log_std.is_some() || self.cfg.ppo.max_log_std.is_some() {
+            let floor = self.cfg.ppo.min_log_std.unwrap_or(f32::MIN);
+            let ceiling = self.cfg.ppo.max_log_std.unwrap_or(f32::MAX);
             self.optim.clamp_parameter(LOG_STD_PARAM, floor, ceiling)?;
         }
         Ok(())
     }
 
     /// Starts a KL-adaptive run at the actor learning rate another run had adapted to
-    /// (`source_actor_lr · source_scale`, within `adaptive_lr_bounds`). A trained network's
+    /// (`source_actor_lr · source_scale`, within `ppo.adaptive_lr_bounds`). A trained network's
     /// policy moves far more per Adam step than a fresh one's (measured on the 30 Hz cube
     /// teacher: 1e-5 gives an approx. KL of 0.011 per update where a fresh network gives 3e-5),
     /// so a warm start at scale 1 would leave the trust region by orders of magnitude in its
-    /// first update. Fixed learning rates (`kl_target = 0`) are left as configured.
+    /// first update. Fixed learning rates (`ppo.kl_target = 0`) are left as configured.
     pub fn adopt_adapted_lr(&mut self, source_actor_lr: f64, source_scale: f64) {
-        if self.cfg.kl_target <= 0.0 || !(source_actor_lr * source_scale).is_finite() {
+        if self.cfg.ppo.kl_target <= 0.0 || !(source_actor_lr * source_scale).is_finite() {
             return;
         }
-        let [lo, hi] = self.cfg.adaptive_lr_bounds;
+        let [lo, hi] = self.cfg.ppo.adaptive_lr_bounds;
         let actor_lr = (source_actor_lr * source_scale).clamp(lo, hi);
-        self.lr_scale = actor_lr / self.cfg.actor_lr;
+        self.lr_scale = actor_lr / self.cfg.ppo.actor_lr;
     }
 
     /// The sampling stream (saved in checkpoints so a resumed run continues it).
@@ -249,7 +252,7 @@ impl Ppo {
         }
         let mut state = self.state.take().expect("set above");
         self.h0 = Some(state.hidden.clone());
-        let (gamma, scale) = (self.cfg.gamma, self.cfg.reward_scale);
+        let (gamma, scale) = (self.cfg.ppo.gamma, self.cfg.ppo.reward_scale);
         let mut finished = Vec::new();
         let mut inputs = Vec::with_capacity(n * d);
         let mut env_actions = Vec::with_capacity(n * a_dim);
@@ -323,7 +326,7 @@ impl Ppo {
         let mut last_values = self.agent.values(&inputs, &masked)?;
         self.denormalize(&mut last_values);
         self.buffer
-            .compute_gae(&last_values, gamma, self.cfg.gae_lambda);
+            .compute_gae(&last_values, gamma, self.cfg.ppo.gae_lambda);
         if let Some(norm) = self.value_norm.as_mut() {
             norm.update(&self.buffer.returns);
         }
@@ -339,17 +342,17 @@ impl Ppo {
         let mut count = 0usize;
         let recurrent = self.agent.net.is_recurrent();
         let frac = lr_fraction(&self.cfg, self.counters.env_steps);
-        for _ in 0..self.cfg.epochs {
+        for _ in 0..self.cfg.update.epochs {
             let mbs = minibatches(
                 self.buffer.steps,
                 self.buffer.envs,
-                self.cfg.minibatches,
+                self.cfg.update.minibatches,
                 recurrent,
                 &mut self.rng,
             );
             for mb in &mbs {
-                self.optim.groups[0].lr = self.cfg.actor_lr * frac * self.lr_scale;
-                self.optim.groups[1].lr = self.cfg.critic_lr * frac * self.lr_scale;
+                self.optim.groups[0].lr = self.cfg.ppo.actor_lr * frac * self.lr_scale;
+                self.optim.groups[1].lr = self.cfg.ppo.critic_lr * frac * self.lr_scale;
                 let s = self.minibatch_step(mb)?;
                 self.clamp_log_std()?;
                 self.adapt_lr(s.approx_kl);
@@ -374,18 +377,18 @@ impl Ppo {
             grad_norm: sum.grad_norm / c,
             sigma: sum.sigma / c,
             explained_variance: explained_variance(&self.buffer.values, &self.buffer.returns),
-            actor_lr: (self.cfg.actor_lr * frac * self.lr_scale) as f32,
+            actor_lr: (self.cfg.ppo.actor_lr * frac * self.lr_scale) as f32,
         })
     }
 
     /// rl_games' adaptive rule on the minibatch's approx-KL.
     fn adapt_lr(&mut self, approx_kl: f32) {
-        let target = self.cfg.kl_target;
+        let target = self.cfg.ppo.kl_target;
         if target <= 0.0 || !approx_kl.is_finite() {
             return;
         }
-        let [lo, hi] = self.cfg.adaptive_lr_bounds;
-        let (min_scale, max_scale) = (lo / self.cfg.actor_lr, hi / self.cfg.actor_lr);
+        let [lo, hi] = self.cfg.ppo.adaptive_lr_bounds;
+        let (min_scale, max_scale) = (lo / self.cfg.ppo.actor_lr, hi / self.cfg.ppo.actor_lr);
         if approx_kl > 2.0 * target {
             self.lr_scale = (self.lr_scale / 1.5).max(min_scale);
         } else if approx_kl < 0.5 * target {
@@ -415,7 +418,7 @@ impl Ppo {
         }
         let returns = Tensor::from_vec(returns, rows, &dev)?;
         let mut adv = gather(&b.advantages, 1, &mb.rows);
-        if self.cfg.normalize_advantages && rows > 1 {
+        if self.cfg.ppo.normalize_advantages && rows > 1 {
             let mean = adv.iter().map(|&v| v as f64).sum::<f64>() / rows as f64;
             let var =
                 adv.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / (rows - 1) as f64;
@@ -504,7 +507,7 @@ pub fn ppo_step_with(
     let loss = ppo_loss(&pass.out, cfg, b)?;
     let grads = pass.backward(&loss.total)?;
     let grad_norm = optim.step(&grads)?;
-    let clip = cfg.clip as f64;
+    let clip = cfg.ppo.clip as f64;
     let approx_kl = ((&loss.ratio - 1.0)? - &loss.log_ratio)?
         .mean_all()?
         .to_scalar::<f32>()?;
@@ -557,15 +560,15 @@ pub fn ppo_loss(out: &PolicyOut, cfg: &Config, b: &Batch) -> Result<PpoLoss> {
     let logp = distributions::log_prob(&b.actions, &out.mean, &out.log_std)?;
     let log_ratio = (&logp - &b.old_logp)?;
     let ratio = log_ratio.exp()?;
-    let clip = cfg.clip as f64;
+    let clip = cfg.ppo.clip as f64;
     let surr1 = (&ratio * &b.advantages)?;
     let surr2 = (ratio.clamp(1.0 - clip, 1.0 + clip)? * &b.advantages)?;
     let policy = surr1.minimum(&surr2)?.mean_all()?.neg()?;
     let value = ((value - &b.returns)?.sqr()?.mean_all()? * 0.5)?;
     let entropy = distributions::entropy(&out.log_std)?.mean_all()?;
     let sigma = out.log_std.exp()?.mean_all()?.to_scalar::<f32>()?;
-    let total =
-        ((&policy + (&value * cfg.value_coef as f64)?)? - (&entropy * cfg.entropy_coef as f64)?)?;
+    let total = ((&policy + (&value * cfg.ppo.value_coef as f64)?)?
+        - (&entropy * cfg.ppo.entropy_coef as f64)?)?;
     Ok(PpoLoss {
         total,
         policy,
@@ -584,7 +587,7 @@ mod tests {
 
     fn ppo(overrides: &[&str]) -> Ppo {
         let cfg = Config::default()
-            .with_overrides(&[&["num_envs=2", "hidden=[8]"], overrides].concat())
+            .with_overrides(&[&["num_envs=2", "network.hidden=[8]"], overrides].concat())
             .expect("valid test config");
         let env = PendulumVecEnv::new(2, 0).expect("pendulum");
         Ppo::new(cfg, env.spec(), &Device::Cpu).expect("ppo")
@@ -593,18 +596,18 @@ mod tests {
     #[test]
     fn a_warm_start_adopts_the_adapted_learning_rate_within_the_bounds() {
         let mut adaptive = ppo(&[
-            "kl_target=0.016",
-            "actor_lr=1e-3",
-            "adaptive_lr_bounds=[1e-6, 1e-2]",
+            "ppo.kl_target=0.016",
+            "ppo.actor_lr=1e-3",
+            "ppo.adaptive_lr_bounds=[1e-6, 1e-2]",
         ]);
         // The source ran at 3e-4 and had adapted down to ×0.02: 6e-6.
         adaptive.adopt_adapted_lr(3e-4, 0.02);
-        assert!((adaptive.cfg.actor_lr * adaptive.lr_scale - 6e-6).abs() < 1e-12);
+        assert!((adaptive.cfg.ppo.actor_lr * adaptive.lr_scale - 6e-6).abs() < 1e-12);
         adaptive.adopt_adapted_lr(3e-4, 1e-6);
-        assert!((adaptive.cfg.actor_lr * adaptive.lr_scale - 1e-6).abs() < 1e-12);
+        assert!((adaptive.cfg.ppo.actor_lr * adaptive.lr_scale - 1e-6).abs() < 1e-12);
         adaptive.adopt_adapted_lr(3e-4, f64::NAN);
-        assert!((adaptive.cfg.actor_lr * adaptive.lr_scale - 1e-6).abs() < 1e-12);
-        let mut fixed = ppo(&["kl_target=0.0"]);
+        assert!((adaptive.cfg.ppo.actor_lr * adaptive.lr_scale - 1e-6).abs() < 1e-12);
+        let mut fixed = ppo(&["ppo.kl_target=0.0"]);
         fixed.adopt_adapted_lr(3e-4, 0.02);
         assert_eq!(fixed.lr_scale, 1.0);
     }

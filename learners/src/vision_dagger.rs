@@ -5,14 +5,14 @@
 //! from the hidden state its environment had when the rollout began, zeroed at episode
 //! starts), exactly as [`crate::dagger::Dagger`] does for vector students.
 //!
-//! With `student_aux_coef > 0` the student also learns to predict, from its GRU output, the
+//! With `student.aux_coef > 0` the student also learns to predict, from its GRU output, the
 //! teacher's normalized observation of each visited state (a linear head of
 //! `aux_outputs = teacher's observation width`): a dense, direct signal for what the clouds
 //! must be read for (object pose, velocities), beside the KL that reaches the encoder only
 //! through the action head. `aux_mse` in `metrics.csv` is that error (≈ 1 for a head that has
 //! learned nothing, since the teacher's observations are normalized to unit variance).
 //!
-//! With `student_replay_rollouts = R > 1` the latest R rollouts form a pool (DAgger's
+//! With `student.replay_rollouts = R > 1` the latest R rollouts form a pool (DAgger's
 //! aggregation, bounded): each update draws one rollout's worth of sequences from it, so a
 //! minibatch mixes R times as many episodes at the same cost. Older sequences start from the
 //! hidden state their rollout began with (computed by the student of then); the teacher's labels
@@ -72,7 +72,7 @@ pub struct VisionDagger {
     steps: usize,
     envs: usize,
     states: Option<(VisionActState, ActState)>,
-    /// Rollouts the pool holds (`student_replay_rollouts`); every array below is laid out
+    /// Rollouts the pool holds (`student.replay_rollouts`); every array below is laid out
     /// `[step][slot][env]`, so the filled slots read as one rollout of `filled × envs` columns.
     slots: usize,
     /// Rollouts collected since this learner was built (the next one goes to slot
@@ -91,8 +91,8 @@ pub struct VisionDagger {
 }
 
 impl VisionDagger {
-    /// `teacher` must read a space of `spec`; the student reads `cfg.student_space` (a space
-    /// whose clouds [`VecEnv::voxel_clouds`] renders) with the network `cfg.student_vision`.
+    /// `teacher` must read a space of `spec`; the student reads `cfg.student.space` (a space
+    /// whose clouds [`VecEnv::voxel_clouds`] renders) with the network `cfg.vision`.
     pub fn new(cfg: Config, spec: &EnvSpec, teacher: Agent) -> Result<Self> {
         cfg.validate()?;
         inhand_nn::threads::configure(cfg.threads);
@@ -103,11 +103,11 @@ impl VisionDagger {
                 spec.action_dim
             )));
         }
-        let space = cfg.student_space.clone().ok_or_else(|| {
-            LearnError::Config("a vision student needs `student_space` (e.g. \"points\")".into())
+        let space = cfg.student.space.clone().ok_or_else(|| {
+            LearnError::Config("a vision student needs `student.space` (e.g. \"points\")".into())
         })?;
-        let mut vision = cfg.student_vision.clone();
-        vision.aux_outputs = if cfg.student_aux_coef > 0.0 {
+        let mut vision = cfg.vision.clone();
+        vision.aux_outputs = if cfg.student.aux_coef > 0.0 {
             teacher.obs_dim
         } else {
             0
@@ -117,21 +117,21 @@ impl VisionDagger {
             &space,
             vision,
             cfg.seed.wrapping_add(1),
-            cfg.init_log_std,
+            cfg.network.init_log_std,
         )?;
         let optim = Adam::new(
             vec![ParamGroup::new(
-                cfg.student_lr,
+                cfg.student.lr,
                 vars_with_prefix(&student.varmap, "")?,
             )?],
-            cfg.adam_beta1,
-            cfg.adam_beta2,
-            cfg.adam_eps,
-            cfg.max_grad_norm,
+            cfg.update.adam_beta1,
+            cfg.update.adam_beta2,
+            cfg.update.adam_eps,
+            cfg.update.max_grad_norm,
         );
         let steps = cfg.rollout_steps_for(inhand_nn::NetworkKind::Gru);
         let envs = spec.num_envs;
-        let slots = cfg.student_replay_rollouts;
+        let slots = cfg.student.replay_rollouts;
         let rows = steps * envs * slots;
         let (a, v) = (spec.action_dim, student.config().vector_dim);
         let aux = student.config().aux_outputs;
@@ -265,7 +265,7 @@ impl VisionDagger {
                 (&t_out.mean, &t_out.log_std),
                 (&s_out.mean, &s_out.log_std),
                 a,
-                (!self.cfg.student_deterministic).then_some(&mut self.rng),
+                (!self.cfg.student.deterministic).then_some(&mut self.rng),
                 &mut applied,
             );
             self.timing.act_s += clock.elapsed().as_secs_f64();
@@ -305,20 +305,20 @@ impl VisionDagger {
         let aux = self.student.config().aux_outputs;
         let (mut total, mut aux_total, mut count) = (0.0f32, 0.0f32, 0usize);
         self.optim.groups[0].lr =
-            self.cfg.student_lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
-        for _ in 0..self.cfg.epochs {
+            self.cfg.student.lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
+        for _ in 0..self.cfg.update.epochs {
             // One rollout's worth of sequences from the pool: its columns split into
             // `filled × minibatches` groups of about `envs / minibatches`, the first
-            // `minibatches` of them used (with one slot, exactly the latest rollout's split).
+            // `update.minibatches` of them used (with one slot, exactly the latest rollout's split).
             for mut mb in minibatches(
                 self.steps,
                 columns,
-                self.cfg.minibatches * filled,
+                self.cfg.update.minibatches * filled,
                 true,
                 &mut self.rng,
             )
             .into_iter()
-            .take(self.cfg.minibatches)
+            .take(self.cfg.update.minibatches)
             {
                 for row in &mut mb.rows {
                     *row = (*row / columns) * stride + *row % columns;
@@ -359,7 +359,7 @@ impl VisionDagger {
                             &dev,
                         )?;
                         let mse = (predicted - target)?.sqr()?.mean_all()?;
-                        let loss = (&kl + (&mse * f64::from(self.cfg.student_aux_coef))?)?;
+                        let loss = (&kl + (&mse * f64::from(self.cfg.student.aux_coef))?)?;
                         (loss, Some(mse.to_scalar::<f32>()?))
                     }
                     None => (kl.clone(), None),

@@ -17,13 +17,13 @@ fn save_resume_and_interrupted_write() {
     let cfg = Config::default()
         .with_overrides(&[
             "num_envs=4",
-            "hidden=[16]",
-            "rollout_steps=16",
+            "network.hidden=[16]",
+            "update.rollout_steps=16",
             "total_env_steps=128",
             "checkpoint_every=1",
-            "normalize_observations=true",
-            "normalize_values=true",
-            "kl_target=0.01",
+            "network.normalize_observations=true",
+            "ppo.normalize_values=true",
+            "ppo.kl_target=0.01",
         ])
         .unwrap();
     let mut env = PendulumVecEnv::new(4, 0).unwrap();
@@ -115,8 +115,8 @@ fn small_checkpoint(dir: &std::path::Path) -> (std::path::PathBuf, PendulumVecEn
     let cfg = Config::default()
         .with_overrides(&[
             "num_envs=2",
-            "hidden=[8]",
-            "rollout_steps=4",
+            "network.hidden=[8]",
+            "update.rollout_steps=4",
             "total_env_steps=8",
         ])
         .unwrap();
@@ -264,7 +264,11 @@ fn a_wall_time_limit_stops_after_one_update_and_still_saves() {
     let dir = std::env::temp_dir().join(format!("inhand-wall-limit-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let cfg = Config::default()
-        .with_overrides(&["num_envs=4", "rollout_steps=16", "total_env_steps=6400"])
+        .with_overrides(&[
+            "num_envs=4",
+            "update.rollout_steps=16",
+            "total_env_steps=6400",
+        ])
         .unwrap();
     let mut env = PendulumVecEnv::new(4, 0).unwrap();
     let mut ppo = Ppo::new(cfg, env.spec(), &Device::Cpu).unwrap();
@@ -286,7 +290,11 @@ fn a_wall_time_limit_stops_after_one_update_and_still_saves() {
 fn a_policy_widened_onto_more_inputs_acts_as_before_and_refuses_other_changes() {
     let dir = std::env::temp_dir().join(format!("inhand-widen-{}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
-    let overrides = ["num_envs=2", "hidden=[8, 8]", "normalize_observations=true"];
+    let overrides = [
+        "num_envs=2",
+        "network.hidden=[8, 8]",
+        "network.normalize_observations=true",
+    ];
     let cfg = Config::default().with_overrides(&overrides).unwrap();
     let env = PendulumVecEnv::new(2, 0).unwrap();
     let mut narrow = Ppo::new(cfg.clone(), env.spec(), &Device::Cpu).unwrap();
@@ -330,7 +338,11 @@ fn a_policy_widened_onto_more_inputs_acts_as_before_and_refuses_other_changes() 
     // Statistics for every new input, and nothing else may differ.
     assert!(load_weights_widened(&ckpt, &mut wide.agent, (&[0.0], &[1.0])).is_err());
     let deeper = Config::default()
-        .with_overrides(&["num_envs=2", "hidden=[8, 16]", "observation_space=\"wide\""])
+        .with_overrides(&[
+            "num_envs=2",
+            "network.hidden=[8, 16]",
+            "observation_space=\"wide\"",
+        ])
         .unwrap();
     let mut deeper = Ppo::new(deeper, &spec, &Device::Cpu).unwrap();
     let err = load_weights_widened(&ckpt, &mut deeper.agent, (&[0.0, 0.0], &[1.0, 1.0]))

@@ -18,16 +18,16 @@ fn pendulum_config(network: NetworkKind, total_env_steps: u64) -> Config {
     // Recurrent PPO trains on whole sequences: fewer, longer minibatches.
     let per_network: &[&str] = match network {
         NetworkKind::Mlp => &[
-            "gamma=0.98",
-            "rollout_steps=128",
-            "minibatches=8",
-            "epochs=10",
+            "ppo.gamma=0.98",
+            "update.rollout_steps=128",
+            "update.minibatches=8",
+            "update.epochs=10",
         ],
         NetworkKind::Gru => &[
-            "gamma=0.95",
-            "rollout_steps=64",
-            "minibatches=2",
-            "epochs=8",
+            "ppo.gamma=0.95",
+            "update.rollout_steps=64",
+            "update.minibatches=2",
+            "update.epochs=8",
         ],
     };
     let cfg = Config::default()
@@ -36,24 +36,24 @@ fn pendulum_config(network: NetworkKind, total_env_steps: u64) -> Config {
             "num_envs=16",
             &format!("total_env_steps={total_env_steps}"),
             &format!(
-                "network=\"{}\"",
+                "network.kind=\"{}\"",
                 if network == NetworkKind::Gru {
                     "gru"
                 } else {
                     "mlp"
                 }
             ),
-            "hidden=[64, 64]",
-            "gru_hidden=32",
-            "post_gru=[32]",
-            "clip=0.2",
-            "anneal_lr=true",
-            "actor_lr=1e-3",
-            "critic_lr=1e-3",
-            "value_coef=0.5",
-            "reward_scale=0.1",
-            "init_log_std=-0.5",
-            "max_grad_norm=0.5",
+            "network.hidden=[64, 64]",
+            "network.gru_hidden=32",
+            "network.post_gru=[32]",
+            "ppo.clip=0.2",
+            "ppo.anneal_lr=true",
+            "ppo.actor_lr=1e-3",
+            "ppo.critic_lr=1e-3",
+            "ppo.value_coef=0.5",
+            "ppo.reward_scale=0.1",
+            "network.init_log_std=-0.5",
+            "update.max_grad_norm=0.5",
         ])
         .expect("valid test config");
     cfg.with_overrides(per_network).expect("valid test config")
@@ -84,12 +84,12 @@ fn ppo_mlp_solves_pendulum_and_dagger_distils_it() {
 
     let student_cfg = cfg
         .with_overrides(&[
-            "student_space=\"noisy\"",
+            "student.space=\"noisy\"",
             "total_env_steps=40000",
-            "student_lr=1e-3",
-            "rollout_steps=64",
-            "epochs=4",
-            "anneal_lr=false",
+            "student.lr=1e-3",
+            "update.rollout_steps=64",
+            "update.epochs=4",
+            "ppo.anneal_lr=false",
         ])
         .unwrap();
     let mut env = PendulumVecEnv::new(cfg.num_envs, 7).unwrap();
@@ -130,11 +130,11 @@ fn ppo_gru_solves_pendulum() {
 fn normalized_kl_adaptive_ppo_solves_pendulum() {
     let cfg = pendulum_config(NetworkKind::Mlp, 300_000)
         .with_overrides(&[
-            "normalize_observations=true",
-            "normalize_values=true",
-            "kl_target=0.02",
-            "min_log_std=-2.0",
-            "reward_scale=1.0",
+            "network.normalize_observations=true",
+            "ppo.normalize_values=true",
+            "ppo.kl_target=0.02",
+            "ppo.min_log_std=-2.0",
+            "ppo.reward_scale=1.0",
         ])
         .unwrap();
     let (ppo, _) = train(&cfg);

@@ -33,13 +33,21 @@ fn net(varmap: &VarMap) -> ActorCritic {
 fn optim(varmap: &VarMap, cfg: &Config) -> Adam {
     Adam::new(
         vec![
-            ParamGroup::new(cfg.actor_lr, vars_with_prefix(varmap, "actor.").unwrap()).unwrap(),
-            ParamGroup::new(cfg.critic_lr, vars_with_prefix(varmap, "critic.").unwrap()).unwrap(),
+            ParamGroup::new(
+                cfg.ppo.actor_lr,
+                vars_with_prefix(varmap, "actor.").unwrap(),
+            )
+            .unwrap(),
+            ParamGroup::new(
+                cfg.ppo.critic_lr,
+                vars_with_prefix(varmap, "critic.").unwrap(),
+            )
+            .unwrap(),
         ],
-        cfg.adam_beta1,
-        cfg.adam_beta2,
-        cfg.adam_eps,
-        cfg.max_grad_norm,
+        cfg.update.adam_beta1,
+        cfg.update.adam_beta2,
+        cfg.update.adam_eps,
+        cfg.update.max_grad_norm,
     )
 }
 
@@ -92,7 +100,11 @@ fn max_rel(a: &Tensor, b: &Tensor) -> f32 {
 fn config() -> Config {
     // A loss that uses every term (value and entropy coefficients non-zero).
     Config::default()
-        .with_overrides(&["value_coef=0.5", "entropy_coef=0.01", "clip=0.2"])
+        .with_overrides(&[
+            "ppo.value_coef=0.5",
+            "ppo.entropy_coef=0.01",
+            "ppo.clip=0.2",
+        ])
         .unwrap()
 }
 

@@ -3,7 +3,7 @@
     target/pyenv/bin/python python/benches/bench_cluster.py [--task up@cube] [--backend mujoco] \\
         [--envs 16] [--updates 6] [--rounds 2] [--workers 1 2]
 
-Every configuration trains the same recipe (the default preset, `--set rollout_steps=…`) on
+Every configuration trains the same recipe (the default preset, `--set update.rollout_steps=…`) on
 `--envs` environments in all for `--updates` updates from scratch: `inhand train` in one process
 (every core), then `python -m inhand.train` on a local Ray of this machine's cores with each
 `--workers` count (`envs / workers` environments and `cores / workers` CPUs each). Throughput is
@@ -40,7 +40,7 @@ def train_args(args, out: Path) -> list[str]:
     return ["--task", args.task, "--backend", args.backend, "--out", str(out), "--quiet",
             "--final-eval-episodes", "0", "--seed", "0",
             "--total-steps", str(args.envs * args.rollout * args.updates),
-            "--set", f"rollout_steps={args.rollout}", "--set", "checkpoint_every=0"]
+            "--set", f"update.rollout_steps={args.rollout}", "--set", "checkpoint_every=0"]
 
 
 def local(args, out: Path) -> float:

@@ -19,7 +19,7 @@ use inhand_learners::checkpoint::{self, CheckpointMeta};
 use inhand_learners::rollout::to_env_actions;
 use inhand_learners::runner::{Learner, SaveContext};
 use inhand_learners::vision_student::{VisionActState, VisionStudent};
-use inhand_learners::{Config, NetworkKind, Ppo};
+use inhand_learners::{Config, NetworkConfig, NetworkKind, Ppo};
 use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
@@ -419,12 +419,15 @@ pub fn write_untrained_checkpoint(
             let cfg = Config {
                 seed,
                 num_envs,
-                network: kind,
-                hidden: vec![16],
-                gru_hidden: 8,
-                post_gru: vec![8],
-                prev_action_input: true,
-                normalize_observations: true,
+                network: NetworkConfig {
+                    kind,
+                    hidden: vec![16],
+                    gru_hidden: 8,
+                    post_gru: vec![8],
+                    prev_action_input: true,
+                    normalize_observations: true,
+                    ..Default::default()
+                },
                 ..Config::default()
             };
             let ppo = Ppo::new(cfg, env.spec(), &Device::Cpu)?;

@@ -30,10 +30,10 @@ STORE = 80 * 2**20
 #: The pendulum recipe of learners/tests/pendulum.rs, through `--set`.
 PENDULUM = [
     "--task", "pendulum", "--quiet", "--final-eval-episodes", "0", "--seed", "1",
-    "--set", "gamma=0.98", "--set", "minibatches=8", "--set", "epochs=10",
-    "--set", "hidden=[64, 64]", "--set", "anneal_lr=true", "--set", "actor_lr=1e-3",
-    "--set", "critic_lr=1e-3", "--set", "value_coef=0.5", "--set", "reward_scale=0.1",
-    "--set", "init_log_std=-0.5", "--set", "max_grad_norm=0.5", "--set", "threads=1",
+    "--set", "ppo.gamma=0.98", "--set", "update.minibatches=8", "--set", "update.epochs=10",
+    "--set", "network.hidden=[64, 64]", "--set", "ppo.anneal_lr=true", "--set", "ppo.actor_lr=1e-3",
+    "--set", "ppo.critic_lr=1e-3", "--set", "ppo.value_coef=0.5", "--set", "ppo.reward_scale=0.1",
+    "--set", "network.init_log_std=-0.5", "--set", "update.max_grad_norm=0.5", "--set", "threads=1",
 ]
 
 
@@ -85,7 +85,7 @@ needs_binary = pytest.mark.skipif(not INHAND.is_file(), reason="target/release/i
 
 @needs_binary
 def test_one_worker_is_inhand_train_bit_for_bit(cluster, tmp_path: Path) -> None:
-    args = PENDULUM + ["--total-steps", "4096", "--set", "rollout_steps=64", "--set", "checkpoint_every=4"]
+    args = PENDULUM + ["--total-steps", "4096", "--set", "update.rollout_steps=64", "--set", "checkpoint_every=4"]
     local, remote = tmp_path / "local", tmp_path / "cluster"
     subprocess.run([str(INHAND), "train", *args, "--num-envs", "8", "--out", str(local)],
                    check=True, capture_output=True)
@@ -100,7 +100,7 @@ def test_one_worker_is_inhand_train_bit_for_bit(cluster, tmp_path: Path) -> None
 @needs_binary
 def test_one_worker_and_inhand_train_resume_each_other_exactly(cluster, tmp_path: Path) -> None:
     # A fixed learning rate: a resumed run's larger --total-steps would change an annealed one.
-    args = PENDULUM + ["--set", "rollout_steps=64", "--set", "anneal_lr=false",
+    args = PENDULUM + ["--set", "update.rollout_steps=64", "--set", "ppo.anneal_lr=false",
                        "--set", "checkpoint_every=4"]
     more = ["--resume", "--total-steps", "6144", "--quiet", "--final-eval-episodes", "0"]
     whole, a, b = tmp_path / "whole", tmp_path / "a", tmp_path / "b"
@@ -122,7 +122,7 @@ def test_one_worker_and_inhand_train_resume_each_other_exactly(cluster, tmp_path
 def test_two_workers_solve_the_pendulum(cluster, tmp_path: Path) -> None:
     run = tmp_path / "solve"
     inhand.cluster.train(
-        PENDULUM + ["--total-steps", "300000", "--set", "rollout_steps=128", "--out", str(run)],
+        PENDULUM + ["--total-steps", "300000", "--set", "update.rollout_steps=128", "--out", str(run)],
         workers=2, envs_per_worker=8,
     )
     assert set(steps_per_update(run)) == {2 * 8 * 128}
@@ -139,7 +139,7 @@ def test_two_workers_train_the_cube_stage_into_a_checkpoint_eval_reads(cluster, 
     run = tmp_path / "cube"
     inhand.cluster.train(
         ["--task", "up@cube", "--backend", BACKENDS[0], "--out", str(run), "--quiet",
-         "--total-steps", "96", "--final-eval-episodes", "0", "--set", "rollout_steps=8",
+         "--total-steps", "96", "--final-eval-episodes", "0", "--set", "update.rollout_steps=8",
          "--set", "threads=1", "--set", "task.termination.max_episode_steps=6"],
         workers=2, envs_per_worker=2,
     )
@@ -155,9 +155,9 @@ def test_two_workers_train_the_cube_stage_into_a_checkpoint_eval_reads(cluster, 
 def test_dagger_students_train_on_the_cluster_as_inhand_distill(cluster, tmp_path: Path) -> None:
     teacher = tmp_path / "teacher"
     subprocess.run([str(INHAND), "train", *PENDULUM, "--num-envs", "8", "--total-steps", "4096",
-                    "--set", "rollout_steps=64", "--out", str(teacher)], check=True, capture_output=True)
+                    "--set", "update.rollout_steps=64", "--out", str(teacher)], check=True, capture_output=True)
     args = ["--teacher", str(teacher), "--task", "pendulum", "--quiet", "--total-steps", "2048",
-            "--set", "rollout_steps=64", "--set", "threads=1"]
+            "--set", "update.rollout_steps=64", "--set", "threads=1"]
     local, one, two = tmp_path / "local", tmp_path / "one", tmp_path / "two"
     subprocess.run([str(INHAND), "distill", *args, "--num-envs", "8", "--out", str(local)],
                    check=True, capture_output=True)
@@ -175,7 +175,7 @@ def test_dagger_students_train_on_the_cluster_as_inhand_distill(cluster, tmp_pat
 def test_a_killed_worker_and_a_nan_batch_lose_no_update(cluster, tmp_path: Path) -> None:
     run = tmp_path / "faults"
     driver = inhand.cluster.train(
-        PENDULUM + ["--total-steps", str(10 * 128), "--set", "rollout_steps=16", "--out", str(run)],
+        PENDULUM + ["--total-steps", str(10 * 128), "--set", "update.rollout_steps=16", "--out", str(run)],
         workers=2, envs_per_worker=4,
         faults=[{"round": 3, "worker": 1, "kind": "exit"}, {"round": 6, "worker": 0, "kind": "nan"}],
     )
@@ -199,7 +199,7 @@ def test_a_removed_node_leaves_the_run_on_the_others(cluster, tmp_path: Path) ->
 
     try:
         driver = inhand.cluster.train(
-            PENDULUM + ["--total-steps", str(8 * 128), "--set", "rollout_steps=16", "--out", str(run)],
+            PENDULUM + ["--total-steps", str(8 * 128), "--set", "update.rollout_steps=16", "--out", str(run)],
             workers=2, envs_per_worker=4, on_round=remove_worker_1_node, replace_timeout_s=5.0,
         )
     finally:
@@ -216,7 +216,7 @@ def test_a_driver_killed_with_9_resumes_with_nothing_lost(cluster, tmp_path: Pat
     run = tmp_path / "kill9"
     base = [sys.executable, "-m", "inhand.train", "--ray-address", cluster.address,
             "--workers", "2", "--envs-per-worker", "2", "--out", str(run)]
-    args = PENDULUM + ["--set", "rollout_steps=16", "--set", "checkpoint_every=2"]
+    args = PENDULUM + ["--set", "update.rollout_steps=16", "--set", "checkpoint_every=2"]
     driver = subprocess.Popen(base + args + ["--total-steps", str(10**7)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 180

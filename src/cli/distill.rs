@@ -132,7 +132,7 @@ pub fn distill_with(mut args: DistillArgs, cluster: Option<ClusterLaunch>) -> an
     Ok(())
 }
 
-/// `inhand distill --set student_space="points"`: the vision student (Sparse3D-IMPALA-Net).
+/// `inhand distill --set student.space="points"`: the vision student (Sparse3D-IMPALA-Net).
 #[allow(clippy::too_many_arguments)] // the pieces `distill` already built
 fn distill_vision(
     args: &RunArgs,

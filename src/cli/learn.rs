@@ -10,7 +10,7 @@ use inhand_learners::checkpoint::{self, load_optimizer, load_weights, read_meta,
 use inhand_learners::config::{read_config_file, TASK_TABLE};
 use inhand_learners::run_dir::{RunDir, RunMode};
 use inhand_learners::runner::{run, RunOutput};
-use inhand_learners::{Config, Ppo};
+use inhand_learners::{Config, NetworkConfig, Ppo};
 use inhand_tasks::TaskConfig;
 use inhand_tasks::POINTS_SPACE;
 
@@ -212,15 +212,23 @@ fn config_of(
                         .map(|_| inhand_tasks::FULL_GOAL_ERROR_SPACE.to_string()),
                     ..Config::recommended_hand()
                 },
-                (Preset::Paper, true) => Config {
-                    // The hand tasks' observations already end with the previous action (the
-                    // paper's s_t, a_{t-1}); the learner must not append it a second time.
-                    prev_action_input: false,
-                    // The paper gives no initial σ; with σ = 1 the action penalty of Eq. 1
-                    // first teaches the policy to drop the object (docs/experiments/early-ppo.md).
-                    init_log_std: -1.0,
-                    ..Config::paper()
-                },
+                (Preset::Paper, true) => {
+                    let paper = Config::paper();
+                    Config {
+                        network: NetworkConfig {
+                            // The hand tasks' observations already end with the previous
+                            // action (the paper's s_t, a_{t-1}); the learner must not append it
+                            // a second time.
+                            prev_action_input: false,
+                            // The paper gives no initial σ; with σ = 1 the action penalty of
+                            // Eq. 1 first teaches the policy to drop the object
+                            // (docs/experiments/early-ppo.md).
+                            init_log_std: -1.0,
+                            ..paper.network
+                        },
+                        ..paper
+                    }
+                }
                 (_, false) => Config::default(),
             };
             match (&file_table, &args.config) {
@@ -295,16 +303,16 @@ fn config_of(
 
 /// Settings that shape a run's networks and inputs: a resumed run keeps its checkpoint's.
 const NETWORK_KEYS: [&str; 10] = [
-    "network",
-    "hidden",
-    "gru_hidden",
-    "post_gru",
-    "prev_action_input",
+    "network.kind",
+    "network.hidden",
+    "network.gru_hidden",
+    "network.post_gru",
+    "network.prev_action_input",
     "observation_space",
-    "student_space",
-    "student_network",
-    "student_state_dependent_std",
-    "student_vision",
+    "student.space",
+    "student.network",
+    "student.state_dependent_std",
+    "vision",
 ];
 
 /// A `--set` on `--resume` that would change what the checkpoint's networks read or are is
@@ -312,11 +320,13 @@ const NETWORK_KEYS: [&str; 10] = [
 fn check_resume_keeps_the_network(saved: &Config, cfg: &Config) -> anyhow::Result<()> {
     let (old, new) = (serde_json::to_value(saved)?, serde_json::to_value(cfg)?);
     for key in NETWORK_KEYS {
-        if old.get(key) != new.get(key) {
+        let pointer = format!("/{}", key.replace('.', "/"));
+        let (was, is) = (old.pointer(&pointer), new.pointer(&pointer));
+        if was != is {
             anyhow::bail!(
                 "--resume: the run's checkpoint has {key} = {}; --set {key}={} would change its network: drop it, or start a new run (another --out, --init-from for the weights)",
-                old.get(key).unwrap_or(&serde_json::Value::Null),
-                new.get(key).unwrap_or(&serde_json::Value::Null)
+                was.unwrap_or(&serde_json::Value::Null),
+                is.unwrap_or(&serde_json::Value::Null)
             );
         }
     }
@@ -421,7 +431,7 @@ pub(super) fn prepare_run(
     let device = inhand_learners::device::default_device()?;
     if cfg.observation_space.as_deref() == Some(POINTS_SPACE) {
         anyhow::bail!(
-            "PPO does not train on the `{POINTS_SPACE}` space: train a teacher on `full` and distill a vision student with `inhand distill --set student_space=\"{POINTS_SPACE}\"`"
+            "PPO does not train on the `{POINTS_SPACE}` space: train a teacher on `full` and distill a vision student with `inhand distill --set student.space=\"{POINTS_SPACE}\"`"
         );
     }
     let env: Box<dyn inhand::core::env::VecEnv> = match &task_config {
@@ -458,7 +468,7 @@ pub(super) fn prepare_run(
 
 /// Whether the run's student reads the vision space.
 pub(super) fn reads_points(cfg: &Config) -> bool {
-    cfg.student_space.as_deref() == Some(POINTS_SPACE)
+    cfg.student.space.as_deref() == Some(POINTS_SPACE)
 }
 
 /// Where a run writes, with what its checkpoints record.
@@ -538,12 +548,12 @@ pub fn train_with(mut args: TrainArgs, cluster: Option<ClusterLaunch>) -> anyhow
         ppo.clamp_log_std()?;
         ppo.value_norm = meta.value_norm.clone();
         if let Some(scale) = meta.lr_scale {
-            ppo.adopt_adapted_lr(meta.config.actor_lr, scale);
+            ppo.adopt_adapted_lr(meta.config.ppo.actor_lr, scale);
         }
         log::info!(
             "starting from the weights of {} (actor learning rate {:.2e})",
             ckpt.display(),
-            ppo.cfg.actor_lr * ppo.lr_scale
+            ppo.cfg.ppo.actor_lr * ppo.lr_scale
         );
     }
     log::info!(

@@ -40,7 +40,8 @@ impl Harness for ConfigHarness {
         }
         seeds.push(tagged(
             1,
-            "seed = 3\nnum_envs = 8\nhidden = [64, 64]\nnetwork = \"gru\"\nrollout_steps = 16\n\
+            "seed = 3\nnum_envs = 8\n[network]\nhidden = [64, 64]\nkind = \"gru\"\n\
+             [update]\nrollout_steps = 16\n\
              [task.termination]\nmax_episode_steps = 100\n\
              [task.randomization]\nobservation_noise = 0.002\n",
         ));
@@ -61,7 +62,7 @@ impl Harness for ConfigHarness {
         }
         seeds.push(tagged(
             2,
-            "seed=3\nhidden=[64,64]\nnetwork=gru\ntask.termination.max_episode_steps=100\n\
+            "seed=3\nnetwork.hidden=[64,64]\nnetwork.kind=gru\ntask.termination.max_episode_steps=100\n\
              task.randomization.observation_noise=0.002\ntask.gravity_curriculum=null",
         ));
         seeds
@@ -76,14 +77,14 @@ impl Harness for ConfigHarness {
             "a.b.c=1",
             "=",
             "==",
-            "hidden=[]",
-            "hidden=[0]",
-            "hidden=[16384,16384,16384]",
+            "network.hidden=[]",
+            "network.hidden=[0]",
+            "network.hidden=[16384,16384,16384]",
             "num_envs=0",
             "num_envs=1e300",
-            "minibatches=1000000",
+            "update.minibatches=1000000",
             "\"epochs\": 1, \"epochs\": 2,",
-            "network=\"lstm\"",
+            "network.kind=\"lstm\"",
             "task.kind=\"lift\"",
             "task.state_bank.path=\"/dev/null\"",
             "task.randomization=null",
@@ -167,11 +168,11 @@ impl CheckpointHarness {
         let cfg = Config::default()
             .with_overrides(&[
                 "num_envs=2",
-                "hidden=[8, 8]",
-                "rollout_steps=4",
+                "network.hidden=[8, 8]",
+                "update.rollout_steps=4",
                 "total_env_steps=8",
-                "normalize_observations=true",
-                "normalize_values=true",
+                "network.normalize_observations=true",
+                "ppo.normalize_values=true",
             ])
             .map_err(|e| e.to_string())?;
         let env = PendulumVecEnv::new(2, 0).map_err(|e| e.to_string())?;

@@ -146,7 +146,7 @@ pub struct SparseImpalaConfig {
     pub std: StdKind,
     /// Width of an auxiliary linear head on the GRU output (0 = none): the vision DAgger
     /// trains it to predict the teacher's normalized privileged observation
-    /// (`student_aux_coef`); acting ignores it.
+    /// (`student.aux_coef`); acting ignores it.
     pub aux_outputs: usize,
 }
 
@@ -310,7 +310,7 @@ fn name_hash(name: &str) -> u64 {
 impl SparseImpalaNet {
     /// Builds the network into `varmap` (names at its root) and initializes every variable of
     /// `varmap` deterministically from `seed` (the log-std parameter or head bias to
-    /// `init_log_std`).
+    /// `network.init_log_std`).
     pub fn new(
         cfg: SparseImpalaConfig,
         varmap: &VarMap,
