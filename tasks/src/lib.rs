@@ -23,12 +23,15 @@
 pub mod config;
 pub mod control;
 pub mod curriculum;
+pub mod down_air;
+pub mod down_table;
 pub mod error;
 pub mod evaluation;
 pub mod goal_curriculum;
 pub mod goals;
 pub mod grasp;
 pub mod instance;
+pub mod lift;
 pub mod object_points;
 pub mod observation;
 pub mod pendulum;
@@ -38,6 +41,7 @@ pub mod scene_setup;
 pub mod spawn;
 pub mod state_bank;
 pub mod throughput;
+pub mod up;
 pub mod vec_env;
 pub mod worker_pool;
 

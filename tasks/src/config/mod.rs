@@ -1,12 +1,8 @@
 //! Task selection and every tunable number of the four task settings, with the paper's values
 //! as defaults (CoRL 2021, method section, setup section and appendix tables).
 
-use std::fmt;
 use std::path::PathBuf;
-use std::str::FromStr;
 
-use inhand_core::geometry::camera::CameraConfig;
-use inhand_core::geometry::cloud::CloudConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::curriculum::GravityCurriculumConfig;
@@ -16,246 +12,14 @@ use crate::goals::{GoalConfig, GoalDistribution};
 use crate::randomization::RandomizationConfig;
 use crate::reward::{LiftReward, ReorientReward};
 
-/// The four task settings of the paper.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TaskKind {
-    /// Reorientation with the palm facing up (paper Fig. 2a).
-    Up,
-    /// Reorientation with the palm facing down over a table 0.12 m below the hand base (Fig. 2c).
-    DownTable,
-    /// Reorientation with the palm facing down, no table, reset from a bank of grasps (Fig. 2d).
-    DownAir,
-    /// Lifting an object from the table with the palm facing down (reward Eq. 2).
-    Lift,
-}
+mod kind;
+mod sections;
 
-impl TaskKind {
-    /// Every task with its command-line name.
-    pub const ALL: [(TaskKind, &'static str); 4] = [
-        (TaskKind::Up, "up"),
-        (TaskKind::DownTable, "down-table"),
-        (TaskKind::DownAir, "down-air"),
-        (TaskKind::Lift, "lift"),
-    ];
-
-    /// The command-line name (`"up"`, `"down-table"`, `"down-air"`, `"lift"`).
-    pub fn name(self) -> &'static str {
-        match self {
-            TaskKind::Up => "up",
-            TaskKind::DownTable => "down-table",
-            TaskKind::DownAir => "down-air",
-            TaskKind::Lift => "lift",
-        }
-    }
-
-    /// Whether the hand faces down (every task but `Up`).
-    pub fn palm_down(self) -> bool {
-        !matches!(self, TaskKind::Up)
-    }
-
-    /// Whether the scene has a table (`DownTable` and `Lift`).
-    pub fn has_table(self) -> bool {
-        matches!(self, TaskKind::DownTable | TaskKind::Lift)
-    }
-
-    /// Whether the task rewards reorientation (Eq. 1) rather than lifting (Eq. 2).
-    pub fn is_reorientation(self) -> bool {
-        !matches!(self, TaskKind::Lift)
-    }
-}
-
-impl fmt::Display for TaskKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for TaskKind {
-    type Err = TaskError;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        TaskKind::ALL
-            .iter()
-            .find(|(_, name)| *name == s)
-            .map(|(kind, _)| *kind)
-            .ok_or_else(|| TaskError::UnknownTask {
-                name: s.to_string(),
-                known: TaskKind::ALL.iter().map(|(_, n)| *n).collect(),
-            })
-    }
-}
-
-/// The relative joint-target control law (paper §2.1): `q_target += clamp(a·v_max·Δt, ±Δq_max)`.
-///
-/// Choice: the policy's action is normalized to `[−1, 1]` per actuator and scaled by
-/// `action_speed_rad_s` (20 rad/s, the Isaac Gym Shadow-hand "dof speed scale") so that a full
-/// action moves a target by `20/60 ≈ 0.333` rad per 60 Hz step, which the paper's 0.33 rad clamp
-/// then bounds. With raw rad/s actions the action penalty `−0.1‖a‖²` would dwarf every other
-/// reward term, so the normalized action is the one penalized and fed back to the policy.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ControlConfig {
-    /// Joint-target speed commanded by a unit action, rad/s.
-    pub action_speed_rad_s: f64,
-    /// Largest change of any joint target in one control step, rad (paper: 0.33).
-    pub max_target_change_rad: f64,
-    /// Physics steps (240 Hz) per control step; `None` keeps the scene's 4 (60 Hz control).
-    /// 8 gives 30 Hz, 12 gives 20 Hz (MuJoCo Playground's rate).
-    pub physics_substeps: Option<u32>,
-}
-
-impl ControlConfig {
-    /// Duration of one control step, s: the built-in scenes' 240 Hz physics step times
-    /// `physics_substeps` (or the scenes' own 4).
-    pub fn control_period_s(&self) -> f64 {
-        let mut physics = inhand_assets::shadow_hand::default_physics();
-        if let Some(substeps) = self.physics_substeps {
-            physics.substeps = substeps;
-        }
-        physics.control_period_s()
-    }
-}
-
-impl Default for ControlConfig {
-    fn default() -> Self {
-        Self {
-            action_speed_rad_s: 20.0,
-            max_target_change_rad: 0.33,
-            physics_substeps: None,
-        }
-    }
-}
-
-/// Optional Chamfer-distance success check (paper §2.2.2, vision experiments).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ChamferConfig {
-    /// Success when `d_C ≤ threshold` (paper: 0.01, on clouds scaled into the unit sphere; see
-    /// [`crate::object_points::rotated_chamfer`] for the per-point mean we use).
-    pub threshold: f64,
-    /// Surface points sampled per object for the check.
-    pub num_points: usize,
-}
-
-impl Default for ChamferConfig {
-    fn default() -> Self {
-        Self {
-            threshold: 0.01,
-            num_points: 1024,
-        }
-    }
-}
-
-/// When an episode ends.
-///
-/// Fall rule (the paper only says "the object falls"; our choice): the object has fallen when
-/// its centre of mass is farther than `fall_distance_m` from the palm-centre site. The object
-/// starts at most ≈0.15 m from that site in every task, a held or resting object stays well
-/// inside, and a dropped one crosses the limit within a few control steps.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TerminationConfig {
-    /// Success threshold θ̄ on the rotation distance, rad (paper: 0.1; vision: 0.2).
-    pub success_threshold_rad: f64,
-    /// Also succeed when the Chamfer distance is small enough.
-    pub chamfer: Option<ChamferConfig>,
-    /// Fall distance from the palm centre, m.
-    pub fall_distance_m: f64,
-    /// Control steps after which an episode is truncated (paper: 300).
-    pub max_episode_steps: usize,
-    /// Lifting: consecutive steps with `Δh < h̄` that count as a successful lift. Success ends
-    /// the episode on a held grasp (worth storing in the state bank) and pays `c_h2` for each
-    /// step left to `max_episode_steps`, what holding on would have earned, so that ending
-    /// early never pays less than avoiding success.
-    pub lift_hold_steps: usize,
-}
-
-impl TerminationConfig {
-    /// Defaults of a task.
-    pub fn for_task(kind: TaskKind) -> Self {
-        Self {
-            success_threshold_rad: 0.1,
-            chamfer: None,
-            fall_distance_m: if kind.has_table() { 0.25 } else { 0.2 },
-            max_episode_steps: 300,
-            lift_hold_steps: 10,
-        }
-    }
-}
-
-/// Where the palm-down in-air task draws its initial states from.
-#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StateBankSource {
-    /// A bank file written by [`crate::state_bank::StateBank::save`].
-    pub path: Option<PathBuf>,
-}
-
-/// What the `points` observation space sees (paper §3.3 and appendix "Camera setup"): the
-/// paper's two RGBD cameras around the hand with these intrinsics, and the cloud pipeline
-/// (crop, 15 000 + 5 000 points, augmentations, 3 mm voxels). Only a learner that reads the
-/// `points` space makes the cameras render.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct PointsConfig {
-    /// Image width of both cameras, pixels.
-    pub width_px: u32,
-    /// Image height of both cameras, pixels.
-    pub height_px: u32,
-    /// Vertical field of view of both cameras, rad.
-    pub vertical_fov_rad: f64,
-    /// Cloud sampling, goal cloud, augmentations and voxel size.
-    pub cloud: CloudConfig,
-}
-
-/// Smallest width and height of the `points` space's camera images, pixels.
-pub const MIN_POINTS_IMAGE_PX: u32 = 24;
-
-impl Default for PointsConfig {
-    fn default() -> Self {
-        let camera = CameraConfig::default();
-        Self {
-            width_px: camera.width_px,
-            height_px: camera.height_px,
-            vertical_fov_rad: camera.vertical_fov_rad,
-            cloud: CloudConfig::default(),
-        }
-    }
-}
-
-impl PointsConfig {
-    /// The camera intrinsics as a template for `Camera::paper_pair` (its pose is replaced).
-    pub fn camera_template(&self) -> CameraConfig {
-        CameraConfig {
-            width_px: self.width_px,
-            height_px: self.height_px,
-            vertical_fov_rad: self.vertical_fov_rad,
-            ..CameraConfig::default()
-        }
-    }
-
-    /// Checks the image size (at least [`MIN_POINTS_IMAGE_PX`] on each side), the field of
-    /// view and the cloud settings.
-    pub fn validate(&self) -> Result<(), TaskError> {
-        let invalid =
-            |field: &'static str, reason: String| TaskError::InvalidConfig { field, reason };
-        if self.width_px.min(self.height_px) < MIN_POINTS_IMAGE_PX {
-            return Err(invalid(
-                "points",
-                format!(
-                    "width_px × height_px = {} × {} is too small to see the object (at least {MIN_POINTS_IMAGE_PX} pixels on each side; the paper's cameras are 320 × 240)",
-                    self.width_px, self.height_px
-                ),
-            ));
-        }
-        inhand_core::geometry::camera::Camera::new(self.camera_template())
-            .map_err(|e| invalid("points (camera)", e.to_string()))?;
-        self.cloud
-            .validate()
-            .map_err(|e| invalid("points.cloud", e.to_string()))
-    }
-}
+pub use kind::TaskKind;
+pub use sections::{
+    ChamferConfig, ControlConfig, PointsConfig, StateBankSource, TerminationConfig,
+    MIN_POINTS_IMAGE_PX,
+};
 
 /// Everything that defines one task setting (serde: the `[task]` table of a config file and
 /// `--set task.KEY=VALUE`; see [`TaskConfig::with_overrides`]).
@@ -296,8 +60,20 @@ pub struct TaskConfig {
 }
 
 impl TaskConfig {
-    /// The paper's settings for a task, randomization off.
+    /// The paper's settings for a task, randomization off: the task module's
+    /// `default_config()` ([`crate::up`], [`crate::down_table`], [`crate::down_air`],
+    /// [`crate::lift`]).
     pub fn new(kind: TaskKind) -> Self {
+        match kind {
+            TaskKind::Up => crate::up::default_config(),
+            TaskKind::DownTable => crate::down_table::default_config(),
+            TaskKind::DownAir => crate::down_air::default_config(),
+            TaskKind::Lift => crate::lift::default_config(),
+        }
+    }
+
+    /// What the paper's four settings share; each task module starts from it.
+    pub(crate) fn paper_base(kind: TaskKind) -> Self {
         Self {
             kind,
             control: ControlConfig::default(),
@@ -305,7 +81,7 @@ impl TaskConfig {
             goal_curriculum: None,
             reorient_reward: ReorientReward::default(),
             lift_reward: LiftReward::default(),
-            termination: TerminationConfig::for_task(kind),
+            termination: TerminationConfig::default(),
             randomization: None,
             gravity_z_m_s2: -9.81,
             gravity_curriculum: None,
@@ -393,41 +169,36 @@ impl TaskConfig {
         Self::new(kind)
     }
 
-    /// The recipe that learns on a small CPU budget (docs/training.md, "The PPO recipe"): goals drawn
-    /// after the object settles, resampled on success, a curriculum from yaw goals within
-    /// 1 rad at θ̄ = 0.4 to the paper's uniform SO(3) goals at θ̄ = 0.1, and an action
-    /// penalty of −0.01 (the paper's −0.1 over 20 actions outweighs the rotation reward far
-    /// from the goal, so holding still wins); for the palm-up task also 30 Hz control and the
-    /// policy acting while the object settles. Evaluation with `--protocol paper` still
-    /// measures the paper's task.
+    /// The recipe that learns on a small CPU budget (docs/training.md, "The PPO recipe"): the
+    /// task module's `recommended()`. Evaluation with `--protocol paper` still measures the
+    /// paper's task.
     pub fn recommended(kind: TaskKind) -> Self {
+        match kind {
+            TaskKind::Up => crate::up::recommended(),
+            TaskKind::DownTable => crate::down_table::recommended(),
+            TaskKind::DownAir => crate::down_air::recommended(),
+            TaskKind::Lift => crate::lift::recommended(),
+        }
+    }
+
+    /// What the four recipes share, on the task's paper settings: an action penalty of −0.01
+    /// (the paper's −0.1 over 20 actions outweighs the rotation reward far from the goal, so
+    /// holding still wins), and for the reorientation tasks goals drawn after the object
+    /// settles (`settle_steps` control steps), resampled on success, and a curriculum from yaw
+    /// goals within 1 rad at θ̄ = 0.4 to the paper's uniform SO(3) goals at θ̄ = 0.1.
+    pub(crate) fn recipe_base(kind: TaskKind, settle_steps: usize) -> Self {
         let mut c = Self::new(kind);
         c.reorient_reward.action_coef = -0.01;
         c.lift_reward.action_coef = -0.01;
         if kind.is_reorientation() {
             c.goals = GoalConfig {
                 distribution: GoalDistribution::Uniform,
-                settle_steps: if kind == TaskKind::DownAir { 0 } else { 20 },
+                settle_steps,
                 resample_on_success: true,
                 exclude_start_within_threshold: true,
                 ..GoalConfig::default()
             };
             c.goal_curriculum = Some(GoalCurriculumConfig::default());
-        }
-        if kind == TaskKind::Up {
-            // Measured on the cube stage at equal wall time (docs/experiments/cube-stage.md, "Ablation on the cube stage at equal wall time"): 30 Hz control
-            // with the policy acting while the dropped object settles doubled the success at
-            // θ̄ = 0.4 of the 60 Hz recipe (0.51 vs 0.26) and cut the drops from 54 % to 9 %.
-            // Episodes stay 5 s; each step may move a target 0.5 rad at 15 rad/s.
-            c.control.physics_substeps = Some(8);
-            c.control.action_speed_rad_s = 15.0;
-            c.control.max_target_change_rad = 0.5;
-            c.termination.max_episode_steps = 150;
-            c.goals.act_while_settling = true;
-        }
-        if kind == TaskKind::DownAir {
-            c.gravity_curriculum = Some(GravityCurriculumConfig::default());
-            c.gravity_z_m_s2 = GravityCurriculumConfig::default().initial_gravity_z_m_s2;
         }
         c
     }
