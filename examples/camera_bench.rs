@@ -19,7 +19,7 @@ use inhand::core::geometry::cloud::{observation, scene_cloud, CloudConfig, GoalC
 use inhand::core::geometry::TriMesh;
 use inhand::core::glam::{DQuat, DVec3};
 use inhand::core::math::Pose;
-use inhand::vision::VisionRig;
+use inhand::tasks::vision_rig::VisionRig;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -18,6 +18,7 @@ use inhand_assets::objects::{ObjectSet, SetConfig, SetKind};
 use inhand_assets::scenes::ObjectSpec;
 use inhand_core::env::VecEnv;
 use inhand_core::math::Pose;
+use inhand_tasks::points_env::PointsEnv;
 use inhand_tasks::{HandVecEnv, TaskConfig, TaskKind};
 
 /// Task names `make_env` knows.
@@ -299,6 +300,22 @@ pub fn make_hand_env_threads(
         })?;
     env.reset(seed)?;
     Ok(env)
+}
+
+/// The environment of a hand task with the `points` space on `backend`: its physics and its
+/// cameras on `threads` workers, reset with `seed`.
+pub fn make_points_env(
+    task: &str,
+    backend: &str,
+    num_envs: usize,
+    seed: u64,
+    config: TaskConfig,
+    threads: usize,
+) -> anyhow::Result<PointsEnv> {
+    let (_, objects, _) = parse_hand_task(task)?;
+    let meshes = objects.visual_meshes()?;
+    let inner = make_hand_env_threads(task, backend, num_envs, seed, config, threads)?;
+    Ok(PointsEnv::new(inner, &meshes, threads, seed)?)
 }
 
 #[cfg(test)]

@@ -34,9 +34,7 @@ pub mod cli;
 pub mod compare;
 pub mod envs;
 pub mod fuzz;
-pub mod points_env;
 pub mod scenes;
-pub mod vision;
 
 pub use inhand_assets as assets;
 pub use inhand_core as core;

@@ -19,7 +19,7 @@ use inhand::core::kinematics::{body_poses, simulator_body_poses};
 use inhand::core::math::{rotation_distance_rad, Pose};
 use inhand::core::state::SimState;
 use inhand::core::{Scene, Simulator};
-use inhand::vision::{paper_anchor, VisionRig};
+use inhand::tasks::vision_rig::{paper_anchor, VisionRig};
 use inhand_nn::sparse::Coords;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

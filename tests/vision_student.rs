@@ -10,7 +10,7 @@ mod common;
 use cli_support::{fails, ok, scratch, SMALL_VISION};
 use inhand::core::env::VecEnv;
 use inhand::envs::{preset_task_config, Preset};
-use inhand::points_env::{PointsEnv, POINTS_VECTOR_DIM};
+use inhand::tasks::points_env::POINTS_VECTOR_DIM;
 use inhand_learners::checkpoint::load_agent;
 use inhand_learners::runner::{run, RunOutput};
 use inhand_learners::{Config, NetworkConfig, StudentConfig, UpdateConfig, VisionDagger};
@@ -67,7 +67,8 @@ fn small_net() -> SparseImpalaConfig {
 #[test]
 fn points_space_renders_the_same_clouds_for_the_same_seed() {
     for backend in common::backends() {
-        let build = || PointsEnv::for_task("up@cube", backend, 2, 3, small_task(), 1).unwrap();
+        let build =
+            || inhand::envs::make_points_env("up@cube", backend, 2, 3, small_task(), 1).unwrap();
         let mut env = build();
         let spec = env.spec().clone();
         let points = spec.space(POINTS_SPACE).unwrap();
@@ -141,8 +142,9 @@ fn vision_dagger_from_a_pool_of_rollouts_trains_through_the_ring() {
 #[test]
 fn a_restored_points_env_renders_the_same_clouds_on_every_backend() {
     for backend in common::backends() {
-        let build =
-            |seed| PointsEnv::for_task("up@cube", backend, 2, seed, small_task(), 1).unwrap();
+        let build = |seed| {
+            inhand::envs::make_points_env("up@cube", backend, 2, seed, small_task(), 1).unwrap()
+        };
         let actions = |t: usize| -> Vec<f32> {
             (0..40)
                 .map(|k| (((t * 13 + k * 5) % 11) as f32 / 5.0 - 1.0) * 0.5)
@@ -181,7 +183,8 @@ fn a_restored_points_env_renders_the_same_clouds_on_every_backend() {
 
 /// The KL to the teacher per update of a small vision DAgger run on Rapier.
 fn kl_per_update(replay_rollouts: usize, updates: usize, student_lr: f64) -> Vec<f64> {
-    let mut env = PointsEnv::for_task("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
+    let mut env =
+        inhand::envs::make_points_env("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
     let device = inhand_learners::device::default_device().unwrap();
     let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
     let cfg = Config {
@@ -243,7 +246,8 @@ fn lowers_the_kl(replay_rollouts: usize, updates: usize) {
 
 #[test]
 fn the_auxiliary_head_learns_the_teachers_observation() {
-    let mut env = PointsEnv::for_task("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
+    let mut env =
+        inhand::envs::make_points_env("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
     let device = inhand_learners::device::default_device().unwrap();
     let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
     let cfg = Config {

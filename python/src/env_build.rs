@@ -5,7 +5,7 @@ use std::str::FromStr;
 
 use anyhow::{bail, Context};
 use inhand::envs::{make_hand_env_threads, preset_task_config, Preset};
-use inhand::points_env::PointsEnv;
+use inhand::tasks::points_env::PointsEnv;
 use inhand_core::env::VecEnv;
 use inhand_tasks::pendulum::PendulumVecEnv;
 use inhand_tasks::{HandVecEnv, POINTS_SPACE};
@@ -124,7 +124,7 @@ pub(crate) fn build(args: &EnvArgs<'_>) -> anyhow::Result<Built> {
             .with_overrides::<&str>(table.as_ref(), &[])
             .with_context(|| format!("task configuration {}", args.config_json))?;
         if args.observation_space == Some(POINTS_SPACE) {
-            let env = PointsEnv::for_task(
+            let env = inhand::envs::make_points_env(
                 args.task,
                 args.backend,
                 args.num_envs,

@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Context;
 use inhand::core::env::VecEnv as _;
 use inhand::core::geometry::cloud::VoxelCloud;
-use inhand::points_env::{points_vectors, PointsRenderer, POINTS_VECTOR_DIM};
+use inhand::tasks::points_env::{points_vectors, PointsRenderer, POINTS_VECTOR_DIM};
 use inhand_learners::checkpoint::CheckpointMeta;
 use inhand_learners::rollout::to_env_actions;
 use inhand_learners::vision_student::{VisionActState, VisionStudent};

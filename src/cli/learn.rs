@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use inhand::points_env::PointsEnv;
 use inhand_learners::checkpoint::{self, load_optimizer, load_weights, read_meta, CheckpointMeta};
 use inhand_learners::config::{read_config_file, TASK_TABLE};
 use inhand_learners::run_dir::{RunDir, RunMode};
@@ -440,7 +439,7 @@ pub(super) fn prepare_run(
                 0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
                 n => n,
             };
-            Box::new(PointsEnv::for_task(
+            Box::new(inhand::envs::make_points_env(
                 &target.task,
                 &target.backend,
                 cfg.num_envs,

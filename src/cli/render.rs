@@ -15,7 +15,7 @@ use inhand::core::geometry::cloud::{
 use inhand::core::glam::DVec3;
 use inhand::core::kinematics::body_poses;
 use inhand::envs::parse_hand_task;
-use inhand::vision::{paper_anchor, VisionRig};
+use inhand::tasks::vision_rig::{paper_anchor, VisionRig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -14,7 +14,7 @@ use inhand::core::math::{rotation_distance_rad, Pose};
 use inhand::core::scene::{Body, Joint};
 use inhand::core::{Scene, SimState};
 use inhand::envs::parse_hand_task;
-use inhand::vision::paper_anchor;
+use inhand::tasks::vision_rig::paper_anchor;
 use inhand_learners::checkpoint::{self, load_agent, read_meta};
 use inhand_tasks::state_bank::BankState;
 use inhand_tasks::HandVecEnv;

@@ -68,6 +68,9 @@ pub enum TaskError {
         /// What went wrong.
         reason: String,
     },
+    /// The cameras of the `points` space cannot be set up for the task's objects.
+    #[error("the `points` space's cameras: {0}")]
+    Cameras(String),
     /// The rayon worker pool could not be built.
     #[error("could not build the worker thread pool: {0}")]
     ThreadPool(String),

@@ -35,6 +35,7 @@ pub mod lift;
 pub mod object_points;
 pub mod observation;
 pub mod pendulum;
+pub mod points_env;
 pub mod randomization;
 pub mod reward;
 pub mod scene_setup;
@@ -43,6 +44,7 @@ pub mod state_bank;
 pub mod throughput;
 pub mod up;
 pub mod vec_env;
+pub mod vision_rig;
 pub mod worker_pool;
 
 pub use config::{PointsConfig, TaskConfig, TaskKind};

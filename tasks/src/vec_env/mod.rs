@@ -39,7 +39,7 @@ pub const FULL_SPACE: &str = "full";
 pub const REDUCED_SPACE: &str = "reduced";
 /// Name of the full space with the goal error appended (`inhand_tasks::observation`).
 pub const FULL_GOAL_ERROR_SPACE: &str = "full_goal_error";
-/// Name of the vision space (`inhand::points_env::PointsEnv`): joint positions and the previous
+/// Name of the vision space ([`crate::points_env::PointsEnv`]): joint positions and the previous
 /// action as a vector, the cameras' voxel cloud through [`inhand_core::env::VecEnv::voxel_clouds`].
 pub const POINTS_SPACE: &str = "points";
 

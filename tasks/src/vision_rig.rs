@@ -1,15 +1,16 @@
 //! Glue between hand scenes and the engine-independent cameras and clouds of
 //! [`inhand_core::geometry::camera`] and [`inhand_core::geometry::cloud`]: the paper's two
 //! cameras placed around a hand scene, the object drawn with its visual mesh, one call per
-//! frame. Used by `inhand render` and `examples/camera_bench.rs`.
+//! frame. Used by the `points` space ([`crate::points_env`]), `inhand render` and
+//! `examples/camera_bench.rs`.
 
+use crate::scene_setup::MIDDLE_FINGER_BASE_BODY;
 use inhand_assets::shadow_hand::HAND_BASE_BODY;
 use inhand_core::geometry::camera::{Camera, CameraConfig, CameraError, RgbdImage, VisualModel};
 use inhand_core::geometry::TriMesh;
 use inhand_core::math::Pose;
 use inhand_core::scene::BodyId;
 use inhand_core::Scene;
-use inhand_tasks::scene_setup::MIDDLE_FINGER_BASE_BODY;
 
 /// The anchor of the paper's cameras in a hand scene (see
 /// [`inhand_core::geometry::camera::paper_frame_to_ours`]): the rest xy of the middle-finger

@@ -16,7 +16,10 @@
 
 use std::time::Instant;
 
-use anyhow::Context;
+use crate::error::TaskError;
+use crate::observation::{NUM_ACTIONS, NUM_JOINTS, REDUCED_STATE_DIM};
+use crate::vision_rig::VisionRig;
+use crate::{HandVecEnv, POINTS_SPACE, REDUCED_SPACE};
 use inhand_core::env::{EnvError, EnvSpec, EpisodeRecord, ObservationSpace, VecEnv};
 use inhand_core::geometry::camera::RgbdImage;
 use inhand_core::geometry::cloud::{observation, scene_cloud, CloudConfig, GoalCloud, VoxelCloud};
@@ -25,15 +28,10 @@ use inhand_core::kinematics::body_poses;
 use inhand_core::rng::RngState;
 use inhand_core::scene::BodyId;
 use inhand_core::state::SimState;
-use inhand_tasks::observation::{NUM_ACTIONS, NUM_JOINTS, REDUCED_STATE_DIM};
-use inhand_tasks::{HandVecEnv, TaskConfig, POINTS_SPACE, REDUCED_SPACE};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Deserialize;
-
-use crate::envs::{make_hand_env_threads, parse_hand_task};
-use crate::vision::VisionRig;
 
 /// Width of the `points` space's vector part: joint positions, then the previous action.
 pub const POINTS_VECTOR_DIM: usize = NUM_JOINTS + NUM_ACTIONS;
@@ -91,14 +89,14 @@ fn check_cameras_see(
     object_m: inhand_core::glam::DVec3,
     cloud: &CloudConfig,
     label: &str,
-) -> anyhow::Result<()> {
+) -> Result<(), TaskError> {
     let p = object_m.to_array();
     if (0..3).any(|k| p[k] < cloud.crop_min_m[k] || p[k] > cloud.crop_max_m[k]) {
-        anyhow::bail!(
+        return Err(TaskError::Cameras(format!(
             "object `{label}` starts at {p:.3?} m, outside the workspace box task.points.cloud.crop_min_m {:?} .. crop_max_m {:?}: the cameras' points of it would all be cropped",
             cloud.crop_min_m,
             cloud.crop_max_m
-        );
+        )));
     }
     let seen = rig.cameras.iter().any(|c| {
         c.project(object_m).is_some_and(|(u, v, _)| {
@@ -107,9 +105,9 @@ fn check_cameras_see(
         })
     });
     if !seen {
-        anyhow::bail!(
+        return Err(TaskError::Cameras(format!(
             "no camera sees object `{label}` where it starts ({p:.3?} m): widen task.points.vertical_fov_rad or check the cameras' image size (task.points.width_px, height_px)"
-        );
+        )));
     }
     Ok(())
 }
@@ -135,15 +133,15 @@ impl PointsRenderer {
         meshes: &[inhand_core::geometry::TriMesh],
         threads: usize,
         seed: u64,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, TaskError> {
         let config = env.config().points.clone();
         config.validate()?;
         if meshes.len() != env.num_objects() {
-            anyhow::bail!(
-                "{} visual meshes for {} objects",
-                meshes.len(),
-                env.num_objects()
-            );
+            return Err(TaskError::WrongLength {
+                what: "the visual meshes",
+                expected: env.num_objects(),
+                got: meshes.len(),
+            });
         }
         let template = config.camera_template();
         let mut vision: Vec<Option<ObjectVision>> = (0..env.num_objects()).map(|_| None).collect();
@@ -153,13 +151,13 @@ impl PointsRenderer {
                 continue;
             }
             let sim = inst.simulator();
-            let body: BodyId = *sim
-                .layout()
-                .free_bodies
-                .first()
-                .context("the task scene has no free object")?;
+            let body: BodyId =
+                *sim.layout().free_bodies.first().ok_or_else(|| {
+                    TaskError::Cameras("the task scene has no free object".into())
+                })?;
             let mesh = &meshes[object];
-            let rig = VisionRig::paper(sim.scene(), Some((body, mesh)), &template)?;
+            let rig = VisionRig::paper(sim.scene(), Some((body, mesh)), &template)
+                .map_err(|e| TaskError::Cameras(e.to_string()))?;
             check_cameras_see(
                 &rig,
                 inst.object_pose().0,
@@ -169,14 +167,15 @@ impl PointsRenderer {
             let colour = rig.model.body_colour(body).unwrap_or([0.8, 0.2, 0.2]);
             // A fixed stream per object: the goal cloud is part of the task definition.
             let mut rng = ChaCha8Rng::seed_from_u64(0x60A1_C10D ^ object as u64);
-            let goal = GoalCloud::sample(mesh, config.cloud.goal_points, colour, &mut rng)?;
+            let goal = GoalCloud::sample(mesh, config.cloud.goal_points, colour, &mut rng)
+                .map_err(|e| TaskError::Cameras(format!("the goal cloud: {e}")))?;
             vision[object] = Some(ObjectVision { rig, goal });
         }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads.max(1))
             .thread_name(|i| format!("inhand-vision-{i}"))
             .build()
-            .context("building the vision thread pool")?;
+            .map_err(|e| TaskError::ThreadPool(e.to_string()))?;
         let n = env.spec().num_envs;
         Ok(Self {
             vision,
@@ -311,10 +310,14 @@ impl PointsEnv {
         meshes: &[inhand_core::geometry::TriMesh],
         threads: usize,
         seed: u64,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, TaskError> {
         let renderer = PointsRenderer::new(&inner, meshes, threads, seed)?;
         let mut spec = inner.spec().clone();
-        let reduced_space = spec.space(REDUCED_SPACE)?;
+        let reduced_space = spec.space(REDUCED_SPACE).map_err(|e| {
+            TaskError::Cameras(format!(
+                "the `points` space is built on `{REDUCED_SPACE}`: {e}"
+            ))
+        })?;
         spec.observation_spaces.push(ObservationSpace {
             name: POINTS_SPACE.into(),
             dim: POINTS_VECTOR_DIM,
@@ -335,22 +338,6 @@ impl PointsEnv {
         };
         env.refresh_vectors();
         Ok(env)
-    }
-
-    /// The environment of a hand task with the `points` space, its physics and its cameras on
-    /// `threads` workers, reset with `seed`.
-    pub fn for_task(
-        task: &str,
-        backend: &str,
-        num_envs: usize,
-        seed: u64,
-        config: TaskConfig,
-        threads: usize,
-    ) -> anyhow::Result<Self> {
-        let (_, objects, _) = parse_hand_task(task)?;
-        let meshes = objects.visual_meshes()?;
-        let inner = make_hand_env_threads(task, backend, num_envs, seed, config, threads)?;
-        Self::new(inner, &meshes, threads, seed)
     }
 
     /// The wrapped environment.
