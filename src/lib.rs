@@ -33,7 +33,6 @@ pub mod backends;
 pub mod cli;
 pub mod compare;
 pub mod envs;
-pub mod fuzz;
 pub mod scenes;
 
 pub use inhand_assets as assets;

@@ -46,9 +46,6 @@ enum Command {
     /// PNGs of a task's initial state as the paper's two RGBD cameras see it (RGB and depth),
     /// and of the point cloud and voxels built from them, on any compiled backend.
     Render(cli::render::RenderArgs),
-    /// Fuzz every reader a user feeds (URDF, meshes, configs, checkpoints, banks, cache) with
-    /// seeded mutations; counts inputs, errors, panics and data lost per target.
-    Fuzz(cli::fuzz::FuzzArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -93,6 +90,5 @@ fn dispatch(command: Command) -> anyhow::Result<()> {
         Command::TaskKeys(args) => cli::task_keys::task_keys(args),
         Command::Plot(args) => cli::plot::plot(args),
         Command::Render(args) => cli::render::render(args),
-        Command::Fuzz(args) => cli::fuzz::run(args),
     }
 }

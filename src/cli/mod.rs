@@ -6,7 +6,6 @@ pub mod distill;
 pub mod envs;
 pub mod eval;
 pub mod eval_vision;
-pub mod fuzz;
 pub mod harvest;
 pub mod learn;
 pub mod marked_block;

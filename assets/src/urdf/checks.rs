@@ -106,7 +106,7 @@ pub(super) fn non_negative(
 /// Deepest element nesting URDF text may have. A URDF is about six levels deep
 /// (`robot/link/collision/geometry/mesh`); the XML readers behind urdf-rs recurse once per
 /// level, so thousands of nested elements overflow the stack and abort the process (found
-/// by `inhand fuzz`: 100 000 nested elements killed the importer).
+/// by `inhand-fuzz`: 100 000 nested elements killed the importer).
 pub const MAX_XML_DEPTH: usize = 256;
 
 /// The element nesting depth of XML text, or the first depth above `max` (an estimate that

@@ -1,11 +1,12 @@
-//! The quick CI run of `inhand fuzz`: a fixed seed and a bounded number of inputs per reader
+//! The quick CI run of `inhand-fuzz`: a fixed seed and a bounded number of inputs per reader
 //! (a few seconds in all, release build) must find no panic and lose no data, and inputs that
 //! once broke a reader must now give a typed error or load.
 //!
-//! Longer runs: `inhand fuzz --target all --seconds 120 --seed S --save-crashes DIR`, then
-//! `inhand fuzz --target T --replay DIR/FILE` on anything it saved.
+//! Longer runs: `cargo run --release -p inhand-fuzz -- --target all --seconds 120 --seed S
+//! --save-crashes DIR`, then
+//! `cargo run --release -p inhand-fuzz -- --target T --replay DIR/FILE` on anything it saved.
 
-use inhand::fuzz::{fuzz_target, replay, seeds, Budget, FuzzOptions, Outcome, Target};
+use inhand_fuzz::{fuzz_target, replay, seeds, Budget, FuzzOptions, Outcome, Target};
 
 fn scratch(name: &str) -> std::path::PathBuf {
     std::env::temp_dir().join(format!("inhand-fuzz-test-{name}-{}", std::process::id()))

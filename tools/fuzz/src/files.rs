@@ -65,7 +65,7 @@ impl Harness for UrdfHarness {
             .iter()
             .map(|s| s.as_bytes().to_vec())
             .collect();
-        seeds.push(include_bytes!("../../assets/tests/fixtures/humanoid_ball.urdf").to_vec());
+        seeds.push(include_bytes!("../../../assets/tests/fixtures/humanoid_ball.urdf").to_vec());
         // Our own exports: the hand with its cube (a `floating` joint from the world) palm up,
         // and without one over the table.
         let hand = HandSceneConfig::palm_up_with_cube();
@@ -177,8 +177,8 @@ impl Harness for MjcfHarness {
             .iter()
             .map(|s| s.as_bytes().to_vec())
             .collect();
-        seeds.push(include_bytes!("../../assets/tests/fixtures/mjcf_classes.xml").to_vec());
-        seeds.push(include_bytes!("../../assets/tests/fixtures/mjcf_arm.xml").to_vec());
+        seeds.push(include_bytes!("../../../assets/tests/fixtures/mjcf_classes.xml").to_vec());
+        seeds.push(include_bytes!("../../../assets/tests/fixtures/mjcf_arm.xml").to_vec());
         // Our own exports: the hand with its couplings and servos, palm up and over the table.
         let hand = HandSceneConfig::palm_up_with_cube();
         let mut down = hand.clone();

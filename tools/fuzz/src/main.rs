@@ -1,14 +1,18 @@
-//! `inhand fuzz`: the deterministic mutation fuzzer of every reader a user feeds (see
-//! `inhand::fuzz`), with per-target counters.
+//! `inhand-fuzz`: the deterministic mutation fuzzer of every reader a user feeds (see the
+//! library, `inhand_fuzz`), with per-target counters:
+//! `cargo run --release -p inhand-fuzz -- --target all --seconds 120 --save-crashes DIR`.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
-use clap::Args;
-use inhand::fuzz::{fuzz_target, replay, Budget, FuzzOptions, Outcome, Target};
+use clap::Parser;
+use inhand_fuzz::{fuzz_target, replay, Budget, FuzzOptions, Outcome, Target};
 
-#[derive(Args, Debug)]
+/// Fuzz every reader a user feeds (URDF, MJCF, meshes, configs, checkpoints, banks, cache)
+/// with seeded mutations; counts inputs, errors, panics and data lost per target.
+#[derive(Parser, Debug)]
+#[command(name = "inhand-fuzz", version)]
 pub struct FuzzArgs {
     /// Reader to fuzz: urdf, mjcf, mesh, config, checkpoint, bank, cache or all.
     #[arg(long, default_value = "all")]
@@ -43,7 +47,12 @@ fn targets(name: &str) -> anyhow::Result<Vec<Target>> {
     }
 }
 
-pub fn run(args: FuzzArgs) -> anyhow::Result<()> {
+fn main() -> anyhow::Result<()> {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    run(FuzzArgs::parse())
+}
+
+fn run(args: FuzzArgs) -> anyhow::Result<()> {
     let targets = targets(&args.target)?;
     // Readers warn about what they repair or skip; a fuzzer would print that for every input.
     log::set_max_level(log::LevelFilter::Error);

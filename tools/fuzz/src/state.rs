@@ -30,8 +30,8 @@ impl Harness for ConfigHarness {
     fn seeds(&self) -> Vec<Vec<u8>> {
         let mut seeds = Vec::new();
         for (i, toml) in [
-            include_str!("../../configs/up-cube-z.toml"),
-            include_str!("../../configs/up-egad8.toml"),
+            include_str!("../../../configs/up-cube-z.toml"),
+            include_str!("../../../configs/up-egad8.toml"),
         ]
         .iter()
         .enumerate()
