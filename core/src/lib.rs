@@ -64,6 +64,7 @@
 #![warn(missing_docs)]
 
 pub mod atomic_file;
+pub mod comparison;
 #[cfg(feature = "conformance")]
 pub mod conformance;
 pub mod env;

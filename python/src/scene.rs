@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::bail;
 use inhand::assets::urdf::{gains_from_json, read_gains_file};
-use inhand::compare::{compare_engines as compare, CompareSettings};
+use inhand::compare::compare_engines as compare;
+use inhand::core::comparison::CompareSettings;
 use inhand::scenes::{export_scene as export, BuiltinScene, ExportFormat, SceneSource};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
