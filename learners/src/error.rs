@@ -44,7 +44,7 @@ pub enum LearnError {
     /// A loss or parameter became NaN or infinite.
     #[error("training diverged: {0}")]
     NonFinite(String),
-    /// A stop request ([`crate::stop`]: SIGTERM, SIGINT) abandoned work in progress.
+    /// A stop request ([`inhand_core::stop`]: SIGTERM, SIGINT) abandoned work in progress.
     #[error("stopped on request (a signal) before {what} finished")]
     Stopped {
         /// What was abandoned.

@@ -96,7 +96,7 @@ pub fn evaluate<P: MeanPolicy + ?Sized>(
     let mut counts = vec![0usize; n];
     let max_steps = (per_env + 1) * env.spec().max_episode_steps.max(1);
     for _ in 0..max_steps {
-        if crate::stop::stop_requested() {
+        if inhand_core::stop::stop_requested() {
             return Err(LearnError::Stopped {
                 what: "the evaluation",
             });

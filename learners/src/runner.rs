@@ -266,7 +266,7 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// The last checkpoint written, if any.
     pub last_checkpoint: Option<PathBuf>,
-    /// Whether the run ended early on a stop request ([`crate::stop`]), final checkpoint
+    /// Whether the run ended early on a stop request ([`inhand_core::stop`]), final checkpoint
     /// written.
     pub stopped: bool,
 }
@@ -282,7 +282,7 @@ fn save_context(out: &RunOutput, env: &dyn VecEnv) -> Result<SaveContext> {
 }
 
 /// Trains until the learner's `total_env_steps` (or [`RunOutput::max_wall_s`], or a stop
-/// request of [`crate::stop`], checked between updates). The environment must be reset by the
+/// request of [`inhand_core::stop`], checked between updates). The environment must be reset by the
 /// caller.
 pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> Result<RunSummary> {
     let start = Instant::now();
@@ -314,7 +314,7 @@ pub fn run(learner: &mut dyn Learner, env: &mut dyn VecEnv, out: &RunOutput) -> 
     let mut recent: Vec<EpisodeRecord> = Vec::new();
     let mut stopped = false;
     while learner.counters().env_steps < learner.total_env_steps() {
-        if crate::stop::stop_requested() {
+        if inhand_core::stop::stop_requested() {
             // A stop request (SIGTERM, SIGINT) after the last update finished: save as at the
             // end of a run.
             log::warn!(

@@ -228,7 +228,7 @@ impl VisionDagger {
         let mut env_actions = Vec::new();
         let aux = self.student.config().aux_outputs;
         for t in 0..self.steps {
-            if crate::stop::stop_requested() {
+            if inhand_core::stop::stop_requested() {
                 // A vision rollout takes minutes, longer than a scheduler's grace period. Its
                 // environment has no run state (a resume starts new episodes), so abandoning
                 // the rollout loses only its samples; weights and counters stay those of the

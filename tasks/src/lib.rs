@@ -21,31 +21,31 @@
 #![warn(missing_docs)]
 
 pub mod config;
-pub mod control;
+mod control;
 pub mod curriculum;
 pub mod down_air;
 pub mod down_table;
-pub mod error;
+mod error;
 pub mod evaluation;
 pub mod goal_curriculum;
 pub mod goals;
 pub mod grasp;
-pub mod instance;
+mod instance;
 pub mod lift;
-pub mod object_points;
+mod object_points;
 pub mod observation;
 pub mod pendulum;
 pub mod points_env;
 pub mod randomization;
-pub mod reward;
-pub mod scene_setup;
-pub mod spawn;
+mod reward;
+mod scene_setup;
+mod spawn;
 pub mod state_bank;
 pub mod throughput;
 pub mod up;
 pub mod vec_env;
 pub mod vision_rig;
-pub mod worker_pool;
+mod worker_pool;
 
 pub use config::{PointsConfig, TaskConfig, TaskKind};
 pub use error::TaskError;

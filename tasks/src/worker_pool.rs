@@ -115,11 +115,6 @@ impl WorkerPool {
         Ok(pool)
     }
 
-    /// Threads a job runs on, the caller included.
-    pub fn num_threads(&self) -> usize {
-        self.workers.len() + 1
-    }
-
     /// Runs `job(i)` for every `i < len`, each exactly once, on the caller and the workers;
     /// returns when all are done. A panic in any item is raised again here once every thread
     /// has let go of the job.

@@ -16,7 +16,7 @@ use crate::error::{LearnError, Result};
 /// A worker's answer to one broadcast.
 #[derive(Clone, Debug)]
 pub enum WorkerReply {
-    /// Its encoded [`Report`].
+    /// Its encoded [`Report`](super::messages::Report).
     Report(Vec<u8>),
     /// It failed (died, lost its node, raised); the transport has replaced or dropped it.
     Failed {

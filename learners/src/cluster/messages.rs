@@ -1,5 +1,5 @@
 //! What a cluster's learner and workers tell each other. Every message is a
-//! [`wire`](super::wire) message; the learner's [`Broadcast`] is encoded once per update and
+//! [`super::wire`] message; the learner's [`Broadcast`] is encoded once per update and
 //! sent to every worker.
 
 use inhand_core::env::EpisodeRecord;

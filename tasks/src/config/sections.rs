@@ -55,7 +55,7 @@ impl Default for ControlConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct ChamferConfig {
     /// Success when `d_C ≤ threshold` (paper: 0.01, on clouds scaled into the unit sphere; see
-    /// [`crate::object_points::rotated_chamfer`] for the per-point mean we use).
+    /// `object_points::rotated_chamfer` for the per-point mean we use).
     pub threshold: f64,
     /// Surface points sampled per object for the check.
     pub num_points: usize,

@@ -1,5 +1,5 @@
 //! The batched hand environment: `N` instances (objects assigned round-robin), stepped in
-//! parallel on a private [`WorkerPool`], exposing contiguous `f32` buffers with Gymnasium
+//! parallel on a private `WorkerPool`, exposing contiguous `f32` buffers with Gymnasium
 //! semantics (see `inhand_core::env::VecEnv`).
 //!
 //! Bad input and failures: a wrong-sized action buffer is an error; non-finite actions are

@@ -17,7 +17,7 @@ pub const ENV_SNAPSHOT_FORMAT: u32 = 1;
 /// What [`HandVecEnv::snapshot`] saves.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EnvSnapshot {
-    /// [`ENV_SNAPSHOT_FORMAT`] when written.
+    /// `ENV_SNAPSHOT_FORMAT` when written.
     pub format: u32,
     /// One per instance, in batch order.
     pub instances: Vec<InstanceSnapshot>,

@@ -24,7 +24,7 @@
 //! | `<joint type="ball">` | passive [`BallJoint`] (`range="0 MAX"` when limited, `damping`, `armature`, `frictionloss`); no actuator may drive it |
 //! | `<freejoint>`, `type="free"` | [`Joint::Free`] (bodies directly in `<worldbody>` only) |
 //! | `<geom>` sphere, capsule, box, cylinder, ellipsoid, mesh, plane and hfield (world only) | [`Shape`]s; cylinders and ellipsoids as convex hulls, meshes as convex pieces |
-//! | `<asset><hfield size>` with `nrow ncol elevation` inline, or a PNG or binary `file` | [`Shape::HeightField`](inhand_core::scene::Shape::HeightField) (`hfield` module: normalization and row order as MuJoCo's) |
+//! | `<asset><hfield size>` with `nrow ncol elevation` inline, or a PNG or binary `file` | [`inhand_core::scene::Shape::HeightField`] (`hfield` module: normalization and row order as MuJoCo's) |
 //! | `<inertial>` or the geoms' mass properties | [`Inertial`] (see *Mass* below) |
 //! | `<site>` | [`Site`] |
 //! | `<actuator><position>` (`kp`, `kv`, `ctrlrange`, `forcerange`, `gear`) on a joint or a fixed `tendon` | [`Actuator`] |
