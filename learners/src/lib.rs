@@ -53,5 +53,5 @@ pub use error::{LearnError, Result};
 pub use inhand_nn::NetworkKind;
 pub use normalizer::RunningNorm;
 pub use ppo::Ppo;
-pub use vision_dagger::VisionDagger;
+pub use vision_dagger::{VisionDagger, VisionTiming};
 pub use vision_student::VisionStudent;

@@ -50,6 +50,8 @@ mod worker_pool;
 pub use config::{PointsConfig, TaskConfig, TaskKind};
 pub use error::TaskError;
 pub use inhand_core::simulator::SimulatorFactory;
+pub use instance::Instance;
+pub use reward::{LiftReward, ReorientReward};
 pub use vec_env::{
     EnvStats, HandVecEnv, FULL_GOAL_ERROR_SPACE, FULL_SPACE, POINTS_SPACE, REDUCED_SPACE,
 };
