@@ -7,31 +7,15 @@
 use candle_core::{Device, Var};
 use criterion::{criterion_group, criterion_main, Criterion};
 use inhand_nn::kernels::matmul::{matmul, MatRef};
-use inhand_nn::sparse::{sparse_conv, Coords, KernelMap};
+use inhand_nn::sparse::{sparse_conv, KernelMap};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const VOXELS: usize = 20_000;
-const VOXEL_M: f32 = 0.003;
-const RADIUS_M: f32 = 0.1;
-const CHANNELS: usize = 32;
+#[path = "support/shell.rs"]
+mod shell;
+use shell::{shell, VOXELS};
 
-/// Random points in a 6 mm thick shell until `VOXELS` voxels are occupied.
-fn shell(rng: &mut ChaCha8Rng) -> Coords {
-    let mut points = Vec::new();
-    loop {
-        for _ in 0..5000 {
-            let d: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-1.0f32..1.0));
-            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-6);
-            let r = RADIUS_M + rng.gen_range(-VOXEL_M..VOXEL_M);
-            points.push(d.map(|q| q / n * r));
-        }
-        let c = Coords::from_points(&[&points], VOXEL_M).expect("voxelize");
-        if c.len() >= VOXELS {
-            return Coords::new(c.coords()[..VOXELS].to_vec()).expect("coords");
-        }
-    }
-}
+const CHANNELS: usize = 32;
 
 fn sparse_engine(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(0);

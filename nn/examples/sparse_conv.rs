@@ -23,9 +23,10 @@ use inhand_nn::sparse::{sparse_conv, Coords, KernelMap};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const VOXELS: usize = 20_000;
-const VOXEL_M: f32 = 0.003;
-const RADIUS_M: f32 = 0.1;
+#[path = "../benches/support/shell.rs"]
+mod shell;
+use shell::{shell, VOXELS};
+
 const C: usize = 32;
 const RUNS: usize = 10;
 
@@ -38,23 +39,6 @@ fn best_of(mut f: impl FnMut()) -> f64 {
             t.elapsed().as_secs_f64()
         })
         .fold(f64::MAX, f64::min)
-}
-
-/// Random points in a 6 mm thick shell until `VOXELS` voxels are occupied.
-fn shell(rng: &mut ChaCha8Rng) -> Coords {
-    let mut points = Vec::new();
-    loop {
-        for _ in 0..5000 {
-            let d: [f32; 3] = std::array::from_fn(|_| rng.gen_range(-1.0f32..1.0));
-            let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-6);
-            let r = RADIUS_M + rng.gen_range(-VOXEL_M..VOXEL_M);
-            points.push(d.map(|q| q / n * r));
-        }
-        let c = Coords::from_points(&[&points], VOXEL_M).expect("voxelize");
-        if c.len() >= VOXELS {
-            return Coords::new(c.coords()[..VOXELS].to_vec()).expect("coords");
-        }
-    }
 }
 
 fn main() {
