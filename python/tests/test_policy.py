@@ -88,7 +88,7 @@ def test_sampled_actions_are_seeded_and_spread_around_the_mean() -> None:
 
 
 def test_recurrent_state_is_per_instance_and_reset_by_the_mask(tmp_path) -> None:
-    path = _native.write_untrained_checkpoint(str(tmp_path), network.kind="gru", num_envs=2)
+    path = _native.write_untrained_checkpoint(str(tmp_path), network="gru", num_envs=2)
     policy = inhand.Policy.load(path)
     assert policy.recurrent and policy.prev_action_input and policy.task == "pendulum"
     rng = np.random.default_rng(0)
@@ -116,7 +116,7 @@ def test_recurrent_state_is_per_instance_and_reset_by_the_mask(tmp_path) -> None
 
 
 def test_recurrent_policy_matches_the_rust_loop_across_episode_ends(tmp_path) -> None:
-    path = _native.write_untrained_checkpoint(str(tmp_path), network.kind="gru", num_envs=2)
+    path = _native.write_untrained_checkpoint(str(tmp_path), network="gru", num_envs=2)
     policy = inhand.Policy.load(path)
     envs = inhand.make_vec("pendulum", num_envs=2, seed=3)
     steps = envs.max_episode_steps + 5

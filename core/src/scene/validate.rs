@@ -5,28 +5,30 @@ use super::*;
 impl Scene {
     /// Checks everything a backend relies on; every backend calls this before building.
     pub fn validate(&self) -> Result<(), SceneError> {
-        let positive = |what: &'static str, name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(SceneError::InvalidValue {
-                    what,
-                    name: name.to_string(),
-                    reason: format!("must be finite and > 0, got {v}"),
-                })
-            }
-        };
-        let non_negative = |what: &'static str, name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(SceneError::InvalidValue {
-                    what,
-                    name: name.to_string(),
-                    reason: format!("must be finite and >= 0, got {v}"),
-                })
-            }
-        };
+        self.validate_options()?;
+        // Names are unique across bodies, joints, geoms, sites, actuators and couplings.
+        let mut names = NameSet::default();
+        self.validate_bodies(&mut names)?;
+        for geom in &self.static_geoms {
+            names.insert("geom", &geom.name)?;
+            check_geom(geom, true)?;
+        }
+        // One map, not a scan per actuator: a URDF chain of 20 000 joints spent seconds here.
+        let ranges: std::collections::HashMap<&str, _> = self
+            .scalar_joints()
+            .map(|(_, j)| (j.name(), j.range()))
+            .collect();
+        let joint_range = |name: &str| ranges.get(name).copied();
+        self.validate_actuators(&mut names, &joint_range)?;
+        self.validate_couplings(&mut names, &joint_range)?;
+        self.validate_springs()?;
+        self.validate_equalities()?;
+        self.validate_tendon_limits(&joint_range)?;
+        self.validate_collision_excludes()
+    }
+
+    /// The physics options: step, iterations, fluid and gravity.
+    fn validate_options(&self) -> Result<(), SceneError> {
         let opts = &self.options;
         positive("timestep_s", &self.name, opts.timestep_s)?;
         if opts.substeps == 0 || opts.solver_iterations == 0 {
@@ -45,8 +47,11 @@ impl Scene {
                 reason: "not finite".into(),
             });
         }
+        Ok(())
+    }
 
-        let mut names = NameSet::default();
+    /// Every body: its parent, pose, mass, inertia, joint, geoms and sites.
+    fn validate_bodies(&self, names: &mut NameSet) -> Result<(), SceneError> {
         for (i, body) in self.bodies.iter().enumerate() {
             names.insert("body", &body.name)?;
             if let Some(p) = body.parent {
@@ -65,8 +70,8 @@ impl Scene {
             }
             match &body.joint {
                 Joint::Fixed => {}
-                Joint::Revolute(j) => check_scalar_joint(&mut names, ScalarJoint::Revolute(j))?,
-                Joint::Prismatic(j) => check_scalar_joint(&mut names, ScalarJoint::Prismatic(j))?,
+                Joint::Revolute(j) => check_scalar_joint(names, ScalarJoint::Revolute(j))?,
+                Joint::Prismatic(j) => check_scalar_joint(names, ScalarJoint::Prismatic(j))?,
                 Joint::Free(j) => {
                     names.insert("joint", &j.name)?;
                     if body.parent.is_some() {
@@ -103,16 +108,15 @@ impl Scene {
                 check_pose("site pose", &site.name, &site.pose)?;
             }
         }
-        for geom in &self.static_geoms {
-            names.insert("geom", &geom.name)?;
-            check_geom(geom, true)?;
-        }
-        // One map, not a scan per actuator: a URDF chain of 20 000 joints spent seconds here.
-        let ranges: std::collections::HashMap<&str, _> = self
-            .scalar_joints()
-            .map(|(_, j)| (j.name(), j.range()))
-            .collect();
-        let joint_range = |name: &str| ranges.get(name).copied();
+        Ok(())
+    }
+
+    /// Servos: their joint or tendon, gains, force limit and target range.
+    fn validate_actuators<R>(
+        &self,
+        names: &mut NameSet,
+        joint_range: &dyn Fn(&str) -> Option<R>,
+    ) -> Result<(), SceneError> {
         for act in &self.actuators {
             names.insert("actuator", &act.name)?;
             if joint_range(&act.joint).is_none() {
@@ -148,6 +152,15 @@ impl Scene {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// Joint couplings: two different known joints, a finite ratio, a stiff spring.
+    fn validate_couplings<R>(
+        &self,
+        names: &mut NameSet,
+        joint_range: &dyn Fn(&str) -> Option<R>,
+    ) -> Result<(), SceneError> {
         for c in &self.couplings {
             names.insert("coupling", &c.name)?;
             for target in [&c.follower, &c.leader] {
@@ -170,6 +183,11 @@ impl Scene {
             positive("coupling stiffness", &c.name, c.stiffness_nm_per_rad)?;
             non_negative("coupling damping", &c.name, c.damping_nm_s_per_rad)?;
         }
+        Ok(())
+    }
+
+    /// Joint springs: a known joint, a stiffness ≥ 0 and a finite reference.
+    fn validate_springs(&self) -> Result<(), SceneError> {
         for spring in &self.joint_springs {
             if !self.scalar_joints().any(|(_, j)| j.name() == spring.joint) {
                 return Err(SceneError::UnknownReference {
@@ -192,6 +210,11 @@ impl Scene {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// Equality constraints: known joints or bodies, finite coefficients and anchors.
+    fn validate_equalities(&self) -> Result<(), SceneError> {
         for eq in &self.equalities {
             let unknown = |target_kind: &'static str, target: &str| SceneError::UnknownReference {
                 kind: "equality",
@@ -261,6 +284,14 @@ impl Scene {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Fixed-tendon limits: unique names, valid terms, a finite range.
+    fn validate_tendon_limits<R>(
+        &self,
+        joint_range: &dyn Fn(&str) -> Option<R>,
+    ) -> Result<(), SceneError> {
         let mut limit_names = NameSet::default();
         for limit in &self.tendon_limits {
             limit_names.insert("tendon limit", &limit.name)?;
@@ -274,6 +305,11 @@ impl Scene {
                 });
             }
         }
+        Ok(())
+    }
+
+    /// Collision excludes: pairs of two different bodies of the scene.
+    fn validate_collision_excludes(&self) -> Result<(), SceneError> {
         for &[a, b] in &self.collision_excludes {
             if a == b || a >= self.bodies.len() || b >= self.bodies.len() {
                 return Err(SceneError::InvalidValue {
@@ -287,6 +323,30 @@ impl Scene {
             }
         }
         Ok(())
+    }
+}
+
+fn positive(what: &'static str, name: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::InvalidValue {
+            what,
+            name: name.to_string(),
+            reason: format!("must be finite and > 0, got {v}"),
+        })
+    }
+}
+
+fn non_negative(what: &'static str, name: &str, v: f64) -> Result<(), SceneError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(SceneError::InvalidValue {
+            what,
+            name: name.to_string(),
+            reason: format!("must be finite and >= 0, got {v}"),
+        })
     }
 }
 
