@@ -30,21 +30,26 @@ fn shipped() -> Vec<PathBuf> {
 fn every_shipped_config_loads_through_the_migration() {
     let dirs = shipped();
     assert!(dirs.len() >= 7, "{dirs:?}");
+    let mut flat = 0;
     for dir in dirs {
         let meta = read_meta(&dir).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
         meta.config
             .validate()
             .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
-        // Shipped before the nesting: the file itself is flat, and moving its keys is what
-        // gives the settings read above.
+        // A policy shipped before the nesting is flat on disk, and moving its keys is what
+        // gives the settings read above; a later one reads as it is.
         let text = std::fs::read_to_string(dir.join("config.json")).unwrap();
         let mut raw: serde_json::Value = serde_json::from_str(&text).unwrap();
         let moved = migrate_flat_keys(&mut raw["config"]).unwrap();
-        assert!(!moved.is_empty(), "{}: not flat", dir.display());
+        flat += usize::from(!moved.is_empty());
         let migrated: inhand_learners::Config = serde_json::from_value(raw["config"].clone())
             .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
         assert_eq!(migrated, meta.config, "{}", dir.display());
     }
+    assert!(
+        flat >= 7,
+        "the flat layout must stay exercised: {flat} flat configs"
+    );
 }
 
 #[cfg(feature = "mujoco")]
