@@ -1,9 +1,10 @@
 //! Neural-network layers for inhand, and the numerical kernels under them. No RL lives here:
 //! the learners (`inhand-learners`) build their actor-critics and students from these parts.
 //!
-//! - [`nets`]: plain layer structs in the style of candle-nn, one per file: [`nets::mlp`],
-//!   [`nets::gru`] (with its hand-written backward, [`nets::gru_bptt`]), the actor-critic that
-//!   joins them ([`nets::actor_critic`]) and Sparse3D-IMPALA-Net ([`nets::sparse_impala`]).
+//! - [`nets`]: plain layer structs in the style of candle-nn, one per file: [`nets::linear`],
+//!   [`nets::mlp`], [`nets::gru`] (with its hand-written backward, [`nets::gru_bptt`]), the
+//!   actor-critic that joins them ([`nets::actor_critic`]) and Sparse3D-IMPALA-Net
+//!   ([`nets::sparse_impala`]).
 //! - [`sparse`]: a sparse 3D convolution engine (coordinates, kernel maps, convolution and
 //!   pooling as candle ops), measured against spconv in `docs/vision.md`.
 //! - [`kernels`]: fused multithreaded CPU kernels (GEMM, GRU cell, bias + activation, SIMD).

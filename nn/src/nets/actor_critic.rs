@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::gru::{Trunk, TrunkTape};
-use super::mlp::Linear;
+use super::linear::Linear;
 use crate::kernels::matmul::serial_products;
 use crate::nets::NetworkKind;
 

@@ -1,4 +1,4 @@
-//! Dense layers and ELU MLPs on the fused bias + ELU kernel.
+//! ELU MLPs of [`Linear`] layers on the fused bias + ELU kernel.
 //!
 //! Two ways to train an [`Mlp`]: inside candle's autograd graph ([`Mlp::forward`], also used
 //! for acting, on GPUs and as the reference in tests), or — on the CPU — with a taped forward
@@ -8,41 +8,12 @@
 //! walk), which was a third of a PPO minibatch update.
 
 use candle_core::{Result, Tensor, Var};
-use candle_nn::{Init, VarBuilder};
+use candle_nn::VarBuilder;
 
 use crate::kernels::matmul::{matmul, MatRef};
-use crate::kernels::ops::bias_act;
 use crate::kernels::{self, column_sum, elu_backward};
 
-/// `y = act(x · W + b)` with `W: [in × out]` (row-major activations, no transpose in either
-/// pass).
-#[derive(Clone, Debug)]
-pub struct Linear {
-    weight: Tensor,
-    bias: Tensor,
-}
-
-impl Linear {
-    /// Creates `weight` and `bias` under `vb` (values are set by [`super::init`]).
-    pub fn new(in_dim: usize, out_dim: usize, vb: VarBuilder) -> Result<Self> {
-        let weight = vb.get_with_hints((in_dim, out_dim), "weight", Init::Const(0.0))?;
-        let bias = vb.get_with_hints(out_dim, "bias", Init::Const(0.0))?;
-        Ok(Self { weight, bias })
-    }
-
-    /// `x: [rows × in]` → `[rows × out]`.
-    pub fn forward(&self, x: &Tensor, elu: bool) -> Result<Tensor> {
-        bias_act(&x.matmul(&self.weight)?, &self.bias, elu)
-    }
-
-    fn in_dim(&self) -> usize {
-        self.weight.dims()[0]
-    }
-
-    fn out_dim(&self) -> usize {
-        self.weight.dims()[1]
-    }
-}
+use super::linear::Linear;
 
 /// Parameter gradients of a hand-written backward pass, as (parameter, gradient) pairs.
 pub type ParamGrads = Vec<(Tensor, Tensor)>;

@@ -4,6 +4,7 @@ pub mod actor_critic;
 pub mod gru;
 pub mod gru_bptt;
 pub mod init;
+pub mod linear;
 pub mod mlp;
 pub mod sparse_impala;
 

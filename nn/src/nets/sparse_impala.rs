@@ -53,7 +53,8 @@ use thiserror::Error;
 
 use super::actor_critic::{std_parameters, PolicyOut, StdKind};
 use super::gru::Gru;
-use super::mlp::{Linear, Mlp};
+use super::linear::Linear;
+use super::mlp::Mlp;
 use crate::sparse::SparseError;
 use encoder::{ConvInit, Encoder};
 

@@ -8,7 +8,7 @@ use candle_core::{Device, Tensor};
 use candle_nn::VarBuilder;
 
 use super::{Downsample, SparseImpalaConfig, SparseImpalaError};
-use crate::nets::mlp::Linear;
+use crate::nets::linear::Linear;
 use crate::sparse::{
     global_avg_pool, global_max_pool, sparse_max_pool, Coords, KernelMap, SparseConv3d,
 };
