@@ -92,7 +92,7 @@ fn resume_keeps_the_network_of_its_checkpoint() {
 }
 
 #[test]
-fn init_from_a_policy_of_another_task_is_refused_as_eval_refuses_it() {
+fn init_from_a_policy_of_another_task_is_refused_unless_asked_for_as_eval_refuses_it() {
     let dir = scratch("silent-init-from");
     let up = policy("up-cube");
     let up = up.to_str().unwrap();
@@ -115,9 +115,32 @@ fn init_from_a_policy_of_another_task_is_refused_as_eval_refuses_it() {
         ],
     );
     assert!(
-        err.contains("was trained on the `up` task") && err.contains("--task lift@cube"),
+        err.contains("was trained on the `up` task")
+            && err.contains("--task lift@cube")
+            && err.contains("--init-across-tasks"),
         "{err}"
     );
+    // Asked for by name, a palm-up teacher warm-starts the palm-down table task.
+    let text = ok(
+        &dir,
+        &[
+            "train",
+            "--task",
+            "down-table@cube",
+            "--init-from",
+            up,
+            "--init-across-tasks",
+            "--num-envs",
+            "8",
+            "--total-steps",
+            "128",
+            "--quiet",
+            "--final-eval-episodes=0",
+            "--out",
+            "across",
+        ],
+    );
+    assert!(text.contains("trained 1 updates"), "{text}");
     let err = fails(
         &dir,
         &[

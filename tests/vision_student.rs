@@ -6,20 +6,16 @@
 
 mod cli_support;
 mod common;
+mod vision_support;
 
 use cli_support::{fails, ok, scratch, SMALL_VISION};
 use inhand::core::env::VecEnv;
-use inhand::envs::{preset_task_config, Preset};
 use inhand::tasks::points_env::POINTS_VECTOR_DIM;
 use inhand_learners::checkpoint::load_agent;
 use inhand_learners::runner::{run, RunOutput};
 use inhand_learners::{Config, NetworkConfig, StudentConfig, UpdateConfig, VisionDagger};
-use inhand_nn::nets::sparse_impala::SparseImpalaConfig;
-use inhand_tasks::{TaskConfig, POINTS_SPACE, REDUCED_SPACE};
-
-fn teacher_path() -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("policies/up-cube")
-}
+use inhand_tasks::{POINTS_SPACE, REDUCED_SPACE};
+use vision_support::{small_config, small_net, small_task, teacher_path};
 
 /// `distill` of a small vision student from `teacher` on 2 instances for `total_steps`, into
 /// `vs` (callers append their own `--set`s: the last one of a key wins).
@@ -40,28 +36,6 @@ fn vision_distill<'a>(teacher: &'a str, total_steps: &'a str) -> Vec<&'a str> {
     ];
     args.extend_from_slice(SMALL_VISION);
     args
-}
-
-/// The teacher's task with 80×60 cameras, 2 000 + 500 points and 6 mm voxels.
-fn small_task() -> TaskConfig {
-    let mut config = preset_task_config("up@cube", Preset::Default).expect("preset");
-    config.points.width_px = 80;
-    config.points.height_px = 60;
-    config.points.cloud.scene_points = 2000;
-    config.points.cloud.goal_points = 500;
-    config.points.cloud.voxel_m = 0.006;
-    config
-}
-
-fn small_net() -> SparseImpalaConfig {
-    SparseImpalaConfig {
-        stem_channels: 8,
-        stage_channels: vec![8, 16],
-        cloud_embedding: 32,
-        gru_width: 32,
-        vector_hidden: vec![32],
-        ..SparseImpalaConfig::default()
-    }
 }
 
 #[test]
@@ -187,29 +161,7 @@ fn kl_per_update(replay_rollouts: usize, updates: usize, student_lr: f64) -> Vec
         inhand::envs::make_points_env("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
     let device = inhand_learners::device::default_device().unwrap();
     let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
-    let cfg = Config {
-        num_envs: 2,
-        total_env_steps: 16 * 2 * updates as u64,
-        vision: small_net(),
-        threads: 2,
-        update: UpdateConfig {
-            rollout_steps: Some(16),
-            epochs: 2,
-            minibatches: 1,
-            ..Default::default()
-        },
-        student: StudentConfig {
-            space: Some(POINTS_SPACE.into()),
-            lr: student_lr,
-            replay_rollouts,
-            ..Default::default()
-        },
-        network: NetworkConfig {
-            init_log_std: -1.0,
-            ..Default::default()
-        },
-        ..Config::default()
-    };
+    let cfg = small_config(2, updates, replay_rollouts, student_lr);
     let mut dagger = VisionDagger::new(cfg, env.spec(), teacher).unwrap();
     let summary = run(&mut dagger, &mut env, &RunOutput::default()).unwrap();
     let kl: Vec<f64> = summary.rows.iter().map(|r| r.extra[0]).collect();

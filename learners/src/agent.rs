@@ -137,62 +137,13 @@ impl Agent {
     /// The network's variables by name (sorted), with their shapes and values: what a
     /// cluster's learner sends its workers after each update.
     pub fn weights(&self) -> Result<Vec<NamedWeights>> {
-        let vars = self
-            .varmap
-            .data()
-            .lock()
-            .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
-        let mut out = vars
-            .iter()
-            .map(|(name, var)| {
-                Ok(NamedWeights {
-                    name: name.clone(),
-                    shape: var.dims().to_vec(),
-                    values: var.as_tensor().flatten_all()?.to_vec1::<f32>()?,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        out.sort_by(|a, b| a.name.cmp(&b.name));
-        Ok(out)
+        varmap_weights(&self.varmap)
     }
 
     /// Sets every variable from [`weights`](Self::weights) of a network of the same spec; a
     /// missing, extra or misshapen variable is an error that leaves the weights unchanged.
     pub fn set_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
-        let vars = self
-            .varmap
-            .data()
-            .lock()
-            .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
-        if weights.len() != vars.len() {
-            return Err(LearnError::Mismatch(format!(
-                "{} weight tensors for a network of {}",
-                weights.len(),
-                vars.len()
-            )));
-        }
-        let mut tensors = Vec::with_capacity(weights.len());
-        for w in weights {
-            let var = vars.get(&w.name).ok_or_else(|| {
-                LearnError::Mismatch(format!("this network has no variable `{}`", w.name))
-            })?;
-            if var.dims() != w.shape.as_slice() || w.values.len() != var.elem_count() {
-                return Err(LearnError::Mismatch(format!(
-                    "variable `{}` is {:?} here, {:?} in the weights",
-                    w.name,
-                    var.dims(),
-                    w.shape
-                )));
-            }
-            tensors.push((
-                var,
-                Tensor::from_slice(&w.values, var.shape(), &self.device)?,
-            ));
-        }
-        for (var, t) in tensors {
-            var.set(&t)?;
-        }
-        Ok(())
+        set_varmap_weights(&self.varmap, weights, &self.device)
     }
 
     /// Turns on running observation normalization (fresh statistics).
@@ -342,4 +293,63 @@ impl ActState {
             }
         }
     }
+}
+
+/// A `VarMap`'s variables by name (sorted), with their shapes and values.
+pub fn varmap_weights(varmap: &VarMap) -> Result<Vec<NamedWeights>> {
+    let vars = varmap
+        .data()
+        .lock()
+        .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
+    let mut out = vars
+        .iter()
+        .map(|(name, var)| {
+            Ok(NamedWeights {
+                name: name.clone(),
+                shape: var.dims().to_vec(),
+                values: var.as_tensor().flatten_all()?.to_vec1::<f32>()?,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(out)
+}
+
+/// Sets every variable of `varmap` from [`varmap_weights`] of a network of the same layout; a
+/// missing, extra or misshapen variable is an error that leaves the weights unchanged.
+pub fn set_varmap_weights(
+    varmap: &VarMap,
+    weights: &[NamedWeights],
+    device: &Device,
+) -> Result<()> {
+    let vars = varmap
+        .data()
+        .lock()
+        .map_err(|_| LearnError::Config("the network's variables are poisoned".into()))?;
+    if weights.len() != vars.len() {
+        return Err(LearnError::Mismatch(format!(
+            "{} weight tensors for a network of {}",
+            weights.len(),
+            vars.len()
+        )));
+    }
+    let mut tensors = Vec::with_capacity(weights.len());
+    for w in weights {
+        let var = vars.get(&w.name).ok_or_else(|| {
+            LearnError::Mismatch(format!("this network has no variable `{}`", w.name))
+        })?;
+        if var.dims() != w.shape.as_slice() || w.values.len() != var.elem_count() {
+            return Err(LearnError::Mismatch(format!(
+                "variable `{}` is {:?} here, {:?} in the weights",
+                w.name,
+                var.dims(),
+                w.shape
+            )));
+        }
+        tensors.push((var, Tensor::from_slice(&w.values, var.shape(), device)?));
+    }
+    for (var, t) in tensors {
+        var.set(&t)?;
+    }
+    Ok(())
 }

@@ -31,15 +31,17 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::agent::{ActState, Agent, SavedActState};
 use crate::checkpoint::{self, CheckpointMeta, Role};
+use crate::cluster::RolloutParts;
 use crate::config::Config;
 use crate::dagger::label_and_act;
 use crate::distributions;
 use crate::error::{LearnError, Result};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
 use crate::ppo::Counters;
-use crate::rollout::{gather, minibatches, to_env_actions};
+use crate::rollout::{gather, minibatches, to_env_actions, RolloutBuffer};
 use crate::runner::{acting_json, Learner, SaveContext};
 use crate::vision_student::{VisionActState, VisionStudent};
+use inhand_nn::nets::Hidden;
 
 /// Wall time of the parts of a run, s (reported by the CLI next to env steps/s).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -284,6 +286,125 @@ impl VisionDagger {
         Ok(finished)
     }
 
+    /// The latest rollout as a cluster worker sends it: vector inputs, episode-start masks and
+    /// teacher labels in a [`RolloutBuffer`] (its other arrays unused), the clouds and
+    /// auxiliary targets beside it, and the student's hidden state it began from.
+    pub fn last_rollout(&self) -> Result<RolloutParts> {
+        if self.collected == 0 {
+            return Err(LearnError::Mismatch("no rollout collected yet".into()));
+        }
+        let slot = (self.collected - 1) % self.slots;
+        let (n, a) = (self.envs, self.student.action_dim());
+        let (v, aux) = (
+            self.student.config().vector_dim,
+            self.student.config().aux_outputs,
+        );
+        let mut buffer = RolloutBuffer::new(self.steps, n, v, a, 2 * a)?;
+        let mut clouds = Vec::with_capacity(self.steps * n);
+        let mut aux_targets = Vec::with_capacity(self.steps * n * aux);
+        for t in 0..self.steps {
+            let (pool, row) = ((t * self.slots + slot) * n, t * n);
+            buffer.inputs[row * v..(row + n) * v]
+                .copy_from_slice(&self.vectors[pool * v..(pool + n) * v]);
+            buffer.keep[row..row + n].copy_from_slice(&self.keep[pool..pool + n]);
+            buffer.targets[row * 2 * a..(row + n) * 2 * a]
+                .copy_from_slice(&self.targets[pool * 2 * a..(pool + n) * 2 * a]);
+            clouds.extend_from_slice(&self.clouds[pool..pool + n]);
+            aux_targets.extend_from_slice(&self.aux_targets[pool * aux..(pool + n) * aux]);
+        }
+        Ok(RolloutParts {
+            buffer,
+            h0: Some(Hidden {
+                actor: self.h0[slot].clone(),
+                critic: None,
+            }),
+            clouds,
+            aux_targets,
+        })
+    }
+
+    /// Makes a rollout collected elsewhere (a cluster's workers, merged as rows of one
+    /// environment) the next in the pool, counting its steps as [`collect`](Self::collect)
+    /// does. Every part must have the shape this learner's own rollout has.
+    pub fn install_rollout(&mut self, parts: RolloutParts) -> Result<()> {
+        let (n, a) = (self.envs, self.student.action_dim());
+        let (v, aux) = (
+            self.student.config().vector_dim,
+            self.student.config().aux_outputs,
+        );
+        let rows = self.steps * n;
+        let b = &parts.buffer;
+        if b.steps != self.steps
+            || b.envs != n
+            || b.input_dim != v
+            || b.target_dim != 2 * a
+            || parts.clouds.len() != rows
+            || parts.aux_targets.len() != rows * aux
+        {
+            return Err(LearnError::Mismatch(format!(
+                "a vision rollout of {} steps × {} envs ({}-wide vectors, {}-wide labels, {} clouds, {} auxiliary targets); this student takes {} × {n} ({v}, {}, {rows}, {})",
+                b.steps,
+                b.envs,
+                b.input_dim,
+                b.target_dim,
+                parts.clouds.len(),
+                parts.aux_targets.len(),
+                self.steps,
+                2 * a,
+                rows * aux
+            )));
+        }
+        let start = self.student.start(n)?.hidden;
+        let h0 = match parts.h0.and_then(|h| h.actor) {
+            Some(h) if h.elem_count() == start.elem_count() => h.reshape(start.shape())?,
+            _ => {
+                return Err(LearnError::Mismatch(format!(
+                    "a vision rollout needs the {:?} hidden state it began from",
+                    start.dims()
+                )))
+            }
+        };
+        let slot = self.collected % self.slots;
+        for t in 0..self.steps {
+            let (pool, row) = ((t * self.slots + slot) * n, t * n);
+            self.vectors[pool * v..(pool + n) * v]
+                .copy_from_slice(&b.inputs[row * v..(row + n) * v]);
+            self.keep[pool..pool + n].copy_from_slice(&b.keep[row..row + n]);
+            self.targets[pool * 2 * a..(pool + n) * 2 * a]
+                .copy_from_slice(&b.targets[row * 2 * a..(row + n) * 2 * a]);
+            self.clouds[pool..pool + n].clone_from_slice(&parts.clouds[row..row + n]);
+            self.aux_targets[pool * aux..(pool + n) * aux]
+                .copy_from_slice(&parts.aux_targets[row * aux..(row + n) * aux]);
+        }
+        self.h0[slot] = Some(h0);
+        self.collected += 1;
+        self.counters.env_steps += rows as u64;
+        Ok(())
+    }
+
+    /// Writes a checkpoint whose run state keeps `acting` (the acting state of the episodes
+    /// in flight: this learner's own, or a one-worker cluster's).
+    pub fn save_acting(
+        &self,
+        dir: &Path,
+        ctx: &SaveContext,
+        acting: serde_json::Value,
+    ) -> Result<PathBuf> {
+        // With more than one replayed rollout the update also reads earlier rollouts, which
+        // the checkpoint does not keep: no run state, and a resume restarts its episodes.
+        let run_state = match self.slots {
+            1 => ctx.run_state(acting),
+            _ => None,
+        };
+        checkpoint::save_vars(
+            dir,
+            &self.student.varmap,
+            &self.optim,
+            &self.meta(ctx),
+            run_state.as_ref(),
+        )
+    }
+
     /// Epochs of KL(teacher ‖ student) (+ the auxiliary loss) over one rollout's worth of
     /// sequences from the pool (the latest rollout alone with one slot); the mean KL and the
     /// mean auxiliary error (NaN when off).
@@ -433,18 +554,6 @@ impl Learner for VisionDagger {
         self.counters
     }
     fn save(&self, dir: &Path, ctx: &SaveContext) -> Result<PathBuf> {
-        // With more than one replayed rollout the update also reads earlier rollouts, which
-        // the checkpoint does not keep: no run state, and a resume restarts its episodes.
-        let run_state = match self.slots {
-            1 => ctx.run_state(acting_json(self.acting_state()?)?),
-            _ => None,
-        };
-        checkpoint::save_vars(
-            dir,
-            &self.student.varmap,
-            &self.optim,
-            &self.meta(ctx),
-            run_state.as_ref(),
-        )
+        self.save_acting(dir, ctx, acting_json(self.acting_state()?)?)
     }
 }

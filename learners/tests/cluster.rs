@@ -53,6 +53,7 @@ fn plan(cfg: &Config, workers: usize) -> ClusterPlan {
         config: cfg.clone(),
         stats_path: None,
         teacher: None,
+        vision: false,
     }
 }
 
@@ -188,6 +189,7 @@ fn the_handshake_refuses_a_worker_built_on_something_else() {
         config: Config { num_envs: 2, ..cfg },
         followed: true,
         teacher: None,
+        vision: false,
     };
     let env = Box::new(PendulumVecEnv::new(2, 0).unwrap());
     let err = RolloutWorker::new(spec, env, &Device::Cpu)

@@ -285,7 +285,8 @@ def distill(
 ) -> RayDriver:
     """:func:`train` for ``inhand distill ARGS``: a DAgger student of the reduced state (or the
     teacher's own space) from ``--teacher``, which every node loads from the same path (the
-    same checkout, or a shared file system). Vision students are refused."""
+    same checkout, or a shared file system). A vision student (`--set student.space="points"`)
+    trains the same way: its workers render the cameras and send their voxel clouds."""
     return _run(_native.distill_cluster, args, workers, envs_per_worker, address, driver,
                 driver_kwargs)
 

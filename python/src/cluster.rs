@@ -70,6 +70,20 @@ fn build_worker(spec_json: &str, threads: Option<usize>) -> anyhow::Result<Rollo
         );
     }
     let env: Box<dyn inhand::core::env::VecEnv> = match task_config {
+        // A vision student's worker renders the cameras' voxel clouds, as `inhand distill` does.
+        Some(config) if spec.vision => Box::new(inhand::envs::make_points_env(
+            &spec.task,
+            &backend,
+            spec.config.num_envs,
+            spec.config.seed,
+            config,
+            threads,
+        )?),
+        None if spec.vision => anyhow::bail!(
+            "worker {}: task `{}` has no cameras for a vision student",
+            spec.worker,
+            spec.task
+        ),
         Some(config) => Box::new(inhand::envs::make_hand_env_threads(
             &spec.task,
             &backend,

@@ -1,9 +1,9 @@
 """inhand.cluster on a real multi-node Ray cluster on this machine (a head without CPUs and two
 worker nodes of one CPU each, `ray.cluster_utils.Cluster`): one worker is `inhand train` bit
 for bit, two workers solve the pendulum and train the cube stage into a checkpoint that
-`inhand eval` reads; a worker killed mid-rollout, a NaN batch, a removed node and a driver
-killed with -9 lose no update and count none twice; bad calls fail with messages that name the
-fix. Skipped when Ray is not installed (scripts/test_python.sh installs it)."""
+`inhand eval` reads; vector and vision DAgger students train as `inhand distill` does; a
+worker killed mid-rollout, a NaN batch, a removed node and a driver killed with -9 lose no
+update and count none twice; bad calls fail with messages that name the fix. Skipped when Ray is not installed (scripts/test_python.sh installs it)."""
 
 from __future__ import annotations
 
@@ -170,6 +170,41 @@ def test_dagger_students_train_on_the_cluster_as_inhand_distill(cluster, tmp_pat
     out = subprocess.run([str(INHAND), "eval", str(two), "--episodes-per-object", "2", "--seeds", "0"],
                          check=True, capture_output=True, text=True).stdout
     assert "return" in out, out
+
+
+#: A small vision student (tests/cli_support's SMALL_VISION): 80×60 cameras, 6 mm voxels.
+SMALL_VISION = [
+    "--set", 'student.space="points"', "--set", "task.points.width_px=80",
+    "--set", "task.points.height_px=60", "--set", "task.points.cloud.scene_points=2000",
+    "--set", "task.points.cloud.goal_points=500", "--set", "task.points.cloud.voxel_m=0.006",
+    "--set", "vision.stem_channels=8", "--set", "vision.stage_channels=[8,16]",
+    "--set", "vision.cloud_embedding=32", "--set", "vision.gru_width=32",
+    "--set", "vision.vector_hidden=[32]", "--set", "update.rollout_steps=16",
+    "--set", "update.epochs=1", "--set", "update.minibatches=1", "--set", "threads=1",
+]
+
+
+@needs_binary
+def test_vision_students_train_on_the_cluster_as_inhand_distill(cluster, tmp_path: Path) -> None:
+    """The workers render the cameras and send their voxel clouds: one worker is `inhand
+    distill` bit for bit, two learn from both and write a checkpoint `inhand eval` reads."""
+    args = ["--teacher", str(REPO / "policies" / "up-cube"), "--backend", "rapier", "--quiet",
+            "--total-steps", "64", *SMALL_VISION]
+    local, one, two = tmp_path / "local", tmp_path / "one", tmp_path / "two"
+    subprocess.run([str(INHAND), "distill", *args, "--num-envs", "2", "--out", str(local)],
+                   check=True, capture_output=True)
+    inhand.cluster.distill(args + ["--out", str(one)], workers=1, envs_per_worker=2)
+    assert len(rows(local)) == 2 and "kl_teacher_student" in rows(local)[0]
+    kl = [[r["update"], r["kl_teacher_student"]] for r in rows(local)]
+    assert kl == [[r["update"], r["kl_teacher_student"]] for r in rows(one)]
+    assert latest_weights(local) == latest_weights(one)
+    inhand.cluster.distill(args + ["--out", str(two)], workers=2, envs_per_worker=1)
+    assert set(steps_per_update(two)) == {2 * 16}
+    assert cluster_json(two)["refused_batches"] == 0
+    out = subprocess.run([str(INHAND), "eval", str(two), "--backend", "rapier",
+                          "--episodes-per-object", "1", "--seeds", "0"],
+                         check=True, capture_output=True, text=True).stdout
+    assert "success" in out, out
 
 
 def test_a_killed_worker_and_a_nan_batch_lose_no_update(cluster, tmp_path: Path) -> None:

@@ -103,6 +103,7 @@ pub(super) fn run_env(
                 stats_path: Some(target.dir.join("cluster.json")),
                 // Workers may run in another directory: give them the teacher's absolute path.
                 teacher: teacher.map(|p| p.canonicalize().unwrap_or(p)),
+                vision: super::learn::reads_points(cfg),
             },
         )?),
     })

@@ -43,8 +43,8 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
     distill_with(args, None)
 }
 
-/// `inhand distill` on this process's environment, or on a cluster's workers (vector
-/// students; every node loads the teacher from the same path).
+/// `inhand distill` on this process's environment, or on a cluster's workers (vector and
+/// vision students; every node loads the teacher from the same path).
 pub fn distill_with(mut args: DistillArgs, cluster: Option<ClusterLaunch>) -> anyhow::Result<()> {
     set_cluster_envs(&mut args.run, cluster.as_ref())?;
     let a = &args.run;
@@ -65,12 +65,15 @@ pub fn distill_with(mut args: DistillArgs, cluster: Option<ClusterLaunch>) -> an
     let (cfg, task_config, device, env) =
         prepare_run(a, &target, meta, Some(&teacher_task), instances)?;
     let (teacher, _) = load_agent(&teacher_path, env.spec(), &device)?;
+    let mut env = run_env(
+        env,
+        cluster,
+        &target,
+        &task_config,
+        &cfg,
+        Some(teacher_path.clone()),
+    )?;
     if reads_points(&cfg) {
-        if cluster.is_some() {
-            anyhow::bail!(
-                "vision students do not train on a cluster yet: distill them with `inhand distill`"
-            );
-        }
         return distill_vision(
             a,
             &target,
@@ -82,14 +85,6 @@ pub fn distill_with(mut args: DistillArgs, cluster: Option<ClusterLaunch>) -> an
             teacher_path,
         );
     }
-    let mut env = run_env(
-        env,
-        cluster,
-        &target,
-        &task_config,
-        &cfg,
-        Some(teacher_path.clone()),
-    )?;
     let exact_resume_refused = env.exact_resume_refused();
     let mut dagger = Dagger::new(cfg.clone(), env.as_mut().spec(), teacher, &device)?;
     dagger.teacher_path = Some(teacher_path);
@@ -140,19 +135,20 @@ fn distill_vision(
     resumed: Option<Resumed>,
     cfg: Config,
     task_config: &Option<TaskConfig>,
-    mut env: Box<dyn inhand::core::env::VecEnv>,
+    mut env: RunEnv,
     teacher: inhand_learners::agent::Agent,
     teacher_path: PathBuf,
 ) -> anyhow::Result<()> {
-    let mut dagger = VisionDagger::new(cfg.clone(), env.spec(), teacher)?;
+    let exact_resume_refused = env.exact_resume_refused();
+    let mut dagger = VisionDagger::new(cfg.clone(), env.as_mut().spec(), teacher)?;
     dagger.teacher_path = Some(teacher_path);
     if let Some(resumed_run @ Resumed { ckpt, meta }) = &resumed {
         dagger
             .resume_from(ckpt, meta)
             .with_context(|| format!("--resume from {}", ckpt.display()))?;
-        env.restore_training_state(&meta.env_state)?;
+        env.as_mut().restore_training_state(&meta.env_state)?;
         if let Continuation::Exact(acting) =
-            continue_episodes(env.as_mut(), resumed_run, &cfg, None)?
+            continue_episodes(env.as_mut(), resumed_run, &cfg, exact_resume_refused)?
         {
             if let Some(saved) = serde_json::from_value(acting)
                 .context("--resume: the checkpoint's acting states")?
@@ -169,9 +165,20 @@ fn distill_vision(
         cfg.num_envs
     );
     let out = run_output(args, target, task_config)?;
-    let summary = run(&mut dagger, env.as_mut(), &out)?;
+    let (summary, t) = match &mut env {
+        RunEnv::Local(env) => {
+            let summary = run(&mut dagger, env.as_mut(), &out)?;
+            (summary, dagger.timing)
+        }
+        RunEnv::Cluster(cluster) => {
+            let mut learner = cluster.learner(dagger);
+            let summary = run(&mut learner, cluster, &out)?;
+            print_cluster_stats(cluster)?;
+            // The workers render and act; this process only updates.
+            (summary, learner.learner.timing)
+        }
+    };
     let steps = summary.counters.env_steps - summary.start_env_steps;
-    let t = dagger.timing;
     println!(
         "distilled {} updates, {} env steps in {:.1} s ({:.1} env steps/s: environment and cameras {:.1} s, acting {:.1} s, updates {:.1} s); checkpoint {}",
         summary.counters.updates,

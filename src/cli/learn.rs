@@ -80,6 +80,11 @@ pub struct TrainArgs {
     /// KL-adaptive run starts at the learning rate the source had adapted to.
     #[arg(long, conflicts_with = "resume")]
     pub init_from: Option<PathBuf>,
+    /// With `--init-from`: accept a checkpoint of another hand task (e.g. a palm-up teacher to
+    /// warm-start `down-table` or `down-air`). The observation layout is the same but the hand
+    /// is flipped, so the weights are a starting point to fine-tune, not a policy for the task.
+    #[arg(long, requires = "init_from")]
+    pub init_across_tasks: bool,
 }
 
 /// The task of a run when `--task` is not given.
@@ -442,7 +447,7 @@ pub(super) fn prepare_run(
             Box::new(inhand::envs::make_points_env(
                 &target.task,
                 &target.backend,
-                cfg.num_envs,
+                instances.unwrap_or(cfg.num_envs),
                 cfg.seed,
                 config.clone(),
                 threads,
@@ -535,12 +540,19 @@ pub fn train_with(mut args: TrainArgs, cluster: Option<ClusterLaunch>) -> anyhow
         let ckpt = checkpoint::resolve(init)
             .with_context(|| format!("--init-from: no checkpoint under {}", init.display()))?;
         let source = read_meta(&ckpt)?;
-        super::envs::check_same_task_kind(
-            &ckpt,
-            &source.task_config,
-            &target.task,
-            "start from it (--init-from)",
-        )?;
+        if args.init_across_tasks {
+            log::info!(
+                "--init-across-tasks: starting from {} whatever its task",
+                ckpt.display()
+            );
+        } else {
+            super::envs::check_same_task_kind(
+                &ckpt,
+                &source.task_config,
+                &target.task,
+                "start from it (--init-from), or pass --init-across-tasks to fine-tune it on this one",
+            )?;
+        }
         let meta = init_weights(&ckpt, &mut ppo.agent)
             .with_context(|| format!("--init-from {}", ckpt.display()))?;
         ppo.optim.sync_from_vars()?;

@@ -1,26 +1,53 @@
-//! What the cluster needs of a learner, on both sides: the PPO teacher ([`Ppo`]) and the
-//! DAgger student ([`Dagger`]) collect on the workers and update on the learner alike.
+//! What the cluster needs of a learner, on both sides: the PPO teacher ([`Ppo`]), the
+//! DAgger student ([`Dagger`]) and the vision student ([`VisionDagger`]) collect on the
+//! workers and update on the learner alike.
 
 use std::path::{Path, PathBuf};
 
+use candle_core::Device;
 use inhand_core::env::{EpisodeRecord, VecEnv};
+use inhand_core::geometry::cloud::VoxelCloud;
 use rand_chacha::ChaCha8Rng;
 
-use crate::agent::{Agent, SavedActState};
+use crate::agent::{NamedWeights, SavedActState};
 use crate::dagger::Dagger;
 use crate::error::{LearnError, Result};
 use crate::normalizer::RunningNorm;
 use crate::ppo::Ppo;
 use crate::rollout::RolloutBuffer;
 use crate::runner::{acting_json, save_dagger, save_ppo, Learner, SaveContext};
+use crate::vision_dagger::VisionDagger;
 use inhand_nn::nets::Hidden;
+
+/// One rollout as it crosses between a worker and the learner.
+#[derive(Clone, Debug, Default)]
+pub struct RolloutParts {
+    /// The vector part, `steps × envs` rows, step-major: PPO's whole rollout; a student's
+    /// inputs, episode-start masks and teacher labels.
+    pub buffer: RolloutBuffer,
+    /// The hidden state the rollout began from (recurrent networks).
+    pub h0: Option<Hidden>,
+    /// A vision student's voxel cloud of every row, in the buffer's row order (empty for
+    /// vector learners).
+    pub clouds: Vec<VoxelCloud>,
+    /// A vision student's auxiliary targets, `rows × width` (empty when its loss is off).
+    pub aux_targets: Vec<f32>,
+}
 
 /// A learner a cluster runs: its acting network goes to the workers, their rollouts come back.
 pub trait Collector: Learner + Send {
-    /// The network that acts and learns (PPO's actor-critic, DAgger's student).
-    fn acting_agent(&self) -> &Agent;
-    /// See [`acting_agent`](Self::acting_agent).
-    fn acting_agent_mut(&mut self) -> &mut Agent;
+    /// The acting network's weights (PPO's actor-critic, a student's network), by name.
+    fn acting_weights(&self) -> Result<Vec<NamedWeights>>;
+    /// Sets the acting network's weights from [`acting_weights`](Self::acting_weights).
+    fn set_acting_weights(&mut self, weights: &[NamedWeights]) -> Result<()>;
+    /// The acting network's observation normalizer.
+    fn obs_norm(&self) -> Option<&RunningNorm>;
+    /// Sets the acting network's observation normalizer.
+    fn set_obs_norm(&mut self, norm: Option<RunningNorm>);
+    /// The acting network's vector input width and action width.
+    fn widths(&self) -> (usize, usize);
+    /// Where the acting network's tensors live.
+    fn device(&self) -> Device;
     /// The value normalizer, for learners with a critic.
     fn value_norm(&self) -> Option<&RunningNorm>;
     /// Sets the value normalizer (ignored without a critic).
@@ -31,10 +58,10 @@ pub trait Collector: Learner + Send {
     fn set_sampling_rng(&mut self, rng: ChaCha8Rng);
     /// One rollout in this process (a worker's).
     fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>>;
-    /// The last rollout and the hidden state it began from.
-    fn last_rollout(&self) -> (&RolloutBuffer, Option<&Hidden>);
-    /// Installs a rollout collected elsewhere for the next update.
-    fn install_rollout(&mut self, buffer: RolloutBuffer, h0: Option<Hidden>) -> Result<()>;
+    /// The last rollout, with the hidden state it began from.
+    fn last_rollout(&self) -> Result<RolloutParts>;
+    /// Installs a rollout collected elsewhere (merged over the workers) for the next update.
+    fn install_rollout(&mut self, parts: RolloutParts) -> Result<()>;
     /// The acting state of the episodes in flight, as the JSON a checkpoint keeps.
     fn acting_json(&self) -> Result<serde_json::Value>;
     /// Continues the episodes in flight from [`acting_json`](Self::acting_json) (`null`: fresh).
@@ -50,17 +77,49 @@ pub trait Collector: Learner + Send {
     ) -> Result<PathBuf>;
 }
 
+/// A vector learner's rollout as parts.
+fn vector_parts((buffer, h0): (&RolloutBuffer, Option<&Hidden>)) -> Result<RolloutParts> {
+    Ok(RolloutParts {
+        buffer: buffer.clone(),
+        h0: h0.cloned(),
+        ..RolloutParts::default()
+    })
+}
+
+/// A vector learner takes no clouds: a worker that sends them was built for a vision student.
+fn check_vector_parts(parts: &RolloutParts) -> Result<()> {
+    if parts.clouds.is_empty() && parts.aux_targets.is_empty() {
+        Ok(())
+    } else {
+        Err(LearnError::Cluster(
+            "a worker sent voxel clouds to a learner of vector observations".into(),
+        ))
+    }
+}
+
 fn parse<T: serde::de::DeserializeOwned>(saved: &serde_json::Value) -> Result<Option<T>> {
     serde_json::from_value(saved.clone())
         .map_err(|e| LearnError::Cluster(format!("an acting state that does not fit: {e}")))
 }
 
 impl Collector for Ppo {
-    fn acting_agent(&self) -> &Agent {
-        &self.agent
+    fn acting_weights(&self) -> Result<Vec<NamedWeights>> {
+        self.agent.weights()
     }
-    fn acting_agent_mut(&mut self) -> &mut Agent {
-        &mut self.agent
+    fn set_acting_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
+        self.agent.set_weights(weights)
+    }
+    fn obs_norm(&self) -> Option<&RunningNorm> {
+        self.agent.obs_norm.as_ref()
+    }
+    fn set_obs_norm(&mut self, norm: Option<RunningNorm>) {
+        self.agent.obs_norm = norm;
+    }
+    fn widths(&self) -> (usize, usize) {
+        (self.agent.input_dim(), self.agent.action_dim())
+    }
+    fn device(&self) -> Device {
+        self.agent.device.clone()
     }
     fn value_norm(&self) -> Option<&RunningNorm> {
         self.value_norm.as_ref()
@@ -77,11 +136,12 @@ impl Collector for Ppo {
     fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
         self.collect(env)
     }
-    fn last_rollout(&self) -> (&RolloutBuffer, Option<&Hidden>) {
-        Ppo::last_rollout(self)
+    fn last_rollout(&self) -> Result<RolloutParts> {
+        vector_parts(Ppo::last_rollout(self))
     }
-    fn install_rollout(&mut self, buffer: RolloutBuffer, h0: Option<Hidden>) -> Result<()> {
-        Ppo::install_rollout(self, buffer, h0)
+    fn install_rollout(&mut self, parts: RolloutParts) -> Result<()> {
+        check_vector_parts(&parts)?;
+        Ppo::install_rollout(self, parts.buffer, parts.h0)
     }
     fn acting_json(&self) -> Result<serde_json::Value> {
         acting_json(self.acting_state()?)
@@ -109,11 +169,23 @@ impl Collector for Ppo {
 }
 
 impl Collector for Dagger {
-    fn acting_agent(&self) -> &Agent {
-        &self.student
+    fn acting_weights(&self) -> Result<Vec<NamedWeights>> {
+        self.student.weights()
     }
-    fn acting_agent_mut(&mut self) -> &mut Agent {
-        &mut self.student
+    fn set_acting_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
+        self.student.set_weights(weights)
+    }
+    fn obs_norm(&self) -> Option<&RunningNorm> {
+        self.student.obs_norm.as_ref()
+    }
+    fn set_obs_norm(&mut self, norm: Option<RunningNorm>) {
+        self.student.obs_norm = norm;
+    }
+    fn widths(&self) -> (usize, usize) {
+        (self.student.input_dim(), self.student.action_dim())
+    }
+    fn device(&self) -> Device {
+        self.student.device.clone()
     }
     fn value_norm(&self) -> Option<&RunningNorm> {
         None
@@ -128,11 +200,12 @@ impl Collector for Dagger {
     fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
         self.collect(env)
     }
-    fn last_rollout(&self) -> (&RolloutBuffer, Option<&Hidden>) {
-        Dagger::last_rollout(self)
+    fn last_rollout(&self) -> Result<RolloutParts> {
+        vector_parts(Dagger::last_rollout(self))
     }
-    fn install_rollout(&mut self, buffer: RolloutBuffer, h0: Option<Hidden>) -> Result<()> {
-        Dagger::install_rollout(self, buffer, h0)
+    fn install_rollout(&mut self, parts: RolloutParts) -> Result<()> {
+        check_vector_parts(&parts)?;
+        Dagger::install_rollout(self, parts.buffer, parts.h0)
     }
     fn acting_json(&self) -> Result<serde_json::Value> {
         acting_json(self.acting_state()?)
@@ -156,5 +229,68 @@ impl Collector for Dagger {
         acting: serde_json::Value,
     ) -> Result<PathBuf> {
         save_dagger(self, dir, ctx, acting)
+    }
+}
+
+impl Collector for VisionDagger {
+    fn acting_weights(&self) -> Result<Vec<NamedWeights>> {
+        crate::agent::varmap_weights(&self.student.varmap)
+    }
+    fn set_acting_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
+        crate::agent::set_varmap_weights(&self.student.varmap, weights, &Device::Cpu)
+    }
+    /// The vision student reads raw vectors (its clouds are in metres, its vector part is
+    /// unnormalized, as in `inhand distill`).
+    fn obs_norm(&self) -> Option<&RunningNorm> {
+        None
+    }
+    fn set_obs_norm(&mut self, _norm: Option<RunningNorm>) {}
+    fn widths(&self) -> (usize, usize) {
+        (self.student.config().vector_dim, self.student.action_dim())
+    }
+    fn device(&self) -> Device {
+        Device::Cpu
+    }
+    fn value_norm(&self) -> Option<&RunningNorm> {
+        None
+    }
+    fn set_value_norm(&mut self, _norm: Option<RunningNorm>) {}
+    fn sampling_rng(&self) -> &ChaCha8Rng {
+        self.rng()
+    }
+    fn set_sampling_rng(&mut self, rng: ChaCha8Rng) {
+        self.set_rng(rng);
+    }
+    fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
+        self.collect(env)
+    }
+    fn last_rollout(&self) -> Result<RolloutParts> {
+        VisionDagger::last_rollout(self)
+    }
+    fn install_rollout(&mut self, parts: RolloutParts) -> Result<()> {
+        VisionDagger::install_rollout(self, parts)
+    }
+    fn acting_json(&self) -> Result<serde_json::Value> {
+        acting_json(self.acting_state()?)
+    }
+    fn restore_acting_json(&mut self, saved: &serde_json::Value, envs: usize) -> Result<()> {
+        match parse::<[SavedActState; 2]>(saved)? {
+            Some(states) => self.restore_acting_state(&states, envs),
+            None => {
+                VisionDagger::restart_episodes(self);
+                Ok(())
+            }
+        }
+    }
+    fn restart_episodes(&mut self) {
+        VisionDagger::restart_episodes(self);
+    }
+    fn save_with_acting(
+        &self,
+        dir: &Path,
+        ctx: &SaveContext,
+        acting: serde_json::Value,
+    ) -> Result<PathBuf> {
+        self.save_acting(dir, ctx, acting)
     }
 }

@@ -59,6 +59,8 @@ pub struct ClusterPlan {
     pub stats_path: Option<PathBuf>,
     /// A DAgger run's teacher checkpoint, loaded by every worker; `None` for PPO.
     pub teacher: Option<PathBuf>,
+    /// Whether the student is a vision student (its workers render voxel clouds).
+    pub vision: bool,
 }
 
 /// What the cluster has been through, written to `cluster.json` after every update.
@@ -144,6 +146,7 @@ impl ClusterEnv {
                 },
                 followed: plan.workers > 1,
                 teacher: plan.teacher.clone(),
+                vision: plan.vision,
             })
             .collect();
         let hellos = transport.start(&specs)?;

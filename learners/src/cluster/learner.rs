@@ -6,9 +6,10 @@ use std::sync::{Arc, Mutex};
 
 use candle_core::Tensor;
 use inhand_core::env::{EpisodeRecord, VecEnv};
+use inhand_core::geometry::cloud::VoxelCloud;
 use inhand_core::rng::RngState;
 
-use super::collector::Collector;
+use super::collector::{Collector, RolloutParts};
 use super::env::{lock, Shared, WorkerReply};
 use super::messages::{Broadcast, Report};
 use crate::checkpoint::RunState;
@@ -43,7 +44,7 @@ impl<L: Collector> ClusterLearner<L> {
         let shared = Arc::clone(&self.shared);
         let mut guard = lock(&shared)?;
         let s = &mut *guard;
-        let weights = self.learner.acting_agent().weights()?;
+        let weights = self.learner.acting_weights()?;
         let restore = match s.pending_restore.take() {
             Some(env) => Some(RunState {
                 env,
@@ -54,7 +55,7 @@ impl<L: Collector> ClusterLearner<L> {
         let broadcast = Broadcast {
             update: self.learner.counters().updates,
             weights: Vec::new(),
-            obs_norm: self.learner.acting_agent().obs_norm.clone(),
+            obs_norm: self.learner.obs_norm().cloned(),
             value_norm: self.learner.value_norm().cloned(),
             rng: Some(RngState::of(self.learner.sampling_rng())),
             training_state: Some(s.training_state.clone()),
@@ -120,15 +121,11 @@ impl<L: Collector> ClusterLearner<L> {
                     r.header.worker, r.header.envs, s.plan.envs_per_worker
                 )));
             }
-            let agent = self.learner.acting_agent();
-            if b.input_dim != agent.input_dim() || b.action_dim != agent.action_dim() {
+            let (input_dim, action_dim) = self.learner.widths();
+            if b.input_dim != input_dim || b.action_dim != action_dim {
                 return Err(LearnError::Cluster(format!(
-                    "worker {} sent {}-wide inputs and {}-wide actions, the network takes {} and {}",
-                    r.header.worker,
-                    b.input_dim,
-                    b.action_dim,
-                    agent.input_dim(),
-                    agent.action_dim()
+                    "worker {} sent {}-wide inputs and {}-wide actions, the network takes {input_dim} and {action_dim}",
+                    r.header.worker, b.input_dim, b.action_dim,
                 )));
             }
         }
@@ -142,11 +139,25 @@ impl<L: Collector> ClusterLearner<L> {
                 }
             }
         }
-        self.learner.acting_agent_mut().obs_norm = obs_norm;
+        self.learner.set_obs_norm(obs_norm);
         let buffers: Vec<&RolloutBuffer> = reports.iter().map(|r| &r.buffer).collect();
-        let merged = merge_buffers(&buffers)?;
-        let h0 = self.merged_hidden(reports)?;
-        self.learner.install_rollout(merged, Some(h0))?;
+        let steps = reports[0].buffer.steps;
+        let clouds: Vec<(&[VoxelCloud], usize)> = reports
+            .iter()
+            .map(|r| (r.clouds.as_slice(), r.buffer.envs))
+            .collect();
+        let aux: Vec<(&[f32], usize)> = reports
+            .iter()
+            .map(|r| (r.aux_targets.as_slice(), r.buffer.envs))
+            .collect();
+        let aux_width = reports[0].header.aux_dim;
+        let parts = RolloutParts {
+            buffer: merge_buffers(&buffers)?,
+            h0: Some(self.merged_hidden(reports)?),
+            clouds: interleave(&clouds, steps, 1),
+            aux_targets: interleave(&aux, steps, aux_width),
+        };
+        self.learner.install_rollout(parts)?;
         let mut episodes = Vec::new();
         let mut offset = 0;
         for r in reports {
@@ -179,7 +190,7 @@ impl<L: Collector> ClusterLearner<L> {
 
     /// The hidden state every merged row began from, workers' rows in order.
     fn merged_hidden(&self, reports: &[Report]) -> Result<Hidden> {
-        let device = &self.learner.acting_agent().device;
+        let device = &self.learner.device();
         let envs: usize = reports.iter().map(|r| r.header.envs).sum();
         let cat = |part: fn(&Report) -> &Option<Vec<f32>>| -> Result<Option<Tensor>> {
             if reports.iter().all(|r| part(r).is_none()) {
@@ -230,31 +241,45 @@ pub fn merge_buffers(parts: &[&RolloutBuffer]) -> Result<RolloutBuffer> {
         return Ok((*first).clone());
     }
     let envs: usize = parts.iter().map(|p| p.envs).sum();
-    let mut out = RolloutBuffer {
+    let field = |get: fn(&RolloutBuffer) -> &[f32], width: usize| {
+        let rows: Vec<(&[f32], usize)> = parts.iter().map(|p| (get(p), p.envs)).collect();
+        interleave(&rows, steps, width)
+    };
+    let dones: Vec<(&[bool], usize)> = parts.iter().map(|p| (p.dones.as_slice(), p.envs)).collect();
+    Ok(RolloutBuffer {
         steps,
         envs,
         input_dim,
         action_dim,
         target_dim,
-        ..RolloutBuffer::default()
-    };
+        inputs: field(|p| &p.inputs, input_dim),
+        actions: field(|p| &p.actions, action_dim),
+        log_probs: field(|p| &p.log_probs, 1),
+        values: field(|p| &p.values, 1),
+        rewards: field(|p| &p.rewards, 1),
+        dones: interleave(&dones, steps, 1),
+        keep: field(|p| &p.keep, 1),
+        advantages: field(|p| &p.advantages, 1),
+        returns: field(|p| &p.returns, 1),
+        targets: field(|p| &p.targets, target_dim),
+    })
+}
+
+/// Step-major rows of several workers as rows of one environment: for each step, worker 0's
+/// `envs` rows of `width` values, then worker 1's, … (`parts`: each worker's values and
+/// environments).
+fn interleave<T: Clone>(parts: &[(&[T], usize)], steps: usize, width: usize) -> Vec<T> {
+    let total: usize = parts.iter().map(|(v, _)| v.len()).sum();
+    let mut out = Vec::with_capacity(total);
     for t in 0..steps {
-        for p in parts {
-            let rows = t * p.envs..(t + 1) * p.envs;
-            let wide = |v: &Vec<f32>, w: usize| v[rows.start * w..rows.end * w].to_vec();
-            out.inputs.extend(wide(&p.inputs, input_dim));
-            out.actions.extend(wide(&p.actions, action_dim));
-            out.log_probs.extend(wide(&p.log_probs, 1));
-            out.values.extend(wide(&p.values, 1));
-            out.rewards.extend(wide(&p.rewards, 1));
-            out.dones.extend_from_slice(&p.dones[rows.clone()]);
-            out.keep.extend(wide(&p.keep, 1));
-            out.advantages.extend(wide(&p.advantages, 1));
-            out.returns.extend(wide(&p.returns, 1));
-            out.targets.extend(wide(&p.targets, target_dim));
+        for &(values, envs) in parts {
+            let rows = t * envs..(t + 1) * envs;
+            if let Some(chunk) = values.get(rows.start * width..rows.end * width) {
+                out.extend_from_slice(chunk);
+            }
         }
     }
-    Ok(out)
+    out
 }
 
 impl<L: Collector> Learner for ClusterLearner<L> {

@@ -3,6 +3,7 @@
 //! sent to every worker.
 
 use inhand_core::env::EpisodeRecord;
+use inhand_core::geometry::cloud::{VoxelCloud, VOXEL_FEATURES};
 use inhand_core::rng::RngState;
 use serde::{Deserialize, Serialize};
 
@@ -43,6 +44,10 @@ pub struct WorkerSpec {
     /// checkout, or a shared file system); `None` for PPO.
     #[serde(default)]
     pub teacher: Option<std::path::PathBuf>,
+    /// Whether the student is a vision student ([`crate::VisionDagger`]): the worker's
+    /// environment renders voxel clouds and its reports carry them.
+    #[serde(default)]
+    pub vision: bool,
     /// Whether the learner leads the curricula ([`inhand_core::env::VecEnv::follow_curricula`]);
     /// with one worker, that worker's environment decides them, as in `inhand train`.
     pub followed: bool,
@@ -162,6 +167,16 @@ pub struct ReportHeader {
     pub iteration_metrics: Vec<f64>,
     /// Whether the blobs include the actor's and the critic's starting hidden state.
     pub hidden: (bool, bool),
+    /// A vision student's rollout: the active voxels of each row's cloud (empty for vector
+    /// learners); the clouds' coordinates, features and counts are three blobs after the rest.
+    #[serde(default)]
+    pub cloud_voxels: Vec<usize>,
+    /// The clouds' voxel edge, m.
+    #[serde(default)]
+    pub voxel_m: f64,
+    /// Width of a vision student's auxiliary target rows (0: none; else one blob at the end).
+    #[serde(default)]
+    pub aux_dim: usize,
 }
 
 /// One worker's rollout: the buffer `Ppo::collect` filled, with what the learner merges.
@@ -175,6 +190,84 @@ pub struct Report {
     pub h0_actor: Option<Vec<f32>>,
     /// Critic hidden state the rollout began from.
     pub h0_critic: Option<Vec<f32>>,
+    /// A vision student's voxel cloud of every row (empty for vector learners).
+    pub clouds: Vec<VoxelCloud>,
+    /// A vision student's auxiliary targets, `rows × header.aux_dim`.
+    pub aux_targets: Vec<f32>,
+}
+
+/// Largest integer an `f32` blob holds exactly (voxel coordinates and counts travel as
+/// floats).
+const EXACT_IN_F32: i64 = 1 << 24;
+
+/// The clouds of a report as three blobs (coordinates, features, counts) and their sizes; an
+/// error for clouds a blob cannot carry exactly (mixed voxel sizes, coordinates beyond 2²⁴).
+fn cloud_blobs(clouds: &[VoxelCloud]) -> Result<(Vec<usize>, f64, [Vec<f32>; 3])> {
+    let voxel_m = clouds.first().map_or(0.0, |c| c.voxel_m);
+    let total: usize = clouds.iter().map(VoxelCloud::len).sum();
+    let (mut coords, mut features, mut counts) = (
+        Vec::with_capacity(3 * total),
+        Vec::with_capacity(VOXEL_FEATURES * total),
+        Vec::with_capacity(total),
+    );
+    for c in clouds {
+        if c.voxel_m != voxel_m && !c.is_empty() {
+            return Err(LearnError::Cluster(format!(
+                "a rollout's clouds mix voxel sizes ({voxel_m} and {} m)",
+                c.voxel_m
+            )));
+        }
+        for &x in c.coords.iter().flatten() {
+            if i64::from(x).abs() > EXACT_IN_F32 {
+                return Err(LearnError::Cluster(format!(
+                    "voxel coordinate {x} is beyond what a report carries exactly (±2²⁴)"
+                )));
+            }
+            coords.push(x as f32);
+        }
+        features.extend_from_slice(&c.features);
+        counts.extend(c.counts.iter().map(|&n| n.min(EXACT_IN_F32 as u32) as f32));
+    }
+    let voxels = clouds.iter().map(VoxelCloud::len).collect();
+    Ok((voxels, voxel_m, [coords, features, counts]))
+}
+
+/// The clouds a report's three cloud blobs hold, checked against the header's sizes.
+fn clouds_from_blobs(
+    voxels: &[usize],
+    voxel_m: f64,
+    [coords, features, counts]: [Vec<f32>; 3],
+) -> Result<Vec<VoxelCloud>> {
+    let total: usize = voxels.iter().sum();
+    if coords.len() != 3 * total
+        || features.len() != VOXEL_FEATURES * total
+        || counts.len() != total
+    {
+        return Err(LearnError::Cluster(format!(
+            "a report's clouds hold {} coordinates, {} features and {} counts for {total} voxels",
+            coords.len(),
+            features.len(),
+            counts.len()
+        )));
+    }
+    let mut at = 0;
+    Ok(voxels
+        .iter()
+        .map(|&len| {
+            let range = at..at + len;
+            at += len;
+            VoxelCloud {
+                voxel_m,
+                coords: coords[3 * range.start..3 * range.end]
+                    .chunks_exact(3)
+                    .map(|c| [c[0] as i32, c[1] as i32, c[2] as i32])
+                    .collect(),
+                features: features[VOXEL_FEATURES * range.start..VOXEL_FEATURES * range.end]
+                    .to_vec(),
+                counts: counts[range].iter().map(|&n| n as u32).collect(),
+            }
+        })
+        .collect())
 }
 
 impl Report {
@@ -196,8 +289,22 @@ impl Report {
         ];
         blobs.extend(self.h0_actor.as_deref());
         blobs.extend(self.h0_critic.as_deref());
+        let (cloud_voxels, voxel_m, cloud_parts) = cloud_blobs(&self.clouds)?;
+        if !self.clouds.is_empty() {
+            blobs.extend(cloud_parts.iter().map(Vec::as_slice));
+        }
+        let rows = b.steps * b.envs;
+        let aux_dim = if self.aux_targets.is_empty() {
+            0
+        } else {
+            blobs.push(&self.aux_targets);
+            self.aux_targets.len() / rows.max(1)
+        };
         let header = ReportHeader {
             hidden: (self.h0_actor.is_some(), self.h0_critic.is_some()),
+            cloud_voxels,
+            voxel_m,
+            aux_dim,
             ..self.header.clone()
         };
         wire::encode(&header, &blobs)
@@ -206,7 +313,12 @@ impl Report {
     /// Reads a message of [`encode`](Self::encode), checking every array's size.
     pub fn decode(bytes: &[u8]) -> Result<Report> {
         let (header, blobs): (ReportHeader, Vec<Vec<f32>>) = wire::decode(bytes)?;
-        let want = 10 + usize::from(header.hidden.0) + usize::from(header.hidden.1);
+        let with_clouds = !header.cloud_voxels.is_empty();
+        let want = 10
+            + usize::from(header.hidden.0)
+            + usize::from(header.hidden.1)
+            + 3 * usize::from(with_clouds)
+            + usize::from(header.aux_dim > 0);
         if blobs.len() != want {
             return Err(LearnError::Cluster(format!(
                 "a report carries {} arrays, its header says {want}",
@@ -240,6 +352,32 @@ impl Report {
         }
         let h0_actor = header.hidden.0.then(|| it.next().unwrap_or_default());
         let h0_critic = header.hidden.1.then(|| it.next().unwrap_or_default());
+        let clouds = if with_clouds {
+            if header.cloud_voxels.len() != rows {
+                return Err(LearnError::Cluster(format!(
+                    "a report names {} clouds for {rows} rows",
+                    header.cloud_voxels.len()
+                )));
+            }
+            let mut next = || it.next().unwrap_or_default();
+            let parts = [next(), next(), next()];
+            clouds_from_blobs(&header.cloud_voxels, header.voxel_m, parts)?
+        } else {
+            Vec::new()
+        };
+        let aux_targets = if header.aux_dim > 0 {
+            let v = it.next().unwrap_or_default();
+            if v.len() != rows * header.aux_dim {
+                return Err(LearnError::Cluster(format!(
+                    "a report's auxiliary targets hold {} values, want {rows} × {}",
+                    v.len(),
+                    header.aux_dim
+                )));
+            }
+            v
+        } else {
+            Vec::new()
+        };
         let mut parts = parts.into_iter();
         let mut next = || parts.next().unwrap_or_default();
         let buffer = RolloutBuffer {
@@ -264,6 +402,8 @@ impl Report {
             buffer,
             h0_actor,
             h0_critic,
+            clouds,
+            aux_targets,
         })
     }
 
@@ -271,7 +411,7 @@ impl Report {
     /// policy went bad: its batch must not be learned from).
     pub fn non_finite(&self) -> Option<&'static str> {
         let b = &self.buffer;
-        let arrays: [(&'static str, &[f32]); 9] = [
+        let arrays: [(&'static str, &[f32]); 10] = [
             ("inputs", &b.inputs),
             ("actions", &b.actions),
             ("log_probs", &b.log_probs),
@@ -281,11 +421,18 @@ impl Report {
             ("advantages", &b.advantages),
             ("returns", &b.returns),
             ("targets", &b.targets),
+            ("auxiliary targets", &self.aux_targets),
         ];
         arrays
             .into_iter()
             .find(|(_, v)| v.iter().any(|x| !x.is_finite()))
             .map(|(name, _)| name)
+            .or_else(|| {
+                self.clouds
+                    .iter()
+                    .any(|c| c.features.iter().any(|x| !x.is_finite()))
+                    .then_some("cloud features")
+            })
             .or_else(|| {
                 let hidden = self.h0_actor.iter().chain(&self.h0_critic);
                 hidden
@@ -346,11 +493,55 @@ mod tests {
                 training_state: serde_json::Value::Null,
                 iteration_metrics: vec![1.5, f64::NAN],
                 hidden: (false, false),
+                cloud_voxels: Vec::new(),
+                voxel_m: 0.0,
+                aux_dim: 0,
             },
             buffer,
             h0_actor: Some(vec![0.25; 6]),
             h0_critic: None,
+            clouds: Vec::new(),
+            aux_targets: Vec::new(),
         }
+    }
+
+    fn cloud(voxels: usize, shift: i32) -> VoxelCloud {
+        VoxelCloud {
+            voxel_m: 0.003,
+            coords: (0..voxels as i32).map(|i| [i + shift, -i, 7]).collect(),
+            features: (0..voxels * VOXEL_FEATURES)
+                .map(|i| i as f32 * 0.5)
+                .collect(),
+            counts: (0..voxels as u32).map(|i| i + 1).collect(),
+        }
+    }
+
+    #[test]
+    fn a_vision_report_round_trips_its_clouds_and_auxiliary_targets() {
+        let mut r = report();
+        r.clouds = (0..6).map(|k| cloud(k, -40_000 * k as i32)).collect();
+        r.aux_targets = (0..12).map(|i| i as f32).collect();
+        let back = Report::decode(&r.encode().unwrap()).unwrap();
+        assert_eq!(back.clouds, r.clouds);
+        assert_eq!(back.aux_targets, r.aux_targets);
+        assert_eq!(back.header.aux_dim, 2);
+        assert_eq!(back.non_finite(), None);
+        let mut bad = back;
+        bad.clouds[3].features[1] = f32::NAN;
+        assert_eq!(bad.non_finite(), Some("cloud features"));
+    }
+
+    #[test]
+    fn clouds_a_report_cannot_carry_exactly_are_refused() {
+        let mut r = report();
+        r.clouds = (0..6).map(|_| cloud(2, 0)).collect();
+        r.clouds[2].coords[0][1] = (1 << 24) + 1;
+        let err = r.encode().unwrap_err().to_string();
+        assert!(err.contains("beyond what a report carries"), "{err}");
+        r.clouds[2].coords[0][1] = 0;
+        r.clouds[4].voxel_m = 0.006;
+        let err = r.encode().unwrap_err().to_string();
+        assert!(err.contains("mix voxel sizes"), "{err}");
     }
 
     #[test]

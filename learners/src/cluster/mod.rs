@@ -6,7 +6,8 @@
 //! Python package's `inhand.cluster`; threads of this process in [`LocalTransport`]). What is
 //! here is everything that decides what is learned, so that it is the code `inhand train`
 //! runs:
-//! - workers collect with `Ppo::collect` ([`RolloutWorker`]);
+//! - workers collect with `Ppo::collect` (`Dagger::collect`, `VisionDagger::collect` for
+//!   students: a vision student's reports carry its voxel clouds) ([`RolloutWorker`]);
 //! - the learner merges their rollouts as rows of one environment (worker 0's rows first),
 //!   folds their observation statistics, and updates with `Ppo::update` ([`ClusterPpo`]);
 //! - the training loop is [`crate::runner::run`] on a [`ClusterEnv`], so a cluster run writes
@@ -27,7 +28,7 @@ pub mod messages;
 pub mod wire;
 mod worker;
 
-pub use collector::Collector;
+pub use collector::{Collector, RolloutParts};
 pub use env::{ClusterEnv, ClusterPlan, ClusterStats, Transport, WorkerReply};
 pub use learner::{merge_buffers, ClusterLearner, ClusterPpo};
 pub use local::{EnvFactory, Fault, LocalTransport};

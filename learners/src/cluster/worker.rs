@@ -1,6 +1,7 @@
 //! A cluster's rollout worker: one vector environment and a copy of the learner that acts with
 //! the weights of every [`Broadcast`] and returns its rollout, collected by `Ppo::collect` (or
-//! `Dagger::collect` for a student), the code `inhand train` (`inhand distill`) collects with.
+//! `Dagger::collect` / `VisionDagger::collect` for a student), the code `inhand train`
+//! (`inhand distill`) collects with.
 
 use candle_core::Device;
 use inhand_core::env::VecEnv;
@@ -13,6 +14,7 @@ use crate::checkpoint::load_agent;
 use crate::dagger::Dagger;
 use crate::error::{LearnError, Result};
 use crate::ppo::Ppo;
+use crate::vision_dagger::VisionDagger;
 use inhand_core::rng::RngState;
 use inhand_nn::nets::Hidden;
 
@@ -61,10 +63,17 @@ impl RolloutWorker {
                         path.display()
                     ))
                 })?;
-                let mut dagger = Dagger::new(spec.config.clone(), env.spec(), teacher, device)
-                    .map_err(cant_act)?;
-                dagger.teacher_path = Some(path.clone());
-                Box::new(dagger)
+                if spec.vision {
+                    let mut dagger = VisionDagger::new(spec.config.clone(), env.spec(), teacher)
+                        .map_err(cant_act)?;
+                    dagger.teacher_path = Some(path.clone());
+                    Box::new(dagger)
+                } else {
+                    let mut dagger = Dagger::new(spec.config.clone(), env.spec(), teacher, device)
+                        .map_err(cant_act)?;
+                    dagger.teacher_path = Some(path.clone());
+                    Box::new(dagger)
+                }
             }
         };
         Ok(Self {
@@ -100,8 +109,8 @@ impl RolloutWorker {
     pub fn collect(&mut self, broadcast: &[u8]) -> Result<Vec<u8>> {
         let (b, weights) = Broadcast::decode(broadcast)?;
         let first = self.spec.worker == 0;
-        self.learner.acting_agent_mut().set_weights(&weights)?;
-        self.learner.acting_agent_mut().obs_norm = b.obs_norm.clone();
+        self.learner.set_acting_weights(&weights)?;
+        self.learner.set_obs_norm(b.obs_norm.clone());
         self.learner.set_value_norm(b.value_norm.clone());
         if let (true, Some(rng)) = (first, &b.rng) {
             self.learner.set_sampling_rng(rng.restore());
@@ -127,12 +136,13 @@ impl RolloutWorker {
                 .restore_acting_json(&restore.learner, self.env.spec().num_envs)?;
         }
         self.collected = true;
-        let before = self.learner.acting_agent().obs_norm.clone();
+        let before = self.learner.obs_norm().cloned();
         let episodes = self.learner.collect_here(self.env.as_mut())?;
         let iteration_metrics = self.env.end_iteration()?;
-        let (buffer, h0) = self.learner.last_rollout();
-        let (h0_actor, h0_critic) = hidden_rows(h0)?;
-        let obs_norm = self.learner.acting_agent().obs_norm.clone();
+        let parts = self.learner.last_rollout()?;
+        let buffer = parts.buffer;
+        let (h0_actor, h0_critic) = hidden_rows(parts.h0.as_ref())?;
+        let obs_norm = self.learner.obs_norm().cloned();
         let obs_norm_added = match (&obs_norm, &before) {
             (Some(after), Some(before)) => after.since(before),
             _ => None,
@@ -153,10 +163,15 @@ impl RolloutWorker {
                 training_state: self.env.training_state(),
                 iteration_metrics,
                 hidden: (false, false),
+                cloud_voxels: Vec::new(),
+                voxel_m: 0.0,
+                aux_dim: 0,
             },
-            buffer: buffer.clone(),
+            buffer,
             h0_actor,
             h0_critic,
+            clouds: parts.clouds,
+            aux_targets: parts.aux_targets,
         };
         if std::mem::take(&mut self.poison_next) {
             if let Some(r) = report.buffer.rewards.first_mut() {
