@@ -155,12 +155,7 @@ impl TaskConfig {
         if let Some(c) = &self.goal_curriculum {
             c.validate()?;
         }
-        if self.control.physics_substeps == Some(0) {
-            return Err(TaskError::InvalidConfig {
-                field: "control.physics_substeps",
-                reason: "must be at least 1".into(),
-            });
-        }
+        self.control.validate()?;
         self.points.validate()
     }
 
@@ -365,5 +360,34 @@ mod tests {
         assert!(TaskConfig::recommended(TaskKind::DownAir)
             .gravity_curriculum
             .is_some());
+    }
+
+    #[test]
+    fn a_coarser_physics_step_sets_the_control_period_and_bad_steps_are_refused() {
+        let base = TaskConfig::recommended(TaskKind::Up);
+        let coarse = base
+            .with_overrides(
+                None,
+                &[
+                    "control.physics_timestep_s=0.008333333333333333",
+                    "control.physics_substeps=4",
+                ],
+            )
+            .unwrap();
+        // Half the physics steps of the 30 Hz default, the same control period.
+        assert!(
+            (coarse.control.control_period_s() - base.control.control_period_s()).abs() < 1e-12
+        );
+        let mut physics = inhand_assets::shadow_hand::default_physics();
+        coarse.control.apply(&mut physics);
+        assert_eq!((physics.substeps, physics.timestep_s), (4, 1.0 / 120.0));
+        for bad in ["0.0", "-0.001", "0.05"] {
+            let err = base
+                .with_overrides(None, &[&format!("control.physics_timestep_s={bad}")])
+                .and_then(|c| c.validate().map(|()| c))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("control.physics_timestep_s"), "{bad}: {err}");
+        }
     }
 }

@@ -23,20 +23,54 @@ pub struct ControlConfig {
     pub action_speed_rad_s: f64,
     /// Largest change of any joint target in one control step, rad (paper: 0.33).
     pub max_target_change_rad: f64,
-    /// Physics steps (240 Hz) per control step; `None` keeps the scene's 4 (60 Hz control).
-    /// 8 gives 30 Hz, 12 gives 20 Hz (MuJoCo Playground's rate).
+    /// Physics steps per control step; `None` keeps the scene's 4 (60 Hz control at 240 Hz
+    /// physics). 8 gives 30 Hz, 12 gives 20 Hz (MuJoCo Playground's rate).
     pub physics_substeps: Option<u32>,
+    /// One physics step, s; `None` keeps the built-in scenes' 1/240 s. A coarser step with
+    /// fewer substeps keeps the control rate at less physics per control step (MuJoCo
+    /// Playground's LEAP cube steps at 10 ms).
+    pub physics_timestep_s: Option<f64>,
 }
 
+/// The coarsest physics step a task accepts, s: past it the hand's position servos (stiff, at
+/// the finger links' small inertias) are no longer integrated stably.
+pub const MAX_PHYSICS_TIMESTEP_S: f64 = 0.02;
+
 impl ControlConfig {
-    /// Duration of one control step, s: the built-in scenes' 240 Hz physics step times
-    /// `physics_substeps` (or the scenes' own 4).
+    /// Duration of one control step, s: the physics step (`physics_timestep_s` or the built-in
+    /// scenes' 1/240 s) times `physics_substeps` (or the scenes' own 4).
     pub fn control_period_s(&self) -> f64 {
         let mut physics = inhand_assets::shadow_hand::default_physics();
+        self.apply(&mut physics);
+        physics.control_period_s()
+    }
+
+    /// Sets the physics step and substeps of a scene's options where this config names them.
+    pub fn apply(&self, physics: &mut inhand_core::scene::PhysicsOptions) {
         if let Some(substeps) = self.physics_substeps {
             physics.substeps = substeps;
         }
-        physics.control_period_s()
+        if let Some(timestep_s) = self.physics_timestep_s {
+            physics.timestep_s = timestep_s;
+        }
+    }
+
+    pub(super) fn validate(&self) -> Result<(), TaskError> {
+        if self.physics_substeps == Some(0) {
+            return Err(TaskError::InvalidConfig {
+                field: "control.physics_substeps",
+                reason: "must be at least 1".into(),
+            });
+        }
+        if let Some(dt) = self.physics_timestep_s {
+            if !(dt > 0.0 && dt <= MAX_PHYSICS_TIMESTEP_S) {
+                return Err(TaskError::InvalidConfig {
+                    field: "control.physics_timestep_s",
+                    reason: format!("must be in (0, {MAX_PHYSICS_TIMESTEP_S}] s, got {dt}"),
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -46,6 +80,7 @@ impl Default for ControlConfig {
             action_speed_rad_s: 20.0,
             max_target_change_rad: 0.33,
             physics_substeps: None,
+            physics_timestep_s: None,
         }
     }
 }

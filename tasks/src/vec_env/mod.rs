@@ -176,9 +176,7 @@ impl HandVecEnv {
             .iter()
             .map(|o| {
                 let mut scene = task_scene(config.kind, o);
-                if let Some(substeps) = config.control.physics_substeps {
-                    scene.options.substeps = substeps;
-                }
+                config.control.apply(&mut scene.options);
                 scene
             })
             .collect();
