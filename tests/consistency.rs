@@ -202,12 +202,28 @@ fn hand_only() -> Scene {
     hand_scene(&config)
 }
 
+/// The scene at the tasks' built-in 1/240 s physics step and at the coarser 1/120 s one that
+/// `task.control.physics_timestep_s` allows (half the substeps: the same control period), so
+/// the engines must agree on both.
+fn at_both_steps(scene: Scene) -> [(&'static str, Scene); 2] {
+    let mut coarse = scene.clone();
+    coarse.options.timestep_s *= 2.0;
+    coarse.options.substeps = (coarse.options.substeps / 2).max(1);
+    [("1/240 s", scene), ("1/120 s", coarse)]
+}
+
 #[test]
 fn hand_holds_its_pose_under_gravity() {
-    let scene = hand_only();
+    for (step, scene) in at_both_steps(hand_only()) {
+        println!("physics step {step}");
+        hold_pose_on_both(&scene);
+    }
+}
+
+fn hold_pose_on_both(scene: &Scene) {
     let mut finals = Vec::new();
     for backend in backends() {
-        let mut sim = build(backend, &scene);
+        let mut sim = build(backend, scene);
         let n = sim.layout().num_joints();
         let start = vec![0.0; n];
         let targets = hold_targets(sim.layout(), &start);
@@ -234,10 +250,16 @@ fn hand_holds_its_pose_under_gravity() {
 
 #[test]
 fn scripted_open_close_trajectories_agree_across_engines() {
-    let scene = hand_only();
+    for (step, scene) in at_both_steps(hand_only()) {
+        println!("physics step {step}");
+        open_close_on_both(&scene);
+    }
+}
+
+fn open_close_on_both(scene: &Scene) {
     let mut runs: Vec<Vec<Vec<f64>>> = Vec::new();
     for backend in backends() {
-        let mut sim = build(backend, &scene);
+        let mut sim = build(backend, scene);
         let layout = sim.layout().clone();
         let mut q = vec![0.0; layout.num_joints()];
         let mut run = Vec::new();
@@ -288,10 +310,16 @@ fn scripted_open_close_trajectories_agree_across_engines() {
 
 #[test]
 fn object_dropped_into_upturned_palm_comes_to_rest() {
-    let scene = hand_scene(&HandSceneConfig::palm_up_with_cube());
+    for (step, scene) in at_both_steps(hand_scene(&HandSceneConfig::palm_up_with_cube())) {
+        println!("physics step {step}");
+        drop_into_palm_on_both(&scene);
+    }
+}
+
+fn drop_into_palm_on_both(scene: &Scene) {
     let mut rests = Vec::new();
     for backend in backends() {
-        let mut sim = build(backend, &scene);
+        let mut sim = build(backend, scene);
         let object = sim.layout().body(OBJECT_BODY).unwrap();
         let targets = hold_targets(sim.layout(), &vec![0.0; sim.layout().num_joints()]);
         for _ in 0..steps_for(sim.as_ref(), 3.0) {
