@@ -23,7 +23,16 @@ both up-cube-gru train-mujoco "${cube[@]}"
 both up-cube-gru-student train-mujoco "${cube[@]}"
 both up-egad paper-mujoco --protocol paper --episodes-per-object 100 --seeds 0,1,2 \
   --success-threshold-rad 0.1,0.4
+both up-cube-so3 paper-mujoco --protocol paper --episodes-per-object 100 --seeds 0,1,2 \
+  --success-threshold-rad 0.1,0.4 --num-envs 50
 both lift-cube train-mujoco --episodes-per-object 20 --seeds 0,1,2
+# The palm-down tasks: the table on uniform and on yaw goals; the in-air task at full gravity,
+# reset from the lifting policy's harvested end states (the bank its config names).
+paper=(--protocol paper --episodes-per-object 100 --seeds 0,1,2 --success-threshold-rad 0.1,0.4 --num-envs 50)
+both down-table-cube paper-mujoco "${paper[@]}"
+both down-table-cube yaw-mujoco "${paper[@]}" --set 'task.goals.distribution="palm_normal"'
+"$inhand" bank harvest --policy policies/lift-cube --backend mujoco --states 250 --out runs/banks/lift-cube.bank
+both down-air-cube paper-mujoco "${paper[@]}" --set task.gravity_curriculum=null --set task.gravity_z_m_s2=-9.81
 # The vision student: the paper's vision criterion (θ̄ = 0.2 or Chamfer ≤ 0.01), and plain Δθ.
 both up-cube-vision vision-criterion-mujoco --episodes-per-object 50 --seeds 0,1,2 --num-envs 8 \
   --success-threshold-rad 0.2 --set task.termination.chamfer.threshold=0.01
