@@ -102,6 +102,43 @@ fn parse<T: serde::de::DeserializeOwned>(saved: &serde_json::Value) -> Result<Op
         .map_err(|e| LearnError::Cluster(format!("an acting state that does not fit: {e}")))
 }
 
+/// The sampling stream and the local collect, which every learner names alike.
+macro_rules! shared_collector_methods {
+    () => {
+        fn sampling_rng(&self) -> &ChaCha8Rng {
+            self.rng()
+        }
+        fn set_sampling_rng(&mut self, rng: ChaCha8Rng) {
+            self.set_rng(rng);
+        }
+        fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
+            self.collect(env)
+        }
+    };
+}
+
+/// The acting state of the episodes in flight as JSON, for a learner whose saved acting state
+/// is `$saved` (PPO: its own; students: the student's and the teacher's).
+macro_rules! acting_state_methods {
+    ($learner:ident, $saved:ty) => {
+        fn acting_json(&self) -> Result<serde_json::Value> {
+            acting_json(self.acting_state()?)
+        }
+        fn restore_acting_json(&mut self, saved: &serde_json::Value, envs: usize) -> Result<()> {
+            match parse::<$saved>(saved)? {
+                Some(state) => self.restore_acting_state(&state, envs),
+                None => {
+                    $learner::restart_episodes(self);
+                    Ok(())
+                }
+            }
+        }
+        fn restart_episodes(&mut self) {
+            $learner::restart_episodes(self);
+        }
+    };
+}
+
 impl Collector for Ppo {
     fn acting_weights(&self) -> Result<Vec<NamedWeights>> {
         self.agent.weights()
@@ -127,15 +164,7 @@ impl Collector for Ppo {
     fn set_value_norm(&mut self, norm: Option<RunningNorm>) {
         self.value_norm = norm;
     }
-    fn sampling_rng(&self) -> &ChaCha8Rng {
-        self.rng()
-    }
-    fn set_sampling_rng(&mut self, rng: ChaCha8Rng) {
-        self.set_rng(rng);
-    }
-    fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
-        self.collect(env)
-    }
+    shared_collector_methods!();
     fn last_rollout(&self) -> Result<RolloutParts> {
         vector_parts(Ppo::last_rollout(self))
     }
@@ -143,21 +172,7 @@ impl Collector for Ppo {
         check_vector_parts(&parts)?;
         Ppo::install_rollout(self, parts.buffer, parts.h0)
     }
-    fn acting_json(&self) -> Result<serde_json::Value> {
-        acting_json(self.acting_state()?)
-    }
-    fn restore_acting_json(&mut self, saved: &serde_json::Value, envs: usize) -> Result<()> {
-        match parse::<SavedActState>(saved)? {
-            Some(state) => self.restore_acting_state(&state, envs),
-            None => {
-                Ppo::restart_episodes(self);
-                Ok(())
-            }
-        }
-    }
-    fn restart_episodes(&mut self) {
-        Ppo::restart_episodes(self);
-    }
+    acting_state_methods!(Ppo, SavedActState);
     fn save_with_acting(
         &self,
         dir: &Path,
@@ -191,15 +206,7 @@ impl Collector for Dagger {
         None
     }
     fn set_value_norm(&mut self, _norm: Option<RunningNorm>) {}
-    fn sampling_rng(&self) -> &ChaCha8Rng {
-        self.rng()
-    }
-    fn set_sampling_rng(&mut self, rng: ChaCha8Rng) {
-        self.set_rng(rng);
-    }
-    fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
-        self.collect(env)
-    }
+    shared_collector_methods!();
     fn last_rollout(&self) -> Result<RolloutParts> {
         vector_parts(Dagger::last_rollout(self))
     }
@@ -207,21 +214,7 @@ impl Collector for Dagger {
         check_vector_parts(&parts)?;
         Dagger::install_rollout(self, parts.buffer, parts.h0)
     }
-    fn acting_json(&self) -> Result<serde_json::Value> {
-        acting_json(self.acting_state()?)
-    }
-    fn restore_acting_json(&mut self, saved: &serde_json::Value, envs: usize) -> Result<()> {
-        match parse::<[SavedActState; 2]>(saved)? {
-            Some(states) => self.restore_acting_state(&states, envs),
-            None => {
-                Dagger::restart_episodes(self);
-                Ok(())
-            }
-        }
-    }
-    fn restart_episodes(&mut self) {
-        Dagger::restart_episodes(self);
-    }
+    acting_state_methods!(Dagger, [SavedActState; 2]);
     fn save_with_acting(
         &self,
         dir: &Path,
@@ -255,36 +248,14 @@ impl Collector for VisionDagger {
         None
     }
     fn set_value_norm(&mut self, _norm: Option<RunningNorm>) {}
-    fn sampling_rng(&self) -> &ChaCha8Rng {
-        self.rng()
-    }
-    fn set_sampling_rng(&mut self, rng: ChaCha8Rng) {
-        self.set_rng(rng);
-    }
-    fn collect_here(&mut self, env: &mut dyn VecEnv) -> Result<Vec<EpisodeRecord>> {
-        self.collect(env)
-    }
+    shared_collector_methods!();
     fn last_rollout(&self) -> Result<RolloutParts> {
         VisionDagger::last_rollout(self)
     }
     fn install_rollout(&mut self, parts: RolloutParts) -> Result<()> {
         VisionDagger::install_rollout(self, parts)
     }
-    fn acting_json(&self) -> Result<serde_json::Value> {
-        acting_json(self.acting_state()?)
-    }
-    fn restore_acting_json(&mut self, saved: &serde_json::Value, envs: usize) -> Result<()> {
-        match parse::<[SavedActState; 2]>(saved)? {
-            Some(states) => self.restore_acting_state(&states, envs),
-            None => {
-                VisionDagger::restart_episodes(self);
-                Ok(())
-            }
-        }
-    }
-    fn restart_episodes(&mut self) {
-        VisionDagger::restart_episodes(self);
-    }
+    acting_state_methods!(VisionDagger, [SavedActState; 2]);
     fn save_with_acting(
         &self,
         dir: &Path,
