@@ -139,25 +139,32 @@ macro_rules! acting_state_methods {
     };
 }
 
+/// The acting network of a vector learner: its [`crate::agent::Agent`] field `$agent`.
+macro_rules! agent_methods {
+    ($agent:ident) => {
+        fn acting_weights(&self) -> Result<Vec<NamedWeights>> {
+            self.$agent.weights()
+        }
+        fn set_acting_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
+            self.$agent.set_weights(weights)
+        }
+        fn obs_norm(&self) -> Option<&RunningNorm> {
+            self.$agent.obs_norm.as_ref()
+        }
+        fn set_obs_norm(&mut self, norm: Option<RunningNorm>) {
+            self.$agent.obs_norm = norm;
+        }
+        fn widths(&self) -> (usize, usize) {
+            (self.$agent.input_dim(), self.$agent.action_dim())
+        }
+        fn device(&self) -> Device {
+            self.$agent.device.clone()
+        }
+    };
+}
+
 impl Collector for Ppo {
-    fn acting_weights(&self) -> Result<Vec<NamedWeights>> {
-        self.agent.weights()
-    }
-    fn set_acting_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
-        self.agent.set_weights(weights)
-    }
-    fn obs_norm(&self) -> Option<&RunningNorm> {
-        self.agent.obs_norm.as_ref()
-    }
-    fn set_obs_norm(&mut self, norm: Option<RunningNorm>) {
-        self.agent.obs_norm = norm;
-    }
-    fn widths(&self) -> (usize, usize) {
-        (self.agent.input_dim(), self.agent.action_dim())
-    }
-    fn device(&self) -> Device {
-        self.agent.device.clone()
-    }
+    agent_methods!(agent);
     fn value_norm(&self) -> Option<&RunningNorm> {
         self.value_norm.as_ref()
     }
@@ -184,24 +191,7 @@ impl Collector for Ppo {
 }
 
 impl Collector for Dagger {
-    fn acting_weights(&self) -> Result<Vec<NamedWeights>> {
-        self.student.weights()
-    }
-    fn set_acting_weights(&mut self, weights: &[NamedWeights]) -> Result<()> {
-        self.student.set_weights(weights)
-    }
-    fn obs_norm(&self) -> Option<&RunningNorm> {
-        self.student.obs_norm.as_ref()
-    }
-    fn set_obs_norm(&mut self, norm: Option<RunningNorm>) {
-        self.student.obs_norm = norm;
-    }
-    fn widths(&self) -> (usize, usize) {
-        (self.student.input_dim(), self.student.action_dim())
-    }
-    fn device(&self) -> Device {
-        self.student.device.clone()
-    }
+    agent_methods!(student);
     fn value_norm(&self) -> Option<&RunningNorm> {
         None
     }
