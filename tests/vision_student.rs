@@ -197,6 +197,75 @@ fn lowers_the_kl(replay_rollouts: usize, updates: usize) {
 }
 
 #[test]
+fn a_fractional_update_takes_that_share_of_the_rollouts_minibatches() {
+    // 4 sequences split into 4 minibatches, 2 epochs: all of them give 8 Adam steps an update,
+    // half of them 4, and 0.1 still one each epoch (an update always trains on at least one).
+    let steps_per_update = |fraction: f64| {
+        let mut env =
+            inhand::envs::make_points_env("up@cube", "rapier", 4, 0, small_task(), 2).unwrap();
+        let device = inhand_learners::device::default_device().unwrap();
+        let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
+        let mut cfg = small_config(4, 1, 1, 1e-3);
+        cfg.update.minibatches = 4;
+        cfg.update.rollout_steps = Some(4);
+        cfg.student.update_fraction = fraction;
+        let mut dagger = VisionDagger::new(cfg, env.spec(), teacher).unwrap();
+        dagger.collect(&mut env).unwrap();
+        let (kl, _) = dagger.update().unwrap();
+        assert!(kl.is_finite(), "KL {kl} at fraction {fraction}");
+        dagger.optim.step_count
+    };
+    assert_eq!(steps_per_update(1.0), 8);
+    assert_eq!(steps_per_update(0.5), 4);
+    assert_eq!(steps_per_update(0.1), 2);
+}
+
+#[test]
+fn an_encoder_gradient_on_some_frames_measures_the_same_kl_and_still_trains_the_encoder() {
+    // One minibatch, one epoch: the KL an update reports is measured before its Adam step, so
+    // embedding a quarter of the frames with gradient and the rest without must give the same
+    // KL as embedding all of them (the rows are put back in order), and the step must still
+    // move the encoder's weights.
+    let update_with = |fraction: f64| {
+        let mut env =
+            inhand::envs::make_points_env("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();
+        let device = inhand_learners::device::default_device().unwrap();
+        let (teacher, _) = load_agent(&teacher_path(), env.spec(), &device).unwrap();
+        let mut cfg = small_config(2, 1, 1, 1e-3);
+        cfg.update.epochs = 1;
+        cfg.student.encoder_grad_fraction = fraction;
+        let mut dagger = VisionDagger::new(cfg, env.spec(), teacher).unwrap();
+        dagger.collect(&mut env).unwrap();
+        let stem = |d: &VisionDagger| {
+            let vars = d.student.varmap.data().lock().unwrap();
+            vars["stem.weight"]
+                .flatten_all()
+                .unwrap()
+                .to_vec1::<f32>()
+                .unwrap()
+        };
+        let before = stem(&dagger);
+        let (kl, _) = dagger.update().unwrap();
+        let moved = before
+            .iter()
+            .zip(stem(&dagger))
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        (kl, moved)
+    };
+    let (kl_all, moved_all) = update_with(1.0);
+    let (kl_quarter, moved_quarter) = update_with(0.25);
+    assert!(
+        (kl_all - kl_quarter).abs() <= 1e-4 * kl_all.abs(),
+        "KL {kl_all} with every frame, {kl_quarter} with a quarter"
+    );
+    assert!(
+        moved_all > 0.0 && moved_quarter > 0.0,
+        "{moved_all} {moved_quarter}"
+    );
+}
+
+#[test]
 fn the_auxiliary_head_learns_the_teachers_observation() {
     let mut env =
         inhand::envs::make_points_env("up@cube", "rapier", 2, 0, small_task(), 2).unwrap();

@@ -427,10 +427,12 @@ impl VisionDagger {
         let (mut total, mut aux_total, mut count) = (0.0f32, 0.0f32, 0usize);
         self.optim.groups[0].lr =
             self.cfg.student.lr * crate::ppo::lr_fraction(&self.cfg, self.counters.env_steps);
+        let trained = self.trained_minibatches();
         for _ in 0..self.cfg.update.epochs {
             // One rollout's worth of sequences from the pool: its columns split into
             // `filled × minibatches` groups of about `envs / minibatches`, the first
-            // `update.minibatches` of them used (with one slot, exactly the latest rollout's split).
+            // `update.minibatches` of them used (with one slot, exactly the latest rollout's
+            // split), or the first `trained` with `student.update_fraction` below 1.
             for mut mb in minibatches(
                 self.steps,
                 columns,
@@ -439,7 +441,7 @@ impl VisionDagger {
                 &mut self.rng,
             )
             .into_iter()
-            .take(self.cfg.update.minibatches)
+            .take(trained)
             {
                 for row in &mut mb.rows {
                     *row = (*row / columns) * stride + *row % columns;
@@ -448,8 +450,7 @@ impl VisionDagger {
                     continue;
                 };
                 let rows = mb.rows.len();
-                let refs: Vec<&VoxelCloud> = mb.rows.iter().map(|&r| &self.clouds[r]).collect();
-                let input = self.student.net.input_from_clouds(&refs)?;
+                let cloud = self.minibatch_embeddings(&mb.rows)?;
                 let vector = Tensor::from_vec(gather(&self.vectors, v, &mb.rows), (rows, v), &dev)?;
                 let keep =
                     Tensor::from_vec(gather(&self.keep, 1, &mb.rows), (*steps, *batch, 1), &dev)?;
@@ -462,8 +463,8 @@ impl VisionDagger {
                 let targets =
                     Tensor::from_vec(gather(&self.targets, 2 * a, &mb.rows), (rows, 2 * a), &dev)?;
                 let (t_mean, t_log_std) = (targets.narrow(1, 0, a)?, targets.narrow(1, a, a)?);
-                let (out, _, predicted) = self.student.net.forward(
-                    &input,
+                let (out, _, predicted) = self.student.net.forward_embedded(
+                    &cloud,
                     Some(&vector),
                     *steps,
                     *batch,
@@ -500,6 +501,61 @@ impl VisionDagger {
         self.timing.update_s += clock.elapsed().as_secs_f64();
         let n = count.max(1) as f32;
         Ok((total / n, aux_total / n))
+    }
+
+    /// The cloud embeddings of a minibatch's `rows` (pool rows), `[rows × cloud_embedding]`,
+    /// all through the encoder with gradients, or with `student.encoder_grad_fraction` below 1
+    /// that fraction of them (at random) and the rest by a forward pass without gradient.
+    fn minibatch_embeddings(&mut self, rows: &[usize]) -> Result<Tensor> {
+        let net = &self.student.net;
+        let embed = |rows: &[usize]| -> Result<Tensor> {
+            let refs: Vec<&VoxelCloud> = rows.iter().map(|&r| &self.clouds[r]).collect();
+            Ok(net.embed(&net.input_from_clouds(&refs)?)?)
+        };
+        let fraction = self.cfg.student.encoder_grad_fraction;
+        if fraction >= 1.0 {
+            return embed(rows);
+        }
+        let with_grad = ((fraction * rows.len() as f64).ceil() as usize).clamp(1, rows.len());
+        let mut backprop = vec![false; rows.len()];
+        for at in rand::seq::index::sample(&mut self.rng, rows.len(), with_grad) {
+            backprop[at] = true;
+        }
+        let (mut backprop_rows, mut fixed_rows) = (Vec::new(), Vec::new());
+        for (&row, &b) in rows.iter().zip(&backprop) {
+            if b {
+                backprop_rows.push(row);
+            } else {
+                fixed_rows.push(row);
+            }
+        }
+        let mut parts = vec![embed(&backprop_rows)?];
+        if !fixed_rows.is_empty() {
+            parts.push(embed(&fixed_rows)?.detach());
+        }
+        // Row `i` of the minibatch is row `order[i]` of [backprop; fixed].
+        let (mut next_backprop, mut next_fixed) = (0u32, with_grad as u32);
+        let order: Vec<u32> = backprop
+            .iter()
+            .map(|&b| {
+                let next = if b {
+                    &mut next_backprop
+                } else {
+                    &mut next_fixed
+                };
+                *next += 1;
+                *next - 1
+            })
+            .collect();
+        let order = Tensor::from_vec(order, rows.len(), &Device::Cpu)?;
+        Ok(Tensor::cat(&parts, 0)?.index_select(&order, 0)?)
+    }
+
+    /// Minibatches an update trains on per epoch: `ceil(student.update_fraction ×
+    /// update.minibatches)`, at least one.
+    fn trained_minibatches(&self) -> usize {
+        let all = self.cfg.update.minibatches;
+        ((self.cfg.student.update_fraction * all as f64).ceil() as usize).clamp(1, all)
     }
 
     fn meta(&self, ctx: &SaveContext) -> CheckpointMeta {

@@ -158,6 +158,21 @@ pub struct StudentConfig {
     /// the latest rollout alone, as pooled sequences start from hidden states an earlier
     /// student computed.
     pub replay_rollouts: usize,
+    /// Vision DAgger: the fraction of each update's minibatches (sequences of the rollout, drawn
+    /// at random) it trains on; 1 = all of them (the paper's online DAgger). An update then costs
+    /// this fraction of a full one: `ceil(fraction × update.minibatches)` backward passes over
+    /// `1 / update.minibatches` of the rollout each. Consecutive frames of one episode are
+    /// nearly the same clouds, so a student may learn as much per wall-hour from fewer of them
+    /// (measured in docs/experiments/vision-student.md).
+    pub update_fraction: f64,
+    /// Vision DAgger: the fraction of each minibatch's frames (drawn at random) whose cloud
+    /// embeddings are backpropagated through the sparse encoder; 1 = all of them (the exact
+    /// gradient). Below 1 the other frames are embedded by a forward pass without gradient
+    /// (with the current weights), so the GRU and the action head still learn from every frame
+    /// at every step while the encoder's backward pass, ≈ ¾ of its cost, runs on this fraction.
+    /// Embeddings kept from acting instead (the weights before the update) made the KL stall
+    /// (docs/experiments/vision-student.md).
+    pub encoder_grad_fraction: f64,
 }
 
 impl Default for Config {
@@ -239,6 +254,8 @@ impl Default for StudentConfig {
             deterministic: false,
             aux_coef: 0.0,
             replay_rollouts: 1,
+            update_fraction: 1.0,
+            encoder_grad_fraction: 1.0,
         }
     }
 }

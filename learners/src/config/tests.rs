@@ -75,6 +75,13 @@ fn bad_sizes_and_numbers_are_errors_that_name_the_key() {
     assert!(err(&["ppo.max_log_std=5.0"]).contains("ppo.max_log_std"));
     assert!(err(&["student.aux_coef=-1.0"]).contains("student.aux_coef"));
     assert!(err(&["student.replay_rollouts=0"]).contains("student.replay_rollouts = 0"));
+    assert!(err(&["student.update_fraction=0"]).contains("student.update_fraction = 0"));
+    assert!(err(&["student.update_fraction=1.5"]).contains("student.update_fraction = 1.5"));
+    let negative = err(&["student.encoder_grad_fraction=-0.5"]);
+    assert!(
+        negative.contains("student.encoder_grad_fraction = -0.5"),
+        "{negative}"
+    );
     let crossed = err(&["ppo.min_log_std=-1.0", "ppo.max_log_std=-2.0"]);
     assert!(crossed.contains("is above ppo.max_log_std"), "{crossed}");
     assert!(err(&["ppo.actor_lr=-1"]).contains("ppo.actor_lr"));
@@ -222,6 +229,9 @@ fn a_flat_checkpoint_config_migrates_to_the_same_settings() {
             deterministic: true,
             aux_coef: 0.3,
             replay_rollouts: 2,
+            // Newer than the flat layout: their defaults.
+            update_fraction: 1.0,
+            encoder_grad_fraction: 1.0,
         },
         vision: SparseImpalaConfig {
             stage_channels: vec![8, 8],

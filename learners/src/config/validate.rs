@@ -62,6 +62,22 @@ impl Config {
                 self.student.replay_rollouts
             ));
         }
+        for (key, fraction, all) in [
+            (
+                "student.update_fraction",
+                self.student.update_fraction,
+                "every minibatch of the rollout",
+            ),
+            (
+                "student.encoder_grad_fraction",
+                self.student.encoder_grad_fraction,
+                "every frame through the encoder",
+            ),
+        ] {
+            if !(fraction > 0.0 && fraction <= 1.0) {
+                return bad(format!("{key} = {fraction} must lie in (0, 1] (1 = {all})"));
+            }
+        }
         if self.network.hidden.is_empty() {
             return bad(
                 "network.hidden must list at least one layer width, e.g. [256, 256]".into(),

@@ -470,7 +470,29 @@ impl SparseImpalaNet {
                 got: input.n_samples(),
             });
         }
-        let cloud = self.embed(input)?;
+        self.forward_embedded(&self.embed(input)?, vector, steps, batch, keep, h0)
+    }
+
+    /// [`Self::forward`] from cloud embeddings `[steps·batch × cloud_embedding]` (what
+    /// [`Self::embed`] returns, some rows perhaps computed without gradient): the dense part alone.
+    pub fn forward_embedded(
+        &self,
+        cloud: &Tensor,
+        vector: Option<&Tensor>,
+        steps: usize,
+        batch: usize,
+        keep: Option<&Tensor>,
+        h0: Option<&Tensor>,
+    ) -> Result<(PolicyOut, Tensor, Option<Tensor>)> {
+        let rows = steps * batch;
+        if steps == 0 || batch == 0 || cloud.dims() != [rows, self.cfg.cloud_embedding] {
+            return Err(SparseImpalaError::Input(format!(
+                "cloud embeddings of shape {:?}, expected [{rows}, {}] (steps × batch, both ≥ 1)",
+                cloud.dims(),
+                self.cfg.cloud_embedding
+            )));
+        }
+        let cloud = cloud.clone();
         let x = match (&self.vector, vector) {
             (Some(mlp), Some(v)) => {
                 let dims = v.dims();
