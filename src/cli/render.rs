@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 use image::{Rgb, RgbImage};
-use inhand::core::geometry::camera::{render_points, Camera, CameraConfig, RgbdImage};
+use inhand::core::geometry::camera::{render_points, Camera, CameraConfig, Paint, RgbdImage};
 use inhand::core::geometry::cloud::{
     observation, scene_cloud, AugmentConfig, CloudConfig, GoalCloud,
 };
@@ -69,6 +69,15 @@ pub struct RenderArgs {
     /// `--cloud-config` file's own `augment` settings always apply).
     #[arg(long)]
     pub augment: bool,
+    /// How the object is coloured: `solid` (one colour) or `six_directions` (a cube's six
+    /// faces in six colours; `task.points.object_paint`).
+    #[arg(long, default_value = "solid", value_parser = parse_paint)]
+    pub object_paint: Paint,
+}
+
+fn parse_paint(name: &str) -> Result<Paint, String> {
+    serde_json::from_value(serde_json::Value::String(name.to_string()))
+        .map_err(|_| format!("unknown paint `{name}` (solid or six_directions)"))
 }
 
 pub fn render(args: RenderArgs) -> anyhow::Result<()> {
@@ -115,7 +124,8 @@ pub fn render(args: RenderArgs) -> anyhow::Result<()> {
     let mesh = meshes
         .get(env.object_of(0))
         .context("object index outside the object set")?;
-    let rig = VisionRig::paper(scene, Some((object_body, mesh)), &template)?;
+    let mut rig = VisionRig::paper(scene, Some((object_body, mesh)), &template)?;
+    rig.model.set_body_paint(object_body, args.object_paint)?;
     let t = Instant::now();
     let poses = body_poses(scene, &sim.state())?;
     let images = rig.render(&poses)?;
@@ -140,7 +150,8 @@ pub fn render(args: RenderArgs) -> anyhow::Result<()> {
         .model
         .body_colour(object_body)
         .unwrap_or([0.8, 0.2, 0.2]);
-    let goal = GoalCloud::sample(mesh, cloud_config.goal_points, colour, &mut rng)?;
+    let goal = GoalCloud::sample(mesh, cloud_config.goal_points, colour, &mut rng)?
+        .with_paint(args.object_paint);
     let obs = observation(
         scene_points,
         &goal,

@@ -156,7 +156,10 @@ impl PointsRenderer {
                     TaskError::Cameras("the task scene has no free object".into())
                 })?;
             let mesh = &meshes[object];
-            let rig = VisionRig::paper(sim.scene(), Some((body, mesh)), &template)
+            let mut rig = VisionRig::paper(sim.scene(), Some((body, mesh)), &template)
+                .map_err(|e| TaskError::Cameras(e.to_string()))?;
+            rig.model
+                .set_body_paint(body, config.object_paint)
                 .map_err(|e| TaskError::Cameras(e.to_string()))?;
             check_cameras_see(
                 &rig,
@@ -168,7 +171,8 @@ impl PointsRenderer {
             // A fixed stream per object: the goal cloud is part of the task definition.
             let mut rng = ChaCha8Rng::seed_from_u64(0x60A1_C10D ^ object as u64);
             let goal = GoalCloud::sample(mesh, config.cloud.goal_points, colour, &mut rng)
-                .map_err(|e| TaskError::Cameras(format!("the goal cloud: {e}")))?;
+                .map_err(|e| TaskError::Cameras(format!("the goal cloud: {e}")))?
+                .with_paint(config.object_paint);
             vision[object] = Some(ObjectVision { rig, goal });
         }
         let pool = rayon::ThreadPoolBuilder::new()

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use inhand_core::geometry::camera::CameraConfig;
+use inhand_core::geometry::camera::{CameraConfig, Paint};
 use inhand_core::geometry::cloud::CloudConfig;
 use serde::{Deserialize, Serialize};
 
@@ -165,6 +165,10 @@ pub struct PointsConfig {
     pub vertical_fov_rad: f64,
     /// Cloud sampling, goal cloud, augmentations and voxel size.
     pub cloud: CloudConfig,
+    /// How the object (and its goal cloud) is coloured: `"solid"`, one colour (the default),
+    /// or `"six_directions"`, six colours by the side of the object frame a point lies on, so
+    /// that a cube's faces are told apart (its symmetric poses otherwise give the same clouds).
+    pub object_paint: Paint,
 }
 
 /// Smallest width and height of the `points` space's camera images, pixels.
@@ -178,6 +182,7 @@ impl Default for PointsConfig {
             height_px: camera.height_px,
             vertical_fov_rad: camera.vertical_fov_rad,
             cloud: CloudConfig::default(),
+            object_paint: Paint::Solid,
         }
     }
 }

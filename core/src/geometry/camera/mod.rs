@@ -16,7 +16,7 @@ mod raycast;
 mod visual;
 
 pub use raycast::render_points;
-pub use visual::{ColourScheme, PartShape, VisualModel, VisualPart};
+pub use visual::{ColourScheme, Paint, PartShape, VisualModel, VisualPart, SIX_DIRECTION_RGB};
 
 use glam::{DMat3, DVec3};
 use serde::{Deserialize, Serialize};

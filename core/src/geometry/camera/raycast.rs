@@ -9,7 +9,7 @@ use parry3d::math::Vector;
 use parry3d::query::{Ray, RayCast};
 use rayon::prelude::*;
 
-use super::visual::{PartShape, VisualModel};
+use super::visual::{Paint, PartShape, VisualModel};
 use super::{Camera, CameraError, RgbdImage};
 use crate::math::Pose;
 
@@ -69,7 +69,8 @@ impl VisualModel {
                     let len = ray.length();
                     let dir = ray / len;
                     let mut best = max_depth * len;
-                    let mut hit: Option<(u32, DVec3)> = None;
+                    // (part, world normal, hit point in the part's frame)
+                    let mut hit: Option<(u32, DVec3, DVec3)> = None;
                     for &k in candidates {
                         let p = &placed[k as usize];
                         let shape = &self.parts()[p.shape_index].shape;
@@ -79,12 +80,20 @@ impl VisualModel {
                         if let Some((t, n)) = intersect(shape, o, d, best) {
                             if t < best {
                                 best = t;
-                                hit = Some((k, p.rotation * n));
+                                hit = Some((k, p.rotation * n, o + d * t));
                             }
                         }
                     }
-                    if let Some((k, normal)) = hit {
-                        let rgb = self.parts()[k as usize].rgb;
+                    if let Some((k, normal, local)) = hit {
+                        let part = &self.parts()[k as usize];
+                        let rgb = match part.paint {
+                            Paint::Solid => part.rgb,
+                            paint => {
+                                let in_body = part.pose_in_body.position_m
+                                    + part.pose_in_body.rotation * local;
+                                paint.colour(part.rgb, in_body)
+                            }
+                        };
                         let n = normal.normalize_or_zero();
                         let shade = ambient + (1.0 - ambient) * n.dot(dir).abs();
                         *px = (

@@ -292,6 +292,48 @@ fn colours_come_from_geoms_or_the_scheme() {
 }
 
 #[test]
+fn six_direction_paint_tells_a_cubes_faces_apart() {
+    let cube = one_body(Shape::Box {
+        half_extents_m: DVec3::splat(0.03),
+    });
+    let scheme = ColourScheme {
+        ambient: 1.0,
+        ..ColourScheme::default()
+    };
+    // Looking down the diagonal: three faces in view.
+    let camera = camera_at([0.3, 0.3, 0.3], [0.0, 0.0, 1.0]);
+    let colours_seen = |model: &VisualModel, rotation: DQuat| {
+        let pose = Pose {
+            position_m: DVec3::ZERO,
+            rotation,
+        };
+        let image = model.render(&camera, &[pose]).unwrap();
+        let mut seen: Vec<[u8; 3]> = (0..image.rgb.len())
+            .filter(|&i| image.part[i] == 0)
+            .map(|i| image.rgb[i])
+            .collect();
+        seen.sort();
+        seen.dedup();
+        seen
+    };
+    let mut model = VisualModel::with_colours(&cube, scheme).unwrap();
+    let quarter_turn = DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2);
+    let solid = colours_seen(&model, DQuat::IDENTITY);
+    assert_eq!(solid.len(), 1, "{solid:?}");
+    // A solid cube looks the same after a quarter turn.
+    assert_eq!(colours_seen(&model, quarter_turn), solid);
+    model.set_body_paint(0, Paint::SixDirections).unwrap();
+    let painted = colours_seen(&model, DQuat::IDENTITY);
+    let to_u8 = |c: [f32; 3]| c.map(|v| (f64::from(v) * 255.0).round() as u8);
+    let mut expected: Vec<[u8; 3]> = [0, 2, 4].map(|i| to_u8(SIX_DIRECTION_RGB[i])).to_vec();
+    expected.sort();
+    assert_eq!(painted, expected, "+x, +y and +z faces in view");
+    // A quarter turn about z brings −x into view instead of +y: the poses now differ.
+    assert_ne!(colours_seen(&model, quarter_turn), painted);
+    assert!(model.set_body_paint(3, Paint::SixDirections).is_err());
+}
+
+#[test]
 fn point_splats_keep_the_nearest_point() {
     let camera = camera_at([0.0, 0.0, 1.0], [0.0, 1.0, 0.0]);
     let points = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.5], [5.0, 0.0, 0.0]];

@@ -81,6 +81,52 @@ impl ColourScheme {
     }
 }
 
+/// How an object's surface is coloured.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Paint {
+    /// One colour (the part's `rgb`). The default.
+    #[default]
+    Solid,
+    /// Each surface point in the colour of the direction (+x, −x, +y, −y, +z, −z of its
+    /// body's frame) it lies furthest along from the body's origin ([`SIX_DIRECTION_RGB`]): a
+    /// cube centred on its origin gets six face colours, so its 24 symmetric poses no longer
+    /// look alike; any other shape gets six patches.
+    SixDirections,
+}
+
+/// The colours of [`Paint::SixDirections`], for +x, −x, +y, −y, +z, −z (linear RGB).
+pub const SIX_DIRECTION_RGB: [[f32; 3]; 6] = [
+    [0.9, 0.1, 0.1],
+    [0.1, 0.75, 0.2],
+    [0.15, 0.3, 0.95],
+    [0.95, 0.85, 0.1],
+    [0.85, 0.2, 0.85],
+    [0.1, 0.85, 0.85],
+];
+
+impl Paint {
+    /// The colour of the surface point `point_body_m` (in its body's frame) of a part whose
+    /// own colour is `rgb`.
+    pub fn colour(self, rgb: [f32; 3], point_body_m: DVec3) -> [f32; 3] {
+        match self {
+            Paint::Solid => rgb,
+            Paint::SixDirections => {
+                let a = point_body_m.abs();
+                let axis = if a.x >= a.y && a.x >= a.z {
+                    0
+                } else if a.y >= a.z {
+                    1
+                } else {
+                    2
+                };
+                let negative = point_body_m[axis] < 0.0;
+                SIX_DIRECTION_RGB[2 * axis + usize::from(negative)]
+            }
+        }
+    }
+}
+
 /// The surface of one visual part in its own frame. Primitives are intersected analytically
 /// (exactly, in f64); meshes through parry's BVH.
 #[derive(Clone)]
@@ -155,6 +201,8 @@ pub struct VisualPart {
     pub shape: PartShape,
     /// Linear RGB in `[0, 1]`.
     pub rgb: [f32; 3],
+    /// How `rgb` is laid on the surface.
+    pub paint: Paint,
     /// The geom it was made from (or `"<body>/visual_mesh"`).
     pub name: String,
 }
@@ -194,6 +242,7 @@ impl VisualModel {
                     pose_in_body: g.pose,
                     shape: part_shape(&g.shape, b)?,
                     rgb: g.rgb.unwrap_or(default),
+                    paint: Paint::Solid,
                     name: g.name.clone(),
                 });
             }
@@ -208,6 +257,7 @@ impl VisualModel {
                 pose_in_body: g.pose,
                 shape: part_shape(&g.shape, usize::MAX)?,
                 rgb: g.rgb.unwrap_or(default),
+                paint: Paint::Solid,
                 name: g.name.clone(),
             });
         }
@@ -267,9 +317,24 @@ impl VisualModel {
                 pose_in_body: Pose::IDENTITY,
                 shape,
                 rgb,
+                paint: Paint::Solid,
                 name: format!("{}/visual_mesh", self.body_names[body]),
             },
         );
+        Ok(())
+    }
+
+    /// Paints every part of `body` with `paint` (call after [`Self::set_body_mesh`]).
+    pub fn set_body_paint(&mut self, body: BodyId, paint: Paint) -> Result<(), CameraError> {
+        if body >= self.num_bodies {
+            return Err(CameraError::UnknownBody {
+                body,
+                bodies: self.num_bodies,
+            });
+        }
+        for part in self.parts.iter_mut().filter(|p| p.body == Some(body)) {
+            part.paint = paint;
+        }
         Ok(())
     }
 

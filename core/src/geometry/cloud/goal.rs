@@ -5,16 +5,19 @@ use glam::{DQuat, DVec3};
 use rand::Rng;
 
 use super::{CloudError, PointCloud};
+use crate::geometry::camera::Paint;
 use crate::geometry::mesh::TriMesh;
 use crate::geometry::sampling::sample_surface_points;
 
-/// Surface points of one object in its own frame, with one colour.
+/// Surface points of one object in its own frame, coloured as the cameras see the object.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GoalCloud {
     /// Object frame, m.
     pub points_object_m: Vec<DVec3>,
     /// Linear RGB in `[0, 1]`.
     pub rgb: [f32; 3],
+    /// How `rgb` is laid on the points (in the object frame), as on the object itself.
+    pub paint: Paint,
 }
 
 impl GoalCloud {
@@ -38,7 +41,15 @@ impl GoalCloud {
         Ok(Self {
             points_object_m,
             rgb,
+            paint: Paint::Solid,
         })
+    }
+
+    /// The same points painted with `paint` (the object's paint, so that goal and object look
+    /// alike).
+    pub fn with_paint(mut self, paint: Paint) -> Self {
+        self.paint = paint;
+        self
     }
 
     /// The points as they look with the object frame at `position_m` (world) and rotated by
@@ -47,7 +58,8 @@ impl GoalCloud {
         let mut cloud = PointCloud::default();
         for p in &self.points_object_m {
             let w = position_m + rotation * *p;
-            cloud.push([w.x as f32, w.y as f32, w.z as f32], self.rgb, true);
+            let rgb = self.paint.colour(self.rgb, *p);
+            cloud.push([w.x as f32, w.y as f32, w.z as f32], rgb, true);
         }
         cloud
     }

@@ -3,7 +3,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 use super::*;
-use crate::geometry::camera::{Camera, CameraConfig, VisualModel};
+use crate::geometry::camera::{Camera, CameraConfig, Paint, VisualModel};
 use crate::geometry::mesh::TriMesh;
 use crate::math::Pose;
 use crate::scene::{Geom, Scene, Shape};
@@ -218,6 +218,16 @@ fn goal_points_lie_on_the_rotated_mesh_surface() {
         GoalCloud::sample(&TriMesh::default(), 10, [0.5; 3], &mut rng(1)),
         Err(CloudError::EmptyMesh)
     ));
+    // Painted by side: each point carries its face's colour, wherever the goal turns it.
+    let painted = goal.clone().with_paint(Paint::SixDirections);
+    let cloud = painted.placed(rotation, position);
+    for (p, rgb) in painted.points_object_m.iter().zip(&cloud.rgb) {
+        assert_eq!(*rgb, Paint::SixDirections.colour([0.9, 0.2, 0.1], *p));
+    }
+    let mut colours = cloud.rgb.clone();
+    colours.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    colours.dedup();
+    assert_eq!(colours.len(), 6);
 }
 
 #[test]
