@@ -136,12 +136,11 @@ fn dagger_resumes_exactly() {
     );
     let teacher_dir = teacher.join("run");
     let teacher_arg = teacher_dir.to_str().expect("utf-8 path");
+    // No --task: a student learns its teacher's task (here the pendulum, not the default cube).
     let args = [
         "distill",
         "--teacher",
         teacher_arg,
-        "--task",
-        "pendulum",
         "--num-envs",
         "8",
         "--total-steps",

@@ -47,14 +47,19 @@ pub fn distill(args: DistillArgs) -> anyhow::Result<()> {
 /// vision students; every node loads the teacher from the same path).
 pub fn distill_with(mut args: DistillArgs, cluster: Option<ClusterLaunch>) -> anyhow::Result<()> {
     set_cluster_envs(&mut args.run, cluster.as_ref())?;
-    let a = &args.run;
     let teacher_path = checkpoint::resolve(&args.teacher)?;
+    let teacher_meta = read_meta(&teacher_path)?;
+    if args.run.task.is_none() && !args.run.resume {
+        // Without --task a new student learns its teacher's task (objects included), not
+        // the CLI's default one.
+        args.run.task = Some(teacher_meta.task.clone());
+    }
+    let a = &args.run;
     if let Some(out) = &a.out {
         check_not_teacher_dir(out, &teacher_path)?;
     }
     let (target, _lock, resumed) = open_run(a, "distill")?;
     let meta = resumed.as_ref().map(|r| &r.meta);
-    let teacher_meta = read_meta(&teacher_path)?;
     // A student learns its teacher's task unless told otherwise: start from its settings, on
     // the curriculum's target directly (a teacher that finished its curriculum shows the way).
     let mut teacher_task = teacher_meta.task_config.clone();

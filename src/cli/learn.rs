@@ -25,7 +25,8 @@ pub struct RunArgs {
     /// `TASK@daily:N`, `TASK@cube`, `TASK@egad:N#I` for object I of the set alone,
     /// `TASK@egad:N:S` for the set drawn from generation stream S, held out from `egad:N`; a bare task
     /// uses `@egad:8`) or `pendulum`; see `src/envs.rs`. The default is the cube stage of the
-    /// palm-up task (`up@cube`); a resumed run continues its own task.
+    /// palm-up task (`up@cube`), for `distill` the teacher's task; a resumed run continues its
+    /// own task.
     #[arg(long)]
     pub task: Option<String>,
     /// Physics backend (tasks without physics ignore it). Default: the first compiled in
