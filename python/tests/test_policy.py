@@ -174,8 +174,16 @@ def test_up_cube_beats_random_actions(backend: str) -> None:
 def test_vision_student_acts_on_voxel_clouds_as_in_the_rust_loop(backend: str) -> None:
     policy = inhand.Policy.load(UP_CUBE_VISION)
     assert policy.vision and policy.recurrent and policy.observation_space == "points"
-    # Its own cameras and 3 mm voxels; 4-step episodes, so 6 steps cross an autoreset.
-    config = {"termination.max_episode_steps": 4}
+    # Its own cameras, points and 6 mm voxels (configs/vision-lite.toml); 4-step episodes, so
+    # 6 steps cross an autoreset.
+    config = {
+        "termination.max_episode_steps": 4,
+        "points.width_px": 160,
+        "points.height_px": 120,
+        "points.cloud.voxel_m": 0.006,
+        "points.cloud.scene_points": 4000,
+        "points.cloud.goal_points": 2000,
+    }
     envs = inhand.make_vec(
         "up@cube", backend=backend, num_envs=2, seed=1, observation_space="points", config=config
     )
@@ -201,8 +209,8 @@ def test_vision_student_acts_on_voxel_clouds_as_in_the_rust_loop(backend: str) -
     clouds = envs.voxel_clouds()
     with pytest.raises(ValueError, match="needs `clouds`"):
         policy.act(obs)
-    with pytest.raises(ValueError, match="trained on 0.003 m voxels"):
-        policy.act(obs, clouds=[dict(c, voxel_m=0.006) for c in clouds])
+    with pytest.raises(ValueError, match="trained on 0.006 m voxels"):
+        policy.act(obs, clouds=[dict(c, voxel_m=0.003) for c in clouds])
     with pytest.raises(ValueError, match="clouds has 1 entries"):
         policy.act(obs, clouds=clouds[:1])
     bad = dict(clouds[0], features=np.full_like(clouds[0]["features"], np.nan))
