@@ -4,7 +4,7 @@
 
 use candle_core::{Device, Tensor};
 use inhand_core::env::{EnvSpec, EpisodeRecord, VecEnv};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -60,6 +60,48 @@ pub(crate) fn label_and_act(
             applied[j] = (s_mean[j] + s_log_std[j].exp() * noise).clamp(-1.0, 1.0);
         }
     }
+}
+
+/// The probability β that the teacher's action is applied instead of the student's after
+/// `env_steps` env steps: `student.teacher_action_prob` at the start, falling linearly to 0 at
+/// `student.teacher_action_decay_env_steps` (held constant when that is 0). DAgger's mixture
+/// policy β π* + (1 − β) π̂ (Ross et al., 2011); 0 throughout is the paper's online DAgger.
+pub fn teacher_action_prob(cfg: &Config, env_steps: u64) -> f64 {
+    let start = cfg.student.teacher_action_prob;
+    let decay = cfg.student.teacher_action_decay_env_steps;
+    if start <= 0.0 || decay == 0 {
+        return start.max(0.0);
+    }
+    start * (1.0 - env_steps as f64 / decay as f64).max(0.0)
+}
+
+/// With probability `teacher_prob` per environment row (independently, from `rng`), replaces
+/// the row's applied action by the teacher's mean, clamped to `[−1, 1]`. Draws nothing when
+/// `teacher_prob` is 0, so runs without mixing keep their random streams. Returns the rows
+/// handed to the teacher.
+pub(crate) fn hand_rows_to_teacher(
+    applied: &mut [f32],
+    t_mean: &[f32],
+    action_dim: usize,
+    teacher_prob: f64,
+    rng: &mut ChaCha8Rng,
+) -> usize {
+    if teacher_prob <= 0.0 {
+        return 0;
+    }
+    let mut handed = 0;
+    for (row, teacher) in applied
+        .chunks_exact_mut(action_dim)
+        .zip(t_mean.chunks_exact(action_dim))
+    {
+        if rng.gen_bool(teacher_prob.min(1.0)) {
+            for (a, t) in row.iter_mut().zip(teacher) {
+                *a = t.clamp(-1.0, 1.0);
+            }
+            handed += 1;
+        }
+    }
+    handed
 }
 
 /// Student, frozen teacher, optimizer and rollout storage.
@@ -227,6 +269,13 @@ impl Dagger {
                 (!self.cfg.student.deterministic).then_some(&mut self.rng),
                 &mut applied,
             );
+            hand_rows_to_teacher(
+                &mut applied,
+                &t_out.mean,
+                a_dim,
+                teacher_action_prob(&self.cfg, self.counters.env_steps),
+                &mut self.rng,
+            );
             self.buffer.inputs[base * d..(base + n) * d].copy_from_slice(&s_in);
             to_env_actions(&applied, &self.low, &self.high, &mut env_actions);
             env.step(&env_actions)?;
@@ -288,5 +337,55 @@ impl Dagger {
         }
         self.counters.updates += 1;
         Ok(total / count.max(1) as f32)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_teacher_share_falls_to_zero_and_hands_over_that_share_of_rows() {
+        let mut cfg = Config::default();
+        assert_eq!(teacher_action_prob(&cfg, 0), 0.0);
+        cfg.student.teacher_action_prob = 0.8;
+        assert_eq!(
+            teacher_action_prob(&cfg, 1_000_000),
+            0.8,
+            "constant without a decay"
+        );
+        cfg.student.teacher_action_decay_env_steps = 1000;
+        assert!((teacher_action_prob(&cfg, 250) - 0.6).abs() < 1e-12);
+        assert_eq!(teacher_action_prob(&cfg, 1000), 0.0);
+        assert_eq!(teacher_action_prob(&cfg, 5000), 0.0);
+
+        let (rows, a) = (4000, 2);
+        let teacher: Vec<f32> = (0..rows * a)
+            .map(|i| if i % 2 == 0 { 3.0 } else { -0.5 })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let before = rng.clone();
+        let mut applied = vec![0.1f32; rows * a];
+        assert_eq!(
+            hand_rows_to_teacher(&mut applied, &teacher, a, 0.0, &mut rng),
+            0
+        );
+        assert!(applied.iter().all(|&x| x == 0.1));
+        assert_eq!(rng, before, "no mixing draws nothing");
+        let handed = hand_rows_to_teacher(&mut applied, &teacher, a, 0.25, &mut rng);
+        assert!(
+            (900..1100).contains(&handed),
+            "{handed} of {rows} rows at 0.25"
+        );
+        let teacher_rows = applied
+            .chunks_exact(a)
+            .filter(|r| r == &[1.0, -0.5])
+            .count();
+        let student_rows = applied.chunks_exact(a).filter(|r| r == &[0.1, 0.1]).count();
+        assert_eq!(
+            (teacher_rows, student_rows),
+            (handed, rows - handed),
+            "clamped teacher rows"
+        );
     }
 }

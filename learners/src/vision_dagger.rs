@@ -33,7 +33,7 @@ use crate::agent::{ActState, Agent, SavedActState};
 use crate::checkpoint::{self, CheckpointMeta, Role};
 use crate::cluster::RolloutParts;
 use crate::config::Config;
-use crate::dagger::label_and_act;
+use crate::dagger::{hand_rows_to_teacher, label_and_act, teacher_action_prob};
 use crate::distributions;
 use crate::error::{LearnError, Result};
 use crate::optim::{vars_with_prefix, Adam, ParamGroup};
@@ -269,6 +269,13 @@ impl VisionDagger {
                 a,
                 (!self.cfg.student.deterministic).then_some(&mut self.rng),
                 &mut applied,
+            );
+            hand_rows_to_teacher(
+                &mut applied,
+                &t_out.mean,
+                a,
+                teacher_action_prob(&self.cfg, self.counters.env_steps),
+                &mut self.rng,
             );
             self.timing.act_s += clock.elapsed().as_secs_f64();
             let clock = std::time::Instant::now();

@@ -173,6 +173,12 @@ pub struct StudentConfig {
     /// Embeddings kept from acting instead (the weights before the update) made the KL stall
     /// (docs/experiments/vision-student.md).
     pub encoder_grad_fraction: f64,
+    /// DAgger's mixture: the probability, per environment and step, that the teacher's mean
+    /// action is applied instead of the student's (the teacher still labels every state), at
+    /// the start of the run; 0 = the student always acts (the paper's online DAgger).
+    pub teacher_action_prob: f64,
+    /// Env steps over which `teacher_action_prob` falls linearly to 0; 0 = it stays constant.
+    pub teacher_action_decay_env_steps: u64,
 }
 
 impl Default for Config {
@@ -256,6 +262,8 @@ impl Default for StudentConfig {
             replay_rollouts: 1,
             update_fraction: 1.0,
             encoder_grad_fraction: 1.0,
+            teacher_action_prob: 0.0,
+            teacher_action_decay_env_steps: 0,
         }
     }
 }

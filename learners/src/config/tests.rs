@@ -82,6 +82,7 @@ fn bad_sizes_and_numbers_are_errors_that_name_the_key() {
         negative.contains("student.encoder_grad_fraction = -0.5"),
         "{negative}"
     );
+    assert!(err(&["student.teacher_action_prob=1.5"]).contains("student.teacher_action_prob = 1.5"));
     let crossed = err(&["ppo.min_log_std=-1.0", "ppo.max_log_std=-2.0"]);
     assert!(crossed.contains("is above ppo.max_log_std"), "{crossed}");
     assert!(err(&["ppo.actor_lr=-1"]).contains("ppo.actor_lr"));
@@ -232,6 +233,8 @@ fn a_flat_checkpoint_config_migrates_to_the_same_settings() {
             // Newer than the flat layout: their defaults.
             update_fraction: 1.0,
             encoder_grad_fraction: 1.0,
+            teacher_action_prob: 0.0,
+            teacher_action_decay_env_steps: 0,
         },
         vision: SparseImpalaConfig {
             stage_channels: vec![8, 8],

@@ -78,6 +78,12 @@ impl Config {
                 return bad(format!("{key} = {fraction} must lie in (0, 1] (1 = {all})"));
             }
         }
+        let beta = self.student.teacher_action_prob;
+        if !(0.0..=1.0).contains(&beta) {
+            return bad(format!(
+                "student.teacher_action_prob = {beta} must lie in [0, 1] (0 = the student always acts)"
+            ));
+        }
         if self.network.hidden.is_empty() {
             return bad(
                 "network.hidden must list at least one layer width, e.g. [256, 256]".into(),
