@@ -176,6 +176,18 @@ fn the_handshake_refuses_a_worker_built_on_something_else() {
         err.contains("worker 0") && err.contains("3 instances"),
         "{err}"
     );
+    // DAgger's mixture follows the run's env steps, which no worker counts.
+    let mut mixed = cfg.clone();
+    mixed.student.teacher_action_prob = 0.5;
+    let err = ClusterEnv::connect(
+        Box::new(PendulumVecEnv::new(1, 0).unwrap()),
+        Box::new(pendulum_factory()),
+        plan(&mixed, 2),
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(err.contains("student.teacher_action_prob"), "{err}");
     // A worker of another version refuses the spec.
     let spec = WorkerSpec {
         version: "0.0.0-other".into(),

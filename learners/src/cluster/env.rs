@@ -129,6 +129,13 @@ impl ClusterEnv {
                 plan.workers, plan.envs_per_worker
             )));
         }
+        if plan.config.student.teacher_action_prob > 0.0 {
+            // Its decay reads each learner's own env-step counter, which on a worker counts only
+            // that worker's steps (and restarts with it), so the mixture would not follow the run.
+            return Err(LearnError::Config(
+                "student.teacher_action_prob > 0 (DAgger's mixture) runs in `inhand distill` only, not on a cluster".into(),
+            ));
+        }
         let specs: Vec<WorkerSpec> = (0..plan.workers)
             .map(|worker| WorkerSpec {
                 version: VERSION.to_string(),
